@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.22)
+project(vgyro VERSION 0.1.0 DESCRIPTION "Reduced-drift virtual gyro from an array of gyros" LANGUAGES CXX)
+
+option(VGYRO_BUILD_TOOLS "Build the vgyro command-line tool" ON)
+option(VGYRO_BUILD_TESTS "Build the unit tests" ON)
+option(VGYRO_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(VGYRO_BUILD_CALIB "Build the calibration layer (needs Ceres)" ON)
+option(VGYRO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(VgyroHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(ZLIB REQUIRED)
+find_package(nlohmann_json 3.2 REQUIRED)
+if(VGYRO_BUILD_CALIB)
+  find_package(Ceres 2.0 REQUIRED)
+endif()
+
+# Where the shared reference data lives (tests read it, never copy it).
+get_filename_component(_vgyro_shared_default "${CMAKE_CURRENT_SOURCE_DIR}/../shared" ABSOLUTE)
+set(VGYRO_SHARED_DIR "${_vgyro_shared_default}" CACHE PATH "Path to the shared/ folder")
+
+add_subdirectory(lib)
+add_subdirectory(models)
+add_subdirectory(filters)
+if(VGYRO_BUILD_CALIB)
+  add_subdirectory(calib)
+endif()
+if(VGYRO_BUILD_TOOLS AND VGYRO_BUILD_CALIB)
+  add_subdirectory(tools)
+endif()
+if(VGYRO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+include(VgyroInstall)

@@ -1,0 +1,22 @@
+# Per-target settings: no global flags.
+function(vgyro_target_defaults target)
+  target_compile_features(${target} PUBLIC cxx_std_17)
+  set_target_properties(${target} PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(VGYRO_SANITIZE)
+    target_compile_options(${target} PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+# A library layer: vgyro_<layer> with alias vgyro::<layer>, headers in include/.
+function(vgyro_add_layer layer export_name)
+  cmake_parse_arguments(A "" "" "SOURCES" ${ARGN})
+  add_library(vgyro_${layer} ${A_SOURCES})
+  add_library(vgyro::${export_name} ALIAS vgyro_${layer})
+  set_target_properties(vgyro_${layer} PROPERTIES EXPORT_NAME ${export_name} OUTPUT_NAME vgyro_${export_name})
+  target_include_directories(vgyro_${layer} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  vgyro_target_defaults(vgyro_${layer})
+endfunction()

@@ -1,0 +1,118 @@
+// vgyro/core/record_io.h: streaming readers and writers for array records (INTERFACES.md).
+//
+// CSV: comma separated, optional header naming every column; a column named `t_s` (seconds) or
+// `timestamp_ns` is time, every other column is one gyro. Without a header the columns are
+// g0..g{n-1} and ReadOptions::sample_rate_hz is required. Lines starting with '#' are comments.
+// Binary: little-endian float64, row-major epochs (g values per epoch, no time column), with a
+// JSON sidecar `<file>.json` holding `sample_period_s` and `gyros`.
+// Either may be gzip-compressed (`.gz`, detected from the magic bytes). Path "-" is stdin/stdout.
+//
+// Errors name the place: "FILE:LINE: what is wrong" (kInvalidArgument for bad cells, wrong column
+// counts, non-finite values, non-monotonic or duplicate time stamps; kOutOfRange for an empty file).
+// Time gaps and rate jitter are not errors: they are counted in TimingReport, which the caller
+// must show to the user.
+//
+// Example (streaming, constant memory):
+//   auto reader = vgyro::RecordReader::Open("run.csv.gz", {});
+//   Eigen::MatrixXd chunk;
+//   while (true) {
+//     auto n = (*reader)->Next(&chunk, 65536);      // chunk is g x n, rad/s
+//     if (!n.ok()) return n.status();
+//     if (*n == 0) break;
+//     accumulator.Push(chunk.leftCols(*n));
+//   }
+#ifndef VGYRO_CORE_RECORD_IO_H_
+#define VGYRO_CORE_RECORD_IO_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "vgyro/core/gyro_record.h"
+#include "vgyro/core/status.h"
+#include "vgyro/core/units.h"
+
+namespace vgyro {
+
+enum class RecordFormat { kAuto, kCsv, kBinary };
+
+struct ReadOptions {
+  double sample_rate_hz = 0.0;            // required when the file has no time column (CSV) or no sidecar
+  RateUnit rate_unit = RateUnit::kRadPerS;  // unit of the gyro columns (rate input; angle input is in rad*unit*s)
+  InputKind input = InputKind::kRate;
+  std::vector<std::string> columns;       // gyro columns to keep, by name (empty: all)
+  RecordFormat format = RecordFormat::kAuto;  // kAuto: binary if a sidecar `<path>.json` exists
+  // A time step larger than (1 + gap_tolerance) * T counts as a gap.
+  double gap_tolerance = 0.5;
+  Status Validate() const;
+};
+
+// Timing findings: gaps and jitter are reported, never silently accepted.
+struct TimingReport {
+  std::int64_t epochs = 0;                 // epochs read so far
+  std::int64_t comment_lines = 0;          // '#' lines skipped (CSV)
+  std::int64_t gaps = 0;                   // time steps > (1 + gap_tolerance) T
+  std::int64_t first_gap_line = 0;         // line of the first gap (0: none)
+  double largest_gap_s = 0.0;
+  double min_dt_s = 0.0, max_dt_s = 0.0;   // range of time steps (0 when there is no time column)
+  double jitter_rms_s = 0.0;               // RMS deviation of the time steps from T
+  bool has_time_column = false;
+  // One line for the user, e.g. "12000 epochs, 2 gaps (largest 0.5 s, first at line 301), jitter 1e-5 s rms".
+  std::string Summary() const;
+};
+
+class RecordReader {
+ public:
+  static StatusOr<std::unique_ptr<RecordReader>> Open(const std::string& path, const ReadOptions& options);
+  virtual ~RecordReader() = default;
+
+  const std::vector<std::string>& gyro_names() const { return names_; }
+  int num_gyros() const { return static_cast<int>(names_.size()); }
+  // From the sidecar, the sample rate option, or the time column (median step of the first rows).
+  double sample_period_s() const { return sample_period_s_; }
+  const std::string& path() const { return path_; }
+
+  // Reads up to max_epochs epochs into *chunk (resized to g x max_epochs; the first n columns are
+  // valid) and, when the file has a time column and time_s != nullptr, their times. Returns n; 0 at the end.
+  virtual StatusOr<Eigen::Index> Next(Eigen::MatrixXd* chunk, Eigen::Index max_epochs,
+                                      Eigen::VectorXd* time_s = nullptr) = 0;
+  virtual const TimingReport& timing() const = 0;
+
+ protected:
+  RecordReader() = default;
+  std::string path_;
+  std::vector<std::string> names_;
+  double sample_period_s_ = 0.0;
+};
+
+// Reads the whole record into memory.
+StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options,
+                                TimingReport* timing = nullptr);
+
+struct WriteOptions {
+  RecordFormat format = RecordFormat::kAuto;  // kAuto: binary for .bin / .bin.gz, CSV otherwise
+  bool gzip = false;                          // also implied by a ".gz" suffix
+  bool time_column = true;                    // CSV: write t_s first
+  int precision = 17;                         // CSV significant digits
+};
+
+// Streaming writer (e.g. for `vgyro simulate` of records larger than memory).
+class RecordWriter {
+ public:
+  static StatusOr<std::unique_ptr<RecordWriter>> Open(const std::string& path, const std::vector<std::string>& gyro_names,
+                                                      double sample_period_s, const WriteOptions& options);
+  virtual ~RecordWriter() = default;
+  // chunk: g x n epochs; times are k * T counted from the first epoch written.
+  virtual Status Append(const Eigen::Ref<const Eigen::MatrixXd>& chunk) = 0;
+  // Flushes and writes the sidecar (binary). Must be called; the destructor does not report errors.
+  virtual Status Close() = 0;
+};
+
+Status WriteRecord(const GyroRecord& record, const std::string& path, const WriteOptions& options);
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CORE_RECORD_IO_H_

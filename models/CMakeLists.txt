@@ -1,0 +1,7 @@
+vgyro_add_layer(models models SOURCES
+  src/array_noise_model.cc
+  src/theory.cc
+  src/simulator.cc
+  src/model_io.cc
+)
+target_link_libraries(vgyro_models PUBLIC vgyro::core Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)

@@ -1,0 +1,111 @@
+// vgyro/models/array_noise_model.h: the noise model of an array of g gyros on one axis.
+//
+//   y_k = w_k 1 + b_k + v_k,   b_{k+1} = b_k + u_k,   v_k ~ N(0, R/T),   u_k ~ N(0, Q T)
+// R: g x g two-sided PSD of the white rate noise (angle random walk), rad^2/s.
+// Q: g x g PSD of the bias-rate noise (rate random walk, "drift"), rad^2/s^3.
+// Both are symmetric positive semidefinite (MATH.md §1). Per-sample forms: R_d = R/T, Q_d = Q T.
+//
+// Example:
+//   auto model = vgyro::ArrayNoiseModel::Create(1.0, R, Q, {"g0", "g1"});
+//   if (!model.ok()) ...;   // kInvalidArgument (size, non-finite, asymmetric) or kFailedPrecondition (not PSD)
+//   Eigen::MatrixXd q_d = model->Q_per_sample();
+#ifndef VGYRO_MODELS_ARRAY_NOISE_MODEL_H_
+#define VGYRO_MODELS_ARRAY_NOISE_MODEL_H_
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "vgyro/core/status.h"
+
+namespace vgyro {
+
+// Extra per-gyro noise terms beyond R and Q (MATH.md §9), all optional (0 = absent).
+struct ExtraNoiseTerms {
+  double quantization_rad = 0.0;          // angle quantization noise coefficient q: AV = 3 q^2 / tau^2, rad
+  double bias_instability_rad_s = 0.0;    // flicker floor B (ADEV floor ~ 0.664 B), rad/s
+  double gauss_markov_sigma_rad_s = 0.0;  // first-order Gauss-Markov bias: stationary sigma, rad/s
+  double gauss_markov_tau_s = 0.0;        // and its correlation time, s
+  bool any() const {
+    return quantization_rad > 0 || bias_instability_rad_s > 0 || gauss_markov_sigma_rad_s > 0;
+  }
+};
+
+// How a model was obtained (written into the model file's "fit" block). Filled by the calib layer.
+struct ModelFitInfo {
+  std::string method;                      // "paper" | "joint" | "" (not fitted)
+  std::string estimator;                   // "overlapping" | "nonoverlapping"
+  std::vector<double> scales_m;            // cluster sizes used
+  int iterations = 0;
+  std::string termination;
+  double cost = 0.0;
+  double chi2_per_dof = 0.0;
+  // Standard errors by parameter name, e.g. "R_rad2_per_s[0][0]", "Q_rad2_per_s3[1][2]".
+  std::map<std::string, double> stderr_by_param;
+  // Free-form findings for the user (identifiability, PSD flags, ...).
+  std::vector<std::string> notes;
+  bool empty() const { return method.empty(); }
+};
+
+class ArrayNoiseModel {
+ public:
+  ArrayNoiseModel() = default;
+
+  // Validates: T finite > 0; R, Q square g x g, finite, symmetric (relative 1e-9), PSD (smallest
+  // eigenvalue >= -1e-12 * largest); names size g (empty: g0..g{g-1}). Small asymmetries are symmetrized.
+  static StatusOr<ArrayNoiseModel> Create(double sample_period_s, const Eigen::MatrixXd& R_rad2_per_s,
+                                          const Eigen::MatrixXd& Q_rad2_per_s3,
+                                          std::vector<std::string> gyro_names = {});
+  // The same checks except positive semidefiniteness (the paper's Algorithm 2 can return an
+  // indefinite Q; it is kept as it is and flagged). is_psd() tells which.
+  static StatusOr<ArrayNoiseModel> CreateUnchecked(double sample_period_s, const Eigen::MatrixXd& R_rad2_per_s,
+                                                   const Eigen::MatrixXd& Q_rad2_per_s3,
+                                                   std::vector<std::string> gyro_names = {});
+  // From per-sample variances R_d = R/T and Q_d = Q T.
+  static StatusOr<ArrayNoiseModel> FromPerSample(double sample_period_s, const Eigen::MatrixXd& R_d,
+                                                 const Eigen::MatrixXd& Q_d, std::vector<std::string> gyro_names = {});
+
+  int num_gyros() const { return static_cast<int>(R_.rows()); }
+  double sample_period_s() const { return sample_period_s_; }
+  const std::vector<std::string>& gyro_names() const { return names_; }
+  const Eigen::MatrixXd& R_rad2_per_s() const { return R_; }
+  const Eigen::MatrixXd& Q_rad2_per_s3() const { return Q_; }
+  Eigen::MatrixXd R_per_sample() const { return R_ / sample_period_s_; }   // (rad/s)^2
+  Eigen::MatrixXd Q_per_sample() const { return Q_ * sample_period_s_; }   // (rad/s)^2
+  bool is_psd() const { return is_psd_; }
+
+  const std::vector<ExtraNoiseTerms>& extra_terms() const { return terms_; }  // empty or size g
+  void set_extra_terms(std::vector<ExtraNoiseTerms> terms) { terms_ = std::move(terms); }
+  const ModelFitInfo& fit_info() const { return fit_; }
+  void set_fit_info(ModelFitInfo fit) { fit_ = std::move(fit); }
+
+  // Paper bounds: 1/(1' Q^-1 1) (the OLC drift, rad^2/s^3) and 1/(1' R^-1 1) (the ARW bound, rad^2/s).
+  // kFailedPrecondition when the matrix is singular or 1'M^-1 1 <= 0.
+  StatusOr<double> DriftBound() const;
+  StatusOr<double> ArwBound() const;
+
+  // The sub-model of the given gyro indices (in that order).
+  StatusOr<ArrayNoiseModel> Subset(const std::vector<int>& indices) const;
+
+ private:
+  static StatusOr<ArrayNoiseModel> Make(double T, const Eigen::MatrixXd& R, const Eigen::MatrixXd& Q,
+                                        std::vector<std::string> names, bool require_psd);
+  double sample_period_s_ = 0.0;
+  Eigen::MatrixXd R_, Q_;
+  std::vector<std::string> names_;
+  bool is_psd_ = true;
+  std::vector<ExtraNoiseTerms> terms_;
+  ModelFitInfo fit_;
+};
+
+// 1/(1' M^-1 1) for a symmetric M, solved with LDLT. kFailedPrecondition if singular or non-positive.
+StatusOr<double> InverseOnesQuadratic(const Eigen::MatrixXd& M);
+
+// The 6-gyro reference array of MATH.md §8 (T = 1 s, R diagonal, full Q), names g0..g5.
+ArrayNoiseModel ReferenceSixGyroModel();
+
+}  // namespace vgyro
+
+#endif  // VGYRO_MODELS_ARRAY_NOISE_MODEL_H_

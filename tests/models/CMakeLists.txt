@@ -1,0 +1,3 @@
+vgyro_add_test(models_test SOURCES
+  array_noise_model_test.cc
+  LIBS vgyro::models)
