@@ -1,12 +1,24 @@
 find_package(CLI11 REQUIRED)
+# Plots (tools layer only): PLplot, Debian libplplot-dev + plplot-driver-cairo (PNG); its svg driver is built in.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
+
+# Everything but main.cc goes into an internal static library, so that tests/tools can link the
+# report, plot, export and comparison code directly as well as run the `vgyro` executable.
 file(GLOB _vgyro_tool_src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-add_executable(vgyro ${_vgyro_tool_src})
-vgyro_target_defaults(vgyro)
-target_include_directories(vgyro PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(vgyro PRIVATE vgyro::core vgyro::models CLI11::CLI11 nlohmann_json::nlohmann_json)
+list(REMOVE_ITEM _vgyro_tool_src ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
+add_library(vgyro_tools STATIC ${_vgyro_tool_src})
+vgyro_target_defaults(vgyro_tools)
+target_include_directories(vgyro_tools PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(vgyro_tools PUBLIC vgyro::core vgyro::models CLI11::CLI11 nlohmann_json::nlohmann_json
+                      PkgConfig::PLPLOT)
 foreach(_l filters calib)
   if(TARGET vgyro_${_l})
-    target_link_libraries(vgyro PRIVATE vgyro::${_l})
+    target_link_libraries(vgyro_tools PUBLIC vgyro::${_l})
   endif()
 endforeach()
+
+add_executable(vgyro main.cc)
+vgyro_target_defaults(vgyro)
+target_link_libraries(vgyro PRIVATE vgyro_tools)
 install(TARGETS vgyro RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
