@@ -33,6 +33,7 @@ struct AllanCovarianceSet {
   std::vector<std::int64_t> m;             // cluster sizes, increasing
   std::vector<Eigen::MatrixXd> ac;         // AC(m_k), g x g, (rad/s)^2
   std::vector<std::int64_t> count;         // terms: M - 1 (non-overlapping) or N - 2m + 1 (overlapping)
+  bool diagonal_only = false;              // only the Allan variances (diagonals) were computed; off-diagonals 0
 
   int num_gyros() const { return ac.empty() ? 0 : static_cast<int>(ac.front().rows()); }
   size_t num_scales() const { return m.size(); }
