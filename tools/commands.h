@@ -17,6 +17,8 @@ inline constexpr int kExitUnsupported = 4;
 // Maps a Status to the exit codes of INTERFACES.md and prints it to stderr.
 int ReportError(const Status& status);
 
+void RegisterSimulate(CLI::App& app, int* result);
+
 
 }  // namespace vgyro::tools
 

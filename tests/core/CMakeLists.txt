@@ -1,3 +1,4 @@
 vgyro_add_test(core_test SOURCES
   status_units_test.cc
-  LIBS vgyro::core)
+  record_io_test.cc
+  LIBS vgyro::core ZLIB::ZLIB GTest::gmock)

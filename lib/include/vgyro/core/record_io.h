@@ -7,8 +7,17 @@
 // JSON sidecar `<file>.json` holding `sample_period_s` and `gyros`.
 // Either may be gzip-compressed (`.gz`, detected from the magic bytes). Path "-" is stdin/stdout.
 //
-// Errors name the place: "FILE:LINE: what is wrong" (kInvalidArgument for bad cells, wrong column
-// counts, non-finite values, non-monotonic or duplicate time stamps; kOutOfRange for an empty file).
+// Errors name the place: "FILE:LINE: what is wrong", with the column where one is at fault:
+//   kInvalidArgument  non-numeric or empty cell, wrong column count, non-finite value (NaN, inf),
+//                     time not increasing or duplicated, header problems, missing sidecar keys,
+//                     --sample-rate disagreeing with the time column by more than 1 %
+//   kOutOfRange       empty file, header only, or too few rows to find the sample period
+//   kNotFound         missing file or sidecar, unknown --columns name
+//   kDataLoss         binary size not a multiple of 8 g bytes, truncated or corrupt gzip data
+// Units: gyro values are multiplied by RateUnitToRadPerS(rate_unit) (rate input, giving rad/s; angle
+// input is scaled by the same factor, so deg/s gives deg -> rad). timestamp_ns is integer nanoseconds.
+// Sample period: ReadOptions::sample_rate_hz if set (checked against the time column when there is
+// one), else the sidecar, else the median step of the first (up to 1024) time steps.
 // Time gaps and rate jitter are not errors: they are counted in TimingReport, which the caller
 // must show to the user.
 //
@@ -60,6 +69,10 @@ struct TimingReport {
   double min_dt_s = 0.0, max_dt_s = 0.0;   // range of time steps (0 when there is no time column)
   double jitter_rms_s = 0.0;               // RMS deviation of the time steps from T
   bool has_time_column = false;
+  double median_dt_s = 0.0;                // median of the first time steps (0 without a time column)
+  // |median_dt - T| / T when ReadOptions::sample_rate_hz was given as well as a time column (<= 1 %).
+  double rate_mismatch_rel = 0.0;
+  bool compressed = false;                 // the input was gzip data
   // One line for the user, e.g. "12000 epochs, 2 gaps (largest 0.5 s, first at line 301), jitter 1e-5 s rms".
   std::string Summary() const;
 };
@@ -96,7 +109,8 @@ struct WriteOptions {
   RecordFormat format = RecordFormat::kAuto;  // kAuto: binary for .bin / .bin.gz, CSV otherwise
   bool gzip = false;                          // also implied by a ".gz" suffix
   bool time_column = true;                    // CSV: write t_s first
-  int precision = 17;                         // CSV significant digits
+  int precision = 17;                         // CSV significant digits (>= 17: shortest exact round trip)
+  int gzip_level = 1;                         // 1 (fast) .. 9 (small)
 };
 
 // Streaming writer (e.g. for `vgyro simulate` of records larger than memory).
@@ -107,11 +121,19 @@ class RecordWriter {
   virtual ~RecordWriter() = default;
   // chunk: g x n epochs; times are k * T counted from the first epoch written.
   virtual Status Append(const Eigen::Ref<const Eigen::MatrixXd>& chunk) = 0;
+  // As Append, with explicit epoch times (size n, s) for the CSV t_s column; binary ignores them.
+  virtual Status AppendWithTimes(const Eigen::Ref<const Eigen::MatrixXd>& chunk,
+                                 const Eigen::Ref<const Eigen::VectorXd>& time_s) = 0;
+  virtual std::int64_t epochs_written() const = 0;
   // Flushes and writes the sidecar (binary). Must be called; the destructor does not report errors.
   virtual Status Close() = 0;
 };
 
+// Writes record.time_s as the t_s column when present (CSV), else k * T.
 Status WriteRecord(const GyroRecord& record, const std::string& path, const WriteOptions& options);
+
+// The sidecar name of a binary record: path + ".json".
+std::string SidecarPath(const std::string& path);
 
 }  // namespace vgyro
 
