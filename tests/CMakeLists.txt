@@ -20,6 +20,8 @@ foreach(_dir core models filters calib tools)
     add_subdirectory(${_dir})
   endif()
 endforeach()
+# Package, downstream, fuzz checks (issue 7).
+include(VgyroPackageTests)
 if(VGYRO_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
