@@ -1,4 +1,7 @@
 # Per-target settings: no global flags.
+# VGYRO_BUILD_FUZZERS (clang only, with VGYRO_SANITIZE): every vgyro target gets libFuzzer's coverage
+# instrumentation, so the fuzzers in tests/fuzz/ see the branches of the library code.
+option(VGYRO_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
 function(vgyro_target_defaults target)
   target_compile_features(${target} PUBLIC cxx_std_17)
   set_target_properties(${target} PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
@@ -6,6 +9,9 @@ function(vgyro_target_defaults target)
   if(VGYRO_SANITIZE)
     target_compile_options(${target} PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+  endif()
+  if(VGYRO_BUILD_FUZZERS)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
   endif()
 endfunction()
 

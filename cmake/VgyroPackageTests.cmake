@@ -10,7 +10,6 @@ add_test(NAME downstream_package
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/downstream/check_downstream.sh ${_vgyro_downstream_args})
 set_tests_properties(downstream_package PROPERTIES LABELS "package" TIMEOUT 900)
 
-option(VGYRO_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
 if(VGYRO_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "VGYRO_BUILD_FUZZERS needs clang (libFuzzer); CMAKE_CXX_COMPILER is ${CMAKE_CXX_COMPILER_ID}")
