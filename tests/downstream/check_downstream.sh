@@ -65,7 +65,9 @@ cmake --build "$lean" -j 2 >"$tmp/lean-build.log" 2>&1 || { cat "$tmp/lean-build
 link_line "$lean" nav_fuse >"$tmp/lean-link.txt"
 grep -q 'libvgyro_' "$tmp/lean-link.txt" || { cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line does not name any vgyro library (cannot check it)"; }
 if grep -qi ceres "$tmp/lean-link.txt"; then cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line mentions Ceres"; fi
-if ldd "$lean/nav_fuse" | grep -qi -e ceres -e glog -e gflags; then ldd "$lean/nav_fuse" >&2; fail "nav_fuse loads Ceres (ldd)"; fi
+ldd "$lean/nav_fuse" >"$tmp/lean-ldd.txt" || fail "ldd nav_fuse"
+grep -q 'libc\.so' "$tmp/lean-ldd.txt" || { cat "$tmp/lean-ldd.txt" >&2; fail "ldd output unreadable"; }
+if grep -qi -e ceres -e glog -e gflags "$tmp/lean-ldd.txt"; then cat "$tmp/lean-ldd.txt" >&2; fail "nav_fuse loads Ceres (ldd)"; fi
 nm -C "$lean/nav_fuse" >"$tmp/lean-nm.txt" || fail "nm nav_fuse"
 grep -q 'vgyro::' "$tmp/lean-nm.txt" || fail "nm shows no vgyro symbol in nav_fuse (cannot check it)"
 if grep -qi 'ceres' "$tmp/lean-nm.txt"; then grep -i ceres "$tmp/lean-nm.txt" | head >&2; fail "nav_fuse has Ceres symbols"; fi
