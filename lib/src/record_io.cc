@@ -25,7 +25,7 @@
 namespace vgyro {
 namespace {
 
-constexpr size_t kReadBufferBytes = size_t{1} << 22;  // 4 MiB
+constexpr size_t kReadBufferBytes = size_t{1} << 16;  // 64 KiB; grows for longer lines
 constexpr size_t kWriteBufferBytes = size_t{1} << 20;
 constexpr Eigen::Index kProbeRows = 1025;             // rows read at Open to find the sample period
 constexpr double kMaxRateMismatch = 0.01;             // --sample-rate vs time column
@@ -687,7 +687,7 @@ StatusOr<Sidecar> ReadSidecar(const std::string& sidecar_path) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(ss.str());
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number overflow
     return InvalidArgumentError(sidecar_path + ": not valid JSON (" + e.what() + ")");
   }
   if (!j.is_object()) return InvalidArgumentError(sidecar_path + ": must be a JSON object");

@@ -54,7 +54,7 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
     return InvalidArgumentError(source + ": not valid JSON (" + e.what() + ")");
   }
   try {

@@ -1,0 +1,20 @@
+# libFuzzer targets (VGYRO_BUILD_FUZZERS, clang; preset `fuzz`), run by run_fuzzers.sh.
+# The library targets carry -fsanitize=fuzzer-no-link (VgyroHelpers.cmake); only these link libFuzzer's main.
+add_custom_target(vgyro_fuzzers)
+function(vgyro_add_fuzzer name)
+  cmake_parse_arguments(A "" "" "LIBS" ${ARGN})
+  add_executable(${name} ${name}.cc)
+  vgyro_target_defaults(${name})
+  target_link_libraries(${name} PRIVATE ${A_LIBS})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  add_dependencies(vgyro_fuzzers ${name})
+endfunction()
+vgyro_add_fuzzer(fuzz_csv_reader LIBS vgyro::core)
+vgyro_add_fuzzer(fuzz_binary_reader LIBS vgyro::core)
+vgyro_add_fuzzer(fuzz_model_json LIBS vgyro::models)
+
+add_executable(make_seed_corpus make_seed_corpus.cc)
+vgyro_target_defaults(make_seed_corpus)
+target_link_libraries(make_seed_corpus PRIVATE vgyro::models vgyro::core ZLIB::ZLIB)
+add_dependencies(vgyro_fuzzers make_seed_corpus)
