@@ -1,0 +1,119 @@
+// vgyro/filters/kalman_fuser.h: the Kalman-filter virtual gyro (Bayard-Ploen, MATH.md §7).
+//
+// State x = [w; b_1..b_g], x_{k+1} = x_k + u_k, u_k ~ N(0, blkdiag(q_w dt, Q dt)) (dt = time step, s),
+// measurement y_k = [1 I] x_k + v_k, v_k ~ N(0, R/T). Output: the estimate of w and its posterior variance.
+// Time-varying mode: Joseph-form update, P symmetrized, the innovation covariance factored with LLT
+// (never inverted); NaN gyros drop their measurement rows. Steady-state mode: the gain of the
+// converged filter, precomputed per set of available gyros (kept in a small cache).
+//
+// Steady state (derivation in docs/fusion.md). The common mode (w up, every b down) is unobservable, so
+// the covariance of x grows without bound, but z = w 1 + b (what the gyros see) is fully observable:
+// with Qz = q_w T 11' + Q T, R_d = R/T = L L' and Qz_w = L^-1 Qz L^-T = U diag(q) U', the prior
+// covariance of z is L U diag(x) U' L' with x = (q + sqrt(q^2 + 4 q))/2 (closed form of the DARE
+// with F = H = I), the z gain K_z = L U diag(x/(1+x)) U' L^-1, and the gain of the full state is
+// K = Lambda K_z, Lambda = Cov(u, Hu) Var(Hu)^-1 = [q_w T 1'; Q T] Qz^-1. Row 0 of Lambda is
+// gamma' = q_w T 1'Qz^-1, the weighting of the array at low frequency (sum gamma = q_w s/(1 + q_w s)).
+// Predicted noise of the output as a virtual gyro:
+//   rrw = (1/q_w + 1'Q^-1 1)^-1 = q_w (1 - sum gamma)   (the random walk of the error of w; -> OLC's
+//         1/(1'Q^-1 1) as q_w grows; on static data the part due to the gyros alone is gamma'Q gamma)
+//   arw = T * |G(-1) L|^2, G(z) the steady-state transfer from y to w_hat, evaluated at the Nyquist
+//         frequency: the level of the output's response to the white noise there, where the filter
+//         weights the array like R^-1 (-> the bound 1/(1'R^-1 1) when q_w T >> 1/(1'R_d^-1 1)). For a
+//         small q_w the filter also smooths the rate, and this level falls below what an Allan fit of
+//         a slowly varying output sees; use the lag table in docs/fusion.md for that regime.
+//
+// Example:
+//   vgyro::FuserOptions opt;
+//   opt.kind = vgyro::FuserKind::kKalman;         // q_w default: 1e4 min R_ii / T^2
+//   auto kf = vgyro::KalmanFuser::Create(opt, model);
+//   auto r = (*kf)->Update(t_s, y);               // r->rate_rad_s, r->variance_rad2_per_s2 (= P_ww)
+#ifndef VGYRO_FILTERS_KALMAN_FUSER_H_
+#define VGYRO_FILTERS_KALMAN_FUSER_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "vgyro/filters/fuser.h"
+
+namespace vgyro {
+
+// The default q_w: kDefaultKalmanQwFactor * min_i R_ii / T^2, rad^2/s^3.
+double DefaultKalmanQw(const ArrayNoiseModel& model);
+
+// The converged filter when exactly `gyros` (ascending indices) are measured.
+struct KalmanSteadyState {
+  std::vector<int> gyros;                 // measured gyros
+  Eigen::MatrixXd gain;                   // (g+1) x s: x += gain * (y_S - H_S x)
+  Eigen::VectorXd dc_weights;             // gamma (size s): low-frequency weighting of the output
+  Eigen::RowVectorXd nyquist_weights;     // G(-1) (size s): weighting at the Nyquist frequency
+  Eigen::MatrixXd z_covariance;           // posterior covariance of z_S = w 1 + b_S, (rad/s)^2
+  double stationary_variance_rad2_per_s2 = 0.0;  // gamma' P_z gamma: the bounded part of Var(w_hat - w)
+  double static_drift_psd_rad2_per_s3 = 0.0;     // gamma' Q_SS gamma (drift of the output on static data)
+  PredictedNoise noise;                   // arw (Nyquist) and rrw, see above
+};
+
+// kFailedPrecondition when R_SS is not positive definite or Qz is singular.
+StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model, double q_w_rad2_per_s3,
+                                                   const std::vector<int>& gyros);
+
+class KalmanFuser final : public Fuser {
+ public:
+  static StatusOr<std::unique_ptr<KalmanFuser>> Create(const FuserOptions& options, const ArrayNoiseModel& model);
+
+  double q_w_rad2_per_s3() const { return q_w_; }
+  bool steady_state() const { return options_.kalman_steady_state; }
+  // [w_hat; b_hat] (rad/s) after the last epoch.
+  const Eigen::VectorXd& state() const { return x_; }
+  // Posterior covariance of the state after the last epoch (time-varying mode; (rad/s)^2).
+  const Eigen::MatrixXd& covariance() const { return P_; }
+  // Gain (g+1) x s of the last time-varying update (s = gyros used then).
+  Eigen::MatrixXd LastGain() const;
+  // The steady state with every gyro measured.
+  const KalmanSteadyState& full_steady_state() const { return full_ss_; }
+  std::string Describe() const override;
+
+ private:
+  KalmanFuser(const FuserOptions& options, const ArrayNoiseModel& model) : Fuser(options, model) {}
+  Status Init();
+  // First epoch, or every epoch in time-varying mode.
+  FuseResult TimeVaryingUpdate(double dt_s, const double* rates, std::uint64_t mask);
+  FuseResult SteadyStateUpdate(double dt_s, const double* rates, std::uint64_t mask);
+  const KalmanSteadyState* LookupSteadyState(std::uint64_t mask);
+
+  FuseResult DoUpdate(double t_s, const double* rates, std::uint64_t mask) override;
+  void DoReset() override;
+  StatusOr<PredictedNoise> DoPredictedForSubset(std::uint64_t mask) override;
+
+  double q_w_ = 0.0;
+  int g_ = 0;
+  Eigen::MatrixXd R_d_;        // R / T
+  Eigen::VectorXd q_diag_;     // unused placeholder for diagonal fast paths
+  bool r_diagonal_ = false;
+  Eigen::VectorXd r_sqrt_diag_;  // sqrt(R_d,ii) when R is diagonal
+  Eigen::MatrixXd P0_;
+  KalmanSteadyState full_ss_;
+  std::unordered_map<std::uint64_t, KalmanSteadyState> ss_cache_;
+  std::unordered_map<std::uint64_t, bool> ss_failed_;
+
+  // Filter state.
+  bool started_ = false;
+  double last_t_s_ = 0.0;
+  Eigen::VectorXd x_;
+  Eigen::MatrixXd P_;
+  double rw_variance_ = 0.0;   // steady-state mode: accumulated random-walk variance of the error of w
+  int last_used_ = 0;
+
+  // Per-epoch workspace (allocated once).
+  std::vector<int> idx_;
+  Eigen::VectorXd r_;
+  Eigen::MatrixXd M_, Kt_, S_, B_, C_, W_;
+};
+
+}  // namespace vgyro
+
+#endif  // VGYRO_FILTERS_KALMAN_FUSER_H_
