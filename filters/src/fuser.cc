@@ -117,7 +117,9 @@ StatusOr<FuseResult> Fuser::Update(double t_s, const Eigen::Ref<const Eigen::Vec
       return InvalidArgumentError(os.str());
     }
   }
-  const FuseResult r = DoUpdate(t_s, rates_rad_s.data(), FiniteMask(rates_rad_s.data(), g));
+  const std::uint64_t mask = FiniteMask(rates_rad_s.data(), g);
+  const FuseResult r = DoUpdate(t_s, rates_rad_s.data(), mask);
+  if (mask == 0) ++epochs_without_gyros_;
   has_last_t_ = true;
   last_t_s_ = t_s;
   ++epochs_;
@@ -173,6 +175,7 @@ Status Fuser::UpdateBatch(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Ei
   out->Resize(rates.cols());
   if (rates.cols() == 0) return OkStatus();
   DoUpdateBatch(time, rates, all_finite, out);
+  if (!all_finite) CountEmptyEpochs(*out);
   has_last_t_ = true;
   last_t_s_ = t_s(t_s.size() - 1);
   epochs_ += rates.cols();
@@ -188,6 +191,7 @@ Status Fuser::UpdateBatch(double t0_s, const Eigen::Ref<const Eigen::MatrixXd>& 
   out->Resize(rates.cols());
   if (rates.cols() == 0) return OkStatus();
   DoUpdateBatch(time, rates, all_finite, out);
+  if (!all_finite) CountEmptyEpochs(*out);
   has_last_t_ = true;
   last_t_s_ = time.At(rates.cols() - 1);
   epochs_ += rates.cols();
@@ -208,8 +212,15 @@ void Fuser::DoUpdateBatch(const TimeAxis& time, const Eigen::Ref<const Eigen::Ma
   }
 }
 
+void Fuser::CountEmptyEpochs(const FuseBatch& out) {
+  for (FuseStatus s : out.status) {
+    if (s == FuseStatus::kNoGyros) ++epochs_without_gyros_;
+  }
+}
+
 void Fuser::Reset() {
   has_last_t_ = false;
+  epochs_without_gyros_ = 0;
   last_t_s_ = 0.0;
   epochs_ = 0;
   DoReset();

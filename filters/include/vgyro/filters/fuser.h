@@ -159,6 +159,8 @@ class Fuser {
   const ArrayNoiseModel& model() const { return model_; }
   // Epochs processed since construction or Reset().
   std::int64_t epochs() const { return epochs_; }
+  // Of those, epochs where every gyro was missing (output NaN, status kNoGyros).
+  std::int64_t epochs_without_gyros() const { return epochs_without_gyros_; }
 
  protected:
   Fuser(const FuserOptions& options, const ArrayNoiseModel& model);
@@ -189,12 +191,14 @@ class Fuser {
   virtual StatusOr<PredictedNoise> DoPredictedForSubset(std::uint64_t mask) = 0;
 
   Status ValidateTime(double t_s, double previous_t_s, bool has_previous, Eigen::Index epoch) const;
+  void CountEmptyEpochs(const FuseBatch& out);
   Status BatchPrologue(const TimeAxis& time, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out,
                        bool* all_finite) const;
 
   bool has_last_t_ = false;
   double last_t_s_ = 0.0;
   std::int64_t epochs_ = 0;
+  std::int64_t epochs_without_gyros_ = 0;
 };
 
 // Builds the fuser of options.kind for the model. kInvalidArgument for bad options or g > 64;
