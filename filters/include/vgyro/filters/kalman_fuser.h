@@ -4,7 +4,10 @@
 // measurement y_k = [1 I] x_k + v_k, v_k ~ N(0, R/T). Output: the estimate of w and its posterior variance.
 // Time-varying mode: Joseph-form update, P symmetrized, the innovation covariance factored with LLT
 // (never inverted); NaN gyros drop their measurement rows. Steady-state mode: the gain of the
-// converged filter, precomputed per set of available gyros (kept in a small cache).
+// converged filter, precomputed per set of available gyros (kept in a small cache). The steady-state
+// mode starts time-varying and switches to the constant gain once the time-varying gain has converged
+// (KalmanSteadyState::convergence_epochs): the common mode is unobservable, so an offset picked up
+// with a wrong gain during the start-up transient would never decay.
 //
 // Steady state (derivation in docs/fusion.md). The common mode (w up, every b down) is unobservable, so
 // the covariance of x grows without bound, but z = w 1 + b (what the gyros see) is fully observable:
@@ -36,6 +39,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "vgyro/filters/fuser.h"
@@ -55,7 +59,13 @@ struct KalmanSteadyState {
   double stationary_variance_rad2_per_s2 = 0.0;  // gamma' P_z gamma: the bounded part of Var(w_hat - w)
   double static_drift_psd_rad2_per_s3 = 0.0;     // gamma' Q_SS gamma (drift of the output on static data)
   PredictedNoise noise;                   // arw (Nyquist) and rrw, see above
+  // Epochs the time-varying filter needs from a first epoch until its gain equals `gain` (relative
+  // error about e^-20; capped at kMaxKalmanWarmupEpochs when a direction of Q has no drift).
+  std::int64_t convergence_epochs = 0;
 };
+
+// Steady-state mode runs the time-varying filter for the first convergence_epochs epochs (at most this).
+inline constexpr std::int64_t kMaxKalmanWarmupEpochs = std::int64_t{1} << 20;
 
 // kFailedPrecondition when R_SS is not positive definite or Qz is singular.
 StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model, double q_w_rad2_per_s3,
@@ -67,6 +77,8 @@ class KalmanFuser final : public Fuser {
 
   double q_w_rad2_per_s3() const { return q_w_; }
   bool steady_state() const { return options_.kalman_steady_state; }
+  // Steady-state mode: true once the warm-up is over and the constant gain is in use.
+  bool using_steady_gain() const { return switched_; }
   // [w_hat; b_hat] (rad/s) after the last epoch.
   const Eigen::VectorXd& state() const { return x_; }
   // Posterior covariance of the state after the last epoch (time-varying mode; (rad/s)^2).
@@ -92,9 +104,6 @@ class KalmanFuser final : public Fuser {
   double q_w_ = 0.0;
   int g_ = 0;
   Eigen::MatrixXd R_d_;        // R / T
-  Eigen::VectorXd q_diag_;     // unused placeholder for diagonal fast paths
-  bool r_diagonal_ = false;
-  Eigen::VectorXd r_sqrt_diag_;  // sqrt(R_d,ii) when R is diagonal
   Eigen::MatrixXd P0_;
   KalmanSteadyState full_ss_;
   std::unordered_map<std::uint64_t, KalmanSteadyState> ss_cache_;
@@ -105,6 +114,8 @@ class KalmanFuser final : public Fuser {
   double last_t_s_ = 0.0;
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
+  bool switched_ = false;      // steady-state mode: warm-up done, the constant gain is in use
+  std::int64_t tv_epochs_ = 0; // steady-state mode: time-varying epochs so far
   double rw_variance_ = 0.0;   // steady-state mode: accumulated random-walk variance of the error of w
   int last_used_ = 0;
 
@@ -112,6 +123,7 @@ class KalmanFuser final : public Fuser {
   std::vector<int> idx_;
   Eigen::VectorXd r_;
   Eigen::MatrixXd M_, Kt_, S_, B_, C_, W_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 
 }  // namespace vgyro

@@ -1,0 +1,165 @@
+// Kalman-filter virtual gyro (MATH.md §7): the closed-form steady state against the time-varying
+// filter's own Riccati recursion, the predicted drift against the derived (1/q_w + 1'Q^-1 1)^-1,
+// missing measurement rows, and validation.
+#include "vgyro/filters/kalman_fuser.h"
+
+#include <cmath>
+#include <iostream>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+#include "vgyro/models/array_noise_model.h"
+
+namespace vgyro {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// A small array whose filter converges in a few hundred epochs (Q_d / R_d ~ 1e-2), with full R and Q.
+ArrayNoiseModel FastModel() {
+  Eigen::MatrixXd R_d(3, 3), Q_d(3, 3);
+  R_d << 1.0, 0.2, 0.0,
+         0.2, 2.0, 0.3,
+         0.0, 0.3, 0.5;
+  Q_d << 0.02, 0.005, -0.004,
+         0.005, 0.01, 0.002,
+         -0.004, 0.002, 0.03;
+  auto m = ArrayNoiseModel::FromPerSample(0.01, R_d, Q_d);
+  EXPECT_TRUE(m.ok()) << m.status().ToString();
+  return *m;
+}
+
+std::unique_ptr<KalmanFuser> MakeKf(const ArrayNoiseModel& model, double q_w, bool steady) {
+  FuserOptions opt;
+  opt.kind = FuserKind::kKalman;
+  opt.kalman_q_w_rad2_per_s3 = q_w;
+  opt.kalman_steady_state = steady;
+  auto f = KalmanFuser::Create(opt, model);
+  EXPECT_TRUE(f.ok()) << f.status().ToString();
+  return f.ok() ? std::move(*f) : nullptr;
+}
+
+// The gain of the time-varying filter (Joseph form, data independent) converges to the closed form.
+TEST(KalmanFuserTest, TimeVaryingGainConvergesToClosedForm) {
+  const ArrayNoiseModel model = FastModel();
+  for (double q_w : {0.1, 10.0, 1e4}) {
+    auto kf = MakeKf(model, q_w, false);
+    ASSERT_NE(kf, nullptr);
+    const double T = model.sample_period_s();
+    for (int k = 0; k < 5000; ++k) ASSERT_TRUE(kf->Update(k * T, Eigen::VectorXd::Zero(3)).ok());
+    EXPECT_EIGEN_NEAR(kf->LastGain(), kf->full_steady_state().gain, 1e-6, 1e-9) << "q_w = " << q_w;
+    // Posterior covariance of z = H x against the closed form.
+    Eigen::MatrixXd H(3, 4);
+    H << Eigen::VectorXd::Ones(3), Eigen::MatrixXd::Identity(3, 3);
+    EXPECT_EIGEN_NEAR(H * kf->covariance() * H.transpose(), kf->full_steady_state().z_covariance, 1e-6, 1e-12);
+  }
+}
+
+// MATH.md §7 (derived): the error of w is a random walk of PSD (1/q_w + 1'Q^-1 1)^-1 -> OLC's drift.
+TEST(KalmanFuserTest, PredictedDriftMatchesDerivedFormula) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  const double olc = *model.DriftBound();
+  for (double q_w : {1e-15, 1e-13, 1e-10, 1e-3}) {
+    auto kf = MakeKf(model, q_w, false);
+    ASSERT_NE(kf, nullptr);
+    const double expect = 1.0 / (1.0 / q_w + 1.0 / olc);
+    EXPECT_NEAR(kf->Predicted().rrw_psd_rad2_per_s3, expect, 1e-8 * expect) << q_w;
+    // dc weights are proportional to OLC's (sum q_w s / (1 + q_w s)).
+    const double sum = q_w / olc / (1.0 + q_w / olc);
+    EXPECT_NEAR(kf->full_steady_state().dc_weights.sum(), sum, 1e-9);
+  }
+  // Large q_w: the Nyquist-level ARW tends to the bound 1/(1'R^-1 1).
+  auto kf = MakeKf(model, 0.0, false);
+  const double bound = *model.ArwBound();
+  EXPECT_NEAR(kf->Predicted().arw_psd_rad2_per_s, bound, 1e-3 * bound);
+  EXPECT_NEAR(kf->q_w_rad2_per_s3(), DefaultKalmanQw(model), 0.0);
+}
+
+// Dropping rows: with gyro 1 missing the update equals a filter built on the remaining rows.
+TEST(KalmanFuserTest, MissingGyroDropsRow) {
+  const ArrayNoiseModel model = FastModel();
+  for (bool steady : {false, true}) {
+    auto kf = MakeKf(model, 1.0, steady);
+    Eigen::VectorXd y(3);
+    y << 0.1, kNaN, -0.05;
+    auto r0 = kf->Update(0.0, y);
+    ASSERT_TRUE(r0.ok());
+    EXPECT_EQ(r0->gyros_used_mask, 0b101u);
+    EXPECT_EQ(r0->status, FuseStatus::kSubset);
+    EXPECT_TRUE(std::isfinite(r0->rate_rad_s));
+    y.setConstant(kNaN);
+    auto r1 = kf->Update(0.01, y);
+    ASSERT_TRUE(r1.ok());
+    EXPECT_EQ(r1->status, FuseStatus::kNoGyros);
+    EXPECT_TRUE(std::isnan(r1->rate_rad_s));
+    y << 0.1, 0.2, 0.3;
+    auto r2 = kf->Update(0.02, y);
+    ASSERT_TRUE(r2.ok());
+    EXPECT_EQ(r2->status, FuseStatus::kAllGyros);
+    EXPECT_EQ(kf->epochs_without_gyros(), 1);
+  }
+}
+
+TEST(KalmanFuserTest, SteadyStateModeMatchesTimeVaryingAfterConvergence) {
+  const ArrayNoiseModel model = FastModel();
+  auto tv = MakeKf(model, 1.0, false);
+  auto ss = MakeKf(model, 1.0, true);
+  Eigen::VectorXd y(3);
+  double max_diff = 0.0;
+  for (int k = 0; k < 20000; ++k) {
+    y << std::sin(0.001 * k), std::cos(0.002 * k), 0.01 * std::sin(0.3 * k);
+    auto a = tv->Update(k * 0.01, y);
+    auto b = ss->Update(k * 0.01, y);
+    ASSERT_TRUE(a.ok() && b.ok());
+    if (k > 15000) max_diff = std::max(max_diff, std::abs(a->rate_rad_s - b->rate_rad_s));
+  }
+  // Same input, same converged gain: the outputs differ only by the (decaying) transient.
+  EXPECT_LT(max_diff, 1e-6);
+}
+
+TEST(KalmanFuserTest, RejectsUnsuitableModels) {
+  Eigen::MatrixXd R = Eigen::MatrixXd::Identity(2, 2), Q(2, 2);
+  R(1, 1) = 0.0;
+  Q << 1.0, 0.0, 0.0, 1.0;
+  auto m = ArrayNoiseModel::Create(1.0, R, Q);
+  ASSERT_TRUE(m.ok());
+  FuserOptions opt;
+  opt.kind = FuserKind::kKalman;
+  opt.kalman_q_w_rad2_per_s3 = 1.0;
+  auto f = MakeFuser(opt, *m);
+  EXPECT_EQ(f.status().code(), StatusCode::kFailedPrecondition);
+  Q << 1.0, 2.0, 2.0, 1.0;   // indefinite
+  auto bad = ArrayNoiseModel::CreateUnchecked(1.0, Eigen::MatrixXd::Identity(2, 2), Q);
+  ASSERT_TRUE(bad.ok());
+  EXPECT_EQ(MakeFuser(opt, *bad).status().code(), StatusCode::kFailedPrecondition);
+}
+
+}  // namespace
+}  // namespace vgyro
+
+namespace vgyro {
+namespace {
+
+// The reference array at the default (large) q_w: the rank-one rate term dominates the process noise
+// by ~1e11, the hard case for the closed form. Its gain must still agree with the Riccati recursion.
+TEST(KalmanFuserTest, ClosedFormAccurateOnReferenceArray) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  auto kf = MakeKf(model, 0.0, false);
+  ASSERT_NE(kf, nullptr);
+  const KalmanSteadyState& ss = kf->full_steady_state();
+  ASSERT_GT(ss.convergence_epochs, 1000);
+  ASSERT_LT(ss.convergence_epochs, kMaxKalmanWarmupEpochs);
+  for (std::int64_t k = 0; k < ss.convergence_epochs; ++k) {
+    ASSERT_TRUE(kf->Update(static_cast<double>(k), Eigen::VectorXd::Zero(6)).ok());
+  }
+  const Eigen::MatrixXd K = kf->LastGain();
+  const double scale = ss.gain.cwiseAbs().maxCoeff();
+  std::cout << "convergence epochs " << ss.convergence_epochs << ", max |K_tv - K_ss| / max|K| = "
+            << (K - ss.gain).cwiseAbs().maxCoeff() / scale << "\n";
+  EXPECT_EIGEN_NEAR(K, ss.gain, 0.0, 1e-6 * scale);
+}
+
+}  // namespace
+}  // namespace vgyro
