@@ -1,0 +1,80 @@
+// vgyro/calib/calibrate.h: the calibration driver, record -> Allan covariances -> fit -> model.
+//
+//   record (g x N, rad/s or rad) --ComputeAllanCovariance--> AllanCovarianceSet (scales from `taus`)
+//     --FitPaper (method paper) or FitJoint (method joint, default)--> ArrayNoiseModel with its fit block.
+// R in rad^2/s = R_d T, Q in rad^2/s^3 = Q_d / T (MATH.md §1). Datasheet figures per gyro:
+// ARW [deg/sqrt(h)] = sqrt(R) 180/pi 60, RRW [deg/h/sqrt(h)] = sqrt(Q) 180/pi 3600^1.5, with standard
+// errors by the delta method (se(sqrt x) = se(x) / (2 sqrt x)).
+// The result keeps the set and the fits so that reports (plots, tables) can be made from it.
+//
+// Example:
+//   vgyro::CalibrationOptions opt;                    // joint fit, overlapping estimator, octave scales
+//   VGYRO_ASSIGN_OR_RETURN(vgyro::CalibrationResult cal, vgyro::CalibrateRecord(record, opt));
+//   VGYRO_RETURN_IF_ERROR(vgyro::SaveModel(cal.model, "array.json"));
+//   std::cout << vgyro::FormatCalibrationSummary(cal);
+#ifndef VGYRO_CALIB_CALIBRATE_H_
+#define VGYRO_CALIB_CALIBRATE_H_
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vgyro/calib/allan_types.h"
+#include "vgyro/calib/fit.h"
+#include "vgyro/calib/paper.h"
+#include "vgyro/core/gyro_record.h"
+#include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
+
+namespace vgyro {
+
+enum class CalibrationMethod { kPaper, kJoint };
+StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text);  // "paper" | "joint"
+const char* CalibrationMethodName(CalibrationMethod method);
+
+struct CalibrationOptions {
+  CalibrationMethod method = CalibrationMethod::kJoint;
+  // Unset: overlapping for the joint fit, non-overlapping (the paper's) for the paper mode.
+  std::optional<AllanEstimator> estimator;
+  std::string taus = "octave";     // scale spec for MakeScales ("octave", "decade", "K/decade", "m1,m2,...")
+  JointFitOptions joint;           // joint mode (full_r, extra_terms, ...)
+  PaperOptions paper;              // paper mode, and the joint fit's initialization
+  // When no gyro's rate random walk is identified the result is refused (kOutOfRange, exit 4).
+  bool require_identified_q = true;
+  Status Validate() const;
+};
+
+// Per-gyro figures in datasheet units, with standard errors (0 when unknown).
+struct GyroCalibration {
+  std::string name;
+  double arw_deg_per_sqrt_h = 0.0, arw_stderr_deg_per_sqrt_h = 0.0;
+  double rrw_deg_per_h_sqrt_h = 0.0, rrw_stderr_deg_per_h_sqrt_h = 0.0;
+  bool q_identified = true;
+  double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // 2 sigma bound when not identified
+};
+
+struct CalibrationResult {
+  ArrayNoiseModel model;                  // with its ModelFitInfo (and extra terms when fitted)
+  AllanCovarianceSet acov;                // the statistics the fit used
+  FitSummary summary;
+  PaperFitResult paper;                   // paper mode result (also the joint fit's start)
+  std::optional<JointFitResult> joint;    // joint mode only
+  std::vector<GyroCalibration> gyros;
+  // OLC drift 1/(1'Q^-1 1) [rad^2/s^3] and its standard error (0 when unknown: paper mode, singular Q).
+  bool olc_available = false;
+  double olc_drift_rad2_per_s3 = 0.0, olc_drift_stderr_rad2_per_s3 = 0.0;
+  Eigen::VectorXd olc_weights;
+  std::vector<std::string> notes;
+};
+
+// From a record (rate or angle). kOutOfRange when it is too short (the message says what is needed).
+StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options);
+// From precomputed statistics (the set's estimator is used, options.estimator and taus are ignored).
+StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, const CalibrationOptions& options);
+
+// A few lines for the user: per gyro ARW and RRW with standard errors, the OLC drift, the fit summary, notes.
+std::string FormatCalibrationSummary(const CalibrationResult& result);
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CALIB_CALIBRATE_H_

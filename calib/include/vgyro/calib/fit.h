@@ -1,0 +1,113 @@
+// vgyro/calib/fit.h: the joint fit of an array noise model to all Allan-covariance curves
+// (docs/calibration.md; MATH.md §2-3, §9).
+//
+// Model, per-sample units, every pair i <= j and scale m of the set:
+//   E[AC_ij(m)] = R_d,ij / m + Q_d,ij m / 3 + delta_ij (3 q_i^2 / (m T)^2 + 2 ln2/pi B_i^2)
+// (the last two only with extra_terms: quantization q_i [rad], bias instability B_i [rad/s]).
+// Q_d = s_Q L L' (L lower triangular: PSD by construction); R_d diagonal with R_d,ii = s_R exp(rho_i),
+// or full R_d = s_R L_R L_R' (full_r). s_R, s_Q normalize the parameters to the initial estimate.
+// Residuals are whitened with the exact covariance of all g(g+1)/2 x K estimates under the current
+// model (Isserlis/Wishart structure of MATH.md §3, across pairs and scales, cross term included).
+// The whitening is exact and cheap for any g: in the basis G with G R_d G' = I, G Q_d G' = diag(lambda)
+// the covariance of the transformed estimates G AC(m) G' is block diagonal, one K x K block per pair.
+// Iteratively reweighted: the covariance is recomputed at the new estimate until the model changes by
+// less than reweight_tolerance (relative) or max_reweightings is reached. Initialized from the paper's
+// Algorithms 1-2 projected onto the PSD cone (eigenvalues clipped to a floor).
+// Standard errors: ceres::Covariance on the parameters, propagated by the delta method to R_ij, Q_ij
+// and to the OLC drift 1/(1'Q^-1 1) (gradient c c', c the OLC weights).
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(vgyro::JointFitResult fit, vgyro::FitJoint(set, {}));
+//   std::cout << fit.summary.BriefReport() << "\n";
+//   Eigen::MatrixXd Q = fit.q_d / set.sample_period_s;   // rad^2/s^3
+#ifndef VGYRO_CALIB_FIT_H_
+#define VGYRO_CALIB_FIT_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "vgyro/calib/allan_types.h"
+#include "vgyro/calib/paper.h"
+#include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
+
+namespace vgyro {
+
+struct JointFitOptions {
+  bool full_r = false;             // full (Cholesky) white-noise matrix instead of a diagonal one
+  bool extra_terms = false;        // also fit quantization and bias instability per gyro
+  int max_reweightings = 20;       // outer iterations (covariance recomputed at each)
+  double reweight_tolerance = 1e-4;  // relative change of the model Allan covariances that stops them
+  int max_solver_iterations = 100;   // Ceres iterations per reweighting
+  // Initial Q: eigenvalues of the paper's Q clipped below at this fraction of its mean diagonal.
+  double psd_floor_fraction = 1e-3;
+  bool compute_standard_errors = true;
+  // A term is "supported" when its estimate exceeds this many standard errors.
+  double support_sigmas = 2.0;
+  PaperOptions paper;               // the initialization
+  Status Validate() const;
+};
+
+enum class FitTermination { kConverged, kMaxReweightings, kSolverFailure };
+const char* FitTerminationName(FitTermination t);
+
+struct FitSummary {
+  std::string method;              // "paper" | "joint"
+  FitTermination termination = FitTermination::kConverged;
+  std::string message;
+  int reweightings = 0;            // outer iterations
+  int solver_iterations = 0;       // Ceres iterations over all reweightings
+  double initial_cost = 0.0;       // Ceres cost 1/2 chi^2 at the start of the last reweighting
+  double final_cost = 0.0;         // 1/2 chi^2 at the end
+  double chi2 = 0.0;               // whitened residual sum of squares at the solution
+  int num_residuals = 0;           // g(g+1)/2 x K
+  int num_parameters = 0;
+  double chi2_per_dof = 0.0;
+  double last_relative_change = 0.0;
+  double fit_time_s = 0.0;
+  bool q_is_psd = true;            // false only in paper mode
+  std::string BriefReport() const;
+  bool IsSolutionUsable() const;
+};
+
+// Which extra terms the data supports (extra_terms only).
+struct ExtraTermSupport {
+  double quantization_z = 0.0;      // estimate / standard error
+  double bias_instability_z = 0.0;
+  bool quantization_supported = false;
+  bool bias_instability_supported = false;
+};
+
+struct JointFitResult {
+  Eigen::MatrixXd r_d, q_d;                      // g x g, (rad/s)^2 per sample; PSD
+  Eigen::MatrixXd r_d_stderr, q_d_stderr;        // standard error of each entry (0 when not computed)
+  std::vector<ExtraNoiseTerms> terms;            // size g with extra_terms, else empty (SI units)
+  std::vector<ExtraNoiseTerms> terms_stderr;     // their standard errors (same fields)
+  std::vector<ExtraTermSupport> term_support;
+  double extra_terms_chi2_improvement = 0.0;     // chi^2 without the terms minus chi^2 with them
+  int extra_terms_dof = 0;                       // number of extra parameters (2 g)
+  double olc_drift_d = 0.0;                      // 1/(1'Q_d^-1 1), (rad/s)^2 per sample
+  double olc_drift_d_stderr = 0.0;
+  bool standard_errors_available = false;
+  std::vector<bool> q_identified;                // per gyro: Q_ii > 2 standard errors and the AV turns up
+  std::vector<double> q_d_upper_bound;           // per gyro: Q_ii + 2 SE (or the paper bound)
+  FitSummary summary;
+  PaperFitResult initial;                        // the paper-mode fit used to start
+  std::vector<std::string> notes;
+};
+
+// Joint fit. init: the paper fit to start from (computed from the set when null).
+StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitOptions& options = {},
+                                  const PaperFitResult* init = nullptr);
+
+// RRW efficiency of weights c_hat under the true Q: [1/(1'Q^-1 1)] / (c_hat' Q c_hat), in (0, 1].
+// c_hat = OLC weights of q_hat (LDLT). kFailedPrecondition when either matrix gives no weights.
+StatusOr<double> DriftEfficiency(const Eigen::MatrixXd& q_hat, const Eigen::MatrixXd& q_true);
+// OLC weights Q^-1 1 / (1'Q^-1 1) (LDLT); kFailedPrecondition when singular or 1'Q^-1 1 <= 0.
+StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q);
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CALIB_FIT_H_
