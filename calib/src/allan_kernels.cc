@@ -4,8 +4,10 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <vector>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "vgyro/calib/allan.h"
 
@@ -14,17 +16,23 @@ namespace {
 
 __extension__ typedef __int128 Int128;  // exact integer sums up to (4 m)^3
 
-// One box of a second-difference filter: coef on the integer interval [lo, hi).
+// Pieces of lags at least this long are summed with the Gauss rule (a compile-time knob so that the
+// lag-by-lag sum can be built for cross-checking).
+#ifndef VGYRO_KERNEL_GAUSS_MIN_LENGTH
+#define VGYRO_KERNEL_GAUSS_MIN_LENGTH 16
+#endif
+constexpr std::int64_t kGaussMinLength = VGYRO_KERNEL_GAUSS_MIN_LENGTH;
+
+// One box of a second-difference filter: sign/m on the integer interval [lo, hi).
 struct Box {
-  double coef;
+  int sign;
   std::int64_t lo, hi;
 };
 
 // d(m) = mean(y[m, 2m)) - mean(y[0, m)).
 void Filter(std::int64_t m, Box out[2]) {
-  const double c = 1.0 / static_cast<double>(m);
-  out[0] = {-c, 0, m};
-  out[1] = {c, m, 2 * m};
+  out[0] = {-1, 0, m};
+  out[1] = {1, m, 2 * m};
 }
 
 // 6 G(x) for the discrete double antidifference of |x|: G(x) = sgn(x) x (x-1) (x-2) / 6.
@@ -43,19 +51,25 @@ Int128 G6Continuous(Int128 x) {
 //   rho_q = -1/2 sum sum f1(t) f2(t') |t - t' - h|   (random walk of unit increment variance; the
 //           point-sampled covariance min(t, t') reduces to this because each filter sums to zero;
 //           interval averaging replaces the double sum by the double integral over unit boxes)
+// Both are exact integers over m1 m2 (resp. 12 m1 m2), computed in integer arithmetic:
+//   rho_r = r_int / (m1 m2),  rho_q = -s_int / (12 m1 m2).
 struct LagCov {
   double r, q;
 };
-LagCov CovarianceAtLag(const Box f1[2], const Box f2[2], std::int64_t h, bool continuous) {
-  double r = 0.0, q = 0.0;
+struct LagInt {
+  std::int64_t r_int;
+  Int128 s_int;
+};
+LagInt LagIntegers(const Box f1[2], const Box f2[2], std::int64_t h, bool continuous) {
+  LagInt out{0, 0};
   for (int u = 0; u < 2; ++u) {
     for (int v = 0; v < 2; ++v) {
       const Box& a = f1[u];
       const Box& b = f2[v];
+      const int sign = a.sign * b.sign;
       const std::int64_t lo = std::max(a.lo, b.lo + h);
       const std::int64_t hi = std::min(a.hi, b.hi + h);
-      const double cc = a.coef * b.coef;
-      if (hi > lo) r += cc * static_cast<double>(hi - lo);
+      if (hi > lo) out.r_int += sign * (hi - lo);
       Int128 s6;
       if (continuous) {
         s6 = G6Continuous(a.hi - b.lo - h) - G6Continuous(a.lo - b.lo - h) - G6Continuous(a.hi - b.hi - h) +
@@ -64,10 +78,82 @@ LagCov CovarianceAtLag(const Box f1[2], const Box f2[2], std::int64_t h, bool co
         s6 = G6Discrete(a.hi - b.lo + 1 - h) - G6Discrete(a.lo - b.lo + 1 - h) - G6Discrete(a.hi - b.hi + 1 - h) +
              G6Discrete(a.lo - b.hi + 1 - h);
       }
-      q += cc * static_cast<double>(s6) / 6.0;
+      out.s_int += sign > 0 ? s6 : -s6;
     }
   }
-  return {r, -0.5 * q};
+  return out;
+}
+LagCov ToLagCov(double r_int, double s_int, std::int64_t m1, std::int64_t m2) {
+  const double mm = static_cast<double>(m1) * static_cast<double>(m2);
+  return {r_int / mm, -s_int / (12.0 * mm)};
+}
+LagCov CovarianceAtLag(const Box f1[2], const Box f2[2], std::int64_t h, bool continuous) {
+  const LagInt li = LagIntegers(f1, f2, h, continuous);
+  return ToLagCov(static_cast<double>(li.r_int), static_cast<double>(li.s_int), f1[0].hi, f2[0].hi);
+}
+
+// On a piece of lags between two consecutive breakpoints (LagBreakpoints), r_int is linear and s_int
+// cubic in h. PiecePolynomial holds their exact Newton forward differences at a base lag (from the
+// exact integer values at base .. base + 3), so they can be evaluated at real lags (Gauss nodes)
+// with no cancellation beyond that of the polynomial itself.
+struct PiecePolynomial {
+  std::int64_t base;
+  double r0, r1;          // r_int(base), first difference
+  double s0, s1, s2, s3;  // s_int(base), forward differences of order 1..3
+  LagCov At(double h, std::int64_t m1, std::int64_t m2) const {
+    const double t = h - static_cast<double>(base);
+    const double s = s0 + t * (s1 + 0.5 * (t - 1.0) * (s2 + (t - 2.0) / 3.0 * s3));
+    return ToLagCov(r0 + t * r1, s, m1, m2);
+  }
+};
+PiecePolynomial MakePiece(const Box f1[2], const Box f2[2], std::int64_t base, bool continuous) {
+  LagInt v[4];
+  for (int i = 0; i < 4; ++i) v[i] = LagIntegers(f1, f2, base + i, continuous);
+  const Int128 d1[3] = {v[1].s_int - v[0].s_int, v[2].s_int - v[1].s_int, v[3].s_int - v[2].s_int};
+  const Int128 d2[2] = {d1[1] - d1[0], d1[2] - d1[1]};
+  PiecePolynomial p;
+  p.base = base;
+  p.r0 = static_cast<double>(v[0].r_int);
+  p.r1 = static_cast<double>(v[1].r_int - v[0].r_int);
+  p.s0 = static_cast<double>(v[0].s_int);
+  p.s1 = static_cast<double>(d1[0]);
+  p.s2 = static_cast<double>(d2[0]);
+  p.s3 = static_cast<double>(d2[1] - d2[0]);
+  return p;
+}
+
+// Lags where the piecewise-polynomial form of CovarianceAtLag can change: every box-edge difference
+// (overlap corners and zeros of the |x| antiderivatives, shifted by 1 for the discrete ones).
+void LagBreakpoints(const Box f1[2], const Box f2[2], bool continuous, std::vector<std::int64_t>* out) {
+  for (int u = 0; u < 2; ++u) {
+    for (int v = 0; v < 2; ++v) {
+      const Box& a = f1[u];
+      const Box& b = f2[v];
+      for (std::int64_t d : {a.hi - b.hi, a.lo - b.lo, a.hi - b.lo, a.lo - b.hi}) {
+        out->push_back(d);
+        if (!continuous) out->push_back(d + 1);
+      }
+    }
+  }
+}
+
+// Four-point Gauss rule for the uniform measure on {0, 1, ..., L-1} (exact for polynomials of
+// degree <= 7): Golub-Welsch on the Jacobi matrix of the discrete Chebyshev (Gram) polynomials,
+// alpha = (L-1)/2, beta_k = k^2 (L^2 - k^2) / (4 (4 k^2 - 1)). Needs L >= 4.
+void DiscreteGauss4(std::int64_t L, double nodes[4], double weights[4]) {
+  const double l = static_cast<double>(L);
+  Eigen::Matrix4d J = Eigen::Matrix4d::Zero();
+  for (int k = 0; k < 4; ++k) J(k, k) = 0.5 * (l - 1.0);
+  for (int k = 1; k < 4; ++k) {
+    const double kk = static_cast<double>(k) * k;
+    const double beta = kk * (l * l - kk) / (4.0 * (4.0 * kk - 1.0));
+    J(k, k - 1) = J(k - 1, k) = std::sqrt(beta);
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(J);
+  for (int i = 0; i < 4; ++i) {
+    nodes[i] = eig.eigenvalues()(i);
+    weights[i] = l * eig.eigenvectors()(0, i) * eig.eigenvectors()(0, i);
+  }
 }
 
 // x, y with b x - a y = 1 for coprime a, b >= 1 (extended Euclid on b x + a (-y) = 1).
@@ -112,16 +198,48 @@ CovarianceKernel EstimatorKernel(AllanEstimator estimator, std::int64_t num_samp
   const std::int64_t n = num_samples;
   double srr = 0.0, sqq = 0.0, srq = 0.0;
   if (estimator == AllanEstimator::kOverlapping) {
-    // Starts a = 0..n1-1 and b = 0..n2-1; w(h) = number of pairs with b - a = h.
+    // Starts a = 0..n1-1 and b = 0..n2-1; w(h) = number of pairs with b - a = h, lags with any support
+    // h = -2 m2 .. 2 m1. The summands w c^2 are piecewise polynomials of degree <= 7 in h; short pieces
+    // are summed lag by lag, long ones exactly with a 4-point discrete Gauss rule: O(1) per pair.
     const std::int64_t n1 = n - 2 * m1 + 1, n2 = n - 2 * m2 + 1;
-    for (std::int64_t h = -2 * m2; h <= 2 * m1; ++h) {
-      const std::int64_t w = std::min(n1, n2 - h) - std::max<std::int64_t>(0, -h);
-      if (w <= 0) continue;
-      const LagCov c = CovarianceAtLag(f1, f2, h, continuous);
-      const double wd = static_cast<double>(w);
+    const std::int64_t h_min = std::max(-2 * m2, 1 - n1), h_max = std::min(2 * m1, n2 - 1);
+    std::vector<std::int64_t> cuts;
+    LagBreakpoints(f1, f2, continuous, &cuts);
+    cuts.push_back(n2 - n1);  // breakpoints of w(h)
+    cuts.push_back(0);
+    cuts.push_back(h_min);
+    cuts.push_back(h_max + 1);
+    std::sort(cuts.begin(), cuts.end());
+    cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
+    auto weight = [&](double h, std::int64_t h_ref) {  // w on the piece of h_ref (linear there)
+      const double hi = (n1 <= n2 - h_ref) ? static_cast<double>(n1) : static_cast<double>(n2) - h;
+      const double lo = (h_ref < 0) ? -h : 0.0;
+      return hi - lo;
+    };
+    auto add = [&](double wd, const LagCov& c) {
       srr += wd * c.r * c.r;
       sqq += wd * c.q * c.q;
       srq += wd * c.r * c.q;
+    };
+    for (size_t p = 0; p + 1 < cuts.size(); ++p) {
+      const std::int64_t lo = std::max(cuts[p], h_min), hi = std::min(cuts[p + 1] - 1, h_max);
+      if (hi < lo) continue;
+      const std::int64_t len = hi - lo + 1;
+      if (len <= kGaussMinLength) {
+        for (std::int64_t h = lo; h <= hi; ++h) {
+          const std::int64_t w = std::min(n1, n2 - h) - std::max<std::int64_t>(0, -h);
+          if (w > 0) add(static_cast<double>(w), CovarianceAtLag(f1, f2, h, continuous));
+        }
+        continue;
+      }
+      const std::int64_t h_ref = lo + len / 2;
+      const PiecePolynomial piece = MakePiece(f1, f2, h_ref - 1, continuous);
+      double nodes[4], weights[4];
+      DiscreteGauss4(len, nodes, weights);
+      for (int i = 0; i < 4; ++i) {
+        const double h = static_cast<double>(lo) + nodes[i];
+        add(weights[i] * weight(h, h_ref), piece.At(h, m1, m2));
+      }
     }
     return FromSums(srr, sqq, srq, static_cast<double>(n1), static_cast<double>(n2));
   }

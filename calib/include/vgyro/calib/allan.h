@@ -131,7 +131,7 @@ class NonOverlappingOctaveAccumulator {
 // Kernels for Cov(AC(m1), AC(m2)) (structure in the header comment), per-sample units, N rate samples.
 // sampling says how the random walk reaches the samples: kIntervalAverage (each sample is the mean of
 // the continuous random walk over its interval; the convention of the mean R_d/m + Q_d m/3 and the
-// simulator default) or kPoint (b_k sampled; the paper's discrete model). Exact for any N, m1, m2
+// simulator default) or kPoint (b_k sampled; the discrete model of MATH.md §1). Exact for any N, m1, m2
 // (m1, m2 need N >= 2m). Symmetric in (m1, m2).
 CovarianceKernel EstimatorKernel(AllanEstimator estimator, std::int64_t num_samples, std::int64_t m1,
                                  std::int64_t m2,
@@ -139,7 +139,9 @@ CovarianceKernel EstimatorKernel(AllanEstimator estimator, std::int64_t num_samp
 
 // The closed forms of MATH.md §3 (paper Eqs. 13, 14 and the derived cross term) for non-overlapping
 // octave pairs m2 = p m1 (p >= 1), with M1 = floor(N/m1), M2 = floor(N/m2). Equal to EstimatorKernel
-// (kPoint sampling) when N is a multiple of m2; the paper's weights use these.
+// (non-overlapping, kIntervalAverage sampling) when N is a multiple of m2 (checked to 1e-9 in
+// tests/calib/allan_kernels_test.cc: the paper's c_Q is the kernel of the interval-averaged random walk,
+// the same convention as the mean R_d/m + Q_d m/3); the paper's weights use these.
 CovarianceKernel PaperOctaveKernel(std::int64_t num_samples, std::int64_t m1, std::int64_t m2);
 
 // Cov(AC_ij(m1), AC_kl(m2)) for per-sample model matrices R_d, Q_d (g x g).

@@ -1,0 +1,137 @@
+// Exact estimator-covariance kernels (MATH.md §3) against an independent brute-force derivation.
+//
+// Brute force: each Allan estimate of one gyro is a quadratic form AC(m) = y' A_m y in the N rate
+// samples. For zero-mean Gaussian y with covariance S, Cov(y'Ay, y'By) = 2 tr(A S B S). With
+// S = R S_r + Q S_q (single gyro, S_r = I, S_q the random-walk sample covariance), the kernel
+// structure of allan.h gives Cov = c_r R^2 + c_q Q^2 + c_x R Q, hence
+//   c_r = 2 tr(A S_r B S_r),  c_q = 2 tr(A S_q B S_q),  c_x = 2 tr(A S_r B S_q) + 2 tr(A S_q B S_r).
+// S_q: point sampling b_k = sum_{l<k} u_l -> min(k, l); interval average of a Brownian motion over
+// [k, k+1): E[ybar_k ybar_l] = min(k, l) + 1/2 (k != l), k + 1/3 (k == l).
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Cholesky>
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+#include "vgyro/calib/allan.h"
+
+namespace vgyro {
+namespace {
+
+// Rows: the second-difference filters (cluster-mean differences) used by the estimator; A = D'D/(2 n).
+Eigen::MatrixXd DifferenceMatrix(AllanEstimator est, int n, int m) {
+  std::vector<int> starts;
+  if (est == AllanEstimator::kOverlapping) {
+    for (int k = 0; k + 2 * m <= n; ++k) starts.push_back(k);
+  } else {
+    for (int c = 0; (c + 2) * m <= n; ++c) starts.push_back(c * m);
+  }
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(starts.size()), n);
+  for (size_t r = 0; r < starts.size(); ++r) {
+    for (int t = 0; t < m; ++t) {
+      d(static_cast<Eigen::Index>(r), starts[r] + t) -= 1.0 / m;
+      d(static_cast<Eigen::Index>(r), starts[r] + m + t) += 1.0 / m;
+    }
+  }
+  return d;
+}
+
+Eigen::MatrixXd QuadraticForm(AllanEstimator est, int n, int m) {
+  const Eigen::MatrixXd d = DifferenceMatrix(est, n, m);
+  return d.transpose() * d / (2.0 * static_cast<double>(d.rows()));
+}
+
+Eigen::MatrixXd RandomWalkCovariance(int n, RandomWalkSampling sampling) {
+  Eigen::MatrixXd s(n, n);
+  for (int k = 0; k < n; ++k) {
+    for (int l = 0; l < n; ++l) {
+      const double lo = std::min(k, l);
+      s(k, l) = sampling == RandomWalkSampling::kPoint ? lo : (k == l ? lo + 1.0 / 3.0 : lo + 0.5);
+    }
+  }
+  return s;
+}
+
+CovarianceKernel BruteForce(AllanEstimator est, int n, int m1, int m2, RandomWalkSampling sampling) {
+  const Eigen::MatrixXd a = QuadraticForm(est, n, m1), b = QuadraticForm(est, n, m2);
+  const Eigen::MatrixXd sq = RandomWalkCovariance(n, sampling);
+  CovarianceKernel k;
+  k.c_r = 2.0 * (a * b).trace();
+  k.c_q = 2.0 * (a * sq * b * sq).trace();
+  k.c_x = 2.0 * (a * b * sq).trace() + 2.0 * (a * sq * b).trace();
+  return k;
+}
+
+void ExpectKernelNear(const CovarianceKernel& got, const CovarianceKernel& want, double rel) {
+  EXPECT_NEAR(got.c_r, want.c_r, rel * std::abs(want.c_r));
+  EXPECT_NEAR(got.c_q, want.c_q, rel * std::abs(want.c_q));
+  EXPECT_NEAR(got.c_x, want.c_x, rel * std::abs(want.c_x));
+}
+
+struct Case {
+  int n, m1, m2;
+};
+
+TEST(AllanKernels, MatchBruteForceTraceFormulaBothEstimatorsBothSamplings) {
+  // Octave and non-octave pairs, N multiple and not multiple of the scales.
+  const std::vector<Case> cases = {{64, 1, 1},  {64, 2, 8},  {67, 3, 3},  {67, 3, 5},  {100, 4, 6},
+                                   {101, 7, 10}, {96, 8, 32}, {97, 16, 16}, {90, 5, 45}, {120, 12, 18}};
+  for (AllanEstimator est : {AllanEstimator::kNonOverlapping, AllanEstimator::kOverlapping}) {
+    for (RandomWalkSampling sampling : {RandomWalkSampling::kPoint, RandomWalkSampling::kIntervalAverage}) {
+      for (const Case& c : cases) {
+        SCOPED_TRACE(std::string(AllanEstimatorName(est)) + (sampling == RandomWalkSampling::kPoint ? " point" : " avg") +
+                     " N=" + std::to_string(c.n) + " m1=" + std::to_string(c.m1) + " m2=" + std::to_string(c.m2));
+        const CovarianceKernel want = BruteForce(est, c.n, c.m1, c.m2, sampling);
+        ExpectKernelNear(EstimatorKernel(est, c.n, c.m1, c.m2, sampling), want, 1e-10);
+        ExpectKernelNear(EstimatorKernel(est, c.n, c.m2, c.m1, sampling), want, 1e-10);  // symmetric
+      }
+    }
+  }
+}
+
+TEST(AllanKernels, PaperClosedFormsEqualExactKernelForPointSamplingOctaves) {
+  // MATH.md §3 closed forms (c_R, c_Q and the derived c_X) for m2 = p m1, N a multiple of m2.
+  for (std::int64_t n : {std::int64_t{1} << 10, std::int64_t{1} << 14, std::int64_t{3} << 12}) {
+    for (std::int64_t m1 = 1; m1 <= n / 16; m1 *= 2) {
+      for (std::int64_t m2 = m1; m2 <= n / 8; m2 *= 2) {
+        SCOPED_TRACE("N=" + std::to_string(n) + " m1=" + std::to_string(m1) + " m2=" + std::to_string(m2));
+        ExpectKernelNear(PaperOctaveKernel(n, m1, m2),
+                         EstimatorKernel(AllanEstimator::kNonOverlapping, n, m1, m2, RandomWalkSampling::kIntervalAverage), 1e-9);
+      }
+    }
+  }
+}
+
+TEST(AllanKernels, CovarianceOfEntriesHasWishartStructure) {
+  // With Q = 0 the Allan covariance matrix estimate is a sum of outer products of Gaussian vectors
+  // with covariance proportional to R: Cov(AC_ij, AC_kl) proportional to R_ik R_jl + R_il R_jk.
+  Eigen::MatrixXd r(3, 3);
+  r << 2.0, 0.3, -0.5, 0.3, 1.0, 0.2, -0.5, 0.2, 1.5;
+  const Eigen::MatrixXd q = Eigen::MatrixXd::Zero(3, 3);
+  const CovarianceKernel k = EstimatorKernel(AllanEstimator::kNonOverlapping, 256, 4, 4);
+  EXPECT_DOUBLE_EQ(AllanCovarianceCovariance(k, r, q, 0, 1, 0, 1), 0.5 * k.c_r * (r(0, 0) * r(1, 1) + r(0, 1) * r(0, 1)));
+  EXPECT_DOUBLE_EQ(AllanCovarianceCovariance(k, r, q, 0, 0, 0, 0), k.c_r * r(0, 0) * r(0, 0));
+  const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kNonOverlapping, 256, {2, 4, 8});
+  const std::vector<AllanEntry> entries = AllanEntries(3, 3);
+  ASSERT_EQ(entries.size(), 18u);
+  const Eigen::MatrixXd c = AllanEstimateCovariance(table, r, r * 1e-3, entries);
+  EXPECT_EIGEN_NEAR(c, c.transpose(), 0.0, 0.0);
+  EXPECT_GT(c.selfadjointView<Eigen::Lower>().ldlt().vectorD().minCoeff(), 0.0);
+  EXPECT_EQ(AllanEntries(3, 2, false).size(), 6u);
+}
+
+TEST(AllanKernels, ChiSquareQuantileKnownValues) {
+  // Tabulated values (e.g. NIST/SEMATECH e-Handbook, Table 1.3.6.7.4).
+  EXPECT_NEAR(ChiSquareQuantile(0.95, 1.0), 3.841458820694124, 1e-9);
+  EXPECT_NEAR(ChiSquareQuantile(0.05, 10.0), 3.940299136119972, 1e-9);
+  EXPECT_NEAR(ChiSquareQuantile(0.975, 30.0), 46.97924, 1e-4);
+  EXPECT_NEAR(ChiSquareQuantile(0.5, 2.0), 2.0 * std::log(2.0), 1e-12);  // exponential median
+  // Wilson-Hilferty branch, large nu: mean nu, sd sqrt(2 nu).
+  EXPECT_NEAR(ChiSquareQuantile(0.8413447460685429, 4e6), 4e6 + std::sqrt(8e6), 3.0);
+}
+
+}  // namespace
+}  // namespace vgyro
