@@ -6,10 +6,10 @@ project(vgyro_downstream LANGUAGES CXX)
 
 option(VGYRO_DOWNSTREAM_CALIB "Also build the consumer of vgyro::calib (needs Ceres to be findable)" ON)
 
-# The navigation-stack consumer: the lean layer only (no Ceres may be needed to find or link it).
-find_package(vgyro 0.1 REQUIRED COMPONENTS models)
+# The navigation-stack consumer: the fusers only (no Ceres may be needed to find or link it).
+find_package(vgyro 0.1 REQUIRED COMPONENTS filters)
 add_executable(nav_fuse main.cc)
-target_link_libraries(nav_fuse PRIVATE vgyro::models)
+target_link_libraries(nav_fuse PRIVATE vgyro::filters)
 
 if(VGYRO_DOWNSTREAM_CALIB)
   find_package(vgyro 0.1 REQUIRED COMPONENTS calib)

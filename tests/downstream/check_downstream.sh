@@ -5,7 +5,7 @@
 # Checks:
 #   1. `cmake --install` works; no installed CMake file names the source or build tree.
 #   2. The prefix is moved before use, so any absolute path to where it was installed breaks the build.
-#   3. The lean consumer (find_package(vgyro COMPONENTS <lean>)) configures with Ceres hidden
+#   3. The lean consumer (find_package(vgyro COMPONENTS filters), vgyro::filters) configures with Ceres hidden
 #      (CMAKE_DISABLE_FIND_PACKAGE_Ceres=ON), builds, runs, and neither its link line, nor `ldd`, nor `nm`
 #      shows Ceres.
 #   4. With --with-calib: asking for the calib component with Ceres hidden fails (so check 3 means
@@ -63,7 +63,7 @@ configure "$lean" "$tmp/lean-configure.log" -DVGYRO_DOWNSTREAM_CALIB=OFF -DCMAKE
 cmake --build "$lean" -j 2 >"$tmp/lean-build.log" 2>&1 || { cat "$tmp/lean-build.log" >&2; fail "lean consumer does not build"; }
 [ -x "$lean/nav_fuse" ] || fail "no nav_fuse binary"
 link_line "$lean" nav_fuse >"$tmp/lean-link.txt"
-grep -q 'libvgyro_' "$tmp/lean-link.txt" || { cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line does not name any vgyro library (cannot check it)"; }
+grep -q 'libvgyro_filters' "$tmp/lean-link.txt" || { cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line does not name libvgyro_filters (cannot check it)"; }
 if grep -qi ceres "$tmp/lean-link.txt"; then cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line mentions Ceres"; fi
 ldd "$lean/nav_fuse" >"$tmp/lean-ldd.txt" || fail "ldd nav_fuse"
 grep -q 'libc\.so' "$tmp/lean-ldd.txt" || { cat "$tmp/lean-ldd.txt" >&2; fail "ldd output unreadable"; }
