@@ -12,6 +12,8 @@ namespace {
 
 // Columns per block: bounds scratch memory and keeps a block of every stream in cache.
 constexpr Eigen::Index kBlock = 4096;
+// Differences per rank update in the octave accumulator (per level memory g x kAccBlock).
+constexpr Eigen::Index kAccBlock = 256;
 
 std::string Num(std::int64_t v) { return std::to_string(v); }
 
@@ -268,22 +270,15 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
   if (estimator == AllanEstimator::kNonOverlapping) {
     for (std::int64_t mm : m) set.count.push_back(AllanTermCount(estimator, n, mm));
     set.ac.resize(m.size());
-    if (kind == InputKind::kAngle) {
-      for (size_t s = 0; s < m.size(); ++s) {
-        const double scale = 1.0 / (static_cast<double>(m[s]) * T);
-        set.ac[s] = Symmetric(NonOverlappingDirectAngle(samples, m[s], full_matrix), full_matrix) *
-                    (scale * scale / (2.0 * static_cast<double>(set.count[s])));
-      }
-      return set;
-    }
-    // Octave scales from one pyramid pass; the others directly.
+    // Octave scales from one pyramid pass (the streaming accumulator, so that both give identical
+    // numbers); the others directly.
     std::vector<std::int64_t> octave;
     for (std::int64_t mm : m) {
       if (IsPowerOfTwo(mm)) octave.push_back(mm);
     }
     AllanCovarianceSet pyramid;
     if (!octave.empty()) {
-      NonOverlappingOctaveAccumulator acc(g, T, InputKind::kRate, octave.front() == 1);
+      NonOverlappingOctaveAccumulator acc(g, T, kind, octave.front() == 1);
       VGYRO_RETURN_IF_ERROR(acc.Push(samples));
       VGYRO_ASSIGN_OR_RETURN(pyramid, acc.Finish(octave));
     }
@@ -295,8 +290,14 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
         continue;
       }
       const double mm = static_cast<double>(m[s]);
-      set.ac[s] = Symmetric(NonOverlappingDirectRate(samples, m[s], full_matrix), full_matrix) /
-                  (mm * mm * 2.0 * static_cast<double>(set.count[s]));
+      if (kind == InputKind::kAngle) {
+        const double scale = 1.0 / (mm * T);
+        set.ac[s] = Symmetric(NonOverlappingDirectAngle(samples, m[s], full_matrix), full_matrix) *
+                    (scale * scale / (2.0 * static_cast<double>(set.count[s])));
+      } else {
+        set.ac[s] = Symmetric(NonOverlappingDirectRate(samples, m[s], full_matrix), full_matrix) /
+                    (mm * mm * 2.0 * static_cast<double>(set.count[s]));
+      }
     }
     return set;
   }
@@ -404,14 +405,16 @@ void NonOverlappingOctaveAccumulator::Feed(size_t level, const Eigen::Ref<const 
   {
     Level& L = levels_[level];
     if (static_cast<int>(level) >= first_level_) {
-      if (scratch_.cols() < n) scratch_.resize(g_, std::max<Eigen::Index>(n, kBlock));
-      Eigen::Index nd = 0;
-      if (L.has_prev) scratch_.col(nd++) = x.col(0) - L.prev;
-      if (n > 1) {
-        scratch_.middleCols(nd, n - 1) = x.rightCols(n - 1) - x.leftCols(n - 1);
-        nd += n - 1;
-      }
-      if (nd > 0) L.sum_dd.selfadjointView<Eigen::Lower>().rankUpdate(scratch_.leftCols(nd));
+      if (L.dbuf.cols() != kAccBlock) L.dbuf.resize(g_, kAccBlock);
+      auto push = [&](const auto& diff) {
+        L.dbuf.col(L.nbuf++) = diff;
+        if (L.nbuf == kAccBlock) {
+          L.sum_dd.selfadjointView<Eigen::Lower>().rankUpdate(L.dbuf);
+          L.nbuf = 0;
+        }
+      };
+      if (L.has_prev) push(x.col(0) - L.prev);
+      for (Eigen::Index k = 1; k < n; ++k) push(x.col(k) - x.col(k - 1));
     }
     L.prev = x.col(n - 1);
     L.has_prev = true;
@@ -461,7 +464,9 @@ StatusOr<AllanCovarianceSet> NonOverlappingOctaveAccumulator::Finish(const std::
     VGYRO_DCHECK(L.clusters == n_rate_ / mm);
     const double md = static_cast<double>(mm);
     set.count.push_back(L.clusters - 1);
-    set.ac.push_back(Eigen::MatrixXd(L.sum_dd.selfadjointView<Eigen::Lower>()) /
+    Eigen::MatrixXd sum_dd = L.sum_dd;
+    if (L.nbuf > 0) sum_dd.selfadjointView<Eigen::Lower>().rankUpdate(L.dbuf.leftCols(L.nbuf));
+    set.ac.push_back(Eigen::MatrixXd(sum_dd.selfadjointView<Eigen::Lower>()) /
                      (md * md * 2.0 * static_cast<double>(L.clusters - 1)));
   }
   return set;

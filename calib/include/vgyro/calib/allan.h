@@ -108,7 +108,9 @@ class NonOverlappingOctaveAccumulator {
     bool has_pending = false;
     Eigen::VectorXd prev;     // previous complete cluster sum (for the difference)
     bool has_prev = false;
-    Eigen::MatrixXd sum_dd;   // sum of D D' in cluster-sum units (lower triangle valid)
+    Eigen::MatrixXd sum_dd;   // sum of D D' in cluster-sum units (lower triangle valid), full blocks
+    Eigen::MatrixXd dbuf;     // differences not yet in sum_dd (fixed-size blocks: results do not
+    Eigen::Index nbuf = 0;    // depend on how the record was chunked)
     std::int64_t clusters = 0;  // complete clusters seen
     Eigen::MatrixXd next;       // scratch: cluster sums handed to the next level
   };
@@ -122,7 +124,6 @@ class NonOverlappingOctaveAccumulator {
   std::int64_t n_in_ = 0;
   Eigen::VectorXd last_angle_;
   std::vector<Level> levels_;
-  Eigen::MatrixXd scratch_;
 };
 
 // ---------------------------------------------------------------------------------------------
