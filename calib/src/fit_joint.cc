@@ -421,7 +421,7 @@ bool FitSummary::IsSolutionUsable() const {
   return termination != FitTermination::kSolverFailure && std::isfinite(chi2) && std::isfinite(final_cost);
 }
 
-StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q) {
+StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow_indefinite) {
   const Eigen::Index g = q.rows();
   if (g == 0 || q.cols() != g || !q.allFinite()) return InvalidArgumentError("OLC: Q must be square and finite");
   Eigen::LDLT<Eigen::MatrixXd> ldlt(0.5 * (q + q.transpose()));
@@ -430,7 +430,9 @@ StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q) {
   }
   const Eigen::VectorXd x = ldlt.solve(Eigen::VectorXd::Ones(g));
   const double s = x.sum();
-  if (!(s > 0.0) || !x.allFinite()) return FailedPreconditionError("OLC: 1'Q^-1 1 is not positive");
+  if (!x.allFinite() || !std::isfinite(s) || s == 0.0 || (!allow_indefinite && !(s > 0.0))) {
+    return FailedPreconditionError("OLC: 1'Q^-1 1 = " + std::to_string(s) + " is not positive");
+  }
   return Eigen::VectorXd(x / s);
 }
 

@@ -15,6 +15,7 @@
 #ifndef VGYRO_CALIB_CALIBRATE_H_
 #define VGYRO_CALIB_CALIBRATE_H_
 
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,6 +42,8 @@ struct CalibrationOptions {
   PaperOptions paper;              // paper mode, and the joint fit's initialization
   // When no gyro's rate random walk is identified the result is refused (kOutOfRange, exit 4).
   bool require_identified_q = true;
+  // Progress messages (one line each, no newline), e.g. for the tool's standard error. May be empty.
+  std::function<void(const std::string&)> progress;
   Status Validate() const;
 };
 

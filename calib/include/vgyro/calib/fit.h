@@ -106,7 +106,9 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
 // c_hat = OLC weights of q_hat (LDLT). kFailedPrecondition when either matrix gives no weights.
 StatusOr<double> DriftEfficiency(const Eigen::MatrixXd& q_hat, const Eigen::MatrixXd& q_true);
 // OLC weights Q^-1 1 / (1'Q^-1 1) (LDLT); kFailedPrecondition when singular or 1'Q^-1 1 <= 0.
-StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q);
+// allow_indefinite: also for an indefinite Q (the paper's Algorithm 2 can give one; the formula is
+// then a stationary point, not a minimum, of c'Qc), failing only when 1'Q^-1 1 is 0 or not finite.
+StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow_indefinite = false);
 
 }  // namespace vgyro
 

@@ -1,0 +1,226 @@
+#include "vgyro/calib/calibrate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "vgyro/calib/allan.h"
+#include "vgyro/core/units.h"
+
+namespace vgyro {
+namespace {
+
+std::string GyroName(const AllanCovarianceSet& set, int i) {
+  return i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[i] : "g" + std::to_string(i);
+}
+
+void Progress(const CalibrationOptions& options, const std::string& text) {
+  if (options.progress) options.progress(text);
+}
+
+std::string EntryName(const char* matrix, int i, int j) {
+  return std::string(matrix) + "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
+}
+
+// se(sqrt(x) * f) = f se(x) / (2 sqrt(x)).
+double SqrtStderr(double x, double se, double factor) {
+  return x > 0.0 ? factor * se / (2.0 * std::sqrt(x)) : 0.0;
+}
+
+}  // namespace
+
+StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text) {
+  if (text == "paper") return CalibrationMethod::kPaper;
+  if (text == "joint") return CalibrationMethod::kJoint;
+  return InvalidArgumentError("unknown calibration method '" + text + "' (expected paper or joint)");
+}
+
+const char* CalibrationMethodName(CalibrationMethod method) {
+  return method == CalibrationMethod::kPaper ? "paper" : "joint";
+}
+
+Status CalibrationOptions::Validate() const {
+  if (taus.empty()) return InvalidArgumentError("calibration: empty scale spec (taus)");
+  VGYRO_RETURN_IF_ERROR(paper.Validate());
+  return joint.Validate();
+}
+
+StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  VGYRO_RETURN_IF_ERROR(record.Validate());
+  const AllanEstimator estimator =
+      options.estimator.value_or(options.method == CalibrationMethod::kPaper ? AllanEstimator::kNonOverlapping
+                                                                              : AllanEstimator::kOverlapping);
+  const std::int64_t n_rate =
+      static_cast<std::int64_t>(record.num_epochs()) - (record.kind == InputKind::kAngle ? 1 : 0);
+  VGYRO_ASSIGN_OR_RETURN(std::vector<std::int64_t> m, MakeScales(options.taus, n_rate, estimator));
+  {
+    std::ostringstream os;
+    os << "Allan covariances: " << record.num_gyros() << " gyros, N = " << n_rate << ", " << m.size() << " scales ("
+       << AllanEstimatorName(estimator) << ")";
+    Progress(options, os.str());
+  }
+  VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeAllanCovariance(record, estimator, m, true));
+  return CalibrateAllanSet(set, options);
+}
+
+StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, const CalibrationOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  if (set.diagonal_only) {
+    return InvalidArgumentError("calibration needs the full Allan covariance matrices, the set has variances only");
+  }
+  const int g = set.num_gyros();
+  const double T = set.sample_period_s;
+  CalibrationResult out;
+  out.acov = set;
+  Progress(options, "paper fit (Algorithms 1 and 2)");
+  VGYRO_ASSIGN_OR_RETURN(out.paper, FitPaper(set, options.paper));
+  out.notes = out.paper.notes;
+
+  Eigen::MatrixXd r_d, q_d, r_se, q_se;
+  std::vector<bool> identified(static_cast<size_t>(g), true);
+  std::vector<double> q_upper(static_cast<size_t>(g), 0.0);
+  if (options.method == CalibrationMethod::kPaper) {
+    r_d = out.paper.r_d;
+    q_d = out.paper.q_d;
+    r_se = Eigen::MatrixXd::Zero(g, g);
+    for (int i = 0; i < g; ++i) r_se(i, i) = out.paper.gyros[i].r_d_stderr;
+    q_se = out.paper.q_d_stderr;
+    for (int i = 0; i < g; ++i) {
+      identified[i] = out.paper.gyros[i].q_identified;
+      q_upper[i] = out.paper.gyros[i].q_d_upper_bound;
+    }
+    out.summary.method = "paper";
+    out.summary.termination = FitTermination::kConverged;
+    out.summary.q_is_psd = out.paper.q_is_psd;
+    out.summary.num_residuals = g * (g + 1) / 2 * static_cast<int>(set.m.size());
+    out.summary.num_parameters = g + g * (g + 1) / 2;
+  } else {
+    Progress(options, "joint fit (Ceres, reweighted)");
+    JointFitOptions jopt = options.joint;
+    jopt.paper = options.paper;
+    VGYRO_ASSIGN_OR_RETURN(JointFitResult jf, FitJoint(set, jopt, &out.paper));
+    r_d = jf.r_d;
+    q_d = jf.q_d;
+    r_se = jf.r_d_stderr;
+    q_se = jf.q_d_stderr;
+    identified = jf.q_identified;
+    q_upper = jf.q_d_upper_bound;
+    out.summary = jf.summary;
+    // The joint fit repeats the paper notes that still apply in its own words; keep its notes only.
+    out.notes = jf.notes;
+    if (!out.paper.q_is_psd) out.notes.push_back("(the paper-mode start was not PSD and was projected onto the PSD cone)");
+    out.joint = std::move(jf);
+    Progress(options, out.summary.BriefReport());
+  }
+
+  bool any_identified = false;
+  for (int i = 0; i < g; ++i) any_identified = any_identified || identified[i];
+  if (options.require_identified_q && !any_identified) {
+    std::ostringstream os;
+    os.precision(3);
+    os << "the record is too short to identify rate random walk for any gyro (N = " << set.num_samples
+       << " samples, longest tau = " << set.tau_s(set.num_scales() - 1)
+       << " s): the Allan variances must turn upward; a record many times longer than tau0 = sqrt(3R/Q) is needed";
+    for (int i = 0; i < g; ++i) {
+      os << (i == 0 ? "; RRW upper bounds [deg/h/sqrt(h)]: " : ", ") << GyroName(set, i) << " <= "
+         << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(q_upper[i], 0.0), T));
+    }
+    return OutOfRangeError(os.str());
+  }
+
+  const Eigen::MatrixXd R = r_d * T, Q = q_d / T;
+  StatusOr<ArrayNoiseModel> model = options.method == CalibrationMethod::kPaper
+                                        ? ArrayNoiseModel::CreateUnchecked(T, R, Q, set.gyro_names)
+                                        : ArrayNoiseModel::Create(T, R, Q, set.gyro_names);
+  if (!model.ok()) return model.status().WithPrefix("calibration result: ");
+  out.model = std::move(*model);
+  if (out.joint && !out.joint->terms.empty()) out.model.set_extra_terms(out.joint->terms);
+
+  // OLC drift.
+  auto c = OlcWeights(q_d, options.method == CalibrationMethod::kPaper);
+  if (c.ok()) {
+    out.olc_available = true;
+    out.olc_weights = *c;
+    out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
+    if (out.joint) out.olc_drift_stderr_rad2_per_s3 = out.joint->olc_drift_d_stderr / T;
+  } else {
+    out.notes.push_back("no OLC weights: " + c.status().message());
+  }
+
+  // Per-gyro datasheet figures.
+  for (int i = 0; i < g; ++i) {
+    GyroCalibration gc;
+    gc.name = GyroName(set, i);
+    const double Ri = R(i, i), Qi = Q(i, i);
+    const double arw_f = kRadToDeg * 60.0, rrw_f = kRadToDeg * std::pow(kSecondsPerHour, 1.5);
+    gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(Ri, 0.0));
+    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(Ri, r_se(i, i) * T, arw_f);
+    gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Qi, 0.0));
+    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f);
+    gc.q_identified = identified[i];
+    gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[i], 0.0) / T);
+    out.gyros.push_back(gc);
+  }
+
+  // The model file's fit block.
+  ModelFitInfo fi;
+  fi.method = CalibrationMethodName(options.method);
+  fi.estimator = AllanEstimatorName(set.estimator);
+  for (std::int64_t m : set.m) fi.scales_m.push_back(static_cast<double>(m));
+  fi.iterations = out.summary.method == "joint" ? out.summary.reweightings : 1;
+  fi.termination = FitTerminationName(out.summary.termination);
+  fi.cost = out.summary.final_cost;
+  fi.chi2_per_dof = out.summary.chi2_per_dof;
+  for (int i = 0; i < g; ++i) {
+    for (int j = i; j < g; ++j) {
+      if (r_se(i, j) > 0.0) fi.stderr_by_param[EntryName("R_rad2_per_s", i, j)] = r_se(i, j) * T;
+      if (q_se(i, j) > 0.0) fi.stderr_by_param[EntryName("Q_rad2_per_s3", i, j)] = q_se(i, j) / T;
+    }
+  }
+  if (out.olc_drift_stderr_rad2_per_s3 > 0.0) {
+    fi.stderr_by_param["olc_drift_Q_rad2_per_s3"] = out.olc_drift_stderr_rad2_per_s3;
+  }
+  if (out.joint) {
+    for (int i = 0; i < static_cast<int>(out.joint->terms_stderr.size()); ++i) {
+      const std::string p = "terms[" + std::to_string(i) + "].";
+      fi.stderr_by_param[p + "quantization_rad"] = out.joint->terms_stderr[i].quantization_rad;
+      fi.stderr_by_param[p + "bias_instability_rad_s"] = out.joint->terms_stderr[i].bias_instability_rad_s;
+    }
+  }
+  if (!out.summary.q_is_psd) fi.notes.push_back("Q is NOT positive semidefinite (paper Algorithm 2, returned as is)");
+  for (const auto& n : out.notes) fi.notes.push_back(n);
+  out.model.set_fit_info(std::move(fi));
+  return out;
+}
+
+std::string FormatCalibrationSummary(const CalibrationResult& r) {
+  std::ostringstream os;
+  os.precision(4);
+  os << r.summary.BriefReport() << "\n";
+  os << "gyro        ARW [deg/sqrt(h)]          RRW [deg/h/sqrt(h)]\n";
+  for (const auto& g : r.gyros) {
+    os << "  " << g.name << "  " << g.arw_deg_per_sqrt_h;
+    if (g.arw_stderr_deg_per_sqrt_h > 0) os << " +- " << g.arw_stderr_deg_per_sqrt_h;
+    os << "    ";
+    if (g.q_identified) {
+      os << g.rrw_deg_per_h_sqrt_h;
+      if (g.rrw_stderr_deg_per_h_sqrt_h > 0) os << " +- " << g.rrw_stderr_deg_per_h_sqrt_h;
+    } else {
+      os << "not identified (<= " << g.rrw_upper_bound_deg_per_h_sqrt_h << ")";
+    }
+    os << "\n";
+  }
+  if (r.olc_available) {
+    os << "OLC drift 1/(1'Q^-1 1) = " << r.olc_drift_rad2_per_s3 << " rad^2/s^3";
+    if (r.olc_drift_stderr_rad2_per_s3 > 0) os << " +- " << r.olc_drift_stderr_rad2_per_s3;
+    os << " (RRW " << PsdToRrwDegPerHPerSqrtH(std::max(r.olc_drift_rad2_per_s3, 0.0)) << " deg/h/sqrt(h))\n";
+    os << "OLC weights:";
+    for (Eigen::Index i = 0; i < r.olc_weights.size(); ++i) os << " " << r.olc_weights(i);
+    os << "\n";
+  }
+  for (const auto& n : r.notes) os << "note: " << n << "\n";
+  return os.str();
+}
+
+}  // namespace vgyro

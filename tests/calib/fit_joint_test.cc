@@ -1,0 +1,191 @@
+// Joint fit (fit.h): accuracy against the simulated truth, honest standard errors, identifiability,
+// full R, extra terms. Fixed seeds; tolerances are multiples of the fit's own standard errors.
+// With k independent-ish z-scores checked at |z| < 4, a correct fit fails with probability
+// below k * 6.3e-5 (normal tail), so these tests only fail when the fit or its SEs are wrong.
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+#include "vgyro/calib/allan.h"
+#include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/fit.h"
+#include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/simulator.h"
+
+namespace vgyro {
+namespace {
+
+GyroRecord Simulate(const ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed,
+                    std::vector<ExtraNoiseTerms> terms = {}) {
+  SimulatorOptions so;
+  so.seed = seed;
+  so.extra_terms = std::move(terms);
+  auto sim = ArraySimulator::Create(model, so);
+  EXPECT_TRUE(sim.ok()) << sim.status().message();
+  GyroRecord rec;
+  rec.samples.resize(model.num_gyros(), n);
+  rec.sample_period_s = model.sample_period_s();
+  rec.gyro_names = model.gyro_names();
+  sim->Generate(rec.samples);
+  return rec;
+}
+
+StatusOr<AllanCovarianceSet> Stats(const GyroRecord& rec, AllanEstimator est) {
+  VGYRO_ASSIGN_OR_RETURN(auto m, MakeScales("octave", rec.num_epochs(), est));
+  return ComputeAllanCovariance(rec, est, m);
+}
+
+void ExpectWithinSe(const Eigen::MatrixXd& est, const Eigen::MatrixXd& se, const Eigen::MatrixXd& truth,
+                    double z, bool diagonal_only) {
+  for (Eigen::Index i = 0; i < est.rows(); ++i) {
+    for (Eigen::Index j = diagonal_only ? i : 0; j < (diagonal_only ? i + 1 : est.cols()); ++j) {
+      ASSERT_GT(se(i, j), 0.0) << i << "," << j;
+      EXPECT_LT(std::abs(est(i, j) - truth(i, j)), z * se(i, j))
+          << "entry " << i << "," << j << ": " << est(i, j) << " vs " << truth(i, j) << " se " << se(i, j);
+    }
+  }
+}
+
+class JointFitReference : public ::testing::TestWithParam<AllanEstimator> {};
+
+TEST_P(JointFitReference, RecoversTheSixGyroArray) {
+  const ArrayNoiseModel truth = ReferenceSixGyroModel();
+  const GyroRecord rec = Simulate(truth, std::int64_t{1} << 19, 11);
+  auto set = Stats(rec, GetParam());
+  ASSERT_TRUE(set.ok()) << set.status().message();
+  auto fit = FitJoint(*set, {});
+  ASSERT_TRUE(fit.ok()) << fit.status().message();
+  const FitSummary& s = fit->summary;
+  EXPECT_EQ(s.termination, FitTermination::kConverged) << s.BriefReport();
+  EXPECT_TRUE(s.IsSolutionUsable());
+  EXPECT_GT(s.reweightings, 1);
+  EXPECT_EQ(s.num_residuals, 21 * static_cast<int>(set->num_scales()));
+  EXPECT_EQ(s.num_parameters, 6 + 21);
+  // Whitened by the exact covariance: chi2 ~ chi2(dof), sd of chi2/dof = sqrt(2/dof).
+  const double dof = s.num_residuals - s.num_parameters;
+  EXPECT_LT(std::abs(s.chi2_per_dof - 1.0), 5.0 * std::sqrt(2.0 / dof)) << s.BriefReport();
+  // PSD by construction.
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(fit->q_d);
+  EXPECT_GE(es.eigenvalues()(0), 0.0);
+  ASSERT_TRUE(fit->standard_errors_available);
+  ExpectWithinSe(fit->q_d, fit->q_d_stderr, truth.Q_per_sample(), 4.0, false);
+  ExpectWithinSe(fit->r_d, fit->r_d_stderr, truth.R_per_sample(), 4.0, true);
+  // OLC drift and its propagated SE.
+  auto bound = InverseOnesQuadratic(truth.Q_per_sample());
+  ASSERT_TRUE(bound.ok());
+  ASSERT_GT(fit->olc_drift_d_stderr, 0.0);
+  EXPECT_LT(std::abs(fit->olc_drift_d - *bound), 4.0 * fit->olc_drift_d_stderr);
+  auto eff = DriftEfficiency(fit->q_d, truth.Q_per_sample());
+  ASSERT_TRUE(eff.ok());
+  EXPECT_GT(*eff, 0.85);
+  EXPECT_LE(*eff, 1.0 + 1e-12);
+  for (bool id : fit->q_identified) EXPECT_TRUE(id);
+}
+
+INSTANTIATE_TEST_SUITE_P(Estimators, JointFitReference,
+                         ::testing::Values(AllanEstimator::kOverlapping, AllanEstimator::kNonOverlapping));
+
+TEST(JointFit, FullWhiteNoiseMatrix) {
+  Eigen::MatrixXd R(3, 3), Q(3, 3);
+  R << 4e-4, 2e-4, 0, 2e-4, 3e-4, -1e-4, 0, -1e-4, 5e-4;
+  Q << 2e-8, 1e-8, 0, 1e-8, 3e-8, 0, 0, 0, 1e-8;
+  auto truth = ArrayNoiseModel::Create(0.1, R, Q);
+  ASSERT_TRUE(truth.ok());
+  const GyroRecord rec = Simulate(*truth, std::int64_t{1} << 18, 5);
+  auto set = Stats(rec, AllanEstimator::kOverlapping);
+  ASSERT_TRUE(set.ok());
+  JointFitOptions opt;
+  opt.full_r = true;
+  auto fit = FitJoint(*set, opt);
+  ASSERT_TRUE(fit.ok()) << fit.status().message();
+  EXPECT_TRUE(fit->summary.IsSolutionUsable()) << fit->summary.BriefReport();
+  ExpectWithinSe(fit->r_d, fit->r_d_stderr, truth->R_per_sample(), 4.0, false);
+  ExpectWithinSe(fit->q_d, fit->q_d_stderr, truth->Q_per_sample(), 4.0, true);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(fit->r_d);
+  EXPECT_GT(es.eigenvalues()(0), 0.0);
+}
+
+TEST(JointFit, RateRandomWalkNotIdentifiedGivesABoundNotNaN) {
+  // Gyro a: white noise only; gyro b: a drift visible well within the record.
+  Eigen::MatrixXd R(2, 2), Q(2, 2);
+  R << 1e-2, 0, 0, 1e-2;
+  Q << 0, 0, 0, 1e-5;
+  auto truth = ArrayNoiseModel::Create(1.0, R, Q, {"a", "b"});
+  ASSERT_TRUE(truth.ok());
+  const GyroRecord rec = Simulate(*truth, std::int64_t{1} << 16, 3);
+  CalibrationOptions opt;
+  auto cal = CalibrateRecord(rec, opt);
+  ASSERT_TRUE(cal.ok()) << cal.status().message();
+  ASSERT_TRUE(cal->joint.has_value());
+  const JointFitResult& f = *cal->joint;
+  EXPECT_FALSE(f.q_identified[0]);
+  EXPECT_TRUE(f.q_identified[1]);
+  EXPECT_TRUE(f.q_d.allFinite());
+  EXPECT_TRUE(f.q_d_stderr.allFinite());
+  EXPECT_GE(f.q_d(0, 0), 0.0);
+  EXPECT_TRUE(std::isfinite(f.q_d_upper_bound[0]));
+  EXPECT_GT(f.q_d_upper_bound[0], 0.0);
+  EXPECT_FALSE(cal->gyros[0].q_identified);
+  bool said = false;
+  for (const auto& n : cal->notes) said = said || n.find("gyro a: rate random walk not identified") != std::string::npos;
+  EXPECT_TRUE(said);
+  // With no drift anywhere the result is refused (exit 4 in the tool), with bounds in the message.
+  Q(1, 1) = 0;
+  auto white = ArrayNoiseModel::Create(1.0, R, Q, {"a", "b"});
+  ASSERT_TRUE(white.ok());
+  auto refused = CalibrateRecord(Simulate(*white, 4096, 4), opt);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kOutOfRange);
+  EXPECT_NE(refused.status().message().find("upper bounds"), std::string::npos) << refused.status().message();
+}
+
+TEST(JointFit, ExtraTermsReportBiasInstability) {
+  // Per sample (T = 0.01 s): R_d = 1e-2, Q_d = 3e-11, so AV = 1e-2/m + 1e-11 m has its minimum 6.3e-7
+  // at m = 3.2e4; gyro a adds a flicker floor 2 ln2/pi B^2 = 1e-6 (B = 1.5e-3 rad/s) that dominates
+  // the AV over m = 1e4..1e5, well inside the record (m up to 2^19).
+  Eigen::MatrixXd R = Eigen::MatrixXd::Identity(2, 2) * 1e-4, Q = Eigen::MatrixXd::Identity(2, 2) * 3e-9;
+  auto truth = ArrayNoiseModel::Create(0.01, R, Q, {"a", "b"});
+  ASSERT_TRUE(truth.ok());
+  std::vector<ExtraNoiseTerms> terms(2);
+  terms[0].bias_instability_rad_s = 1.5e-3;
+  const GyroRecord rec = Simulate(*truth, std::int64_t{1} << 20, 9, terms);
+  auto set = Stats(rec, AllanEstimator::kOverlapping);
+  ASSERT_TRUE(set.ok());
+  JointFitOptions opt;
+  opt.extra_terms = true;
+  auto fit = FitJoint(*set, opt);
+  ASSERT_TRUE(fit.ok()) << fit.status().message();
+  ASSERT_EQ(fit->terms.size(), 2u);
+  ASSERT_EQ(fit->term_support.size(), 2u);
+  EXPECT_TRUE(fit->term_support[0].bias_instability_supported) << fit->term_support[0].bias_instability_z;
+  EXPECT_FALSE(fit->term_support[1].bias_instability_supported) << fit->term_support[1].bias_instability_z;
+  EXPECT_FALSE(fit->term_support[1].quantization_supported) << fit->term_support[1].quantization_z;
+  EXPECT_GT(fit->extra_terms_chi2_improvement, 0.0);
+  EXPECT_EQ(fit->extra_terms_dof, 4);
+  // Without the terms, the bias instability leaks into gyro a's Q; with them it does not (as much).
+  auto plain = FitJoint(*set, {});
+  ASSERT_TRUE(plain.ok());
+  const double q_true = truth->Q_per_sample()(0, 0);
+  EXPECT_LT(std::abs(fit->q_d(0, 0) - q_true), std::abs(plain->q_d(0, 0) - q_true));
+}
+
+TEST(JointFit, DriftEfficiencyIsOneAtTheTruth) {
+  const Eigen::MatrixXd Q = ReferenceSixGyroModel().Q_per_sample();
+  auto e = DriftEfficiency(Q, Q);
+  ASSERT_TRUE(e.ok());
+  EXPECT_NEAR(*e, 1.0, 1e-12);
+  auto w = OlcWeights(Q);
+  ASSERT_TRUE(w.ok());
+  EXPECT_NEAR(w->sum(), 1.0, 1e-12);
+  // MATH.md §8 table: OLC weights 0.5600 0.1196 -0.0145 -0.0039 0.3480 -0.0092.
+  Eigen::VectorXd ref(6);
+  ref << 0.5600, 0.1196, -0.0145, -0.0039, 0.3480, -0.0092;
+  EXPECT_EIGEN_NEAR(*w, ref, 0.0, 5e-5);
+}
+
+}  // namespace
+}  // namespace vgyro

@@ -1,0 +1,147 @@
+// `vgyro calibrate`: fit the array noise model to a record (INTERFACES.md) and write the model JSON
+// with its "fit" block. Progress and the summary go to standard error; the model to -o.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "vgyro/calib/calibrate.h"
+#include "vgyro/core/record_io.h"
+#include "vgyro/core/units.h"
+#include "vgyro/models/model_io.h"
+
+namespace vgyro::tools {
+namespace {
+
+struct CalibrateArgs {
+  std::string input;
+  std::string method = "joint";
+  std::string estimator;  // empty: the method's default
+  std::string taus = "octave";
+  std::string out;
+  std::string report_dir;
+  std::string kalibr;
+  double sample_rate_hz = 0.0;
+  std::string rate_unit = "rad/s";
+  std::string input_kind = "rate";
+  std::vector<std::string> columns;
+  bool full_r = false;
+  bool extra_terms = false;
+  bool allow_unidentified = false;
+  bool quiet = false;
+};
+
+Status WriteKalibr(const CalibrationResult& cal, const std::string& path) {
+  // Kalibr's IMU yaml (one gyro axis: the OLC virtual gyro when available, else the first gyro).
+  double r = cal.model.R_rad2_per_s()(0, 0), q = cal.model.Q_rad2_per_s3()(0, 0);
+  if (cal.olc_available) {
+    r = cal.olc_weights.dot(cal.model.R_rad2_per_s() * cal.olc_weights);
+    q = cal.olc_drift_rad2_per_s3;
+  }
+  std::ofstream f(path);
+  if (!f) return InvalidArgumentError(path + ": cannot open for writing");
+  f.precision(10);
+  f << "# vgyro calibrate: " << (cal.olc_available ? "OLC virtual gyro" : "gyro " + cal.gyros[0].name) << "\n";
+  f << "gyroscope_noise_density: " << std::sqrt(std::max(r, 0.0)) << "   # rad/s/sqrt(Hz)\n";
+  f << "gyroscope_random_walk: " << std::sqrt(std::max(q, 0.0)) << "   # rad/s^2/sqrt(Hz)\n";
+  f << "update_rate: " << 1.0 / cal.model.sample_period_s() << "   # Hz\n";
+  if (!f) return InvalidArgumentError(path + ": write failed");
+  return OkStatus();
+}
+
+int RunCalibrate(const CalibrateArgs& a) {
+  ReadOptions ro;
+  ro.sample_rate_hz = a.sample_rate_hz;
+  auto unit = ParseRateUnit(a.rate_unit);
+  if (!unit.ok()) {
+    std::cerr << "vgyro calibrate: --rate-unit: " << unit.status().message() << "\n";
+    return kExitUsage;
+  }
+  ro.rate_unit = *unit;
+  ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
+  ro.columns = a.columns;
+
+  CalibrationOptions opt;
+  auto method = ParseCalibrationMethod(a.method);
+  if (!method.ok()) {
+    std::cerr << "vgyro calibrate: --method: " << method.status().message() << "\n";
+    return kExitUsage;
+  }
+  opt.method = *method;
+  if (!a.estimator.empty()) {
+    auto e = ParseAllanEstimator(a.estimator);
+    if (!e.ok()) {
+      std::cerr << "vgyro calibrate: --estimator: " << e.status().message() << "\n";
+      return kExitUsage;
+    }
+    opt.estimator = *e;
+  }
+  opt.taus = a.taus;
+  opt.joint.full_r = a.full_r;
+  opt.joint.extra_terms = a.extra_terms;
+  opt.require_identified_q = !a.allow_unidentified;
+  if (!a.quiet) opt.progress = [](const std::string& s) { std::cerr << "vgyro calibrate: " << s << "\n"; };
+
+  TimingReport timing;
+  auto rec = ReadRecord(a.input, ro, &timing);
+  if (!rec.ok()) return ReportError(rec.status());
+  if (!a.quiet) std::cerr << "vgyro calibrate: " << a.input << ": " << timing.Summary() << "\n";
+  auto cal = CalibrateRecord(*rec, opt);
+  if (!cal.ok()) return ReportError(cal.status());
+  Status s = SaveModel(cal->model, a.out);
+  if (!s.ok()) return ReportError(s);
+  if (!a.kalibr.empty()) {
+    s = WriteKalibr(*cal, a.kalibr);
+    if (!s.ok()) return ReportError(s);
+  }
+  const std::string summary = FormatCalibrationSummary(*cal);
+  if (!a.report_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.report_dir, ec);
+    if (ec) return ReportError(InvalidArgumentError(a.report_dir + ": cannot create: " + ec.message()));
+    std::ofstream f(a.report_dir + "/calibration.txt");
+    f << summary;
+    if (!f) return ReportError(InvalidArgumentError(a.report_dir + "/calibration.txt: write failed"));
+  }
+  if (!a.quiet) std::cerr << summary;
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterCalibrate(CLI::App& app, int* result) {
+  auto args = std::make_shared<CalibrateArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "calibrate",
+      "Fit the array noise model (R, Q; optionally extra terms) to a record's Allan covariances: the paper's "
+      "Algorithms 1-2 (--method paper) or the joint whitened fit (--method joint, default). Writes the "
+      "vgyro-model JSON with its fit block.");
+  cmd->add_option("input", args->input, "record (CSV or binary, optionally .gz; '-' = stdin)")->required();
+  cmd->add_option("--method", args->method, "paper | joint")
+      ->check(CLI::IsMember({"paper", "joint"}))
+      ->capture_default_str();
+  cmd->add_option("--estimator", args->estimator,
+                  "overlapping | nonoverlapping (default: overlapping for joint, nonoverlapping for paper)")
+      ->check(CLI::IsMember({"overlapping", "nonoverlapping"}));
+  cmd->add_option("--taus", args->taus, "scales: octave, decade, all, K/decade or m1,m2,...")->capture_default_str();
+  cmd->add_option("-o,--output", args->out, "model file (JSON; '-' = stdout)")->required();
+  cmd->add_option("--report", args->report_dir, "directory for a text report (calibration.txt)");
+  cmd->add_option("--kalibr", args->kalibr, "also write a Kalibr IMU yaml (the OLC virtual gyro's noise)");
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz (required when the file has no time column)");
+  cmd->add_option("--rate-unit", args->rate_unit, "rad/s | deg/s | deg/h")->capture_default_str();
+  cmd->add_option("--input", args->input_kind, "rate | angle")
+      ->check(CLI::IsMember({"rate", "angle"}))
+      ->capture_default_str();
+  cmd->add_option("--columns", args->columns, "gyro columns to use, by name")->delimiter(',');
+  cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint only)");
+  cmd->add_flag("--extra-terms", args->extra_terms,
+                "also fit quantization and bias instability per gyro and report which the data supports (joint)");
+  cmd->add_flag("--allow-unidentified", args->allow_unidentified,
+                "write a model even when no gyro's rate random walk is identified (default: exit 4)");
+  cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
+  cmd->callback([args, result]() { *result = RunCalibrate(*args); });
+}
+
+}  // namespace vgyro::tools
