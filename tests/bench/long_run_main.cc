@@ -1,13 +1,16 @@
 // Long run (issue 7): feeds the Kalman-filter virtual gyro (time-varying and steady-state) and OLC with
 // N epochs (default 1e8) of the 6-gyro reference array (MATH.md §8) generated on the fly by the
-// streaming simulator (constant memory), and checks at checkpoints (every N/10 epochs, plus 1e3..1e7):
+// streaming simulator (constant memory), and checks at checkpoints (the ends of the chunks that reach
+// every N/10 epochs, and 1e3..1e7):
 //   - the time-varying filter's covariance P is exactly symmetric and positive definite (LLT succeeds,
 //     smallest eigenvalue > 0); its condition number is printed (the common mode is unobservable, so P
 //     grows without bound in that direction while the observable part stays at the noise level);
 //   - every output rate and predicted variance is finite;
 //   - the error of each output (the true rate is 0) divided by its predicted standard deviation stays
 //     below 6 (a N(0,1) variable exceeds 6 with probability 2e-9 per checkpoint);
-//   - resident memory (VmRSS) does not grow: at the end it is within 4 MiB of the first checkpoint.
+//   - resident memory (VmRSS) does not grow: after the checkpoint at N/10 (by then every chunk size and
+//     cache has been used) no checkpoint, nor the end, is more than 4 MiB above the largest RSS seen up
+//     to and including it.
 // Prints epochs/s and RSS per checkpoint; exit 1 if a check fails. Usage:
 //   long_run [--epochs N] [--chunk K] [--seed S]
 // Run it from a Release build on an otherwise idle machine; 1e8 epochs take minutes.
@@ -105,16 +108,17 @@ int main(int argc, char** argv) {
   std::printf("\n%12s %9s %10s %11s %11s %11s %9s %9s %9s\n", "epoch", "RSS_MiB", "P_cond", "P_minEig", "P_asym",
               "var_kf_tv", "z_kf_tv", "z_kf_ss", "z_olc");
   int failures = 0;
-  double rss_first = -1.0, rss_max = 0.0;
+  double rss_baseline = 0.0, rss_max = 0.0;  // baseline: the largest RSS up to the checkpoint at N/10
+  const std::int64_t warmup = epochs / 10;
   Eigen::MatrixXd y(g, chunk);
   std::int64_t done = 0;
   size_t next_cp = 0;
   double sim_seconds = 0.0;
   const auto t_start = std::chrono::steady_clock::now();
   while (done < epochs) {
-    // Stop each chunk at the next checkpoint so the checks see the state right there.
-    Eigen::Index n = static_cast<Eigen::Index>(std::min<std::int64_t>(chunk, epochs - done));
-    if (next_cp < checkpoints.size()) n = static_cast<Eigen::Index>(std::min<std::int64_t>(n, checkpoints[next_cp] - done));
+    // Every chunk has the same size (but the last), so the buffers are allocated once; a checkpoint is
+    // checked at the end of the chunk that reaches it.
+    const Eigen::Index n = static_cast<Eigen::Index>(std::min<std::int64_t>(chunk, epochs - done));
     auto block = y.leftCols(n);
     const auto t0 = std::chrono::steady_clock::now();
     sim->Generate(block);
@@ -132,8 +136,8 @@ int main(int argc, char** argv) {
                       (f.out.variance_rad2_per_s2.array().isFinite() == false).count();
     }
     done += n;
-    if (next_cp < checkpoints.size() && done == checkpoints[next_cp]) {
-      ++next_cp;
+    if (next_cp < checkpoints.size() && done >= checkpoints[next_cp]) {
+      while (next_cp < checkpoints.size() && done >= checkpoints[next_cp]) ++next_cp;
       const Eigen::MatrixXd& P = kf->covariance();
       const double asym = (P - P.transpose()).cwiseAbs().maxCoeff();
       Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(P, Eigen::EigenvaluesOnly);
@@ -157,7 +161,13 @@ int main(int argc, char** argv) {
         f.max_abs_z = std::max(f.max_abs_z, std::abs(z[i]));
       }
       const double rss = RssMiB();
-      if (rss_first < 0) rss_first = rss;
+      if (done <= warmup) {
+        rss_baseline = std::max(rss_baseline, rss);
+      } else if (rss > rss_baseline + 4.0) {
+        std::printf("long_run: FAIL RSS %.1f MiB at epoch %lld, more than 4 MiB above the %.1f MiB after warm-up\n",
+                    rss, static_cast<long long>(done), rss_baseline);
+        ++failures;
+      }
       rss_max = std::max(rss_max, rss);
       std::printf("%12lld %9.1f %10.3e %11.3e %11.3e %11.3e %9.3f %9.3f %9.3f\n", static_cast<long long>(done), rss,
                   max_eig / min_eig, min_eig, asym, fusers[0].out.variance_rad2_per_s2(n - 1), z[0], z[1], z[2]);
@@ -179,9 +189,10 @@ int main(int argc, char** argv) {
       ++failures;
     }
   }
-  std::printf("long_run: RSS first checkpoint %.1f MiB, max %.1f MiB, end %.1f MiB\n", rss_first, rss_max, rss_end);
-  if (rss_end > rss_first + 4.0) {
-    std::printf("long_run: FAIL memory grew by %.1f MiB\n", rss_end - rss_first);
+  std::printf("long_run: RSS after warm-up (<= epoch %lld) %.1f MiB, max %.1f MiB, end %.1f MiB\n",
+              static_cast<long long>(warmup), rss_baseline, rss_max, rss_end);
+  if (rss_end > rss_baseline + 4.0) {
+    std::printf("long_run: FAIL memory grew by %.1f MiB\n", rss_end - rss_baseline);
     ++failures;
   }
   std::printf("long_run: %s\n", failures == 0 ? "OK" : "FAILED");
