@@ -1,5 +1,6 @@
 #include "vgyro/models/simulator.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -100,27 +101,101 @@ std::uint64_t NormalRng::NextU64() {
   return result;
 }
 
-double NormalRng::Uniform() { return static_cast<double>(NextU64() >> 11) * 0x1.0p-53; }
+double NormalRng::Uniform() { return static_cast<double>(static_cast<std::int64_t>(NextU64() >> 11)) * 0x1.0p-53; }
+
+namespace {
+
+// Ziggurat tables for the half-normal density f(x) = exp(-x^2/2) (Marsaglia & Tsang, J. Stat. Softw.
+// 5(8), 2000), with 256 layers of equal area V. Layout (written here from the construction, not copied):
+//   x[0] = V / f(r)   virtual width of the base layer (rectangle [0, r] x [0, f(r)] plus the tail x > r)
+//   x[1] = r = 3.6541528853610088, the start of the tail
+//   x[i+1] = f^-1(f(x[i]) + V / x[i]), so that layer i (i >= 1), the box [0, x[i]] x [f(x[i]), f(x[i+1])],
+//            has area V; x[256] = 0 and f(x[256]) = 1 close the top layer.
+//   V = r f(r) + integral_r^inf f = 4.92867323399e-3 makes the recursion end at height 1.
+// Sampling layer i: x = U x[i]; x < x[i+1] lies under the curve (accept, about 99 % of draws); otherwise
+// i = 0 draws from the tail (Marsaglia's exponential rejection) and i >= 1 accepts the wedge point when a
+// uniform height in [f(x[i]), f(x[i+1])] falls below f(x). Every branch is an exact rejection step, so the
+// result is exactly N(0, 1) up to the 53-bit resolution of U.
+struct ZigguratTables {
+  static constexpr int kLayers = 256;
+  static constexpr double kR = 3.6541528853610088;
+  static constexpr double kV = 4.92867323399e-3;
+  double x[kLayers + 1];
+  double f[kLayers + 1];
+  ZigguratTables() {
+    const auto fn = [](double v) { return std::exp(-0.5 * v * v); };
+    x[0] = kV / fn(kR);
+    x[1] = kR;
+    f[0] = 0.0;  // unused: the base layer's wedge is the tail
+    f[1] = fn(kR);
+    for (int i = 1; i < kLayers - 1; ++i) {
+      x[i + 1] = std::sqrt(-2.0 * std::log(kV / x[i] + f[i]));
+      f[i + 1] = fn(x[i + 1]);
+    }
+    x[kLayers] = 0.0;
+    f[kLayers] = 1.0;
+  }
+};
+
+const ZigguratTables& Ziggurat() {
+  static const ZigguratTables tables;  // immutable after construction (thread-safe static init)
+  return tables;
+}
+
+// The 53 high bits as a double in [0, 1): through int64 (exact below 2^53), which is one instruction,
+// where an unsigned 64-bit conversion is a branchy sequence on x86-64.
+inline double HighBitsToUnit(std::uint64_t bits) {
+  return static_cast<double>(static_cast<std::int64_t>(bits >> 11)) * 0x1.0p-53;
+}
+
+// Bit 8 of the draw as a sign factor, without a branch (it is unpredictable by design).
+inline double SignFactor(std::uint64_t bits) { return 1.0 - 2.0 * static_cast<double>((bits >> 8) & 1u); }
+
+}  // namespace
+
+double NormalRng::NormalSlow(std::uint64_t bits) {
+  const ZigguratTables& z = Ziggurat();
+  while (true) {
+    const int i = static_cast<int>(bits & 0xff);
+    const double sign = SignFactor(bits);
+    const double x = HighBitsToUnit(bits) * z.x[i];
+    if (x < z.x[i + 1]) return sign * x;
+    if (i == 0) {  // tail beyond r: a = -ln(U1)/r, accept when -2 ln(U2) > a^2; returns r + a
+      double a, b;
+      do {
+        a = -std::log(HighBitsToUnit(NextU64()) + 0x1.0p-54) / ZigguratTables::kR;
+        b = -std::log(HighBitsToUnit(NextU64()) + 0x1.0p-54);
+      } while (2.0 * b < a * a);
+      return sign * (ZigguratTables::kR + a);
+    }
+    const double y = z.f[i] + Uniform() * (z.f[i + 1] - z.f[i]);
+    if (y < std::exp(-0.5 * x * x)) return sign * x;
+    bits = NextU64();
+  }
+}
 
 double NormalRng::Normal() {
-  if (has_spare_) {
-    has_spare_ = false;
-    return spare_;
-  }
-  double u, v, s;
-  do {  // Marsaglia polar method
-    u = 2.0 * Uniform() - 1.0;
-    v = 2.0 * Uniform() - 1.0;
-    s = u * u + v * v;
-  } while (s >= 1.0 || s == 0.0);
-  const double f = std::sqrt(-2.0 * std::log(s) / s);
-  spare_ = v * f;
-  has_spare_ = true;
-  return u * f;
+  const ZigguratTables& z = Ziggurat();
+  const std::uint64_t bits = NextU64();
+  const int i = static_cast<int>(bits & 0xff);
+  const double x = HighBitsToUnit(bits) * z.x[i];
+  if (x < z.x[i + 1]) return SignFactor(bits) * x;
+  return NormalSlow(bits);
 }
 
 void NormalRng::FillNormal(double* out, Eigen::Index n) {
-  for (Eigen::Index i = 0; i < n; ++i) out[i] = Normal();
+  const ZigguratTables& z = Ziggurat();
+  const double* zx = z.x;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const std::uint64_t bits = NextU64();
+    const int i = static_cast<int>(bits & 0xff);
+    const double x = HighBitsToUnit(bits) * zx[i];
+    if (x < zx[i + 1]) {
+      out[k] = SignFactor(bits) * x;
+    } else {
+      out[k] = NormalSlow(bits);
+    }
+  }
 }
 
 Eigen::MatrixXd PsdSquareRoot(const Eigen::MatrixXd& M) {
@@ -144,7 +219,13 @@ StatusOr<ArraySimulator> ArraySimulator::Create(const ArrayNoiseModel& model, co
 
 ArraySimulator::ArraySimulator(const ArrayNoiseModel& model, const SimulatorOptions& options)
     : g_(model.num_gyros()), T_(model.sample_period_s()), options_(options), rng_(options.seed) {
-  l_r_ = PsdSquareRoot(model.R_per_sample());
+  // White part: v_k ~ N(0, R_d); for interval averaging it also carries the random walk's within-interval
+  // part e_k ~ N(0, Q_d/12): the mean of a Brownian motion over [0, T] minus the mean of its end points has
+  // variance Q T (1/3 - 1/4) = Q_d/12 and is uncorrelated with the increment, hence independent (Gaussian).
+  const Eigen::MatrixXd white = options.sampling == RandomWalkSampling::kIntervalAverage
+                                    ? Eigen::MatrixXd(model.R_per_sample() + model.Q_per_sample() / 12.0)
+                                    : model.R_per_sample();
+  l_w_ = PsdSquareRoot(white);
   l_q_ = PsdSquareRoot(model.Q_per_sample());
   bias_ = Eigen::VectorXd::Zero(g_);
   terms_ = options.extra_terms.empty() ? model.extra_terms() : options.extra_terms;
@@ -188,20 +269,34 @@ void ArraySimulator::Generate(Eigen::Ref<Eigen::MatrixXd> out, Eigen::VectorXd* 
   VGYRO_DCHECK(out.rows() == g_);
   const Eigen::Index n = out.cols();
   const bool average = options_.sampling == RandomWalkSampling::kIntervalAverage;
-  const int blocks = average ? 3 : 2;
-  z_.resize(blocks * g_, n);
-  rng_.FillNormal(z_.data(), z_.size());
-  out.noalias() = l_r_ * z_.topRows(g_);
-  Eigen::MatrixXd u = l_q_ * z_.middleRows(g_, g_);
-  Eigen::MatrixXd e;
-  if (average) e = (l_q_ * z_.bottomRows(g_)) * std::sqrt(1.0 / 12.0);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    if (average) {
-      out.col(k) += bias_ + 0.5 * u.col(k) + e.col(k);
-    } else {
-      out.col(k) += bias_;
+  // Per epoch 2g normals, contiguous (z_ is column-major 2g x n), so the stream does not depend on the
+  // chunk sizes: rows 0..g-1 drive the white part, rows g..2g-1 the random-walk increment u_k.
+  // Work in blocks that stay in cache (the normals of a 65536-epoch chunk would be 6 MB for g = 6).
+  const Eigen::Index block = std::max<Eigen::Index>(1, 16384 / std::max(1, g_));
+  z_.resize(2 * g_, std::min(block, n));
+  u_.resize(g_, z_.cols());
+  // Interval average: y_k = b_k + u_k / 2 + e_k + v_k, where e_k (the Brownian bridge's mean over the
+  // interval, Cov Q_d/12) is independent of u_k, so e_k + v_k is drawn at once through l_w_ (see the
+  // constructor). Point sampling: y_k = b_k + v_k.
+  const double half = average ? 0.5 : 0.0;
+  double* b = bias_.data();
+  for (Eigen::Index k0 = 0; k0 < n; k0 += block) {
+    const Eigen::Index nb = std::min(block, n - k0);
+    auto z = z_.leftCols(nb);
+    rng_.FillNormal(z.data(), z.size());
+    auto y = out.middleCols(k0, nb);
+    y.noalias() = l_w_ * z.topRows(g_);
+    auto uu = u_.leftCols(nb);
+    uu.noalias() = l_q_ * z.bottomRows(g_);
+    const double* u = uu.data();
+    for (Eigen::Index k = 0; k < nb; ++k) {
+      double* yk = &y(0, k);
+      const double* uk = u + k * g_;
+      for (int i = 0; i < g_; ++i) {
+        yk[i] += b[i] + half * uk[i];
+        b[i] += uk[i];
+      }
     }
-    bias_ += u.col(k);
   }
   bool any_extra = false;
   for (const auto& t : terms_) any_extra = any_extra || t.any();

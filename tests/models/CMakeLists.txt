@@ -1,3 +1,4 @@
 vgyro_add_test(models_test SOURCES
   array_noise_model_test.cc
+  simulator_test.cc
   LIBS vgyro::models)

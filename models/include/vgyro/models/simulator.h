@@ -5,10 +5,15 @@
 //   b_{k+1} = b_k + u_k,  u_k ~ N(0, Q_d)  (full Q_d = Q T, correlated random walk), b_0 = 0
 // With RandomWalkSampling::kIntervalAverage (the default) the sample carries the average of the
 // continuous random walk over its interval, so E[AC(tau)] = R/tau + Q tau/3 exactly; kPoint gives
-// the plain discrete model above (adds Q T^2/(6 tau)), as the peer implementation uses.
+// the plain discrete model above (adds Q T^2/(6 tau)), as the peer implementation uses. Interval
+// averaging means y_k = b_k + u_k/2 + e_k + v_k with e_k ~ N(0, Q_d/12) independent of everything else
+// (the Brownian bridge's mean over the interval), so consecutive samples' differences satisfy
+// Cov(d) + 2 Cov(d_k, d_{k+1}) = Q_d in both modes.
 // Extra per-gyro terms (quantization, bias instability, Gauss-Markov) come from the model's
 // extra_terms() or SimulatorOptions::extra_terms.
-// Deterministic for a given seed, whatever the chunk sizes used to pull the data.
+// Deterministic for a given seed, whatever the chunk sizes used to pull the data. Correlation comes from
+// PSD square roots (Cholesky, or an eigenvector factor for singular matrices) of the covariances.
+// Cost: 2g normals and two g x g matrix products per epoch.
 //
 // Example:
 //   auto sim = vgyro::ArraySimulator::Create(vgyro::ReferenceSixGyroModel(), {});
@@ -52,7 +57,9 @@ struct SimulatorOptions {
   Status Validate() const;
 };
 
-// xoshiro256++ generator with a fast normal sampler; deterministic, no global state.
+// xoshiro256++ generator (seeded through SplitMix64) with an exact ziggurat normal sampler
+// (256 layers; one 64-bit draw per normal on about 99 % of calls). Deterministic, no global state:
+// the same seed gives the same sequence, and FillNormal(n) gives the same numbers as n calls of Normal().
 class NormalRng {
  public:
   explicit NormalRng(std::uint64_t seed);
@@ -62,9 +69,8 @@ class NormalRng {
   void FillNormal(double* out, Eigen::Index n);
 
  private:
+  double NormalSlow(std::uint64_t bits);  // the ziggurat's wedge, tail and retry paths
   std::array<std::uint64_t, 4> s_;
-  double spare_ = 0.0;
-  bool has_spare_ = false;
 };
 
 class ArraySimulator {
@@ -83,7 +89,7 @@ class ArraySimulator {
   int g_ = 0;
   double T_ = 0.0;
   SimulatorOptions options_;
-  Eigen::MatrixXd l_r_, l_q_;           // square roots of R_d and Q_d (L L' = M)
+  Eigen::MatrixXd l_w_, l_q_;           // square roots (L L' = M) of the white covariance and of Q_d
   Eigen::VectorXd bias_;                // b_k
   std::vector<ExtraNoiseTerms> terms_;
   Eigen::VectorXd quant_prev_;          // previous angle-quantization noise per gyro
@@ -91,7 +97,7 @@ class ArraySimulator {
   Eigen::VectorXd flicker_phi_, flicker_gain_;  // flicker approximated by a bank of Gauss-Markov poles
   std::int64_t k_ = 0;
   NormalRng rng_;
-  Eigen::MatrixXd z_;                   // scratch
+  Eigen::MatrixXd z_, u_;               // scratch: normals, random-walk increments
 };
 
 // Square root of a symmetric PSD matrix: L with L L' = M (Cholesky if positive definite, else
