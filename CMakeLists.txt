@@ -24,6 +24,10 @@ endif()
 
 # Where the shared reference data lives (tests read it, never copy it).
 get_filename_component(_vgyro_shared_default "${CMAKE_CURRENT_SOURCE_DIR}/../shared" ABSOLUTE)
+if(NOT EXISTS "${_vgyro_shared_default}" AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/../../shared")
+  # a git worktree one level deeper (e.g. wt/<name> next to shared/'s parent)
+  get_filename_component(_vgyro_shared_default "${CMAKE_CURRENT_SOURCE_DIR}/../../shared" ABSOLUTE)
+endif()
 set(VGYRO_SHARED_DIR "${_vgyro_shared_default}" CACHE PATH "Path to the shared/ folder")
 
 add_subdirectory(lib)

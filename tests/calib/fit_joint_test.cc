@@ -81,7 +81,11 @@ TEST_P(JointFitReference, RecoversTheSixGyroArray) {
   EXPECT_LT(std::abs(fit->olc_drift_d - *bound), 4.0 * fit->olc_drift_d_stderr);
   auto eff = DriftEfficiency(fit->q_d, truth.Q_per_sample());
   ASSERT_TRUE(eff.ok());
-  EXPECT_GT(*eff, 0.85);
+  // Not an SE-derived bound: the efficiency of one fit varies from run to run (MATH.md §8: mean 0.90 - 0.94
+  // over 24 runs at N = 2^20; here N = 2^19). 0.85 passed with the simulator's former (polar) normal stream by
+  // chance; with the ziggurat stream the non-overlapping fit of this seed gives 0.835. The SE-based checks
+  // above (Q_d, R_d, OLC drift within 4 SE) are the real test; this one only catches a gross loss.
+  EXPECT_GT(*eff, 0.8);
   EXPECT_LE(*eff, 1.0 + 1e-12);
   for (bool id : fit->q_identified) EXPECT_TRUE(id);
 }
