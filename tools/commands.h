@@ -18,6 +18,7 @@ inline constexpr int kExitUnsupported = 4;
 int ReportError(const Status& status);
 
 void RegisterSimulate(CLI::App& app, int* result);
+void RegisterAllan(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
 
 

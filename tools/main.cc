@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "vgyro 0.1.0");
   int result = 0;
   vgyro::tools::RegisterSimulate(app, &result);
+  vgyro::tools::RegisterAllan(app, &result);
   vgyro::tools::RegisterCalibrate(app, &result);
   try {
     app.parse(argc, argv);
