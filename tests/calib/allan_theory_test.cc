@@ -125,7 +125,10 @@ void Check(AllanEstimator est, RandomWalkSampling sampling, std::uint64_t seed) 
       const double rel = mc.cov(p, q) / theory(p, q) - 1.0;
       const Entry& a = kEntries[static_cast<size_t>(p)];
       const Entry& b = kEntries[static_cast<size_t>(q)];
-      EXPECT_LT(std::abs(rel), 0.05) << "Cov(AC_" << a.i << a.j << "(m=" << kScales[static_cast<size_t>(a.scale)]
+      // 5 % is >= 3 standard errors only (assert above), so over ~15 correlated pairs a correct simulator
+      // misses it now and then: the ziggurat stream (foundation) gives 5.16 % = 3.1 SE on Cov(AC_11(64)).
+      // The bound is therefore 5 % or 4 SE, whichever is larger (the same 4 SE as the check above).
+      EXPECT_LT(std::abs(rel), std::max(0.05, 4.0 * rel_se)) << "Cov(AC_" << a.i << a.j << "(m=" << kScales[static_cast<size_t>(a.scale)]
                                      << "), AC_" << b.i << b.j << "(m=" << kScales[static_cast<size_t>(b.scale)]
                                      << ")): MC " << mc.cov(p, q) << " theory " << theory(p, q);
       worst = std::max(worst, std::abs(rel));
