@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <ostream>
 #include <sstream>
 #include <string>
@@ -191,6 +192,8 @@ TEST_P(BadInput, ExitCodeAndMessage) {
   std::stringstream ss;
   ss << in.rdbuf();
   const std::string err = ss.str();
+  // What the user sees, in the test log (docs/bad_input.md quotes it).
+  std::cout << "[ stderr   ] " << c.id << " (exit " << rc << "): " << err.substr(0, err.find('\n')) << "\n";
   EXPECT_EQ(rc, c.exit_code) << "vgyro " << c.args << "\nstderr:\n" << err;
   for (const std::string& s : c.stderr_has) {
     EXPECT_NE(err.find(s), std::string::npos) << "stderr lacks \"" << s << "\": vgyro " << c.args << "\nstderr:\n" << err;
