@@ -144,6 +144,13 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     out.olc_weights = *c;
     out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
     if (out.joint) out.olc_drift_stderr_rad2_per_s3 = out.joint->olc_drift_d_stderr / T;
+    if (!(out.olc_drift_rad2_per_s3 > 0.0)) {
+      std::ostringstream os;
+      os.precision(4);
+      os << "the OLC drift c'Qc = " << out.olc_drift_rad2_per_s3
+         << " rad^2/s^3 is not positive: Q is indefinite, its OLC weights are not a minimum";
+      out.notes.push_back(os.str());
+    }
   } else {
     out.notes.push_back("no OLC weights: " + c.status().message());
   }

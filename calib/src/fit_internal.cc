@@ -124,14 +124,20 @@ StatusOr<GlsResult> Gls(const Eigen::MatrixXd& H, const Eigen::MatrixXd& C, cons
     CiH = ldlt.solve(H);
     Ciy = ldlt.solve(y);
   }
+  // Columns of H can differ by many orders of magnitude (1/m and m/3 over m = 2..2^20): equilibrate
+  // the normal matrix (D F D with unit diagonal) before judging its conditioning.
   const Eigen::MatrixXd F = H.transpose() * CiH;
-  Eigen::LDLT<Eigen::MatrixXd> f(F);
-  if (f.info() != Eigen::Success || f.rcond() < 1e-15) {
+  const Eigen::VectorXd fd = F.diagonal();
+  if (!(fd.minCoeff() > 0.0) || !fd.allFinite()) return FailedPreconditionError("GLS normal matrix is singular");
+  const Eigen::VectorXd D = fd.cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd Fn = D.asDiagonal() * F * D.asDiagonal();
+  Eigen::LDLT<Eigen::MatrixXd> f(Fn);
+  if (f.info() != Eigen::Success || f.rcond() < 1e-13) {
     return FailedPreconditionError("GLS normal matrix is singular");
   }
   GlsResult r;
-  r.x = f.solve(H.transpose() * Ciy);
-  r.cov = s * f.solve(Eigen::MatrixXd::Identity(F.rows(), F.cols()));
+  r.x = D.asDiagonal() * f.solve(D.asDiagonal() * (H.transpose() * Ciy));
+  r.cov = s * (D.asDiagonal() * f.solve(Eigen::MatrixXd::Identity(F.rows(), F.cols())) * D.asDiagonal());
   if (!r.x.allFinite()) return FailedPreconditionError("GLS solution is not finite");
   return r;
 }

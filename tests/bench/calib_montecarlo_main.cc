@@ -1,6 +1,7 @@
 // Monte Carlo of the calibration on the 6-gyro reference array (MATH.md §8), and timings.
 //
-//   calib_montecarlo [SEEDS [LOG2N]]        accuracy table, paper vs joint (default 24 seeds, N = 2^20)
+//   calib_montecarlo [SEEDS [LOG2N [TAUS]]] accuracy table, paper vs joint (default 24 seeds, N = 2^20,
+//                                           joint scales TAUS = the library default "octave")
 //   calib_montecarlo --speed G N            time one joint calibration (statistics + fit) of a
 //                                           G-gyro array (G = 6: the reference; else a 2-factor array)
 //
@@ -17,6 +18,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -121,27 +123,64 @@ vgyro::ArrayNoiseModel FactorArray(int g) {
   return *m;
 }
 
+// The factor array sampled directly, O(N g) (the general simulator costs O(N g^2)): the bias is
+// b_k = F f_k + e_k with f, e independent random walks; point-sampled (the interval-average term
+// Q T^2/(6 tau) is negligible at these scales).
+vgyro::GyroRecord SimulateFactorArray(int g, std::int64_t n, std::uint64_t seed) {
+  vgyro::NormalRng rng(seed);
+  vgyro::NormalRng rng_model(77);
+  Eigen::VectorXd r(g), f0(g), f1(g), d(g);
+  for (int i = 0; i < g; ++i) {  // same draws as FactorArray
+    r(i) = (0.5 + rng_model.Uniform()) * 1e-5;
+    f0(i) = (0.8 + 0.4 * rng_model.Uniform()) * 1e-5;
+    f1(i) = rng_model.Normal() * 1e-5;
+    d(i) = (0.2 + 0.3 * rng_model.Uniform()) * 1e-10;
+  }
+  const double T = 0.01;
+  const Eigen::VectorXd sr = (r / T).cwiseSqrt(), sd = (d * T).cwiseSqrt();
+  const double sf = std::sqrt(T);
+  vgyro::GyroRecord rec;
+  rec.samples.resize(g, n);
+  rec.sample_period_s = T;
+  for (int i = 0; i < g; ++i) rec.gyro_names.push_back("g" + std::to_string(i));
+  Eigen::VectorXd e = Eigen::VectorXd::Zero(g), z(g), v(g);
+  double a0 = 0, a1 = 0;
+  for (std::int64_t k = 0; k < n; ++k) {
+    rng.FillNormal(z.data(), g);
+    rng.FillNormal(v.data(), g);
+    e += sd.cwiseProduct(z);
+    a0 += sf * rng.Normal();
+    a1 += sf * rng.Normal();
+    rec.samples.col(k) = a0 * f0 + a1 * f1 + e + sr.cwiseProduct(v);
+  }
+  return rec;
+}
+
 int Speed(int g, std::int64_t n) {
   const vgyro::ArrayNoiseModel model = g == 6 ? vgyro::ReferenceSixGyroModel() : FactorArray(g);
   auto t0 = std::chrono::steady_clock::now();
-  const vgyro::GyroRecord rec = Simulate(model, n, 1);
+  const vgyro::GyroRecord rec = g == 6 ? Simulate(model, n, 1) : SimulateFactorArray(g, n, 1);
   std::printf("simulated g = %d, N = %lld in %.2f s\n", g, static_cast<long long>(n), Seconds(t0));
-  for (int rep = 0; rep < 3; ++rep) {
+  for (int rep = 0; rep < (g > 6 ? 1 : 3); ++rep) {
     vgyro::CalibrationOptions opt;
     double t_stats = 0.0;
     t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     opt.progress = [&](const std::string& s) {
       if (s.rfind("paper fit", 0) == 0) t_stats = Seconds(t0);
     };
     auto cal = vgyro::CalibrateRecord(rec, opt);
     const double total = Seconds(t0);
+    const double cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
     if (!cal.ok()) {
       std::printf("calibration failed: %s\n", cal.status().message().c_str());
       return 1;
     }
     auto eff = vgyro::DriftEfficiency(cal->model.Q_per_sample(), model.Q_per_sample());
-    std::printf("joint calibration g = %d N = %lld: total %.3f s (statistics %.3f s, fits %.3f s), efficiency %.4f; %s\n",
-                g, static_cast<long long>(n), total, t_stats, total - t_stats, eff.ok() ? *eff : -1.0,
+    std::printf(
+        "joint calibration g = %d N = %lld: wall %.3f s (statistics %.3f s, fits %.3f s), CPU %.3f s, efficiency "
+        "%.4f; %s\n",
+        g, static_cast<long long>(n), total, t_stats, total - t_stats, cpu, eff.ok() ? *eff : -1.0,
                 cal->summary.BriefReport().c_str());
   }
   return 0;
@@ -158,11 +197,13 @@ int main(int argc, char** argv) {
   const int seeds = argc > 1 ? std::atoi(argv[1]) : 24;
   const int log2n = argc > 2 ? std::atoi(argv[2]) : 20;
   const std::int64_t n = std::int64_t{1} << log2n;
+  const std::string taus = argc > 3 ? argv[3] : "octave";
+  const bool joint_only = argc > 4 && std::string(argv[4]) == "joint";
   const vgyro::ArrayNoiseModel truth = vgyro::ReferenceSixGyroModel();
   Stats paper, paper_ovl, joint, joint_nonovl;
   for (int s = 0; s < seeds; ++s) {
     const vgyro::GyroRecord rec = Simulate(truth, n, 1000 + s);
-    {
+    if (!joint_only) {
       auto t0 = std::chrono::steady_clock::now();
       vgyro::CalibrationOptions opt;
       opt.method = vgyro::CalibrationMethod::kPaper;
@@ -185,6 +226,8 @@ int main(int argc, char** argv) {
     for (int e = 0; e < 2; ++e) {
       auto t0 = std::chrono::steady_clock::now();
       vgyro::CalibrationOptions opt;
+      opt.taus = taus;
+      if (e == 1 && joint_only) continue;
       if (e == 1) opt.estimator = AllanEstimator::kNonOverlapping;
       auto cal = vgyro::CalibrateRecord(rec, opt);
       Stats* st = e == 0 ? &joint : &joint_nonovl;
@@ -197,7 +240,8 @@ int main(int argc, char** argv) {
     }
     std::fprintf(stderr, "seed %d done\n", 1000 + s);
   }
-  std::printf("6-gyro reference array (MATH.md 8), N = 2^%d, %d seeds (1000..%d)\n", log2n, seeds, 999 + seeds);
+  std::printf("6-gyro reference array (MATH.md 8), N = 2^%d, %d seeds (1000..%d), joint scales %s\n", log2n, seeds,
+              999 + seeds, taus.c_str());
   paper.Print("paper");
   paper_ovl.Print("paper+ovl");
   joint.Print("joint");
