@@ -177,6 +177,9 @@ int Speed(int g, std::int64_t n) {
       return 1;
     }
     auto eff = vgyro::DriftEfficiency(cal->model.Q_per_sample(), model.Q_per_sample());
+    auto eff_paper = vgyro::DriftEfficiency(cal->paper.q_d, model.Q_per_sample());
+    std::printf("paper-mode start (same statistics): efficiency %s\n",
+                eff_paper.ok() ? std::to_string(*eff_paper).c_str() : eff_paper.status().message().c_str());
     std::printf(
         "joint calibration g = %d N = %lld: wall %.3f s (statistics %.3f s, fits %.3f s), CPU %.3f s, efficiency "
         "%.4f; %s\n",
