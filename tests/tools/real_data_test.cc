@@ -20,6 +20,7 @@
 //  - white-noise correlation: the joint fit's full R against the sample correlation (SE ~ 1/sqrt(n) =
 //    0.006; tolerance 0.05 for the same filter effect), and cross-IMU correlations near zero (README).
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -52,7 +53,8 @@ constexpr double kCountsToRadPerS = kPi / (180.0 * 16.4);
 class RealData : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string((std::filesystem::temp_directory_path() / "vgyro_real_data_test").string());
+    dir_ = new std::string((std::filesystem::temp_directory_path() /
+                            ("vgyro_real_data_test_" + std::to_string(::getpid()))).string());
     std::filesystem::create_directories(*dir_);
     const std::string cmd = "zcat '" + kData + "' | awk -f '" + kAwk + "' > '" + *dir_ + "/static.csv' 2> '" +
                             *dir_ + "/segments.txt'";
