@@ -5,13 +5,22 @@
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <sstream>
+#include <vector>
 
 namespace vgyro {
 namespace {
 
 // Columns per block: bounds scratch memory and keeps a block of every stream in cache.
 constexpr Eigen::Index kBlock = 4096;
+// Fully overlapping, one gyro: epochs per block. Large blocks let the windows of neighbouring scales
+// (s[k0 + m ..], s[k0 + 2m ..]) overlap in cache, so log-spaced grids do not stream the record
+// three times per scale from memory.
+#ifndef VGYRO_OVERLAP_BLOCK_1
+#define VGYRO_OVERLAP_BLOCK_1 65536
+#endif
+constexpr Eigen::Index kOverlapBlock1 = VGYRO_OVERLAP_BLOCK_1;
 // Differences per rank update in the octave accumulator (per level memory g x kAccBlock).
 constexpr Eigen::Index kAccBlock = 256;
 
@@ -53,7 +62,10 @@ int Log2(std::int64_t m) {
 }
 
 void Accumulate(Eigen::MatrixXd* acc, const Eigen::Ref<const Eigen::MatrixXd>& d, bool full) {
-  if (full) {
+  if (full && d.rows() <= 8) {
+    // Few gyros: a plain product (long inner dimension) beats the symmetric rank update.
+    acc->noalias() += d * d.transpose();
+  } else if (full) {
     acc->selfadjointView<Eigen::Lower>().rankUpdate(d);
   } else {
     acc->diagonal() += d.rowwise().squaredNorm();
@@ -108,6 +120,63 @@ Eigen::MatrixXd NonOverlappingDirectAngle(const Eigen::Ref<const Eigen::MatrixXd
   return acc;
 }
 
+// sum_{k=k0}^{k0+b-1} (s[k+2m] - 2 s[k+m] + s[k])^2 for one gyro. The generic version keeps four
+// independent partial sums; on x86-64 with AVX2 + FMA (checked at run time) the same loop runs on
+// 4-wide vectors with four vector accumulators.
+double SecondDiffSumSqGeneric(const double* s, std::int64_t m, std::int64_t k0, std::int64_t b) {
+  double acc[4] = {0.0, 0.0, 0.0, 0.0};
+  std::int64_t k = k0;
+  const std::int64_t end = k0 + b;
+  for (; k + 4 <= end; k += 4) {
+    for (int u = 0; u < 4; ++u) {
+      const double d = s[k + u + 2 * m] - 2.0 * s[k + u + m] + s[k + u];
+      acc[u] += d * d;
+    }
+  }
+  for (; k < end; ++k) {
+    const double d = s[k + 2 * m] - 2.0 * s[k + m] + s[k];
+    acc[0] += d * d;
+  }
+  return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+typedef double V4d __attribute__((vector_size(32)));
+__attribute__((target("avx2,fma"))) double SecondDiffSumSqAvx2(const double* s, std::int64_t m, std::int64_t k0,
+                                                                 std::int64_t b) {
+  V4d acc[4] = {};
+  const V4d two = {2.0, 2.0, 2.0, 2.0};
+  std::int64_t k = k0;
+  const std::int64_t end = k0 + b;
+  for (; k + 16 <= end; k += 16) {
+    for (int u = 0; u < 4; ++u) {
+      const double* p = s + k + 4 * u;
+      V4d a, b2, c;
+      std::memcpy(&a, p + 2 * m, sizeof a);
+      std::memcpy(&b2, p + m, sizeof b2);
+      std::memcpy(&c, p, sizeof c);
+      const V4d d = a - two * b2 + c;
+      acc[u] += d * d;
+    }
+  }
+  const V4d t = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+  double total = (t[0] + t[1]) + (t[2] + t[3]);
+  if (k < end) total += SecondDiffSumSqGeneric(s, m, k, end - k);
+  return total;
+}
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+#endif
+
+double SecondDiffSumSq(const double* s, std::int64_t m, std::int64_t k0, std::int64_t b) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (HasAvx2()) return SecondDiffSumSqAvx2(s, m, k0, b);
+#endif
+  return SecondDiffSumSqGeneric(s, m, k0, b);
+}
+
 // Fully overlapping: s is a g x (N+1) "cumulative sum" (angle, any scale), d_k = s_{k+2m} - 2 s_{k+m} + s_k.
 // All scales are processed block by block so that a block of each stream is reused from cache.
 std::vector<Eigen::MatrixXd> OverlappingFromCumsum(const Eigen::Ref<const Eigen::MatrixXd>& s,
@@ -117,28 +186,33 @@ std::vector<Eigen::MatrixXd> OverlappingFromCumsum(const Eigen::Ref<const Eigen:
   std::vector<Eigen::MatrixXd> acc(m.size(), Eigen::MatrixXd::Zero(g, g));
   std::int64_t kmax = 0;
   for (std::int64_t mm : m) kmax = std::max(kmax, n - 2 * mm + 1);
+  if (g == 1 && s.outerStride() != 1) {
+    const Eigen::MatrixXd contiguous = s;  // a row of a larger matrix: make the sequence contiguous
+    return OverlappingFromCumsum(contiguous, m, full);
+  }
   if (g == 1) {
-    // Row vector: contiguous, so the fused expression vectorizes.
+    // Row vector: contiguous (s.data() is the angle sequence).
     std::vector<double> part(m.size(), 0.0);
-    for (std::int64_t k0 = 0; k0 < kmax; k0 += kBlock) {
+    for (std::int64_t k0 = 0; k0 < kmax; k0 += kOverlapBlock1) {
       for (size_t si = 0; si < m.size(); ++si) {
         const std::int64_t terms = n - 2 * m[si] + 1;
         if (k0 >= terms) continue;
-        const Eigen::Index b = static_cast<Eigen::Index>(std::min<std::int64_t>(kBlock, terms - k0));
+        const Eigen::Index b = static_cast<Eigen::Index>(std::min<std::int64_t>(kOverlapBlock1, terms - k0));
         const std::int64_t mm = m[si];
-        part[si] += (s.middleCols(k0 + 2 * mm, b) - 2.0 * s.middleCols(k0 + mm, b) + s.middleCols(k0, b)).squaredNorm();
+        part[si] += SecondDiffSumSq(s.data(), mm, k0, b);
       }
     }
     for (size_t si = 0; si < m.size(); ++si) acc[si](0, 0) = part[si];
     return acc;
   }
+  // Several gyros: one scale at a time, so that the three windows stream sequentially through
+  // memory (prefetch-friendly) and each block of differences is folded in with one product.
   Eigen::MatrixXd d(g, kBlock);
-  for (std::int64_t k0 = 0; k0 < kmax; k0 += kBlock) {
-    for (size_t si = 0; si < m.size(); ++si) {
-      const std::int64_t terms = n - 2 * m[si] + 1;
-      if (k0 >= terms) continue;
+  for (size_t si = 0; si < m.size(); ++si) {
+    const std::int64_t terms = n - 2 * m[si] + 1;
+    const std::int64_t mm = m[si];
+    for (std::int64_t k0 = 0; k0 < terms; k0 += kBlock) {
       const Eigen::Index b = static_cast<Eigen::Index>(std::min<std::int64_t>(kBlock, terms - k0));
-      const std::int64_t mm = m[si];
       d.leftCols(b) = s.middleCols(k0 + 2 * mm, b) - 2.0 * s.middleCols(k0 + mm, b) + s.middleCols(k0, b);
       Accumulate(&acc[si], d.leftCols(b), full);
     }
@@ -312,17 +386,25 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
   } else {
     // Cumulative sum of the mean-removed rate (the estimate is invariant to a constant offset; removing
     // it keeps the sums small), compensated summation so the sums stay accurate over long records.
-    const Eigen::VectorXd mean = samples.rowwise().mean();
+    // Column by column: rowwise() on a column-major matrix would stride through memory g times.
+    Eigen::VectorXd mean = Eigen::VectorXd::Zero(g);
+    for (std::int64_t k = 0; k < n; ++k) mean += samples.col(k);
+    mean /= static_cast<double>(n);
     Eigen::MatrixXd s(g, n + 1);
     s.col(0).setZero();
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(g), comp = Eigen::VectorXd::Zero(g);
+    std::vector<double> sum(static_cast<size_t>(g), 0.0), comp(static_cast<size_t>(g), 0.0);
+    const double* mu = mean.data();
     for (std::int64_t k = 0; k < n; ++k) {
+      const double* in = &samples.coeffRef(0, k);
+      double* out = s.data() + (k + 1) * g;
+      double* su = sum.data();
+      double* co = comp.data();
       for (int i = 0; i < g; ++i) {
-        const double x = samples(i, k) - mean(i) - comp(i);
-        const double t = sum(i) + x;
-        comp(i) = (t - sum(i)) - x;
-        sum(i) = t;
-        s(i, k + 1) = t;
+        const double x = in[i] - mu[i] - co[i];
+        const double t = su[i] + x;
+        co[i] = (t - su[i]) - x;
+        su[i] = t;
+        out[i] = t;
       }
     }
     sums = OverlappingFromCumsum(s, m, full_matrix);
