@@ -2,16 +2,20 @@ find_package(GTest REQUIRED)
 set(VGYRO_TESTS_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 include(GoogleTest)
 
-# vgyro_add_test(name SOURCES a.cc b.cc LIBS vgyro::calib ...)
+# vgyro_add_test(name SOURCES a.cc b.cc LIBS vgyro::calib ... [LABELS slow])
 function(vgyro_add_test name)
-  cmake_parse_arguments(A "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(A "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${A_SOURCES})
   vgyro_target_defaults(${name})
   target_include_directories(${name} PRIVATE ${VGYRO_TESTS_DIR})
   target_link_libraries(${name} PRIVATE ${A_LIBS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE VGYRO_SHARED_DIR="${VGYRO_SHARED_DIR}"
                                              VGYRO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  if(A_LABELS)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 LABELS "${A_LABELS}")
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  endif()
 endfunction()
 
 # Each layer's tests live in tests/<layer>/ and register themselves there.

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include <Eigen/Cholesky>
@@ -119,6 +120,7 @@ StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model,
   // The slowest closed-loop pole of the z filter is 1 - min(d); the Riccati error contracts by
   // (1 - d)^2 per epoch, so 10 / min(d) epochs leave a relative gain error of about e^-20.
   const double dmin = d.minCoeff();
+  ss.slowest_time_constant_s = dmin > 0 ? T / dmin : std::numeric_limits<double>::infinity();
   const double conv = dmin > 0 ? std::ceil(10.0 / dmin) : static_cast<double>(kMaxKalmanWarmupEpochs);
   ss.convergence_epochs = static_cast<std::int64_t>(std::min(conv, static_cast<double>(kMaxKalmanWarmupEpochs)));
   ss.noise.arw_psd_rad2_per_s = T * (ss.nyquist_weights * L).squaredNorm();

@@ -62,6 +62,10 @@ struct KalmanSteadyState {
   // Epochs the time-varying filter needs from a first epoch until its gain equals `gain` (relative
   // error about e^-20; capped at kMaxKalmanWarmupEpochs when a direction of Q has no drift).
   std::int64_t convergence_epochs = 0;
+  // T / min(d): the slowest time constant of the filter, s. The output weights the array like R^-1 at
+  // time scales well below it and like OLC's Q^-1 1 above it, so its Allan curve is not a plain
+  // R/tau + Q tau/3: fit its drift at tau >= a few times this (docs/fusion.md).
+  double slowest_time_constant_s = 0.0;
 };
 
 // Steady-state mode runs the time-varying filter for the first convergence_epochs epochs (at most this).
