@@ -19,6 +19,7 @@ int ReportError(const Status& status);
 
 void RegisterSimulate(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
+void RegisterFuse(CLI::App& app, int* result);
 
 
 }  // namespace vgyro::tools

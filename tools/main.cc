@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   int result = 0;
   vgyro::tools::RegisterSimulate(app, &result);
   vgyro::tools::RegisterCalibrate(app, &result);
+  vgyro::tools::RegisterFuse(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

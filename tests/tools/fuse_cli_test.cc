@@ -1,0 +1,122 @@
+// `vgyro fuse` end to end: simulate -> fuse; rows equal the library's fuser on the same record; exit codes.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+#include "vgyro/core/record_io.h"
+#include "vgyro/filters/fuser.h"
+#include "vgyro/models/model_io.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+int RunVgyro(const std::string& args) {
+  const std::string cmd = std::string(VGYRO_EXE) + " " + args + " 2>/dev/null";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+struct FusedRow {
+  double t, rate, var;
+  int used;
+  unsigned long long mask;
+  std::string status;
+};
+
+std::vector<FusedRow> ReadFused(const fs::path& p) {
+  std::ifstream f(p);
+  std::string line;
+  std::getline(f, line);
+  EXPECT_EQ(line, "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status");
+  std::vector<FusedRow> rows;
+  while (std::getline(f, line)) {
+    std::stringstream ss(line);
+    FusedRow r;
+    char c;
+    ss >> r.t >> c >> r.rate >> c >> r.var >> c >> r.used >> c >> r.mask >> c;
+    std::getline(ss, r.status);
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+class FuseCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("vgyro_fuse_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+    model_ = (fs::path(VGYRO_SOURCE_DIR) / "docs/examples/six_gyro_model.json").string();
+    rec_ = (dir_ / "rec.csv").string();
+    ASSERT_EQ(RunVgyro("simulate --model " + model_ + " --samples 5000 --seed 3 -q -o " + rec_), 0);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+  std::string model_, rec_;
+};
+
+TEST_F(FuseCli, EveryFuserMatchesLibrary) {
+  auto model = vgyro::LoadModel(model_);
+  ASSERT_TRUE(model.ok());
+  auto rec = vgyro::ReadRecord(rec_, {});
+  ASSERT_TRUE(rec.ok());
+  for (const std::string name : {"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"}) {
+    const fs::path out = dir_ / (name + ".csv");
+    // Small chunks: the stream is cut in many places and must not notice.
+    ASSERT_EQ(RunVgyro("fuse " + rec_ + " --model " + model_ + " --fuser " + name + " --chunk 777 -q -o " +
+                       out.string()),
+              0)
+        << name;
+    const std::vector<FusedRow> rows = ReadFused(out);
+    ASSERT_EQ(rows.size(), 5000u) << name;
+    vgyro::FuserOptions opt;
+    opt.kind = *vgyro::ParseFuserKind(name);
+    auto f = vgyro::MakeFuser(opt, *model);
+    ASSERT_TRUE(f.ok());
+    vgyro::FuseBatch lib;
+    ASSERT_TRUE((*f)->UpdateBatch(rec->time_s, rec->samples, &lib).ok());
+    for (size_t k = 0; k < rows.size(); k += 97) {
+      EXPECT_NEAR(rows[k].rate, lib.rate_rad_s(k), 1e-12 * (1 + std::abs(lib.rate_rad_s(k)))) << name << " " << k;
+      EXPECT_NEAR(rows[k].var, lib.variance_rad2_per_s2(k), 1e-12 * lib.variance_rad2_per_s2(k)) << name;
+      EXPECT_EQ(rows[k].used, 6);
+      EXPECT_EQ(rows[k].mask, 63u);
+      EXPECT_EQ(rows[k].status, "all");
+      EXPECT_NEAR(rows[k].t, rec->time_s(k), 1e-12 * (1 + rec->time_s(k)));
+    }
+  }
+}
+
+TEST_F(FuseCli, ExitCodes) {
+  const std::string out = (dir_ / "o.csv").string();
+  EXPECT_EQ(RunVgyro("fuse " + rec_ + " --model " + model_ + " --fuser nope -o " + out), 2);
+  EXPECT_EQ(RunVgyro("fuse " + rec_ + " --model " + model_ + " -o " + out + " --columns g0,g1"), 3);
+  EXPECT_EQ(RunVgyro("fuse " + (dir_ / "missing.csv").string() + " --model " + model_ + " -o " + out), 3);
+  // A 100 Hz record against a 1 Hz model: the per-sample noise would be wrong.
+  EXPECT_EQ(RunVgyro("fuse " + rec_ + " --sample-rate 100 --model " + model_ + " -o " + out), 3);
+  // An indefinite Q with 1'Q^-1 1 < 0 (as the paper's Algorithm 2 can return): OLC and the KF cannot use it.
+  const fs::path bad = dir_ / "indefinite.json";
+  {
+    std::ofstream f(bad);
+    f << R"({"format": "vgyro-model", "version": 1, "sample_period_s": 1.0, "gyros": ["a", "b"],
+            "R_rad2_per_s": [[1e-6, 0], [0, 1e-6]], "Q_rad2_per_s3": [[1e-12, -2e-12], [-2e-12, 1e-12]]})";
+  }
+  const fs::path rec2 = dir_ / "rec2.csv";
+  {
+    std::ofstream f(rec2);
+    f << "t_s,a,b\n0,0.1,0.2\n1,0.1,0.2\n2,0.1,0.2\n";
+  }
+  EXPECT_EQ(RunVgyro("fuse " + rec2.string() + " --model " + bad.string() + " --fuser olc -o " + out), 4);
+  EXPECT_EQ(RunVgyro("fuse " + rec2.string() + " --model " + bad.string() + " --fuser kalman -o " + out), 4);
+  EXPECT_EQ(RunVgyro("fuse " + rec2.string() + " --model " + bad.string() + " --fuser average -o " + out), 0);
+}
+
+}  // namespace

@@ -1,0 +1,217 @@
+// `vgyro fuse`: the virtual-gyro output of a record, one row per input epoch (INTERFACES.md), streamed
+// chunk by chunk through a vgyro::filters Fuser, so any record length works in constant memory.
+//
+// Output CSV columns: t_s, rate_rad_s (fused rate), variance_rad2_per_s2 (predicted variance of
+// rate - true rate), gyros_used (count), gyros_used_mask (bit i = model gyro i), status
+// (all | subset | fallback | none).
+#include <chrono>
+#include <cstdint>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "commands.h"
+#include "vgyro/core/record_io.h"
+#include "vgyro/filters/fuser.h"
+#include "vgyro/models/model_io.h"
+
+namespace vgyro::tools {
+namespace {
+
+struct FuseArgs {
+  std::string input;
+  std::string model_path;
+  std::string fuser = "olc";
+  std::string out;
+  double sample_rate_hz = 0.0;
+  std::string rate_unit = "rad/s";
+  std::string input_kind = "rate";
+  std::vector<std::string> columns;
+  double q_w = 0.0;
+  bool steady_state = false;
+  int pinv_drop = 1;
+  double regularization = 1e-3;
+  std::int64_t chunk = 65536;
+  int precision = 17;
+  bool quiet = false;
+};
+
+int RunFuse(const FuseArgs& a) {
+  auto kind = ParseFuserKind(a.fuser);
+  if (!kind.ok()) {
+    std::cerr << "vgyro fuse: --fuser: " << kind.status().message() << "\n";
+    return kExitUsage;
+  }
+  auto unit = ParseRateUnit(a.rate_unit);
+  if (!unit.ok()) {
+    std::cerr << "vgyro fuse: --rate-unit: " << unit.status().message() << "\n";
+    return kExitUsage;
+  }
+  ModelReadOptions mo;
+  mo.allow_non_psd = true;   // e.g. a paper-method fit: OLC may still work, the Kalman filter says why not
+  auto model = LoadModel(a.model_path, mo);
+  if (!model.ok()) return ReportError(model.status());
+
+  ReadOptions ro;
+  ro.sample_rate_hz = a.sample_rate_hz;
+  ro.rate_unit = *unit;
+  ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
+  ro.columns = a.columns;
+  auto reader = RecordReader::Open(a.input, ro);
+  if (!reader.ok()) return ReportError(reader.status());
+  RecordReader& rd = **reader;
+  const int g = model->num_gyros();
+  if (rd.num_gyros() != g) {
+    return ReportError(InvalidArgumentError(a.input + ": the record has " + std::to_string(rd.num_gyros()) +
+                                            " gyro columns, the model " + a.model_path + " has " +
+                                            std::to_string(g) + " (select them with --columns)"));
+  }
+  const double T = model->sample_period_s();
+  if (std::abs(rd.sample_period_s() - T) > 0.01 * T) {
+    return ReportError(InvalidArgumentError(a.input + ": sample period " + std::to_string(rd.sample_period_s()) +
+                                            " s differs from the model's " + std::to_string(T) +
+                                            " s by more than 1 % (R/T and Q T would be wrong)"));
+  }
+  if (!a.quiet && rd.gyro_names() != model->gyro_names()) {
+    std::cerr << "vgyro fuse: note: record columns are matched to the model's gyros by position\n";
+  }
+
+  FuserOptions fo;
+  fo.kind = *kind;
+  fo.kalman_q_w_rad2_per_s3 = a.q_w;
+  fo.kalman_steady_state = a.steady_state;
+  fo.pinv_drop = a.pinv_drop;
+  fo.regularization = a.regularization;
+  auto fuser = MakeFuser(fo, *model);
+  if (!fuser.ok()) {
+    // A model that cannot support the fuser (singular / indefinite Q): the data cannot give the result.
+    if (fuser.status().code() == StatusCode::kFailedPrecondition) {
+      std::cerr << "vgyro fuse: error: " << fuser.status().message() << "\n";
+      return kExitUnsupported;
+    }
+    return ReportError(fuser.status());
+  }
+  Fuser& f = **fuser;
+
+  std::ofstream file;
+  std::ostream* os = &std::cout;
+  if (a.out != "-") {
+    file.open(a.out);
+    if (!file) return ReportError(InvalidArgumentError(a.out + ": cannot open for writing"));
+    os = &file;
+  }
+  os->precision(a.precision);
+  *os << "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+
+  const auto start = std::chrono::steady_clock::now();
+  Eigen::MatrixXd chunk, rates;
+  Eigen::VectorXd times, t_rate;
+  FuseBatch out;
+  std::int64_t k_rate = 0, subset_epochs = 0, fallback_epochs = 0;
+  Eigen::VectorXd last_angle;   // angle input: the previous epoch, to difference across chunks
+  bool have_last = false;
+  while (true) {
+    auto n = rd.Next(&chunk, static_cast<Eigen::Index>(a.chunk), &times);
+    if (!n.ok()) return ReportError(n.status());
+    if (*n == 0) break;
+    const bool has_time = rd.timing().has_time_column && times.size() >= *n;
+    Eigen::Index m = *n;
+    if (ro.input == InputKind::kAngle) {
+      // rate_k = (theta_k - theta_{k-1}) / T, stamped at the later epoch.
+      const Eigen::Index first = have_last ? 0 : 1;
+      m = *n - first;
+      rates.resize(g, m);
+      t_rate.resize(m);
+      for (Eigen::Index k = first; k < *n; ++k) {
+        const Eigen::VectorXd prev = k == 0 ? last_angle : Eigen::VectorXd(chunk.col(k - 1));
+        rates.col(k - first) = (chunk.col(k) - prev) / T;
+        t_rate(k - first) = has_time ? times(k) : static_cast<double>(k_rate + k - first + 1) * T;
+      }
+      last_angle = chunk.col(*n - 1);
+      have_last = true;
+      if (m == 0) continue;
+    } else {
+      rates = chunk.leftCols(m);
+      t_rate = has_time ? Eigen::VectorXd(times.head(m))
+                        : Eigen::VectorXd(Eigen::VectorXd::LinSpaced(m, 0, static_cast<double>(m - 1)).array() * T +
+                                          static_cast<double>(k_rate) * T);
+    }
+    Status s = f.UpdateBatch(t_rate, rates, &out);
+    if (!s.ok()) return ReportError(s.WithPrefix(a.input + ": "));
+    for (Eigen::Index k = 0; k < m; ++k) {
+      const FuseResult r = out.At(k);
+      if (r.status == FuseStatus::kSubset) ++subset_epochs;
+      if (r.status == FuseStatus::kFallback) ++fallback_epochs;
+      *os << t_rate(k) << ',' << r.rate_rad_s << ',' << r.variance_rad2_per_s2 << ',' << r.gyros_used << ','
+          << r.gyros_used_mask << ',' << FuseStatusName(r.status) << '\n';
+    }
+    if (!*os) return ReportError(InvalidArgumentError(a.out + ": write failed"));
+    k_rate += m;
+  }
+  os->flush();
+  if (!*os) return ReportError(InvalidArgumentError(a.out + ": write failed"));
+  if (k_rate == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
+  if (!a.quiet) {
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const PredictedNoise p = f.Predicted();
+    std::cerr << "vgyro fuse: " << a.input << ": " << rd.timing().Summary() << "\n"
+              << "vgyro fuse: " << f.Describe() << ": " << k_rate << " epochs in " << secs << " s; predicted ARW "
+              << p.arw_psd_rad2_per_s << " rad^2/s, RRW " << p.rrw_psd_rad2_per_s3 << " rad^2/s^3";
+    if (f.weights().size() > 0) {
+      std::cerr << "; weights";
+      for (Eigen::Index i = 0; i < f.weights().size(); ++i) std::cerr << ' ' << f.weights()(i);
+    }
+    std::cerr << "\nvgyro fuse: epochs with a subset of gyros " << subset_epochs << ", fallback " << fallback_epochs
+              << ", with no gyro " << f.epochs_without_gyros() << "\n";
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterFuse(CLI::App& app, int* result) {
+  auto args = std::make_shared<FuseArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "fuse",
+      "Virtual gyro output of a record under a model: the average, diagonal-Q, optimal linear combination (OLC, "
+      "with the Eq. 54 pseudo-inverse or a regularized Q as variants) or Kalman-filter fuser. One CSV row per "
+      "input epoch: t_s, rate_rad_s, variance_rad2_per_s2, gyros_used, gyros_used_mask, status.");
+  cmd->add_option("input", args->input, "input record (CSV or binary, optionally .gz; '-' = stdin)")->required();
+  cmd->add_option("--model", args->model_path, "model file (vgyro-model JSON)")->required();
+  cmd->add_option("--fuser", args->fuser, "average, diagonal, olc, olc-pinv, olc-reg or kalman")
+      ->check(CLI::IsMember({"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"}))
+      ->capture_default_str();
+  cmd->add_option("-o,--output", args->out, "output CSV ('-' = stdout)")->required();
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "sample rate, Hz (required without a time column)");
+  cmd->add_option("--rate-unit", args->rate_unit, "unit of the gyro columns: rad/s, deg/s, deg/h")
+      ->capture_default_str();
+  cmd->add_option("--input", args->input_kind, "rate or angle (integrated rate)")
+      ->check(CLI::IsMember({"rate", "angle"}))
+      ->capture_default_str();
+  cmd->add_option("--columns", args->columns, "gyro columns to use, in the model's order")->delimiter(',');
+  cmd->add_option("--q-w", args->q_w,
+                  "kalman: PSD of the true rate's random walk, rad^2/s^3 (0 = default 1e4 min R_ii / T^2; larger "
+                  "tracks faster, smaller smooths more; see docs/fusion.md)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_flag("--steady-state", args->steady_state, "kalman: constant steady-state gain after the warm-up");
+  cmd->add_option("--pinv-drop", args->pinv_drop, "olc-pinv: number of smallest singular values of Q dropped")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--chunk", args->chunk, "epochs read and fused per step")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24))
+      ->capture_default_str();
+  cmd->add_option("--precision", args->precision, "CSV significant digits")->check(CLI::Range(1, 17))
+      ->capture_default_str();
+  cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
+  cmd->callback([args, result]() { *result = RunFuse(*args); });
+}
+
+}  // namespace vgyro::tools
