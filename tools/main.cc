@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   vgyro::tools::RegisterSimulate(app, &result);
   vgyro::tools::RegisterAllan(app, &result);
   vgyro::tools::RegisterCalibrate(app, &result);
+  vgyro::tools::RegisterFuse(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
