@@ -1,0 +1,111 @@
+// tools/compare.h: every fuser on the same record, measured against its prediction (and the truth).
+//
+// For each fuser built from `model` (MakeFuser): the fused output of the record is computed, its Allan
+// variance estimated (overlapping estimator, octave scales) and fitted with the single-gyro joint fit
+// of the calib library (AV(tau) = R/tau + Q tau/3), giving the measured ARW PSD R and RRW PSD Q of the
+// virtual gyro with standard errors. The prediction is the fuser's own Predicted() (c'Rc, c'Qc for the
+// static combiners). With a true model, the "true" noise of the same fuser (the same weights, designed
+// on the estimated model) is c'R_true c, c'Q_true c. The Kalman filter has no static weights: its
+// true noise is given only when the fusion layer can evaluate it under another model (else omitted, noted).
+// Bounds: 1/(1'R^-1 1) (no linear combination has less ARW) and 1/(1'Q^-1 1) (the OLC drift).
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(record, model, &truth, {}));
+//   std::cout << FormatComparisonTable(rep);
+//   VGYRO_RETURN_IF_ERROR(WriteTextFile(path, ComparisonToJson(rep)));
+#ifndef VGYRO_TOOLS_COMPARE_H_
+#define VGYRO_TOOLS_COMPARE_H_
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "allan_plot.h"
+#include "vgyro/calib/allan_types.h"
+#include "vgyro/core/gyro_record.h"
+#include "vgyro/core/status.h"
+#include "vgyro/filters/fuser.h"
+#include "vgyro/models/array_noise_model.h"
+
+namespace vgyro::tools {
+
+// A virtual gyro's (or one gyro's) white-noise and random-walk PSDs.
+struct NoisePsd {
+  double r_rad2_per_s = 0.0;
+  double q_rad2_per_s3 = 0.0;
+};
+
+// Measured from a record by the Allan fit.
+struct MeasuredNoise {
+  double r_rad2_per_s = 0.0;
+  double q_rad2_per_s3 = 0.0;
+  double r_stderr = 0.0;         // standard errors, same units
+  double q_stderr = 0.0;
+  bool q_identified = true;      // false: the Allan variance never turns up (record too short for RRW)
+  double q_upper_bound = 0.0;    // rad^2/s^3, when !q_identified
+};
+
+struct FuserComparison {
+  std::string name;                   // "average", "olc", ...
+  std::string description;            // Fuser::Describe()
+  Eigen::VectorXd weights;            // static combiners (empty for the Kalman filter)
+  NoisePsd predicted;
+  MeasuredNoise measured;
+  std::optional<NoisePsd> truth;      // with a true model
+  AdevSeries adev;                    // measured ADEV of the fused output, for the plot
+};
+
+struct ComparisonReport {
+  std::vector<std::string> gyro_names;
+  double sample_period_s = 0.0;
+  std::int64_t num_samples = 0;
+  std::vector<FuserComparison> fusers;
+  std::vector<AdevSeries> gyro_adev;  // measured ADEV of every gyro of the record (68 % bounds under the model)
+  // 1/(1'R^-1 1) and 1/(1'Q^-1 1) of the model (NaN when the model gives none).
+  NoisePsd bounds;
+  std::optional<NoisePsd> true_bounds;
+  std::vector<std::string> notes;     // findings (fusers that could not be built, RRW not identified, ...)
+
+  // Index of a fuser by name, or -1.
+  int Find(const std::string& name) const;
+};
+
+struct CompareOptions {
+  // The fusers to run, in this order (default: every kind).
+  std::vector<FuserKind> kinds = {FuserKind::kAverage, FuserKind::kDiagonal,        FuserKind::kOlc,
+                                  FuserKind::kOlcPinv, FuserKind::kOlcRegularized, FuserKind::kKalman};
+  FuserOptions fuser;              // settings shared by all (pinv_drop, regularization, Kalman q_w, ...)
+  std::string taus = "octave";     // scale grid of the Allan analysis of the fused outputs
+  bool progress = true;            // progress on stderr
+};
+
+// kInvalidArgument when record and model disagree (gyro count, sample period); a fuser the model
+// cannot support is skipped with a note (e.g. OLC on an indefinite Q), not an error.
+StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
+                                         const ArrayNoiseModel* truth, const CompareOptions& options);
+
+// Measured R, Q of one signal (rate samples, rad/s) by the single-gyro joint fit on overlapping octaves.
+// adev (optional) receives its ADEV with 68 % bounds.
+StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
+                                     const std::string& taus, AdevSeries* adev);
+
+// The Allan plot of a comparison: the record's gyros with the model's curves, every fused output with
+// its predicted curve.
+AllanPlotData ComparisonPlot(const ComparisonReport& report, const ArrayNoiseModel& model, const std::string& title);
+
+// JSON of INTERFACES.md "Comparison report" (plus informative keys with units in their names).
+std::string ComparisonToJson(const ComparisonReport& report);
+
+// Tables for a terminal: noise of every virtual gyro in datasheet units, then the weights.
+std::string FormatComparisonTable(const ComparisonReport& report);
+// The same as Markdown tables.
+std::string ComparisonMarkdown(const ComparisonReport& report);
+
+// Writes text to a file ("-" = standard output).
+Status WriteTextFile(const std::string& path, const std::string& text);
+
+}  // namespace vgyro::tools
+
+#endif  // VGYRO_TOOLS_COMPARE_H_
