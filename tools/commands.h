@@ -18,6 +18,8 @@ inline constexpr int kExitUnsupported = 4;
 int ReportError(const Status& status);
 
 void RegisterSimulate(CLI::App& app, int* result);
+void RegisterDemo(CLI::App& app, int* result);
+void RegisterCompare(CLI::App& app, int* result);
 
 
 }  // namespace vgyro::tools

@@ -1,5 +1,6 @@
 #include "compare.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -10,8 +11,10 @@
 #include <nlohmann/json.hpp>
 
 #include "progress.h"
+#include "text_table.h"
 #include "vgyro/calib/allan.h"
-#include "vgyro/calib/fit.h"
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
@@ -20,12 +23,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr Eigen::Index kChunk = 1 << 16;
 
-std::string Fmt(const char* fmt, double v) {
-  if (!std::isfinite(v)) return "n/a";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), fmt, v);
-  return buf;
-}
 
 double ArwStderr(double r, double r_se) { return r > 0 ? PsdToArwDegPerSqrtH(r) * r_se / (2.0 * r) : kNaN; }
 double RrwStderr(double q, double q_se) { return q > 0 ? PsdToRrwDegPerHPerSqrtH(q) * q_se / (2.0 * q) : kNaN; }
@@ -65,45 +62,100 @@ int ComparisonReport::Find(const std::string& name) const {
   return -1;
 }
 
+StatusOr<MeasuredNoise> FitWhiteAndRandomWalk(const AllanCovarianceSet& set, const AllanKernelTable& table) {
+  const size_t s = set.num_scales();
+  if (s < 2 || set.num_gyros() != 1 || table.m != set.m || table.num_samples != set.num_samples) {
+    return InvalidArgumentError("white + random-walk fit: needs one gyro, at least 2 scales and the kernel table of the set");
+  }
+  const Eigen::Index S = static_cast<Eigen::Index>(s);
+  Eigen::VectorXd y(S);
+  Eigen::MatrixXd H(S, 2);
+  for (Eigen::Index k = 0; k < S; ++k) {
+    y[k] = set.ac[static_cast<size_t>(k)](0, 0);
+    const double m = static_cast<double>(set.m[static_cast<size_t>(k)]);
+    H(k, 0) = 1.0 / m;
+    H(k, 1) = m / 3.0;
+  }
+  // Start (the paper's rule): R from the first scale, Q = 3 R / m0^2 at the scale of the smallest AV.
+  Eigen::Index kmin = 0;
+  y.minCoeff(&kmin);
+  double r = std::max(y[0] * static_cast<double>(set.m[0]), 1e-300);
+  const double m0 = static_cast<double>(set.m[static_cast<size_t>(kmin)]);
+  double q = 3.0 * r / (m0 * m0);
+  const std::vector<AllanEntry> entries = AllanEntries(1, s, false);
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  bool q_free = true;
+  for (int iter = 0; iter < 20; ++iter) {
+    // Generalized least squares with the exact covariance of the estimates at the current model,
+    // in parameters normalized by the current values (keeps H'C^-1 H well conditioned).
+    const Eigen::MatrixXd C = AllanEstimateCovariance(table, Eigen::MatrixXd::Constant(1, 1, r),
+                                                      Eigen::MatrixXd::Constant(1, 1, std::max(q, 1e-6 * q + 1e-300)),
+                                                      entries);
+    const Eigen::Vector2d scale(r, std::max(q, 1e-300));
+    const Eigen::MatrixXd Hs = H * scale.asDiagonal();
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(C);
+    if (ldlt.info() != Eigen::Success) return FailedPreconditionError("white + random-walk fit: singular estimate covariance");
+    const Eigen::MatrixXd CiH = ldlt.solve(Hs);
+    const Eigen::Vector2d rhs = CiH.transpose() * y;
+    double r_new = r, q_new = q;
+    if (q_free) {
+      const Eigen::Matrix2d A = Hs.transpose() * CiH;
+      const Eigen::Vector2d x = A.ldlt().solve(rhs);
+      cov = scale.asDiagonal() * A.inverse() * scale.asDiagonal();
+      r_new = x[0] * scale[0];
+      q_new = x[1] * scale[1];
+      if (!(q_new > 0)) {
+        q_free = false;  // the AV never turns up: white noise only, Q reported as an upper bound
+        cov(1, 1) = cov(1, 1) > 0 ? cov(1, 1) : 0.0;
+      }
+    }
+    if (!q_free) {
+      const double a = Hs.col(0).dot(CiH.col(0));
+      r_new = rhs[0] / a * scale[0];
+      cov(0, 0) = scale[0] * scale[0] / a;
+      q_new = 0.0;
+    }
+    const double change = std::abs(r_new - r) / r + (q_new > 0 ? std::abs(q_new - q) / q_new : 0.0);
+    r = std::max(r_new, 1e-300);
+    q = q_new;
+    if (change < 1e-7) break;
+  }
+  const double T = set.sample_period_s;
+  MeasuredNoise out;
+  out.r_rad2_per_s = r * T;
+  out.q_rad2_per_s3 = q / T;
+  out.r_stderr = std::sqrt(std::max(cov(0, 0), 0.0)) * T;
+  out.q_stderr = std::sqrt(std::max(cov(1, 1), 0.0)) / T;
+  // Identified when the drift estimate exceeds two standard errors.
+  out.q_identified = q_free && out.q_rad2_per_s3 > 2.0 * out.q_stderr;
+  if (!out.q_identified) {
+    // Largest Q consistent at 2 sigma with every scale: 3 (AV_k + 2 sd_k) / m_k under the white-noise fit.
+    const Eigen::MatrixXd C = AllanEstimateCovariance(table, Eigen::MatrixXd::Constant(1, 1, r),
+                                                      Eigen::MatrixXd::Zero(1, 1), entries);
+    double bound = std::numeric_limits<double>::infinity();
+    for (Eigen::Index k = 0; k < S; ++k) {
+      bound = std::min(bound, 3.0 * (y[k] + 2.0 * std::sqrt(std::max(C(k, k), 0.0))) / static_cast<double>(set.m[static_cast<size_t>(k)]));
+    }
+    out.q_upper_bound = std::max(bound, out.q_rad2_per_s3 * T + 2.0 * out.q_stderr * T) / T;
+  }
+  return out;
+}
+
 StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
-                                     const std::string& taus, AdevSeries* adev) {
-  const std::int64_t n = rate_rad_s.size();
-  VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m, MakeScales(taus, n, AllanEstimator::kOverlapping));
+                                     const std::vector<std::int64_t>& m, const AllanKernelTable& table,
+                                     AdevSeries* adev) {
   const Eigen::MatrixXd row = rate_rad_s.transpose();
   VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeAllanCovariance(row, sample_period_s, InputKind::kRate,
                                                                         AllanEstimator::kOverlapping, m, false));
   set.gyro_names = {"fused"};
-  MeasuredNoise out;
-  Eigen::MatrixXd r_d(1, 1), q_d(1, 1);
-  JointFitOptions fit_options;
-  auto fit = FitJoint(set, fit_options);
-  if (fit.ok()) {
-    r_d = fit->r_d;
-    q_d = fit->q_d;
-    out.r_stderr = fit->r_d_stderr(0, 0) * sample_period_s;
-    out.q_stderr = fit->q_d_stderr(0, 0) / sample_period_s;
-    out.q_identified = fit->q_identified.empty() ? true : static_cast<bool>(fit->q_identified[0]);
-    out.q_upper_bound = fit->q_d_upper_bound.empty() ? 0.0 : fit->q_d_upper_bound[0] / sample_period_s;
-  } else {
-    // Algorithm 1 of the paper as the fallback (it always gives a GLS estimate with standard errors).
-    Eigen::VectorXd av(static_cast<Eigen::Index>(set.num_scales()));
-    for (size_t k = 0; k < set.num_scales(); ++k) av[static_cast<Eigen::Index>(k)] = set.ac[k](0, 0);
-    VGYRO_ASSIGN_OR_RETURN(Algorithm1Result a1, PaperAlgorithm1(set.m, av, set.estimator, set.num_samples));
-    r_d(0, 0) = a1.r_d;
-    q_d(0, 0) = std::max(a1.q_d, 0.0);
-    out.r_stderr = a1.r_d_stderr * sample_period_s;
-    out.q_stderr = a1.q_d_stderr / sample_period_s;
-    out.q_identified = a1.q_identified;
-    out.q_upper_bound = a1.q_d_upper_bound / sample_period_s;
-  }
-  out.r_rad2_per_s = r_d(0, 0) * sample_period_s;
-  out.q_rad2_per_s3 = q_d(0, 0) / sample_period_s;
+  VGYRO_ASSIGN_OR_RETURN(const MeasuredNoise out, FitWhiteAndRandomWalk(set, table));
   if (adev != nullptr) {
     adev->tau_s.clear();
     adev->adev_rad_s.clear();
     adev->lo_rad_s.clear();
     adev->hi_rad_s.clear();
-    auto bounds = AllanConfidenceBounds(set, r_d, q_d);
+    auto bounds = AllanConfidenceBounds(set, Eigen::MatrixXd::Constant(1, 1, out.r_rad2_per_s / sample_period_s),
+                                        Eigen::MatrixXd::Constant(1, 1, out.q_rad2_per_s3 * sample_period_s));
     for (size_t k = 0; k < set.num_scales(); ++k) {
       adev->tau_s.push_back(set.tau_s(k));
       adev->adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](0, 0), 0.0)));
@@ -151,10 +203,10 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
   {
     // The gyros themselves, for the plot: overlapping Allan variances with bounds under the model.
     Progress::Stage("Allan variance of the " + std::to_string(g) + " gyros", options.progress);
-    VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
+    VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> scales,
                            MakeScales(options.taus, rate.num_epochs(), AllanEstimator::kOverlapping));
     VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set,
-                           ComputeAllanCovariance(rate, AllanEstimator::kOverlapping, m, false));
+                           ComputeAllanCovariance(rate, AllanEstimator::kOverlapping, scales, false));
     auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
     for (int i = 0; i < g; ++i) {
       AdevSeries s;
@@ -171,6 +223,11 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     }
   }
 
+  // Every fused output has the same length and scales: one table of exact estimator covariances
+  // (the expensive part of the fits) serves them all.
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
+                         MakeScales(options.taus, rate.num_epochs(), AllanEstimator::kOverlapping));
+  const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, rate.num_epochs(), m);
   Eigen::VectorXd fused;
   for (FuserKind kind : options.kinds) {
     FuserOptions fo = options.fuser;
@@ -188,10 +245,10 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     c.predicted = {f.Predicted().arw_psd_rad2_per_s, f.Predicted().rrw_psd_rad2_per_s3};
     VGYRO_RETURN_IF_ERROR(RunFuser(f, rate, &fused, options.progress));
     c.adev.label = c.name;
-    VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoise(fused, rate.sample_period_s, options.taus, &c.adev));
+    VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoise(fused, rate.sample_period_s, m, table, &c.adev));
     if (!c.measured.q_identified) {
       rep.notes.push_back(c.name + ": the record is too short to identify its rate random walk (Q < " +
-                          Fmt("%.3g", c.measured.q_upper_bound) + " rad^2/s^3)");
+                          FormatNumber("%.3g", c.measured.q_upper_bound) + " rad^2/s^3)");
     }
     if (truth != nullptr) {
       if (c.weights.size() == g) {
@@ -207,7 +264,8 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
   return rep;
 }
 
-AllanPlotData ComparisonPlot(const ComparisonReport& rep, const ArrayNoiseModel& model, const std::string& title) {
+AllanPlotData ComparisonPlot(const ComparisonReport& rep, const ArrayNoiseModel& model, const std::string& title,
+                             const ComparisonPlotOptions& options) {
   AllanPlotData d;
   d.title = title;
   d.gyros = rep.gyro_adev;
@@ -216,6 +274,10 @@ AllanPlotData ComparisonPlot(const ComparisonReport& rep, const ArrayNoiseModel&
                              model.Q_rad2_per_s3()(i, i)});
   }
   for (const auto& c : rep.fusers) {
+    if (!options.fusers.empty() &&
+        std::find(options.fusers.begin(), options.fusers.end(), c.name) == options.fusers.end()) {
+      continue;
+    }
     d.virtual_measured.push_back(c.adev);
     d.virtual_models.push_back({c.name, c.predicted.r_rad2_per_s, c.predicted.q_rad2_per_s3});
   }
@@ -266,169 +328,128 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
 
 namespace {
 
-struct Row {
-  std::vector<std::string> cells;
-};
-
-// Column-aligned text table; the first column left-aligned, the others right-aligned.
-std::string AlignTable(const std::vector<std::string>& header, const std::vector<Row>& rows) {
-  std::vector<size_t> w(header.size(), 0);
-  for (size_t i = 0; i < header.size(); ++i) w[i] = header[i].size();
-  for (const auto& r : rows) {
-    for (size_t i = 0; i < r.cells.size() && i < w.size(); ++i) w[i] = std::max(w[i], r.cells[i].size());
-  }
-  std::ostringstream os;
-  auto line = [&](const std::vector<std::string>& cells) {
-    for (size_t i = 0; i < w.size(); ++i) {
-      const std::string c = i < cells.size() ? cells[i] : "";
-      if (i == 0) {
-        os << c << std::string(w[i] - c.size(), ' ');
-      } else {
-        os << "  " << std::string(w[i] - c.size(), ' ') << c;
-      }
-    }
-    os << "\n";
-  };
-  line(header);
-  size_t total = 0;
-  for (size_t x : w) total += x + 2;
-  os << std::string(total - 2, '-') << "\n";
-  for (const auto& r : rows) line(r.cells);
-  return os.str();
-}
-
-std::string MarkdownTable(const std::vector<std::string>& header, const std::vector<Row>& rows) {
-  std::ostringstream os;
-  os << "|";
-  for (const auto& h : header) os << " " << h << " |";
-  os << "\n|";
-  for (size_t i = 0; i < header.size(); ++i) os << (i == 0 ? "---|" : "---:|");
-  os << "\n";
-  for (const auto& r : rows) {
-    os << "|";
-    for (const auto& c : r.cells) os << " " << c << " |";
-    os << "\n";
-  }
-  return os.str();
+std::string MeasCell(double v, double se, const char* fmt) {
+  if (!std::isfinite(v)) return "n/a";
+  std::string s = FormatNumber(fmt, v);
+  if (std::isfinite(se) && se > 0) s += " \u00b1 " + FormatNumber(fmt, se);
+  return s;
 }
 
 // Noise rows: ARW and RRW predicted / measured (+- se) / true, drift gain over the average.
-void NoiseRows(const ComparisonReport& rep, std::vector<std::string>* header, std::vector<Row>* rows) {
+void NoiseRows(const ComparisonReport& rep, TableRow* groups, TableRow* header, std::vector<TableRow>* rows) {
   const bool has_true = rep.true_bounds.has_value();
-  *header = {"fuser", "ARW pred", "ARW meas", "+-se"};
-  if (has_true) header->push_back("ARW true");
-  for (const char* h : {"RRW pred", "RRW meas", "+-se"}) header->push_back(h);
-  if (has_true) header->push_back("RRW true");
-  for (const char* h : {"gain pred", "gain meas"}) header->push_back(h);
-  if (has_true) header->push_back("gain true");
-  const int avg = rep.Find("average");
-  for (const auto& c : rep.fusers) {
-    Row r;
-    r.cells.push_back(c.name);
-    r.cells.push_back(Fmt("%.4f", Arw(c.predicted.r_rad2_per_s)));
-    r.cells.push_back(Fmt("%.4f", Arw(c.measured.r_rad2_per_s)));
-    r.cells.push_back(Fmt("%.4f", ArwStderr(c.measured.r_rad2_per_s, c.measured.r_stderr)));
-    if (has_true) r.cells.push_back(c.truth ? Fmt("%.4f", Arw(c.truth->r_rad2_per_s)) : "n/a");
-    r.cells.push_back(Fmt("%.4f", Rrw(c.predicted.q_rad2_per_s3)));
-    if (c.measured.q_identified) {
-      r.cells.push_back(Fmt("%.4f", Rrw(c.measured.q_rad2_per_s3)));
-      r.cells.push_back(Fmt("%.4f", RrwStderr(c.measured.q_rad2_per_s3, c.measured.q_stderr)));
-    } else {
-      r.cells.push_back("< " + Fmt("%.4f", Rrw(c.measured.q_upper_bound)));
-      r.cells.push_back("n/a");
+  *header = {"fuser"};
+  *groups = {""};
+  auto group = [&](const std::string& g, const char* measured) {
+    header->push_back("predicted");
+    header->push_back(measured);
+    groups->push_back(g);
+    groups->push_back(g);
+    if (has_true) {
+      header->push_back("true");
+      groups->push_back(g);
     }
-    if (has_true) r.cells.push_back(c.truth ? Fmt("%.4f", Rrw(c.truth->q_rad2_per_s3)) : "n/a");
-    if (avg >= 0) {
-      const auto& a = rep.fusers[static_cast<size_t>(avg)];
-      r.cells.push_back(Fmt("%.2f", a.predicted.q_rad2_per_s3 / c.predicted.q_rad2_per_s3));
-      r.cells.push_back(c.measured.q_identified && a.measured.q_identified
-                            ? Fmt("%.2f", a.measured.q_rad2_per_s3 / c.measured.q_rad2_per_s3)
-                            : "n/a");
+  };
+  group("ARW [deg/\u221ah]", "measured \u00b1 se");
+  group("RRW [deg/h/\u221ah]", "measured \u00b1 se");
+  group("drift gain over average", "measured");
+  const int avg = rep.Find("average");
+  const FuserComparison* a = avg >= 0 ? &rep.fusers[static_cast<size_t>(avg)] : nullptr;
+  for (const auto& c : rep.fusers) {
+    TableRow r = {c.name};
+    r.push_back(FormatNumber("%.4f", Arw(c.predicted.r_rad2_per_s)));
+    r.push_back(MeasCell(Arw(c.measured.r_rad2_per_s), ArwStderr(c.measured.r_rad2_per_s, c.measured.r_stderr), "%.4f"));
+    if (has_true) r.push_back(c.truth ? FormatNumber("%.4f", Arw(c.truth->r_rad2_per_s)) : "n/a");
+    r.push_back(FormatNumber("%.3f", Rrw(c.predicted.q_rad2_per_s3)));
+    r.push_back(c.measured.q_identified
+                    ? MeasCell(Rrw(c.measured.q_rad2_per_s3), RrwStderr(c.measured.q_rad2_per_s3, c.measured.q_stderr), "%.3f")
+                    : "< " + FormatNumber("%.3f", Rrw(c.measured.q_upper_bound)));
+    if (has_true) r.push_back(c.truth ? FormatNumber("%.3f", Rrw(c.truth->q_rad2_per_s3)) : "n/a");
+    if (a != nullptr) {
+      r.push_back(FormatNumber("%.2f", a->predicted.q_rad2_per_s3 / c.predicted.q_rad2_per_s3));
+      r.push_back(c.measured.q_identified && a->measured.q_identified
+                      ? FormatNumber("%.2f", a->measured.q_rad2_per_s3 / c.measured.q_rad2_per_s3)
+                      : "n/a");
       if (has_true) {
-        r.cells.push_back(c.truth && a.truth ? Fmt("%.2f", a.truth->q_rad2_per_s3 / c.truth->q_rad2_per_s3) : "n/a");
+        r.push_back(c.truth && a->truth ? FormatNumber("%.2f", a->truth->q_rad2_per_s3 / c.truth->q_rad2_per_s3) : "n/a");
       }
+    } else {
+      r.resize(header->size(), "n/a");
     }
     rows->push_back(r);
   }
-  Row b;
-  b.cells.push_back("bound");
-  b.cells.push_back(Fmt("%.4f", Arw(rep.bounds.r_rad2_per_s)));
-  b.cells.push_back("");
-  b.cells.push_back("");
-  if (has_true) b.cells.push_back(Fmt("%.4f", Arw(rep.true_bounds->r_rad2_per_s)));
-  b.cells.push_back(Fmt("%.4f", Rrw(rep.bounds.q_rad2_per_s3)));
+  TableRow b = {"bound"};
+  b.push_back(FormatNumber("%.4f", Arw(rep.bounds.r_rad2_per_s)));
+  b.push_back("");
+  if (has_true) b.push_back(FormatNumber("%.4f", Arw(rep.true_bounds->r_rad2_per_s)));
+  b.push_back(FormatNumber("%.3f", Rrw(rep.bounds.q_rad2_per_s3)));
+  b.push_back("");
+  if (has_true) b.push_back(FormatNumber("%.3f", Rrw(rep.true_bounds->q_rad2_per_s3)));
+  if (a != nullptr) {
+    b.push_back(FormatNumber("%.2f", a->predicted.q_rad2_per_s3 / rep.bounds.q_rad2_per_s3));
+    b.push_back("");
+    if (has_true && a->truth) b.push_back(FormatNumber("%.2f", a->truth->q_rad2_per_s3 / rep.true_bounds->q_rad2_per_s3));
+  }
   rows->push_back(b);
 }
 
-void WeightRows(const ComparisonReport& rep, std::vector<std::string>* header, std::vector<Row>* rows) {
-  *header = {"fuser"};
+void WeightRows(const ComparisonReport& rep, TableRow* header, std::vector<TableRow>* rows,
+                std::vector<std::string>* others) {
+  *header = {"weights c"};
   for (const auto& n : rep.gyro_names) header->push_back(n);
   for (const auto& c : rep.fusers) {
-    Row r;
-    r.cells.push_back(c.name);
     if (c.weights.size() == 0) {
-      r.cells.push_back("(time-varying gains: " + c.description + ")");
-    } else {
-      for (Eigen::Index i = 0; i < c.weights.size(); ++i) r.cells.push_back(Fmt("%.4f", c.weights[i]));
+      others->push_back(c.name + ": no static weights (" + c.description + ")");
+      continue;
     }
+    TableRow r = {c.name};
+    for (Eigen::Index i = 0; i < c.weights.size(); ++i) r.push_back(FormatNumber("%+.4f", c.weights[i]));
     rows->push_back(r);
   }
 }
 
 const char* kLegendText =
-    "ARW in deg/sqrt(h), RRW in deg/h/sqrt(h); pred = the fuser's prediction from the model, meas = fitted to its "
-    "output on this record (+-se: standard error), true = its weights under the true model; gain = RRW PSD of the "
-    "average / RRW PSD of the fuser; bound: 1/(1'R^-1 1) and 1/(1'Q^-1 1).";
+    "predicted: from the model the fuser was designed on; measured: Allan fit of the fused output of this record "
+    "(\u00b1 one standard error); true: the same fuser under the true model. Drift gain = RRW PSD of the average / "
+    "RRW PSD of the fuser. bound: 1/(1'R\u207b\u00b91) (ARW) and 1/(1'Q\u207b\u00b91) (RRW, the OLC drift).";
 
 }  // namespace
 
 std::string FormatComparisonTable(const ComparisonReport& rep) {
-  std::vector<std::string> header;
-  std::vector<Row> rows;
-  NoiseRows(rep, &header, &rows);
+  TableRow groups, header;
+  std::vector<TableRow> rows;
+  NoiseRows(rep, &groups, &header, &rows);
   std::ostringstream os;
-  os << "Virtual gyros (" << rep.num_samples << " samples at " << 1.0 / rep.sample_period_s << " Hz):\n"
-     << AlignTable(header, rows) << kLegendText << "\n\n";
+  os << AlignTable(header, rows, groups) << WrapText(kLegendText) << "\n";
   header.clear();
   rows.clear();
-  WeightRows(rep, &header, &rows);
-  // Weights table: the Kalman row has one long cell, so align only the static rows.
-  std::vector<Row> static_rows, other_rows;
-  for (auto& r : rows) (r.cells.size() > 2 || rep.gyro_names.size() <= 1 ? static_rows : other_rows).push_back(r);
-  os << "Weights c (y_v = c'y, sum 1):\n" << AlignTable(header, static_rows);
-  for (const auto& r : other_rows) os << r.cells[0] << "  " << r.cells[1] << "\n";
+  std::vector<std::string> others;
+  WeightRows(rep, &header, &rows, &others);
+  os << AlignTable(header, rows);
+  for (const auto& o : others) os << o << "\n";
   for (const auto& n : rep.notes) os << "note: " << n << "\n";
   return os.str();
 }
 
 std::string ComparisonMarkdown(const ComparisonReport& rep) {
-  std::vector<std::string> header;
-  std::vector<Row> rows;
-  NoiseRows(rep, &header, &rows);
+  TableRow groups, header;
+  std::vector<TableRow> rows;
+  NoiseRows(rep, &groups, &header, &rows);
+  // Markdown has no grouped headers: prefix each column with its group.
+  for (size_t i = 1; i < header.size(); ++i) header[i] = groups[i] + " " + header[i];
   std::ostringstream os;
   os << MarkdownTable(header, rows) << "\n" << kLegendText << "\n\n";
   header.clear();
   rows.clear();
-  WeightRows(rep, &header, &rows);
-  os << "Weights c (y_v = c'y, sum 1):\n\n" << MarkdownTable(header, rows);
+  std::vector<std::string> others;
+  WeightRows(rep, &header, &rows, &others);
+  os << MarkdownTable(header, rows);
+  for (const auto& o : others) os << "\n" << o << "\n";
   if (!rep.notes.empty()) {
     os << "\nNotes:\n\n";
     for (const auto& n : rep.notes) os << "- " << n << "\n";
   }
   return os.str();
-}
-
-Status WriteTextFile(const std::string& path, const std::string& text) {
-  if (path == "-") {
-    std::cout << text << std::flush;
-    return std::cout ? OkStatus() : DataLossError("<stdout>: write failed");
-  }
-  std::ofstream out(path, std::ios::trunc | std::ios::binary);
-  if (!out) return NotFoundError(path + ": cannot create the file");
-  out << text;
-  out.close();
-  if (!out) return DataLossError(path + ": write failed");
-  return OkStatus();
 }
 
 }  // namespace vgyro::tools

@@ -1,8 +1,8 @@
 // tools/compare.h: every fuser on the same record, measured against its prediction (and the truth).
 //
 // For each fuser built from `model` (MakeFuser): the fused output of the record is computed, its Allan
-// variance estimated (overlapping estimator, octave scales) and fitted with the single-gyro joint fit
-// of the calib library (AV(tau) = R/tau + Q tau/3), giving the measured ARW PSD R and RRW PSD Q of the
+// variance estimated (overlapping estimator, octave scales) and fitted (FitWhiteAndRandomWalk:
+// AV(tau) = R/tau + Q tau/3, exact GLS weights), giving the measured ARW PSD R and RRW PSD Q of the
 // virtual gyro with standard errors. The prediction is the fuser's own Predicted() (c'Rc, c'Qc for the
 // static combiners). With a true model, the "true" noise of the same fuser (the same weights, designed
 // on the estimated model) is c'R_true c, c'Q_true c. The Kalman filter has no static weights: its
@@ -23,7 +23,8 @@
 #include <Eigen/Core>
 
 #include "allan_plot.h"
-#include "vgyro/calib/allan_types.h"
+#include "text_table.h"
+#include "vgyro/calib/allan.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/filters/fuser.h"
@@ -86,14 +87,28 @@ struct CompareOptions {
 StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
                                          const ArrayNoiseModel* truth, const CompareOptions& options);
 
-// Measured R, Q of one signal (rate samples, rad/s) by the single-gyro joint fit on overlapping octaves.
-// adev (optional) receives its ADEV with 68 % bounds.
-StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
-                                     const std::string& taus, AdevSeries* adev);
+// White-noise + random-walk fit of one signal's Allan variance (a 1-gyro set): AV(m) = R_d/m + Q_d m/3 by
+// generalized least squares with the exact covariance of the estimates (`table`, for the set's
+// estimator, N and scales), iteratively reweighted at the current estimate until it changes by < 1e-7.
+// Standard errors from (H'C^-1 H)^-1. When the Q estimate is not > 0 the AV never turns up: Q = 0,
+// q_identified = false and q_upper_bound = min_k 3 (AV_k + 2 sd_k) / m_k. Also q_identified = false
+// when Q < 2 standard errors. The table is shared so that many signals of the same length cost one
+// kernel computation (the joint fit of the calib layer recomputes it per call).
+StatusOr<MeasuredNoise> FitWhiteAndRandomWalk(const AllanCovarianceSet& set, const AllanKernelTable& table);
 
-// The Allan plot of a comparison: the record's gyros with the model's curves, every fused output with
-// its predicted curve.
-AllanPlotData ComparisonPlot(const ComparisonReport& report, const ArrayNoiseModel& model, const std::string& title);
+// Measured R, Q of one signal (rate samples, rad/s): overlapping Allan variance at scales m, then
+// FitWhiteAndRandomWalk. adev (optional) receives its ADEV with 68 % bounds under the fitted model.
+StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
+                                     const std::vector<std::int64_t>& m, const AllanKernelTable& table,
+                                     AdevSeries* adev);
+
+struct ComparisonPlotOptions {
+  std::vector<std::string> fusers;  // the virtual gyros to draw, by name (empty: every one)
+};
+// The Allan plot of a comparison: the record's gyros with the model's curves, the fused outputs with
+// their predicted curves.
+AllanPlotData ComparisonPlot(const ComparisonReport& report, const ArrayNoiseModel& model, const std::string& title,
+                             const ComparisonPlotOptions& options = {});
 
 // JSON of INTERFACES.md "Comparison report" (plus informative keys with units in their names).
 std::string ComparisonToJson(const ComparisonReport& report);
@@ -102,9 +117,6 @@ std::string ComparisonToJson(const ComparisonReport& report);
 std::string FormatComparisonTable(const ComparisonReport& report);
 // The same as Markdown tables.
 std::string ComparisonMarkdown(const ComparisonReport& report);
-
-// Writes text to a file ("-" = standard output).
-Status WriteTextFile(const std::string& path, const std::string& text);
 
 }  // namespace vgyro::tools
 

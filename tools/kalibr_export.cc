@@ -2,10 +2,10 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
-#include <iostream>
+#include <memory>
 #include <sstream>
 
+#include "text_table.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
@@ -53,18 +53,21 @@ StatusOr<std::string> KalibrYaml(const KalibrGyro& g) {
   return os.str();
 }
 
+StatusOr<KalibrGyro> KalibrForFuser(const ArrayNoiseModel& model, const FuserOptions& options,
+                                    const std::string& source) {
+  VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<Fuser> fuser, MakeFuser(options, model));
+  KalibrGyro k;
+  k.fuser = fuser->Describe();
+  k.r_rad2_per_s = fuser->Predicted().arw_psd_rad2_per_s;
+  k.q_rad2_per_s3 = fuser->Predicted().rrw_psd_rad2_per_s3;
+  k.sample_period_s = model.sample_period_s();
+  k.source = source;
+  return k;
+}
+
 Status WriteKalibrYaml(const KalibrGyro& gyro, const std::string& path) {
   VGYRO_ASSIGN_OR_RETURN(const std::string text, KalibrYaml(gyro));
-  if (path == "-") {
-    std::cout << text << std::flush;
-    return std::cout ? OkStatus() : DataLossError("<stdout>: write failed");
-  }
-  std::ofstream out(path, std::ios::trunc);
-  if (!out) return NotFoundError(path + ": cannot create the Kalibr file");
-  out << text;
-  out.close();
-  if (!out) return DataLossError(path + ": write failed");
-  return OkStatus();
+  return WriteTextFile(path, text);
 }
 
 }  // namespace vgyro::tools

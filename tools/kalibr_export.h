@@ -19,6 +19,8 @@
 #include <string>
 
 #include "vgyro/core/status.h"
+#include "vgyro/filters/fuser.h"
+#include "vgyro/models/array_noise_model.h"
 
 namespace vgyro::tools {
 
@@ -30,6 +32,11 @@ struct KalibrGyro {
   std::string rostopic = "/imu0";
   std::string source;              // where the numbers come from (model file), for the header comment
 };
+
+// The virtual gyro of `options.kind` built on `model` (MakeFuser): its Predicted() noise and the model's T.
+// Errors of MakeFuser (e.g. kFailedPrecondition for OLC on an indefinite Q) are returned.
+StatusOr<KalibrGyro> KalibrForFuser(const ArrayNoiseModel& model, const FuserOptions& options,
+                                    const std::string& source);
 
 // The YAML text. kInvalidArgument for a non-positive period or negative / non-finite PSDs.
 StatusOr<std::string> KalibrYaml(const KalibrGyro& gyro);

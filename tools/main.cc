@@ -23,6 +23,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "vgyro 0.1.0");
   int result = 0;
   vgyro::tools::RegisterSimulate(app, &result);
+  vgyro::tools::RegisterDemo(app, &result);
+  vgyro::tools::RegisterCompare(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

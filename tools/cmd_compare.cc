@@ -1,0 +1,126 @@
+// `vgyro compare IN --model MODEL.json [--truth TRUTH.json] [--json OUT.json] [--report DIR]`: every
+// fuser on the same record; measured (Allan fit of each fused output) against predicted ARW and RRW,
+// and against the truth when a true model is given (INTERFACES.md "Comparison report").
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "compare.h"
+#include "input_options.h"
+#include "kalibr_export.h"
+#include "progress.h"
+#include "report.h"
+#include "text_table.h"
+#include "vgyro/models/model_io.h"
+
+namespace vgyro::tools {
+namespace {
+
+struct CompareArgs {
+  std::string input;
+  InputArgs in;
+  std::string model;
+  std::string truth;
+  std::string json;
+  std::string report;
+  std::string kalibr;
+  std::string kalibr_fuser = "olc";
+  std::vector<std::string> fusers;
+  std::string taus = "octave";
+  int pinv_drop = 1;
+  double regularization = 1e-3;
+  double kalman_qw = 0.0;
+  bool quiet = false;
+};
+
+Status RunCompare(const CompareArgs& a) {
+  const bool progress = !a.quiet;
+  ModelReadOptions mro;
+  mro.allow_non_psd = true;  // fusers that need a PSD model are skipped with a note
+  VGYRO_ASSIGN_OR_RETURN(const ArrayNoiseModel model, LoadModel(a.model, mro));
+  std::optional<ArrayNoiseModel> truth;
+  if (!a.truth.empty()) {
+    VGYRO_ASSIGN_OR_RETURN(truth, LoadModel(a.truth));
+  }
+  CompareOptions opt;
+  opt.progress = progress;
+  opt.taus = a.taus;
+  opt.fuser.pinv_drop = a.pinv_drop;
+  opt.fuser.regularization = a.regularization;
+  opt.fuser.kalman_q_w_rad2_per_s3 = a.kalman_qw;
+  if (!a.fusers.empty()) {
+    opt.kinds.clear();
+    for (const auto& f : a.fusers) {
+      VGYRO_ASSIGN_OR_RETURN(const FuserKind k, ParseFuserKind(f));
+      opt.kinds.push_back(k);
+    }
+  }
+  VGYRO_RETURN_IF_ERROR(opt.fuser.Validate());
+  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, a.in, progress));
+  VGYRO_ASSIGN_OR_RETURN(const ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
+
+  // The table goes to stdout unless the JSON does.
+  std::ostream& table_out = a.json == "-" ? std::cerr : std::cout;
+  table_out << "vgyro compare: " << rep.num_samples << " epochs of " << rep.gyro_names.size() << " gyros at "
+            << FormatNumber("%g", 1.0 / rep.sample_period_s) << " Hz, model " << a.model
+            << (truth ? ", truth " + a.truth : std::string()) << "\n\n"
+            << FormatComparisonTable(rep);
+  if (!a.json.empty()) VGYRO_RETURN_IF_ERROR(WriteTextFile(a.json, ComparisonToJson(rep)));
+  if (!a.kalibr.empty()) {
+    FuserOptions fo = opt.fuser;
+    VGYRO_ASSIGN_OR_RETURN(fo.kind, ParseFuserKind(a.kalibr_fuser));
+    VGYRO_ASSIGN_OR_RETURN(const KalibrGyro k, KalibrForFuser(model, fo, a.model));
+    VGYRO_RETURN_IF_ERROR(WriteKalibrYaml(k, a.kalibr));
+  }
+  if (!a.report.empty()) {
+    const std::string body = "Record `" + a.input + "`, model `" + a.model + "`" +
+                             (truth ? ", true model `" + a.truth + "`" : std::string()) + ".\n\n## Virtual gyros\n\n" +
+                             ComparisonMarkdown(rep) + "\n" + ModelMarkdown(model);
+    VGYRO_RETURN_IF_ERROR(WriteReport(a.report, "vgyro compare", body,
+                                      ComparisonPlot(rep, model, "Allan deviation: gyros and virtual gyros")));
+    Progress::Stage("report written to " + a.report + "/report.md", progress);
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+void RegisterCompare(CLI::App& app, int* result) {
+  auto args = std::make_shared<CompareArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "compare",
+      "Run every fuser on the same record and compare measured ARW/RRW (Allan fit of each fused output) with "
+      "the predicted ones, and with the truth when --truth is given");
+  sub->add_option("input", args->input, "record file (CSV, binary with .json sidecar, .gz; - = stdin)")->required();
+  sub->add_option("--model", args->model, "model JSON the fusers are designed on")->required();
+  sub->add_option("--truth", args->truth, "true model JSON (simulated records): adds the fusers' true noise");
+  sub->add_option("--json", args->json, "write the comparison JSON here (- = stdout; the table then goes to stderr)");
+  sub->add_option("--report", args->report, "write a report (Allan plot SVG + PNG, report.md) into this directory");
+  sub->add_option("--kalibr", args->kalibr, "write a Kalibr imu.yaml of one virtual gyro (- = stdout)");
+  const std::vector<std::string> kFuserNames = {"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"};
+  sub->add_option("--kalibr-fuser", args->kalibr_fuser, "the virtual gyro of --kalibr")
+      ->check(CLI::IsMember(kFuserNames))
+      ->capture_default_str();
+  sub->add_option("--fusers", args->fusers,
+                  "fusers to run, comma separated (average,diagonal,olc,olc-pinv,olc-reg,kalman; default all)")
+      ->delimiter(',')
+      ->check(CLI::IsMember(kFuserNames));
+  sub->add_option("--taus", args->taus, "Allan scales of the analysis of the fused outputs")->capture_default_str();
+  sub->add_option("--pinv-drop", args->pinv_drop, "olc-pinv: smallest singular values of Q dropped (Eq. 54)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  sub->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  sub->add_option("--kalman-qw", args->kalman_qw, "kalman: true-rate random-walk PSD, rad^2/s^3 (0 = default)")
+      ->check(CLI::NonNegativeNumber);
+  AddInputOptions(sub, &args->in);
+  sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
+  sub->callback([args, result]() {
+    const Status s = RunCompare(*args);
+    *result = s.ok() ? kExitOk : ReportError(s);
+  });
+}
+
+}  // namespace vgyro::tools

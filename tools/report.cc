@@ -1,0 +1,217 @@
+#include "report.h"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include "text_table.h"
+#include "vgyro/calib/allan.h"
+#include "vgyro/core/units.h"
+#include "vgyro/filters/fuser.h"
+
+namespace vgyro::tools {
+namespace {
+
+std::string StderrKey(const char* matrix, int i, int j) {
+  return std::string(matrix) + "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
+}
+
+double Lookup(const ModelFitInfo& fit, const std::string& key) {
+  auto it = fit.stderr_by_param.find(key);
+  return it == fit.stderr_by_param.end() ? std::numeric_limits<double>::quiet_NaN() : it->second;
+}
+
+std::string MatrixMarkdown(const std::vector<std::string>& names, const Eigen::MatrixXd& m, const char* fmt) {
+  std::vector<std::string> header = {""};
+  header.insert(header.end(), names.begin(), names.end());
+  std::vector<std::vector<std::string>> rows;
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    std::vector<std::string> r = {names[static_cast<size_t>(i)]};
+    for (Eigen::Index j = 0; j < m.cols(); ++j) r.push_back(FormatNumber(fmt, m(i, j)));
+    rows.push_back(r);
+  }
+  return MarkdownTable(header, rows);
+}
+
+// The virtual gyro c'y as one extra series from a full Allan covariance set: AV = c' AC(m) c, with
+// 68 % bounds under the model (c'R_d c, c'Q_d c).
+AdevSeries VirtualSeries(const AllanCovarianceSet& set, const Eigen::VectorXd& c, const ArrayNoiseModel& model,
+                         const std::string& label) {
+  AllanCovarianceSet one;
+  one.estimator = set.estimator;
+  one.sample_period_s = set.sample_period_s;
+  one.num_samples = set.num_samples;
+  one.gyro_names = {label};
+  one.m = set.m;
+  one.count = set.count;
+  for (const auto& ac : set.ac) one.ac.push_back(Eigen::MatrixXd::Constant(1, 1, c.dot(ac * c)));
+  const Eigen::MatrixXd r_d = Eigen::MatrixXd::Constant(1, 1, c.dot(model.R_per_sample() * c));
+  const Eigen::MatrixXd q_d = Eigen::MatrixXd::Constant(1, 1, c.dot(model.Q_per_sample() * c));
+  auto bounds = AllanConfidenceBounds(one, r_d, q_d);
+  AdevSeries s;
+  s.label = label;
+  for (size_t k = 0; k < one.num_scales(); ++k) {
+    s.tau_s.push_back(one.tau_s(k));
+    s.adev_rad_s.push_back(std::sqrt(std::max(one.ac[k](0, 0), 0.0)));
+    if (bounds.ok()) {
+      s.lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), 0));
+      s.hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), 0));
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+Status EnsureDirectory(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir)) {
+    return NotFoundError(dir + ": cannot create the directory" + (ec ? " (" + ec.message() + ")" : ""));
+  }
+  return OkStatus();
+}
+
+Status WriteReport(const std::string& dir, const std::string& title, const std::string& body_markdown,
+                   const AllanPlotData& plot, const std::vector<std::string>& extra_files) {
+  VGYRO_RETURN_IF_ERROR(EnsureDirectory(dir));
+  const std::filesystem::path d(dir);
+  VGYRO_RETURN_IF_ERROR(WriteAllanPlot(plot, (d / "allan.svg").string()));
+  VGYRO_RETURN_IF_ERROR(WriteAllanPlot(plot, (d / "allan.png").string()));
+  std::ostringstream md;
+  md << "# " << title << "\n\n"
+     << "![Allan deviation of every gyro and of the virtual gyros](allan.png)\n\n"
+     << "Allan deviation plot: [allan.svg](allan.svg) (vector), [allan.png](allan.png). Points are measured "
+        "Allan deviations with their 68 % confidence bars (exact estimator variance under the model); thin lines "
+        "are the per-gyro model fits; bold lines the predicted curves of the virtual gyros.\n\n"
+     << body_markdown << "\n";
+  if (!extra_files.empty()) {
+    md << "## Files\n\n";
+    for (const auto& f : extra_files) md << "- [" << f << "](" << f << ")\n";
+  }
+  return WriteTextFile((d / "report.md").string(), md.str());
+}
+
+Eigen::MatrixXd CorrelationMatrix(const Eigen::MatrixXd& m) {
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(m.rows(), m.cols());
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    for (Eigen::Index j = 0; j < m.cols(); ++j) {
+      const double d = m(i, i) * m(j, j);
+      c(i, j) = d > 0 ? m(i, j) / std::sqrt(d) : 0.0;
+    }
+  }
+  return c;
+}
+
+std::string ModelMarkdown(const ArrayNoiseModel& model) {
+  const int g = model.num_gyros();
+  const auto& names = model.gyro_names();
+  const ModelFitInfo& fit = model.fit_info();
+  std::ostringstream os;
+  os << "## Noise model (" << g << " gyros, T = " << FormatNumber("%g", model.sample_period_s()) << " s";
+  if (!fit.empty()) os << ", fitted: " << fit.method << " method, " << fit.estimator << " estimator";
+  os << ")\n\n";
+  std::vector<std::vector<std::string>> rows;
+  for (int i = 0; i < g; ++i) {
+    const double r = model.R_rad2_per_s()(i, i);
+    const double q = model.Q_rad2_per_s3()(i, i);
+    const double r_se = Lookup(fit, StderrKey("R_rad2_per_s", i, i));
+    const double q_se = Lookup(fit, StderrKey("Q_rad2_per_s3", i, i));
+    const double arw = PsdToArwDegPerSqrtH(std::max(r, 0.0));
+    const double rrw = PsdToRrwDegPerHPerSqrtH(std::max(q, 0.0));
+    // se(sqrt x) = se(x) / (2 sqrt x) (delta method), scaled like the value.
+    const double arw_se = r > 0 ? arw * r_se / (2 * r) : std::numeric_limits<double>::quiet_NaN();
+    const double rrw_se = q > 0 ? rrw * q_se / (2 * q) : std::numeric_limits<double>::quiet_NaN();
+    const bool identified = !(q > 0 && std::isfinite(q_se)) || q > 2 * q_se;
+    rows.push_back({names[static_cast<size_t>(i)], FormatNumber("%.4f", arw), FormatNumber("%.4f", arw_se),
+                    FormatNumber("%.4f", rrw), FormatNumber("%.4f", rrw_se), FormatNumber("%.3e", r),
+                    FormatNumber("%.3e", q), q > 0 && identified ? "yes" : "no (< 2 se)"});
+  }
+  os << MarkdownTable({"gyro", "ARW [deg/√h]", "± se", "RRW [deg/h/√h]", "± se", "R [rad²/s]", "Q [rad²/s³]",
+                       "RRW identified"},
+                      rows)
+     << "\n";
+  os << "White-noise correlation R_ij / sqrt(R_ii R_jj):\n\n"
+     << MatrixMarkdown(names, CorrelationMatrix(model.R_rad2_per_s()), "%+.3f") << "\n";
+  os << "Drift (rate random walk) correlation Q_ij / sqrt(Q_ii Q_jj):\n\n"
+     << MatrixMarkdown(names, CorrelationMatrix(model.Q_rad2_per_s3()), "%+.3f") << "\n";
+  if (!model.is_psd()) os << "**Q is not positive semidefinite** (the paper's Algorithm 2 does not enforce it).\n\n";
+
+  // Predicted virtual gyros.
+  std::vector<std::vector<std::string>> frows;
+  std::vector<std::string> notes;
+  double avg_q = std::numeric_limits<double>::quiet_NaN();
+  for (FuserKind kind : {FuserKind::kAverage, FuserKind::kDiagonal, FuserKind::kOlc, FuserKind::kOlcPinv,
+                         FuserKind::kOlcRegularized, FuserKind::kKalman}) {
+    FuserOptions fo;
+    fo.kind = kind;
+    auto f = MakeFuser(fo, model);
+    if (!f.ok()) {
+      notes.push_back(std::string(FuserKindName(kind)) + ": " + f.status().message());
+      continue;
+    }
+    const PredictedNoise p = (*f)->Predicted();
+    if (kind == FuserKind::kAverage) avg_q = p.rrw_psd_rad2_per_s3;
+    std::string w;
+    const Eigen::VectorXd& c = (*f)->weights();
+    for (Eigen::Index i = 0; i < c.size(); ++i) w += (i ? " " : "") + FormatNumber("%+.4f", c[i]);
+    frows.push_back({(*f)->name(), FormatNumber("%.4f", PsdToArwDegPerSqrtH(p.arw_psd_rad2_per_s)),
+                     FormatNumber("%.4f", PsdToRrwDegPerHPerSqrtH(p.rrw_psd_rad2_per_s3)),
+                     FormatNumber("%.2f", avg_q / p.rrw_psd_rad2_per_s3), w.empty() ? (*f)->Describe() : w});
+  }
+  os << "## Predicted virtual gyros\n\n"
+     << MarkdownTable({"fuser", "ARW [deg/√h]", "RRW [deg/h/√h]", "drift gain over average", "weights c"}, frows);
+  auto rb = model.ArwBound();
+  auto qb = model.DriftBound();
+  os << "\nBounds: ARW " << (rb.ok() ? FormatNumber("%.4f", PsdToArwDegPerSqrtH(*rb)) : "n/a")
+     << " deg/√h (1/(1'R⁻¹1)), RRW " << (qb.ok() ? FormatNumber("%.4f", PsdToRrwDegPerHPerSqrtH(*qb)) : "n/a")
+     << " deg/h/√h (1/(1'Q⁻¹1), reached by OLC).\n";
+  for (const auto& n : notes) os << "\n- " << n;
+  if (!fit.empty()) {
+    os << "\n## Fit\n\n- method " << fit.method << ", estimator " << fit.estimator << ", " << fit.scales_m.size()
+       << " scales (m = " << (fit.scales_m.empty() ? 0 : fit.scales_m.front()) << " .. "
+       << (fit.scales_m.empty() ? 0 : fit.scales_m.back()) << ")\n- iterations " << fit.iterations << ", termination "
+       << fit.termination << ", cost " << FormatNumber("%.6g", fit.cost) << ", chi²/dof "
+       << FormatNumber("%.3f", fit.chi2_per_dof) << "\n";
+    for (const auto& n : fit.notes) os << "- " << n << "\n";
+  }
+  return os.str();
+}
+
+AllanPlotData CalibrationPlot(const AllanCovarianceSet& set, const ArrayNoiseModel& model, const std::string& title) {
+  AllanPlotData d;
+  d.title = title;
+  const int g = set.num_gyros();
+  auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
+  for (int i = 0; i < g; ++i) {
+    AdevSeries s;
+    s.label = i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+    for (size_t k = 0; k < set.num_scales(); ++k) {
+      s.tau_s.push_back(set.tau_s(k));
+      s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));
+      if (bounds.ok()) {
+        s.lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), i));
+        s.hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), i));
+      }
+    }
+    d.gyros.push_back(std::move(s));
+    if (i < model.num_gyros()) d.gyro_models.push_back({d.gyros.back().label, model.R_rad2_per_s()(i, i), model.Q_rad2_per_s3()(i, i)});
+  }
+  // Virtual gyros need the cross terms of the set.
+  if (set.diagonal_only) return d;
+  for (FuserKind kind : {FuserKind::kAverage, FuserKind::kOlc}) {
+    FuserOptions fo;
+    fo.kind = kind;
+    auto f = MakeFuser(fo, model);
+    if (!f.ok() || (*f)->weights().size() != g) continue;
+    const Eigen::VectorXd c = (*f)->weights();
+    d.virtual_measured.push_back(VirtualSeries(set, c, model, (*f)->name()));
+    d.virtual_models.push_back({(*f)->name(), (*f)->Predicted().arw_psd_rad2_per_s, (*f)->Predicted().rrw_psd_rad2_per_s3});
+  }
+  return d;
+}
+
+}  // namespace vgyro::tools
