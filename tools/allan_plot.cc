@@ -218,7 +218,7 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   plfont(1);
   pladv(0);
   // Plot on the left, legend on the right.
-  plvpor(0.08, 0.72, 0.09, 0.91);
+  plvpor(0.07, 0.70, 0.09, 0.91);
   plwind(e.x_lo, e.x_hi, e.y_lo, e.y_hi);
   plschr(0.0, kTextScale);
   plcol0(kGrid);

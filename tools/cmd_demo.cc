@@ -20,8 +20,9 @@
 #include "progress.h"
 #include "report.h"
 #include "text_table.h"
-#include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/allan.h"
 #include "vgyro/calib/fit.h"
+#include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
 #include "vgyro/models/model_io.h"
 #include "vgyro/models/simulator.h"
@@ -34,6 +35,7 @@ struct DemoArgs {
   std::int64_t samples = std::int64_t{1} << 20;
   std::uint64_t seed = 1;
   bool quiet = false;
+  bool write_record = false;
 };
 
 double Seconds(std::chrono::steady_clock::time_point since) {
@@ -52,17 +54,68 @@ struct MethodSummary {
   std::string termination;
 };
 
-MethodSummary Summarize(const CalibrationResult& cal, const ArrayNoiseModel& truth, double seconds) {
+// One calibration of the demo record: the Allan covariances with the method's estimator on octaves,
+// then the paper's Algorithms 1-2 or the joint fit (calib layer), as a model with its fit block.
+struct DemoFit {
+  ArrayNoiseModel model;
+  double seconds = 0.0;
+};
+
+StatusOr<DemoFit> Calibrate(const GyroRecord& record, bool paper) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const AllanEstimator est = paper ? AllanEstimator::kNonOverlapping : AllanEstimator::kOverlapping;
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m, MakeScales("octave", record.num_epochs(), est));
+  VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set, ComputeAllanCovariance(record, est, m, true));
+  const double T = set.sample_period_s;
+  ModelFitInfo info;
+  info.method = paper ? "paper" : "joint";
+  info.estimator = AllanEstimatorName(est);
+  for (std::int64_t x : m) info.scales_m.push_back(static_cast<double>(x));
+  Eigen::MatrixXd r_d, q_d, r_se, q_se;
+  if (paper) {
+    VGYRO_ASSIGN_OR_RETURN(const PaperFitResult fit, FitPaper(set, {}));
+    r_d = fit.r_d;
+    q_d = fit.q_d;
+    q_se = fit.q_d_stderr;
+    info.termination = "closed form";
+    info.notes = fit.notes;
+  } else {
+    VGYRO_ASSIGN_OR_RETURN(const JointFitResult fit, FitJoint(set, {}));
+    r_d = fit.r_d;
+    q_d = fit.q_d;
+    r_se = fit.r_d_stderr;
+    q_se = fit.q_d_stderr;
+    info.iterations = fit.summary.solver_iterations;
+    info.termination = FitTerminationName(fit.summary.termination);
+    info.cost = fit.summary.final_cost;
+    info.chi2_per_dof = fit.summary.chi2_per_dof;
+    info.notes = fit.notes;
+  }
+  const int g = record.num_gyros();
+  for (int i = 0; i < g; ++i) {
+    for (int j = 0; j < g; ++j) {
+      const std::string ij = "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
+      if (r_se.size() > 0) info.stderr_by_param["R_rad2_per_s" + ij] = r_se(i, j) * T;
+      if (q_se.size() > 0) info.stderr_by_param["Q_rad2_per_s3" + ij] = q_se(i, j) / T;
+    }
+  }
+  DemoFit out;
+  VGYRO_ASSIGN_OR_RETURN(out.model, ArrayNoiseModel::CreateUnchecked(T, r_d * T, q_d / T, record.gyro_names));
+  out.model.set_fit_info(std::move(info));
+  out.seconds = Seconds(t0);
+  return out;
+}
+
+MethodSummary Summarize(const ArrayNoiseModel& model, const ArrayNoiseModel& truth, double seconds) {
   MethodSummary s;
-  s.method = cal.model.fit_info().method;
-  s.estimator = cal.model.fit_info().estimator;
+  s.method = model.fit_info().method;
+  s.estimator = model.fit_info().estimator;
   s.seconds = seconds;
-  s.q_psd = cal.model.is_psd();
-  s.termination = cal.summary.termination == FitTermination::kConverged ? "converged"
-                                                                         : FitTerminationName(cal.summary.termination);
+  s.q_psd = model.is_psd();
+  s.termination = model.fit_info().termination;
   const int g = truth.num_gyros();
-  const Eigen::MatrixXd& R = cal.model.R_rad2_per_s();
-  const Eigen::MatrixXd& Q = cal.model.Q_rad2_per_s3();
+  const Eigen::MatrixXd& R = model.R_rad2_per_s();
+  const Eigen::MatrixXd& Q = model.Q_rad2_per_s3();
   const Eigen::MatrixXd& Rt = truth.R_rad2_per_s();
   const Eigen::MatrixXd& Qt = truth.Q_rad2_per_s3();
   int n = 0;
@@ -126,19 +179,22 @@ Status RunDemo(const DemoArgs& a) {
     }
   }
   const double t_sim = Seconds(t0);
+  if (a.write_record) {
+    VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<RecordWriter> w,
+                           RecordWriter::Open(path("record.bin"), record.gyro_names, record.sample_period_s, {}));
+    VGYRO_RETURN_IF_ERROR(w->Append(record.samples));
+    VGYRO_RETURN_IF_ERROR(w->Close());
+  }
 
   // 2. Calibrate with both methods.
   std::vector<MethodSummary> methods;
-  std::optional<CalibrationResult> joint;
-  for (CalibrationMethod method : {CalibrationMethod::kPaper, CalibrationMethod::kJoint}) {
-    CalibrationOptions co;
-    co.method = method;
-    Progress::Stage(std::string("calibrating (") + CalibrationMethodName(method) + ")", progress);
-    t0 = std::chrono::steady_clock::now();
-    VGYRO_ASSIGN_OR_RETURN(CalibrationResult cal, CalibrateRecord(record, co));
-    methods.push_back(Summarize(cal, truth, Seconds(t0)));
-    VGYRO_RETURN_IF_ERROR(SaveModel(cal.model, path(method == CalibrationMethod::kPaper ? "model_paper.json" : "model_joint.json")));
-    if (method == CalibrationMethod::kJoint) joint = std::move(cal);
+  std::optional<DemoFit> joint;
+  for (bool paper : {true, false}) {
+    Progress::Stage(std::string("calibrating (") + (paper ? "paper" : "joint") + ")", progress);
+    VGYRO_ASSIGN_OR_RETURN(DemoFit fit, Calibrate(record, paper));
+    methods.push_back(Summarize(fit.model, truth, fit.seconds));
+    VGYRO_RETURN_IF_ERROR(SaveModel(fit.model, path(paper ? "model_paper.json" : "model_joint.json")));
+    if (!paper) joint = std::move(fit);
   }
   VGYRO_RETURN_IF_ERROR(SaveModel(truth, path("model_true.json")));
 
@@ -182,7 +238,7 @@ Status RunDemo(const DemoArgs& a) {
             << " s, fuse and analyse " << FormatNumber("%.2f", t_cmp) << " s, total " << FormatNumber("%.1f", Seconds(t_start))
             << " s.\n"
             << "Wrote " << a.out_dir << "/: report.md, allan.png, allan.svg, model_{true,paper,joint}.json, comparison.json, "
-            << "imu_olc.yaml (Kalibr).\n";
+            << "imu_olc.yaml (Kalibr)" << (a.write_record ? ", record.bin" : "") << ".\n";
   return OkStatus();
 }
 
@@ -199,6 +255,8 @@ void RegisterDemo(CLI::App& app, int* result) {
       ->check(CLI::Range(std::int64_t{1024}, std::int64_t{1} << 30))
       ->capture_default_str();
   sub->add_option("--seed", args->seed, "simulator seed")->capture_default_str();
+  sub->add_flag("--write-record", args->write_record,
+                "also write the simulated record as DIR/record.bin (+ .json sidecar), e.g. for vgyro compare");
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
     const Status s = RunDemo(*args);
