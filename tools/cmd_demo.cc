@@ -20,7 +20,7 @@
 #include "progress.h"
 #include "report.h"
 #include "text_table.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
@@ -54,54 +54,19 @@ struct MethodSummary {
   std::string termination;
 };
 
-// One calibration of the demo record: the Allan covariances with the method's estimator on octaves,
-// then the paper's Algorithms 1-2 or the joint fit (calib layer), as a model with its fit block.
+// One calibration of the demo record (calib layer: Allan covariances on octaves with the method's
+// default estimator, then the paper's Algorithms 1-2 or the joint fit).
 struct DemoFit {
-  ArrayNoiseModel model;
+  CalibrationResult cal;
   double seconds = 0.0;
 };
 
-StatusOr<DemoFit> Calibrate(const GyroRecord& record, bool paper) {
+StatusOr<DemoFit> Calibrate(const GyroRecord& record, CalibrationMethod method) {
   const auto t0 = std::chrono::steady_clock::now();
-  const AllanEstimator est = paper ? AllanEstimator::kNonOverlapping : AllanEstimator::kOverlapping;
-  VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m, MakeScales("octave", record.num_epochs(), est));
-  VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set, ComputeAllanCovariance(record, est, m, true));
-  const double T = set.sample_period_s;
-  ModelFitInfo info;
-  info.method = paper ? "paper" : "joint";
-  info.estimator = AllanEstimatorName(est);
-  for (std::int64_t x : m) info.scales_m.push_back(static_cast<double>(x));
-  Eigen::MatrixXd r_d, q_d, r_se, q_se;
-  if (paper) {
-    VGYRO_ASSIGN_OR_RETURN(const PaperFitResult fit, FitPaper(set, {}));
-    r_d = fit.r_d;
-    q_d = fit.q_d;
-    q_se = fit.q_d_stderr;
-    info.termination = "closed form";
-    info.notes = fit.notes;
-  } else {
-    VGYRO_ASSIGN_OR_RETURN(const JointFitResult fit, FitJoint(set, {}));
-    r_d = fit.r_d;
-    q_d = fit.q_d;
-    r_se = fit.r_d_stderr;
-    q_se = fit.q_d_stderr;
-    info.iterations = fit.summary.solver_iterations;
-    info.termination = FitTerminationName(fit.summary.termination);
-    info.cost = fit.summary.final_cost;
-    info.chi2_per_dof = fit.summary.chi2_per_dof;
-    info.notes = fit.notes;
-  }
-  const int g = record.num_gyros();
-  for (int i = 0; i < g; ++i) {
-    for (int j = 0; j < g; ++j) {
-      const std::string ij = "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
-      if (r_se.size() > 0) info.stderr_by_param["R_rad2_per_s" + ij] = r_se(i, j) * T;
-      if (q_se.size() > 0) info.stderr_by_param["Q_rad2_per_s3" + ij] = q_se(i, j) / T;
-    }
-  }
+  CalibrationOptions options;
+  options.method = method;
   DemoFit out;
-  VGYRO_ASSIGN_OR_RETURN(out.model, ArrayNoiseModel::CreateUnchecked(T, r_d * T, q_d / T, record.gyro_names));
-  out.model.set_fit_info(std::move(info));
+  VGYRO_ASSIGN_OR_RETURN(out.cal, CalibrateRecord(record, options));
   out.seconds = Seconds(t0);
   return out;
 }
@@ -188,13 +153,14 @@ Status RunDemo(const DemoArgs& a) {
 
   // 2. Calibrate with both methods.
   std::vector<MethodSummary> methods;
-  std::optional<DemoFit> joint;
-  for (bool paper : {true, false}) {
-    Progress::Stage(std::string("calibrating (") + (paper ? "paper" : "joint") + ")", progress);
-    VGYRO_ASSIGN_OR_RETURN(DemoFit fit, Calibrate(record, paper));
-    methods.push_back(Summarize(fit.model, truth, fit.seconds));
-    VGYRO_RETURN_IF_ERROR(SaveModel(fit.model, path(paper ? "model_paper.json" : "model_joint.json")));
-    if (!paper) joint = std::move(fit);
+  std::optional<CalibrationResult> joint;
+  for (CalibrationMethod method : {CalibrationMethod::kPaper, CalibrationMethod::kJoint}) {
+    const bool paper = method == CalibrationMethod::kPaper;
+    Progress::Stage(std::string("calibrating (") + CalibrationMethodName(method) + ")", progress);
+    VGYRO_ASSIGN_OR_RETURN(DemoFit fit, Calibrate(record, method));
+    methods.push_back(Summarize(fit.cal.model, truth, fit.seconds));
+    VGYRO_RETURN_IF_ERROR(SaveModel(fit.cal.model, path(paper ? "model_paper.json" : "model_joint.json")));
+    if (!paper) joint = std::move(fit.cal);
   }
   VGYRO_RETURN_IF_ERROR(SaveModel(truth, path("model_true.json")));
 

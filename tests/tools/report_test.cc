@@ -5,9 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include "calibration_report.h"
 #include "report.h"
 #include "tool_test_util.h"
 #include "vgyro/calib/allan.h"
+#include "vgyro/calib/calibrate.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 
@@ -60,6 +62,32 @@ TEST(Report, CalibrationReportFiles) {
   EXPECT_NE(md.find("allan.png"), std::string::npos);
   EXPECT_NE(md.find("| olc |"), std::string::npos) << md;
   EXPECT_NE(md.find("model.json"), std::string::npos);
+}
+
+TEST(Report, CalibrateReportFolder) {
+  const ArrayNoiseModel m = ReferenceSixGyroModel();
+  SimulatorOptions so;
+  so.seed = 9;
+  auto sim = ArraySimulator::Create(m, so);
+  ASSERT_TRUE(sim.ok());
+  GyroRecord rec;
+  rec.sample_period_s = 1.0;
+  rec.gyro_names = m.gyro_names();
+  rec.samples.resize(6, 1 << 16);
+  sim->Generate(rec.samples);
+  CalibrationOptions co;
+  auto cal = CalibrateRecord(rec, co);
+  ASSERT_TRUE(cal.ok()) << cal.status().message();
+  const std::string dir = TempDir("cal");
+  ASSERT_TRUE(tools::WriteCalibrationReport(*cal, dir, "sim").ok());
+  EXPECT_TRUE(IsPng(ReadFile(dir + "/allan.png")));
+  EXPECT_TRUE(IsSvg(ReadFile(dir + "/allan.svg")));
+  const std::string md = ReadFile(dir + "/report.md");
+  EXPECT_NE(md.find("ARW [deg/"), std::string::npos) << md;
+  EXPECT_NE(md.find("White-noise correlation"), std::string::npos);
+  ASSERT_TRUE(tools::WriteCalibrationKalibr(cal->model, "olc", dir + "/imu.yaml", "sim").ok());
+  EXPECT_NE(ReadFile(dir + "/imu.yaml").find("gyroscope_random_walk:"), std::string::npos);
+  EXPECT_FALSE(tools::WriteCalibrationKalibr(cal->model, "bogus", dir + "/x.yaml", "sim").ok());
 }
 
 TEST(Report, BadPlotPathIsAnError) {
