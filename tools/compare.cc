@@ -250,6 +250,12 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
       rep.notes.push_back(c.name + ": the record is too short to identify its rate random walk (Q < " +
                           FormatNumber("%.3g", c.measured.q_upper_bound) + " rad^2/s^3)");
     }
+    if (kind == FuserKind::kKalman) {
+      rep.notes.push_back(
+          "kalman: its output is not white noise + random walk (it weights the array like R^-1 at short and like "
+          "Q^-1 at long averaging times), so the two-term fit is biased near the Allan minimum; its predicted "
+          "curve is the ideal blend of the two bounds. Read its long-tau points in the plot against olc.");
+    }
     if (truth != nullptr) {
       if (c.weights.size() == g) {
         c.truth = NoisePsd{c.weights.dot(truth->R_rad2_per_s() * c.weights),

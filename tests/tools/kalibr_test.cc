@@ -5,6 +5,7 @@
 #include <sstream>
 #include <string>
 
+#include <Eigen/Cholesky>
 #include <gtest/gtest.h>
 
 #include "kalibr_export.h"
