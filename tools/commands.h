@@ -20,6 +20,7 @@ int ReportError(const Status& status);
 void RegisterSimulate(CLI::App& app, int* result);
 void RegisterDemo(CLI::App& app, int* result);
 void RegisterCompare(CLI::App& app, int* result);
+void RegisterAllan(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
 
 

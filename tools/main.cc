@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   vgyro::tools::RegisterSimulate(app, &result);
   vgyro::tools::RegisterDemo(app, &result);
   vgyro::tools::RegisterCompare(app, &result);
+  vgyro::tools::RegisterAllan(app, &result);
   vgyro::tools::RegisterCalibrate(app, &result);
   try {
     app.parse(argc, argv);
