@@ -16,7 +16,7 @@ using testing::TempDir;
 
 TEST(Cli, HelpForEverySubcommand) {
   const std::string dir = TempDir("help");
-  for (const char* sub : {"demo", "compare", "simulate"}) {
+  for (const char* sub : {"demo", "compare", "simulate", "allan", "calibrate"}) {
     const auto r = RunVgyro(std::string(sub) + " --help", dir);
     EXPECT_EQ(r.exit_code, 0) << sub;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;

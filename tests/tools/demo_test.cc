@@ -28,8 +28,8 @@ const nlohmann::json* FindFuser(const nlohmann::json& j, const std::string& name
 
 TEST(Demo, RunsAndWritesItsFiles) {
   const std::string dir = TempDir("out");
-  // 2^19 epochs (a smaller record than the default 2^20, to keep the test fast).
-  const auto r = RunVgyro("demo --samples 524288 --seed 11 -q --out-dir " + dir + "/demo", dir);
+  // The default record length, 2^20 epochs (the calibration's accuracy targets are stated for it).
+  const auto r = RunVgyro("demo --samples 1048576 --seed 11 -q --out-dir " + dir + "/demo", dir);
   ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
   for (const char* f : {"model_true.json", "model_paper.json", "model_joint.json", "comparison.json", "imu_olc.yaml",
                         "report.md", "allan.png", "allan.svg"}) {
@@ -51,10 +51,10 @@ TEST(Demo, RunsAndWritesItsFiles) {
               kOptimalGain, 1e-5);
   // The OLC weights come from the fitted Q, so their true gain is kOptimalGain * efficiency: never above
   // the optimum (the OLC of the true Q is optimal) and, by the calibration's accuracy target (joint fit
-  // efficiency >= 0.85 on every seed at 2^20; we use 2^19, so allow 0.80), not far below it.
+  // efficiency >= 0.85 on every seed at 2^20), not far below it.
   const double g_true = olc->at("drift_gain_over_average")["true"].get<double>();
   EXPECT_LE(g_true, kOptimalGain * (1 + 1e-9));
-  EXPECT_GE(g_true, 0.80 * kOptimalGain);
+  EXPECT_GE(g_true, 0.85 * kOptimalGain);
   // The measured gain is the ratio of the two Allan-fitted drifts of the fused outputs. Its relative
   // standard error is at most sqrt(rse_avg^2 + rse_olc^2) (the two estimates come from the same record
   // and are positively correlated, which only lowers the variance of the ratio); 3 sigma.
