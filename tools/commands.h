@@ -22,6 +22,7 @@ void RegisterDemo(CLI::App& app, int* result);
 void RegisterCompare(CLI::App& app, int* result);
 void RegisterAllan(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
+void RegisterFuse(CLI::App& app, int* result);
 
 
 }  // namespace vgyro::tools
