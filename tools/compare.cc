@@ -1,0 +1,461 @@
+#include "compare.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "progress.h"
+#include "text_table.h"
+#include "vgyro/calib/allan.h"
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+#include "vgyro/core/units.h"
+
+namespace vgyro::tools {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr Eigen::Index kChunk = 1 << 16;
+
+
+double ArwStderr(double r, double r_se) { return r > 0 ? PsdToArwDegPerSqrtH(r) * r_se / (2.0 * r) : kNaN; }
+double RrwStderr(double q, double q_se) { return q > 0 ? PsdToRrwDegPerHPerSqrtH(q) * q_se / (2.0 * q) : kNaN; }
+double Arw(double r) { return r >= 0 ? PsdToArwDegPerSqrtH(r) : kNaN; }
+double Rrw(double q) { return q >= 0 ? PsdToRrwDegPerHPerSqrtH(q) : kNaN; }
+
+// Runs one fuser over the record in chunks (progress), returns the fused rate.
+Status RunFuser(Fuser& fuser, const GyroRecord& rate, Eigen::VectorXd* fused, bool progress) {
+  const Eigen::Index n = rate.num_epochs();
+  fused->resize(n);
+  FuseBatch batch;
+  Progress p("fusing with " + fuser.name(), n, progress);
+  for (Eigen::Index start = 0; start < n; start += kChunk) {
+    const Eigen::Index len = std::min(kChunk, n - start);
+    VGYRO_RETURN_IF_ERROR(fuser.UpdateBatch(static_cast<double>(start) * rate.sample_period_s,
+                                            rate.samples.middleCols(start, len), &batch));
+    fused->segment(start, len) = batch.rate_rad_s;
+    p.Update(start + len);
+  }
+  p.Done();
+  return OkStatus();
+}
+
+nlohmann::json Psd(const NoisePsd& p) {
+  return {{"R_rad2_per_s", p.r_rad2_per_s},
+          {"Q_rad2_per_s3", p.q_rad2_per_s3},
+          {"arw_deg_per_sqrt_h", Arw(p.r_rad2_per_s)},
+          {"rrw_deg_per_h_per_sqrt_h", Rrw(p.q_rad2_per_s3)}};
+}
+
+}  // namespace
+
+int ComparisonReport::Find(const std::string& name) const {
+  for (size_t i = 0; i < fusers.size(); ++i) {
+    if (fusers[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+StatusOr<MeasuredNoise> FitWhiteAndRandomWalk(const AllanCovarianceSet& set, const AllanKernelTable& table) {
+  const size_t s = set.num_scales();
+  if (s < 2 || set.num_gyros() != 1 || table.m != set.m || table.num_samples != set.num_samples) {
+    return InvalidArgumentError("white + random-walk fit: needs one gyro, at least 2 scales and the kernel table of the set");
+  }
+  const Eigen::Index S = static_cast<Eigen::Index>(s);
+  Eigen::VectorXd y(S);
+  Eigen::MatrixXd H(S, 2);
+  for (Eigen::Index k = 0; k < S; ++k) {
+    y[k] = set.ac[static_cast<size_t>(k)](0, 0);
+    const double m = static_cast<double>(set.m[static_cast<size_t>(k)]);
+    H(k, 0) = 1.0 / m;
+    H(k, 1) = m / 3.0;
+  }
+  // Start (the paper's rule): R from the first scale, Q = 3 R / m0^2 at the scale of the smallest AV.
+  Eigen::Index kmin = 0;
+  y.minCoeff(&kmin);
+  double r = std::max(y[0] * static_cast<double>(set.m[0]), 1e-300);
+  const double m0 = static_cast<double>(set.m[static_cast<size_t>(kmin)]);
+  double q = 3.0 * r / (m0 * m0);
+  const std::vector<AllanEntry> entries = AllanEntries(1, s, false);
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  bool q_free = true;
+  for (int iter = 0; iter < 20; ++iter) {
+    // Generalized least squares with the exact covariance of the estimates at the current model,
+    // in parameters normalized by the current values (keeps H'C^-1 H well conditioned).
+    const Eigen::MatrixXd C = AllanEstimateCovariance(table, Eigen::MatrixXd::Constant(1, 1, r),
+                                                      Eigen::MatrixXd::Constant(1, 1, std::max(q, 1e-6 * q + 1e-300)),
+                                                      entries);
+    const Eigen::Vector2d scale(r, std::max(q, 1e-300));
+    const Eigen::MatrixXd Hs = H * scale.asDiagonal();
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(C);
+    if (ldlt.info() != Eigen::Success) return FailedPreconditionError("white + random-walk fit: singular estimate covariance");
+    const Eigen::MatrixXd CiH = ldlt.solve(Hs);
+    const Eigen::Vector2d rhs = CiH.transpose() * y;
+    double r_new = r, q_new = q;
+    if (q_free) {
+      const Eigen::Matrix2d A = Hs.transpose() * CiH;
+      const Eigen::Vector2d x = A.ldlt().solve(rhs);
+      cov = scale.asDiagonal() * A.inverse() * scale.asDiagonal();
+      r_new = x[0] * scale[0];
+      q_new = x[1] * scale[1];
+      if (!(q_new > 0)) {
+        q_free = false;  // the AV never turns up: white noise only, Q reported as an upper bound
+        cov(1, 1) = cov(1, 1) > 0 ? cov(1, 1) : 0.0;
+      }
+    }
+    if (!q_free) {
+      const double a = Hs.col(0).dot(CiH.col(0));
+      r_new = rhs[0] / a * scale[0];
+      cov(0, 0) = scale[0] * scale[0] / a;
+      q_new = 0.0;
+    }
+    const double change = std::abs(r_new - r) / r + (q_new > 0 ? std::abs(q_new - q) / q_new : 0.0);
+    r = std::max(r_new, 1e-300);
+    q = q_new;
+    if (change < 1e-7) break;
+  }
+  const double T = set.sample_period_s;
+  MeasuredNoise out;
+  out.r_rad2_per_s = r * T;
+  out.q_rad2_per_s3 = q / T;
+  out.r_stderr = std::sqrt(std::max(cov(0, 0), 0.0)) * T;
+  out.q_stderr = std::sqrt(std::max(cov(1, 1), 0.0)) / T;
+  // Identified when the drift estimate exceeds two standard errors.
+  out.q_identified = q_free && out.q_rad2_per_s3 > 2.0 * out.q_stderr;
+  if (!out.q_identified) {
+    // Largest Q consistent at 2 sigma with every scale: 3 (AV_k + 2 sd_k) / m_k under the white-noise fit.
+    const Eigen::MatrixXd C = AllanEstimateCovariance(table, Eigen::MatrixXd::Constant(1, 1, r),
+                                                      Eigen::MatrixXd::Zero(1, 1), entries);
+    double bound = std::numeric_limits<double>::infinity();
+    for (Eigen::Index k = 0; k < S; ++k) {
+      bound = std::min(bound, 3.0 * (y[k] + 2.0 * std::sqrt(std::max(C(k, k), 0.0))) / static_cast<double>(set.m[static_cast<size_t>(k)]));
+    }
+    out.q_upper_bound = std::max(bound, out.q_rad2_per_s3 * T + 2.0 * out.q_stderr * T) / T;
+  }
+  return out;
+}
+
+StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
+                                     const std::vector<std::int64_t>& m, const AllanKernelTable& table,
+                                     AdevSeries* adev) {
+  const Eigen::MatrixXd row = rate_rad_s.transpose();
+  VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeAllanCovariance(row, sample_period_s, InputKind::kRate,
+                                                                        AllanEstimator::kOverlapping, m, false));
+  set.gyro_names = {"fused"};
+  VGYRO_ASSIGN_OR_RETURN(const MeasuredNoise out, FitWhiteAndRandomWalk(set, table));
+  if (adev != nullptr) {
+    adev->tau_s.clear();
+    adev->adev_rad_s.clear();
+    adev->lo_rad_s.clear();
+    adev->hi_rad_s.clear();
+    auto bounds = AllanConfidenceBounds(set, Eigen::MatrixXd::Constant(1, 1, out.r_rad2_per_s / sample_period_s),
+                                        Eigen::MatrixXd::Constant(1, 1, out.q_rad2_per_s3 * sample_period_s));
+    for (size_t k = 0; k < set.num_scales(); ++k) {
+      adev->tau_s.push_back(set.tau_s(k));
+      adev->adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](0, 0), 0.0)));
+      if (bounds.ok()) {
+        adev->lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), 0));
+        adev->hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), 0));
+      }
+    }
+  }
+  return out;
+}
+
+StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
+                                         const ArrayNoiseModel* truth, const CompareOptions& options) {
+  VGYRO_RETURN_IF_ERROR(record.Validate());
+  const GyroRecord rate = record.kind == InputKind::kRate ? record : record.AsRate();
+  const int g = rate.num_gyros();
+  if (g != model.num_gyros()) {
+    return InvalidArgumentError("the record has " + std::to_string(g) + " gyros but the model has " +
+                                std::to_string(model.num_gyros()));
+  }
+  if (std::abs(rate.sample_period_s - model.sample_period_s()) > 1e-6 * model.sample_period_s()) {
+    return InvalidArgumentError("the record's sample period (" + std::to_string(rate.sample_period_s) +
+                                " s) differs from the model's (" + std::to_string(model.sample_period_s()) + " s)");
+  }
+  if (truth != nullptr && truth->num_gyros() != g) {
+    return InvalidArgumentError("the true model has " + std::to_string(truth->num_gyros()) + " gyros, the record " +
+                                std::to_string(g));
+  }
+  ComparisonReport rep;
+  rep.gyro_names = rate.gyro_names;
+  rep.sample_period_s = rate.sample_period_s;
+  rep.num_samples = rate.num_epochs();
+  auto rb = model.ArwBound();
+  auto qb = model.DriftBound();
+  rep.bounds = {rb.ok() ? *rb : kNaN, qb.ok() ? *qb : kNaN};
+  if (!rb.ok()) rep.notes.push_back("no ARW bound from the model: " + rb.status().message());
+  if (!qb.ok()) rep.notes.push_back("no drift bound from the model: " + qb.status().message());
+  if (truth != nullptr) {
+    auto trb = truth->ArwBound();
+    auto tqb = truth->DriftBound();
+    rep.true_bounds = NoisePsd{trb.ok() ? *trb : kNaN, tqb.ok() ? *tqb : kNaN};
+  }
+
+  {
+    // The gyros themselves, for the plot: overlapping Allan variances with bounds under the model.
+    Progress::Stage("Allan variance of the " + std::to_string(g) + " gyros", options.progress);
+    VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> scales,
+                           MakeScales(options.taus, rate.num_epochs(), AllanEstimator::kOverlapping));
+    VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set,
+                           ComputeAllanCovariance(rate, AllanEstimator::kOverlapping, scales, false));
+    auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
+    for (int i = 0; i < g; ++i) {
+      AdevSeries s;
+      s.label = rate.gyro_names[static_cast<size_t>(i)];
+      for (size_t k = 0; k < set.num_scales(); ++k) {
+        s.tau_s.push_back(set.tau_s(k));
+        s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));
+        if (bounds.ok()) {
+          s.lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), i));
+          s.hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), i));
+        }
+      }
+      rep.gyro_adev.push_back(std::move(s));
+    }
+  }
+
+  // Every fused output has the same length and scales: one table of exact estimator covariances
+  // (the expensive part of the fits) serves them all.
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
+                         MakeScales(options.taus, rate.num_epochs(), AllanEstimator::kOverlapping));
+  const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, rate.num_epochs(), m);
+  Eigen::VectorXd fused;
+  for (FuserKind kind : options.kinds) {
+    FuserOptions fo = options.fuser;
+    fo.kind = kind;
+    auto fuser = MakeFuser(fo, model);
+    if (!fuser.ok()) {
+      rep.notes.push_back(std::string(FuserKindName(kind)) + " skipped: " + fuser.status().message());
+      continue;
+    }
+    Fuser& f = **fuser;
+    FuserComparison c;
+    c.name = f.name();
+    c.description = f.Describe();
+    c.weights = f.weights();
+    c.predicted = {f.Predicted().arw_psd_rad2_per_s, f.Predicted().rrw_psd_rad2_per_s3};
+    VGYRO_RETURN_IF_ERROR(RunFuser(f, rate, &fused, options.progress));
+    c.adev.label = c.name;
+    VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoise(fused, rate.sample_period_s, m, table, &c.adev));
+    if (!c.measured.q_identified) {
+      rep.notes.push_back(c.name + ": the record is too short to identify its rate random walk (Q < " +
+                          FormatNumber("%.3g", c.measured.q_upper_bound) + " rad^2/s^3)");
+    }
+    if (kind == FuserKind::kKalman) {
+      rep.notes.push_back(
+          "kalman: its output is not white noise + random walk (it weights the array like R^-1 at short and like "
+          "Q^-1 at long averaging times), so the two-term fit is biased near the Allan minimum; its predicted "
+          "curve is the ideal blend of the two bounds. Read its long-tau points in the plot against olc.");
+    }
+    if (truth != nullptr) {
+      if (c.weights.size() == g) {
+        c.truth = NoisePsd{c.weights.dot(truth->R_rad2_per_s() * c.weights),
+                           c.weights.dot(truth->Q_rad2_per_s3() * c.weights)};
+      } else {
+        rep.notes.push_back(c.name + ": no static weights, so its true noise is not evaluated (see its measured noise)");
+      }
+    }
+    rep.fusers.push_back(std::move(c));
+  }
+  if (rep.fusers.empty()) return FailedPreconditionError("no fuser could be built from the model");
+  return rep;
+}
+
+AllanPlotData ComparisonPlot(const ComparisonReport& rep, const ArrayNoiseModel& model, const std::string& title,
+                             const ComparisonPlotOptions& options) {
+  AllanPlotData d;
+  d.title = title;
+  d.gyros = rep.gyro_adev;
+  for (int i = 0; i < model.num_gyros(); ++i) {
+    d.gyro_models.push_back({model.gyro_names()[static_cast<size_t>(i)], model.R_rad2_per_s()(i, i),
+                             model.Q_rad2_per_s3()(i, i)});
+  }
+  for (const auto& c : rep.fusers) {
+    if (!options.fusers.empty() &&
+        std::find(options.fusers.begin(), options.fusers.end(), c.name) == options.fusers.end()) {
+      continue;
+    }
+    d.virtual_measured.push_back(c.adev);
+    d.virtual_models.push_back({c.name, c.predicted.r_rad2_per_s, c.predicted.q_rad2_per_s3});
+  }
+  return d;
+}
+
+std::string ComparisonToJson(const ComparisonReport& rep) {
+  nlohmann::json j;
+  j["format"] = "vgyro-comparison";
+  j["version"] = 1;
+  j["sample_period_s"] = rep.sample_period_s;
+  j["num_samples"] = rep.num_samples;
+  j["gyros"] = rep.gyro_names;
+  nlohmann::json fusers = nlohmann::json::array();
+  const int avg = rep.Find("average");
+  for (const auto& c : rep.fusers) {
+    nlohmann::json f;
+    f["name"] = c.name;
+    f["description"] = c.description;
+    if (c.weights.size() > 0) f["weights"] = std::vector<double>(c.weights.data(), c.weights.data() + c.weights.size());
+    f["predicted"] = Psd(c.predicted);
+    nlohmann::json m = Psd({c.measured.r_rad2_per_s, c.measured.q_rad2_per_s3});
+    m["R_stderr"] = c.measured.r_stderr;
+    m["Q_stderr"] = c.measured.q_stderr;
+    m["Q_identified"] = c.measured.q_identified;
+    if (!c.measured.q_identified) m["Q_upper_bound_rad2_per_s3"] = c.measured.q_upper_bound;
+    f["measured"] = m;
+    if (c.truth) f["true"] = Psd(*c.truth);
+    if (avg >= 0) {
+      const auto& a = rep.fusers[static_cast<size_t>(avg)];
+      nlohmann::json gain;
+      gain["predicted"] = a.predicted.q_rad2_per_s3 / c.predicted.q_rad2_per_s3;
+      gain["measured"] = a.measured.q_rad2_per_s3 / c.measured.q_rad2_per_s3;
+      if (c.truth && a.truth) gain["true"] = a.truth->q_rad2_per_s3 / c.truth->q_rad2_per_s3;
+      f["drift_gain_over_average"] = gain;
+    }
+    fusers.push_back(f);
+  }
+  j["fusers"] = fusers;
+  j["bounds"] = {{"R_rad2_per_s", rep.bounds.r_rad2_per_s}, {"Q_rad2_per_s3", rep.bounds.q_rad2_per_s3}};
+  if (rep.true_bounds) {
+    j["true_bounds"] = {{"R_rad2_per_s", rep.true_bounds->r_rad2_per_s},
+                        {"Q_rad2_per_s3", rep.true_bounds->q_rad2_per_s3}};
+  }
+  j["notes"] = rep.notes;
+  return j.dump(2) + "\n";
+}
+
+namespace {
+
+std::string MeasCell(double v, double se, const char* fmt) {
+  if (!std::isfinite(v)) return "n/a";
+  std::string s = FormatNumber(fmt, v);
+  if (std::isfinite(se) && se > 0) s += " \u00b1 " + FormatNumber(fmt, se);
+  return s;
+}
+
+// Noise rows: ARW and RRW predicted / measured (+- se) / true, drift gain over the average.
+void NoiseRows(const ComparisonReport& rep, TableRow* groups, TableRow* header, std::vector<TableRow>* rows) {
+  const bool has_true = rep.true_bounds.has_value();
+  *header = {"fuser"};
+  *groups = {""};
+  auto group = [&](const std::string& g, const char* measured) {
+    header->push_back("predicted");
+    header->push_back(measured);
+    groups->push_back(g);
+    groups->push_back(g);
+    if (has_true) {
+      header->push_back("true");
+      groups->push_back(g);
+    }
+  };
+  group("ARW [deg/\u221ah]", "measured \u00b1 se");
+  group("RRW [deg/h/\u221ah]", "measured \u00b1 se");
+  group("drift gain over average", "measured");
+  const int avg = rep.Find("average");
+  const FuserComparison* a = avg >= 0 ? &rep.fusers[static_cast<size_t>(avg)] : nullptr;
+  for (const auto& c : rep.fusers) {
+    TableRow r = {c.name};
+    r.push_back(FormatNumber("%.4f", Arw(c.predicted.r_rad2_per_s)));
+    r.push_back(MeasCell(Arw(c.measured.r_rad2_per_s), ArwStderr(c.measured.r_rad2_per_s, c.measured.r_stderr), "%.4f"));
+    if (has_true) r.push_back(c.truth ? FormatNumber("%.4f", Arw(c.truth->r_rad2_per_s)) : "n/a");
+    r.push_back(FormatNumber("%.3f", Rrw(c.predicted.q_rad2_per_s3)));
+    r.push_back(c.measured.q_identified
+                    ? MeasCell(Rrw(c.measured.q_rad2_per_s3), RrwStderr(c.measured.q_rad2_per_s3, c.measured.q_stderr), "%.3f")
+                    : "< " + FormatNumber("%.3f", Rrw(c.measured.q_upper_bound)));
+    if (has_true) r.push_back(c.truth ? FormatNumber("%.3f", Rrw(c.truth->q_rad2_per_s3)) : "n/a");
+    if (a != nullptr) {
+      r.push_back(FormatNumber("%.2f", a->predicted.q_rad2_per_s3 / c.predicted.q_rad2_per_s3));
+      r.push_back(c.measured.q_identified && a->measured.q_identified
+                      ? FormatNumber("%.2f", a->measured.q_rad2_per_s3 / c.measured.q_rad2_per_s3)
+                      : "n/a");
+      if (has_true) {
+        r.push_back(c.truth && a->truth ? FormatNumber("%.2f", a->truth->q_rad2_per_s3 / c.truth->q_rad2_per_s3) : "n/a");
+      }
+    } else {
+      r.resize(header->size(), "n/a");
+    }
+    rows->push_back(r);
+  }
+  TableRow b = {"bound"};
+  b.push_back(FormatNumber("%.4f", Arw(rep.bounds.r_rad2_per_s)));
+  b.push_back("");
+  if (has_true) b.push_back(FormatNumber("%.4f", Arw(rep.true_bounds->r_rad2_per_s)));
+  b.push_back(FormatNumber("%.3f", Rrw(rep.bounds.q_rad2_per_s3)));
+  b.push_back("");
+  if (has_true) b.push_back(FormatNumber("%.3f", Rrw(rep.true_bounds->q_rad2_per_s3)));
+  if (a != nullptr) {
+    b.push_back(FormatNumber("%.2f", a->predicted.q_rad2_per_s3 / rep.bounds.q_rad2_per_s3));
+    b.push_back("");
+    if (has_true && a->truth) b.push_back(FormatNumber("%.2f", a->truth->q_rad2_per_s3 / rep.true_bounds->q_rad2_per_s3));
+  }
+  rows->push_back(b);
+}
+
+void WeightRows(const ComparisonReport& rep, TableRow* header, std::vector<TableRow>* rows,
+                std::vector<std::string>* others) {
+  *header = {"weights c"};
+  for (const auto& n : rep.gyro_names) header->push_back(n);
+  for (const auto& c : rep.fusers) {
+    if (c.weights.size() == 0) {
+      others->push_back(c.name + ": no static weights (" + c.description + ")");
+      continue;
+    }
+    TableRow r = {c.name};
+    for (Eigen::Index i = 0; i < c.weights.size(); ++i) r.push_back(FormatNumber("%+.4f", c.weights[i]));
+    rows->push_back(r);
+  }
+}
+
+const char* kLegendText =
+    "predicted: from the model the fuser was designed on; measured: Allan fit of the fused output of this record "
+    "(\u00b1 one standard error); true: the same fuser under the true model. Drift gain = RRW PSD of the average / "
+    "RRW PSD of the fuser. bound: 1/(1'R\u207b\u00b91) (ARW) and 1/(1'Q\u207b\u00b91) (RRW, the OLC drift).";
+
+}  // namespace
+
+std::string FormatComparisonTable(const ComparisonReport& rep) {
+  TableRow groups, header;
+  std::vector<TableRow> rows;
+  NoiseRows(rep, &groups, &header, &rows);
+  std::ostringstream os;
+  os << AlignTable(header, rows, groups) << WrapText(kLegendText) << "\n";
+  header.clear();
+  rows.clear();
+  std::vector<std::string> others;
+  WeightRows(rep, &header, &rows, &others);
+  os << AlignTable(header, rows);
+  for (const auto& o : others) os << o << "\n";
+  for (const auto& n : rep.notes) os << "note: " << n << "\n";
+  return os.str();
+}
+
+std::string ComparisonMarkdown(const ComparisonReport& rep) {
+  TableRow groups, header;
+  std::vector<TableRow> rows;
+  NoiseRows(rep, &groups, &header, &rows);
+  // Markdown has no grouped headers: prefix each column with its group.
+  for (size_t i = 1; i < header.size(); ++i) header[i] = groups[i] + " " + header[i];
+  std::ostringstream os;
+  os << MarkdownTable(header, rows) << "\n" << kLegendText << "\n\n";
+  header.clear();
+  rows.clear();
+  std::vector<std::string> others;
+  WeightRows(rep, &header, &rows, &others);
+  os << MarkdownTable(header, rows);
+  for (const auto& o : others) os << "\n" << o << "\n";
+  if (!rep.notes.empty()) {
+    os << "\nNotes:\n\n";
+    for (const auto& n : rep.notes) os << "- " << n << "\n";
+  }
+  return os.str();
+}
+
+}  // namespace vgyro::tools
