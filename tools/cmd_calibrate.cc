@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "calibration_report.h"
 #include "commands.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/core/record_io.h"
@@ -32,24 +33,6 @@ struct CalibrateArgs {
   bool allow_unidentified = false;
   bool quiet = false;
 };
-
-Status WriteKalibr(const CalibrationResult& cal, const std::string& path) {
-  // Kalibr's IMU yaml (one gyro axis: the OLC virtual gyro when available, else the first gyro).
-  double r = cal.model.R_rad2_per_s()(0, 0), q = cal.model.Q_rad2_per_s3()(0, 0);
-  if (cal.olc_available) {
-    r = cal.olc_weights.dot(cal.model.R_rad2_per_s() * cal.olc_weights);
-    q = cal.olc_drift_rad2_per_s3;
-  }
-  std::ofstream f(path);
-  if (!f) return InvalidArgumentError(path + ": cannot open for writing");
-  f.precision(10);
-  f << "# vgyro calibrate: " << (cal.olc_available ? "OLC virtual gyro" : "gyro " + cal.gyros[0].name) << "\n";
-  f << "gyroscope_noise_density: " << std::sqrt(std::max(r, 0.0)) << "   # rad/s/sqrt(Hz)\n";
-  f << "gyroscope_random_walk: " << std::sqrt(std::max(q, 0.0)) << "   # rad/s^2/sqrt(Hz)\n";
-  f << "update_rate: " << 1.0 / cal.model.sample_period_s() << "   # Hz\n";
-  if (!f) return InvalidArgumentError(path + ": write failed");
-  return OkStatus();
-}
 
 int RunCalibrate(const CalibrateArgs& a) {
   ReadOptions ro;
@@ -93,7 +76,8 @@ int RunCalibrate(const CalibrateArgs& a) {
   Status s = SaveModel(cal->model, a.out);
   if (!s.ok()) return ReportError(s);
   if (!a.kalibr.empty()) {
-    s = WriteKalibr(*cal, a.kalibr);
+    // The OLC virtual gyro designed on the fitted model (tools/calibration_report.h, also used by compare).
+    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input);
     if (!s.ok()) return ReportError(s);
   }
   const std::string summary = FormatCalibrationSummary(*cal);
@@ -104,6 +88,10 @@ int RunCalibrate(const CalibrateArgs& a) {
     std::ofstream f(a.report_dir + "/calibration.txt");
     f << summary;
     if (!f) return ReportError(InvalidArgumentError(a.report_dir + "/calibration.txt: write failed"));
+    // The Allan plot (SVG + PNG) and the Markdown page with the tables.
+    s = WriteCalibrationReport(*cal, a.report_dir, a.input);
+    if (!s.ok()) return ReportError(s);
+    if (!a.quiet) std::cerr << "vgyro calibrate: report in " << a.report_dir << "/ (report.md, allan.svg, allan.png)\n";
   }
   if (!a.quiet) std::cerr << summary;
   return kExitOk;
@@ -127,7 +115,7 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       ->check(CLI::IsMember({"overlapping", "nonoverlapping"}));
   cmd->add_option("--taus", args->taus, "scales: octave, decade, all, K/decade or m1,m2,...")->capture_default_str();
   cmd->add_option("-o,--output", args->out, "model file (JSON; '-' = stdout)")->required();
-  cmd->add_option("--report", args->report_dir, "directory for a text report (calibration.txt)");
+  cmd->add_option("--report", args->report_dir, "directory for the report: allan.svg/png (measured ADEV with bounds, fitted curves, virtual gyros), report.md, calibration.txt");
   cmd->add_option("--kalibr", args->kalibr, "also write a Kalibr IMU yaml (the OLC virtual gyro's noise)");
   cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz (required when the file has no time column)");
   cmd->add_option("--rate-unit", args->rate_unit, "rad/s | deg/s | deg/h")->capture_default_str();

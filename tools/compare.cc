@@ -16,6 +16,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include "vgyro/core/units.h"
+#include "vgyro/filters/kalman_fuser.h"
 
 namespace vgyro::tools {
 namespace {
@@ -251,10 +252,38 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
                           FormatNumber("%.3g", c.measured.q_upper_bound) + " rad^2/s^3)");
     }
     if (kind == FuserKind::kKalman) {
-      rep.notes.push_back(
-          "kalman: its output is not white noise + random walk (it weights the array like R^-1 at short and like "
-          "Q^-1 at long averaging times), so the two-term fit is biased near the Allan minimum; its predicted "
-          "curve is the ideal blend of the two bounds. Read its long-tau points in the plot against olc.");
+      // Its output weights the array like R^-1 below the filter's slowest time constant and like OLC's
+      // Q^-1 1 above it, so a two-term fit over every scale biases the drift (about 4x on the 6-gyro array,
+      // docs/fusion.md). Measure the drift only at tau >= 4 time constants; the ARW stays from the full fit.
+      const double q_w = fo.kalman_q_w_rad2_per_s3 > 0.0 ? fo.kalman_q_w_rad2_per_s3 : DefaultKalmanQw(model);
+      std::vector<int> all(static_cast<size_t>(g));
+      for (int i = 0; i < g; ++i) all[static_cast<size_t>(i)] = i;
+      auto ss = SolveKalmanSteadyState(model, q_w, all);
+      if (ss.ok()) {
+        const double tau_min_s = 4.0 * ss->slowest_time_constant_s;
+        std::vector<std::int64_t> m_long;
+        for (std::int64_t mm : m) {
+          if (static_cast<double>(mm) * rate.sample_period_s >= tau_min_s) m_long.push_back(mm);
+        }
+        if (m_long.size() >= 3) {
+          const AllanKernelTable table_long = ComputeKernelTable(AllanEstimator::kOverlapping, rate.num_epochs(),
+                                                                 m_long);
+          auto long_fit = MeasureNoise(fused, rate.sample_period_s, m_long, table_long, nullptr);
+          if (long_fit.ok()) {
+            c.measured.q_rad2_per_s3 = long_fit->q_rad2_per_s3;
+            c.measured.q_stderr = long_fit->q_stderr;
+            c.measured.q_identified = long_fit->q_identified;
+            c.measured.q_upper_bound = long_fit->q_upper_bound;
+          }
+          rep.notes.push_back("kalman: measured drift fitted at tau >= " + FormatNumber("%.4g", tau_min_s) +
+                              " s (4 x its slowest time constant, " + std::to_string(m_long.size()) +
+                              " scales); below that its Allan curve is not white noise + random walk");
+        } else {
+          rep.notes.push_back("kalman: the record is too short to measure its drift (needs several scales at tau >= " +
+                              FormatNumber("%.4g", tau_min_s) +
+                              " s, 4 x its slowest time constant); its measured RRW is from a biased all-scale fit");
+        }
+      }
     }
     if (truth != nullptr) {
       if (c.weights.size() == g) {
