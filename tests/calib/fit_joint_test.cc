@@ -3,6 +3,7 @@
 // With k independent-ish z-scores checked at |z| < 4, a correct fit fails with probability
 // below k * 6.3e-5 (normal tail), so these tests only fail when the fit or its SEs are wrong.
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -81,11 +82,13 @@ TEST_P(JointFitReference, RecoversTheSixGyroArray) {
   EXPECT_LT(std::abs(fit->olc_drift_d - *bound), 4.0 * fit->olc_drift_d_stderr);
   auto eff = DriftEfficiency(fit->q_d, truth.Q_per_sample());
   ASSERT_TRUE(eff.ok());
-  // Not an SE-derived bound: the efficiency of one fit varies from run to run (MATH.md §8: mean 0.90 - 0.94
-  // over 24 runs at N = 2^20; here N = 2^19). 0.85 passed with the simulator's former (polar) normal stream by
-  // chance; with the ziggurat stream the non-overlapping fit of this seed gives 0.835. The SE-based checks
-  // above (Q_d, R_d, OLC drift within 4 SE) are the real test; this one only catches a gross loss.
-  EXPECT_GT(*eff, 0.8);
+  // Not an SE-derived bound: the efficiency of one fit varies from run to run. Issue 4 asks the joint fit
+  // with its default (overlapping) estimator never to fall below 0.85; that floor is kept for it. The
+  // non-overlapping estimator has no such target (its 24-seed Monte-Carlo minimum is 0.82, docs/calibration.md)
+  // and this seed gives 0.835, so it only gets a gross-loss floor of 0.8. The SE-based checks above are the
+  // real test of both.
+  std::printf("drift efficiency (%s): %.4f\n", AllanEstimatorName(GetParam()), *eff);
+  EXPECT_GT(*eff, GetParam() == AllanEstimator::kOverlapping ? 0.85 : 0.8);
   EXPECT_LE(*eff, 1.0 + 1e-12);
   for (bool id : fit->q_identified) EXPECT_TRUE(id);
 }
