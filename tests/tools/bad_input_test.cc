@@ -77,6 +77,9 @@ std::string Doubles(int n, double v) {
   return s;
 }
 
+const char kThreeGyroModel[] =
+    R"({"format":"vgyro-model","version":1,"sample_period_s":0.01,"gyros":["a","b","c"],)"
+    R"("R_rad2_per_s":[[1e-6,0,0],[0,1e-6,0],[0,0,1e-6]],"Q_rad2_per_s3":[[1e-10,0,0],[0,1e-10,0],[0,0,1e-10]]})";
 const char kSidecar2[] = R"({"sample_period_s": 0.01, "gyros": ["a", "b"]})";
 
 std::vector<Case> Cases() {
@@ -166,6 +169,15 @@ std::vector<Case> Cases() {
       // ---- the data cannot support the result ----
       {"CalibrateRecordTooShort", {{"r.csv", GoodCsv(400)}}, cal + "r.csv", 4,
        {"too short to identify rate random walk", "N = 400"}},
+      // ---- fuse / compare ----
+      {"FuseUnknownFuser", {{"r.csv", GoodCsv()}, {"m.json", kGoodModel}},
+       "fuse r.csv --model m.json --fuser bogus -o f.csv", 2, {"--fuser", "bogus"}},
+      {"FuseGyroCountMismatch", {{"r.csv", GoodCsv()}, {"m3.json", kThreeGyroModel}},
+       "fuse r.csv --model m3.json -o f.csv", 3, {"r.csv", "2 gyro columns", "m3.json has 3"}},
+      {"CompareGyroCountMismatch", {{"r.csv", GoodCsv()}, {"m3.json", kThreeGyroModel}},
+       "compare r.csv --model m3.json --json c.json", 3, {"the record has 2 gyros but the model has 3"}},
+      {"FuseSingularQWithOlc", {{"r.csv", GoodCsv()}, {"m.json", Model(kR, "[[1e-10,1e-10],[1e-10,1e-10]]")}},
+       "fuse r.csv --model m.json --fuser olc -o f.csv", 4, {"Q is singular", "olc-pinv or olc-reg"}},
   };
   return c;
 }
