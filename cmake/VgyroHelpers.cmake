@@ -9,6 +9,12 @@ function(vgyro_target_defaults target)
   if(VGYRO_SANITIZE)
     target_compile_options(${target} PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+    # Eigen stops trusting malloc's 16-byte alignment under ASan (__SANITIZE_ADDRESS__) and switches to its
+    # offset-storing allocator, but Debian's libceres.a is built without ASan and uses plain malloc/free.
+    # Their inline Eigen templates are merged at link time, so memory allocated one way was freed the other
+    # (ASan: bad-free in BDCSVD under ceres::Covariance). glibc's and ASan's malloc both return 16-byte
+    # aligned blocks on x86_64, so keep Eigen's plain-malloc path, as in libceres.a.
+    target_compile_definitions(${target} PUBLIC EIGEN_MALLOC_ALREADY_ALIGNED=1)
   endif()
   if(VGYRO_BUILD_FUZZERS)
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)

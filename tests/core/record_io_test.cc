@@ -486,7 +486,7 @@ TEST(RecordIoErrors, InvalidOptions) {
 
 std::string WriteDoubles(const std::string& name, const std::vector<double>& v, const std::string& sidecar) {
   std::string bytes(v.size() * 8, '\0');
-  std::memcpy(bytes.data(), v.data(), bytes.size());
+  if (!v.empty()) std::memcpy(bytes.data(), v.data(), bytes.size());  // memcpy from a null data() is UB
   const std::string p = WriteText(name, bytes);
   if (!sidecar.empty()) WriteText(name + ".json", sidecar);
   return p;
@@ -498,7 +498,7 @@ TEST(RecordIoErrors, BinarySizeNotAMultipleOfTheEpoch) {
   // Gzip data: found at the end of the stream.
   std::string bytes(5 * 8, '\0');
   const std::vector<double> v = {1, 2, 3, 4, 5};
-  std::memcpy(bytes.data(), v.data(), bytes.size());
+  if (!v.empty()) std::memcpy(bytes.data(), v.data(), bytes.size());  // memcpy from a null data() is UB
   const std::string gz = WriteGz("odd.bin.gz", bytes);
   WriteText("odd.bin.gz.json", R"({"sample_period_s": 1, "gyros": ["a", "b"]})");
   ExpectError(ReadRecord(gz, {}), StatusCode::kDataLoss, {gz, "middle of an epoch", "2 whole epochs", "8 bytes left"});
