@@ -4,10 +4,19 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstddef>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
 #include <vector>
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(VGYRO_ALLAN_NO_AVX2)
+#include <immintrin.h>
+#endif
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 namespace vgyro {
 namespace {
@@ -21,14 +30,275 @@ constexpr Eigen::Index kBlock = 4096;
 #define VGYRO_OVERLAP_BLOCK_1 65536
 #endif
 constexpr Eigen::Index kOverlapBlock1 = VGYRO_OVERLAP_BLOCK_1;
-// Differences per rank update in the octave accumulator (per level memory g x kAccBlock).
-constexpr Eigen::Index kAccBlock = 256;
+// Several gyros, fully overlapping: epochs per block, all scales in each block (the windows
+// s[k0 + m ..], s[k0 + 2m ..] of neighbouring scales coincide, e.g. 2 m_j = m_{j+1} on octaves).
+#ifndef VGYRO_OVERLAP_BLOCK_G
+#define VGYRO_OVERLAP_BLOCK_G 512
+#endif
+constexpr Eigen::Index kOverlapBlockG = VGYRO_OVERLAP_BLOCK_G;
+// Differences per rank update in the octave accumulator (per level memory g x kAccBlock; 128 keeps a
+// 28-gyro block in L1 for the kernel's passes).
+#ifndef VGYRO_ACC_BLOCK
+#define VGYRO_ACC_BLOCK 128
+#endif
+constexpr Eigen::Index kAccBlock = VGYRO_ACC_BLOCK;
+// Rate epochs per step of the octave accumulator's Push (finite check and level 0 in cache).
+constexpr Eigen::Index kPushBlock = 1024;
+// Push checks chunks up to this many epochs before feeding them; longer chunks are checked block by
+// block while being fed (one pass over memory), with the previous state restored on an error.
+constexpr Eigen::Index kCheckFirstMax = 4 * kPushBlock;
 
 std::string Num(std::int64_t v) { return std::to_string(v); }
 
+// ---------------------------------------------------------------------------------------------
+// Kernels. On x86-64 with GCC/Clang the hot loops have an AVX2 + FMA version selected at run time
+// (__builtin_cpu_supports); the library itself is built for the baseline ISA. Only this translation
+// unit's own functions carry target("avx2,fma") (no Eigen code is compiled for AVX2, so no template
+// instantiation with AVX2 instructions can leak into generic code through the linker).
+// Define VGYRO_ALLAN_NO_AVX2 to build only the portable versions (used to test them on AVX2 machines).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(VGYRO_ALLAN_NO_AVX2)
+#define VGYRO_ALLAN_AVX2 1
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+#else
+#define VGYRO_ALLAN_AVX2 0
+#endif
+
+// Rows padded to a multiple of the 4-wide vector.
+int PadRows(int g) { return (g + 3) & ~3; }
+
+struct PrefetchCursor {
+  const char* next = nullptr;
+  const char* end = nullptr;
+};
+
+// Symmetric rank-b update C += D D' (lower triangle), D column-major g x b with column stride ldd,
+// C column-major with leading dimension ldc. Contract shared by both versions, so that callers are
+// independent of the dispatch: C has at least PadRows(g) rows and columns, and D is readable up to
+// PadRows(g) - g doubles past its last element (the AVX2 kernel loads whole 4-row vectors; the rows
+// past g land in C's padding). Only the lower g x g triangle of C is meaningful afterwards. The
+// result depends only on (D, C): the same block always gives the same bits.
+void SyrkLowerGeneric(const double* D, std::int64_t ldd, int g, std::int64_t b, double* C, std::int64_t ldc) {
+  Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>> d(D, g, b, Eigen::OuterStride<>(ldd));
+  Eigen::Map<Eigen::MatrixXd, 0, Eigen::OuterStride<>> c(C, g, g, Eigen::OuterStride<>(ldc));
+  if (g <= 8) {
+    c.noalias() += d * d.transpose();  // few rows: the plain product beats Eigen's symmetric update
+  } else {
+    c.selfadjointView<Eigen::Lower>().rankUpdate(d);
+  }
+}
+
+#if VGYRO_ALLAN_AVX2
+// Register tiles of C: rows r0 .. r0 + 4R - 1 by columns j0 .. j0 + 3, over all b columns of D, with the
+// R x 4 accumulators in named registers (R = 3: 12 of the 16 ymm registers; GCC keeps arrays of
+// vectors indexed in loops on the stack). Columns past g read D's padding/slack and land in C's padding.
+// With a single row vector the 4 FMA chains would be latency-bound, so even and odd k go to two sets.
+#define VGYRO_SYRK_LOAD(c, r) _mm256_loadu_pd(C + (j0 + (c)) * ldc + r0 + 4 * (r))
+#define VGYRO_SYRK_STORE(c, r, v) _mm256_storeu_pd(C + (j0 + (c)) * ldc + r0 + 4 * (r), (v))
+
+__attribute__((target("avx2,fma"))) void SyrkTile3Avx2(const double* D, std::int64_t ldd, std::int64_t b, int r0,
+                                                        int j0, double* C, std::int64_t ldc, PrefetchCursor* pf) {
+  const char* q = pf->next;
+  const char* const q_end = pf->end;
+  __m256d a00 = VGYRO_SYRK_LOAD(0, 0), a10 = VGYRO_SYRK_LOAD(0, 1), a20 = VGYRO_SYRK_LOAD(0, 2);
+  __m256d a01 = VGYRO_SYRK_LOAD(1, 0), a11 = VGYRO_SYRK_LOAD(1, 1), a21 = VGYRO_SYRK_LOAD(1, 2);
+  __m256d a02 = VGYRO_SYRK_LOAD(2, 0), a12 = VGYRO_SYRK_LOAD(2, 1), a22 = VGYRO_SYRK_LOAD(2, 2);
+  __m256d a03 = VGYRO_SYRK_LOAD(3, 0), a13 = VGYRO_SYRK_LOAD(3, 1), a23 = VGYRO_SYRK_LOAD(3, 2);
+  const double* p = D;
+  for (std::int64_t k = 0; k < b; ++k, p += ldd) {
+    if (q < q_end) {
+      _mm_prefetch(q, _MM_HINT_T1);
+      q += 64;
+    }
+    const __m256d v0 = _mm256_loadu_pd(p + r0), v1 = _mm256_loadu_pd(p + r0 + 4), v2 = _mm256_loadu_pd(p + r0 + 8);
+    __m256d x = _mm256_broadcast_sd(p + j0);
+    a00 = _mm256_fmadd_pd(v0, x, a00);
+    a10 = _mm256_fmadd_pd(v1, x, a10);
+    a20 = _mm256_fmadd_pd(v2, x, a20);
+    x = _mm256_broadcast_sd(p + j0 + 1);
+    a01 = _mm256_fmadd_pd(v0, x, a01);
+    a11 = _mm256_fmadd_pd(v1, x, a11);
+    a21 = _mm256_fmadd_pd(v2, x, a21);
+    x = _mm256_broadcast_sd(p + j0 + 2);
+    a02 = _mm256_fmadd_pd(v0, x, a02);
+    a12 = _mm256_fmadd_pd(v1, x, a12);
+    a22 = _mm256_fmadd_pd(v2, x, a22);
+    x = _mm256_broadcast_sd(p + j0 + 3);
+    a03 = _mm256_fmadd_pd(v0, x, a03);
+    a13 = _mm256_fmadd_pd(v1, x, a13);
+    a23 = _mm256_fmadd_pd(v2, x, a23);
+  }
+  VGYRO_SYRK_STORE(0, 0, a00); VGYRO_SYRK_STORE(0, 1, a10); VGYRO_SYRK_STORE(0, 2, a20);
+  VGYRO_SYRK_STORE(1, 0, a01); VGYRO_SYRK_STORE(1, 1, a11); VGYRO_SYRK_STORE(1, 2, a21);
+  VGYRO_SYRK_STORE(2, 0, a02); VGYRO_SYRK_STORE(2, 1, a12); VGYRO_SYRK_STORE(2, 2, a22);
+  VGYRO_SYRK_STORE(3, 0, a03); VGYRO_SYRK_STORE(3, 1, a13); VGYRO_SYRK_STORE(3, 2, a23);
+  pf->next = q;
+}
+
+__attribute__((target("avx2,fma"))) void SyrkTile2Avx2(const double* D, std::int64_t ldd, std::int64_t b, int r0,
+                                                        int j0, double* C, std::int64_t ldc, PrefetchCursor* pf) {
+  const char* q = pf->next;
+  const char* const q_end = pf->end;
+  __m256d a00 = VGYRO_SYRK_LOAD(0, 0), a10 = VGYRO_SYRK_LOAD(0, 1);
+  __m256d a01 = VGYRO_SYRK_LOAD(1, 0), a11 = VGYRO_SYRK_LOAD(1, 1);
+  __m256d a02 = VGYRO_SYRK_LOAD(2, 0), a12 = VGYRO_SYRK_LOAD(2, 1);
+  __m256d a03 = VGYRO_SYRK_LOAD(3, 0), a13 = VGYRO_SYRK_LOAD(3, 1);
+  const double* p = D;
+  for (std::int64_t k = 0; k < b; ++k, p += ldd) {
+    if (q < q_end) {
+      _mm_prefetch(q, _MM_HINT_T1);
+      q += 64;
+    }
+    const __m256d v0 = _mm256_loadu_pd(p + r0), v1 = _mm256_loadu_pd(p + r0 + 4);
+    __m256d x = _mm256_broadcast_sd(p + j0);
+    a00 = _mm256_fmadd_pd(v0, x, a00);
+    a10 = _mm256_fmadd_pd(v1, x, a10);
+    x = _mm256_broadcast_sd(p + j0 + 1);
+    a01 = _mm256_fmadd_pd(v0, x, a01);
+    a11 = _mm256_fmadd_pd(v1, x, a11);
+    x = _mm256_broadcast_sd(p + j0 + 2);
+    a02 = _mm256_fmadd_pd(v0, x, a02);
+    a12 = _mm256_fmadd_pd(v1, x, a12);
+    x = _mm256_broadcast_sd(p + j0 + 3);
+    a03 = _mm256_fmadd_pd(v0, x, a03);
+    a13 = _mm256_fmadd_pd(v1, x, a13);
+  }
+  VGYRO_SYRK_STORE(0, 0, a00); VGYRO_SYRK_STORE(0, 1, a10);
+  VGYRO_SYRK_STORE(1, 0, a01); VGYRO_SYRK_STORE(1, 1, a11);
+  VGYRO_SYRK_STORE(2, 0, a02); VGYRO_SYRK_STORE(2, 1, a12);
+  VGYRO_SYRK_STORE(3, 0, a03); VGYRO_SYRK_STORE(3, 1, a13);
+  pf->next = q;
+}
+
+__attribute__((target("avx2,fma"))) void SyrkTile1Avx2(const double* D, std::int64_t ldd, std::int64_t b, int r0,
+                                                        int j0, double* C, std::int64_t ldc) {
+  __m256d a0 = VGYRO_SYRK_LOAD(0, 0), a1 = VGYRO_SYRK_LOAD(1, 0), a2 = VGYRO_SYRK_LOAD(2, 0),
+          a3 = VGYRO_SYRK_LOAD(3, 0);
+  __m256d e0 = _mm256_setzero_pd(), e1 = e0, e2 = e0, e3 = e0;  // odd k
+  const double* p = D;
+  std::int64_t k = 0;
+  for (; k + 2 <= b; k += 2, p += 2 * ldd) {
+    const __m256d v = _mm256_loadu_pd(p + r0), w = _mm256_loadu_pd(p + ldd + r0);
+    a0 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0), a0);
+    a1 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0 + 1), a1);
+    a2 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0 + 2), a2);
+    a3 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0 + 3), a3);
+    e0 = _mm256_fmadd_pd(w, _mm256_broadcast_sd(p + ldd + j0), e0);
+    e1 = _mm256_fmadd_pd(w, _mm256_broadcast_sd(p + ldd + j0 + 1), e1);
+    e2 = _mm256_fmadd_pd(w, _mm256_broadcast_sd(p + ldd + j0 + 2), e2);
+    e3 = _mm256_fmadd_pd(w, _mm256_broadcast_sd(p + ldd + j0 + 3), e3);
+  }
+  if (k < b) {
+    const __m256d v = _mm256_loadu_pd(p + r0);
+    a0 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0), a0);
+    a1 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0 + 1), a1);
+    a2 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0 + 2), a2);
+    a3 = _mm256_fmadd_pd(v, _mm256_broadcast_sd(p + j0 + 3), a3);
+  }
+  VGYRO_SYRK_STORE(0, 0, _mm256_add_pd(a0, e0));
+  VGYRO_SYRK_STORE(1, 0, _mm256_add_pd(a1, e1));
+  VGYRO_SYRK_STORE(2, 0, _mm256_add_pd(a2, e2));
+  VGYRO_SYRK_STORE(3, 0, _mm256_add_pd(a3, e3));
+}
+#undef VGYRO_SYRK_LOAD
+#undef VGYRO_SYRK_STORE
+
+// Lower triangle in column panels of 4; each panel's rows (from the diagonal down, whole 4-row vectors)
+// in tiles of 3 or 2 vectors (7 = 3+2+2, 6 = 3+3, 5 = 3+2, 4 = 2+2), a single vector only when the
+// panel has one. Each tile is one pass over the block of D (the block stays in L1/L2).
+__attribute__((target("avx2,fma"))) void SyrkLowerAvx2(const double* D, std::int64_t ldd, int g, std::int64_t b,
+                                                        double* C, std::int64_t ldc, PrefetchCursor* pf) {
+  const int gp = PadRows(g);
+  for (int j0 = 0; j0 < g; j0 += 4) {
+    int rv = (gp - j0) / 4;
+    int r0 = j0;
+    while (rv > 0) {
+      const int R = rv == 1 ? 1 : (rv == 2 || rv == 4) ? 2 : 3;
+      if (R == 3) {
+        SyrkTile3Avx2(D, ldd, b, r0, j0, C, ldc, pf);
+      } else if (R == 2) {
+        SyrkTile2Avx2(D, ldd, b, r0, j0, C, ldc, pf);
+      } else {
+        SyrkTile1Avx2(D, ldd, b, r0, j0, C, ldc);
+      }
+      r0 += 4 * R;
+      rv -= R;
+    }
+  }
+}
+#endif
+
+// pf (optional): memory the caller will read next, prefetched into L2 a line per kernel step, so that
+// the octave accumulator's pass over the record overlaps the rank updates (no effect on the result).
+void SyrkLower(const double* D, std::int64_t ldd, int g, std::int64_t b, double* C, std::int64_t ldc,
+               PrefetchCursor* pf = nullptr) {
+  if (b <= 0) return;
+#if VGYRO_ALLAN_AVX2
+  PrefetchCursor none;
+  if (HasAvx2()) return SyrkLowerAvx2(D, ldd, g, b, C, ldc, pf != nullptr ? pf : &none);
+#endif
+  (void)pf;
+  SyrkLowerGeneric(D, ldd, g, b, C, ldc);
+}
+
+// Diagonal only: diag[i] += sum_k D(i, k)^2.
+void SumSquaresRows(const double* D, std::int64_t ldd, int g, std::int64_t b, double* diag) {
+  for (std::int64_t k = 0; k < b; ++k) {
+    const double* p = D + k * ldd;
+    for (int i = 0; i < g; ++i) diag[i] += p[i] * p[i];
+  }
+}
+
+// Any non-finite value in a g x n column-major block (column stride ld)? x * 0 is 0 for finite x and
+// NaN otherwise, so the sum is NaN exactly when one is there: a branch-free pass with independent
+// accumulators (one chain would be bound by the add latency, not by memory).
+double ZeroProbeGeneric(const double* p, std::int64_t len) {
+  double acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+  std::int64_t t = 0;
+  for (; t + 8 <= len; t += 8) {
+    for (int u = 0; u < 8; ++u) acc[u] += p[t + u] * 0.0;
+  }
+  for (; t < len; ++t) acc[0] += p[t] * 0.0;
+  return ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+}
+#if VGYRO_ALLAN_AVX2
+__attribute__((target("avx2,fma"))) double ZeroProbeAvx2(const double* p, std::int64_t len) {
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d a0 = zero, a1 = zero, a2 = zero, a3 = zero;
+  std::int64_t t = 0;
+  for (; t + 16 <= len; t += 16) {
+    a0 = _mm256_fmadd_pd(_mm256_loadu_pd(p + t), zero, a0);
+    a1 = _mm256_fmadd_pd(_mm256_loadu_pd(p + t + 4), zero, a1);
+    a2 = _mm256_fmadd_pd(_mm256_loadu_pd(p + t + 8), zero, a2);
+    a3 = _mm256_fmadd_pd(_mm256_loadu_pd(p + t + 12), zero, a3);
+  }
+  alignas(32) double lanes[4];
+  _mm256_store_pd(lanes, _mm256_add_pd(_mm256_add_pd(a0, a1), _mm256_add_pd(a2, a3)));
+  double total = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+  for (; t < len; ++t) total += p[t] * 0.0;
+  return total;
+}
+#endif
+double ZeroProbe(const double* p, std::int64_t len) {
+#if VGYRO_ALLAN_AVX2
+  if (HasAvx2()) return ZeroProbeAvx2(p, len);
+#endif
+  return ZeroProbeGeneric(p, len);
+}
+
+bool AllFinite(const double* x, std::int64_t ld, int g, std::int64_t n) {
+  if (ld == g) return ZeroProbe(x, static_cast<std::int64_t>(g) * n) == 0.0;
+  double acc = 0.0;
+  for (std::int64_t k = 0; k < n; ++k) acc += ZeroProbe(x + k * ld, g);
+  return acc == 0.0;
+}
+
+
 Status CheckFinite(const Eigen::Ref<const Eigen::MatrixXd>& x, std::int64_t epoch_offset,
                    const std::vector<std::string>* names) {
-  if (x.allFinite()) return OkStatus();
+  if (AllFinite(x.data(), x.outerStride(), static_cast<int>(x.rows()), x.cols())) return OkStatus();
   for (Eigen::Index k = 0; k < x.cols(); ++k) {
     for (Eigen::Index i = 0; i < x.rows(); ++i) {
       if (!std::isfinite(x(i, k))) {
@@ -61,30 +331,83 @@ int Log2(std::int64_t m) {
   return j;
 }
 
-void Accumulate(Eigen::MatrixXd* acc, const Eigen::Ref<const Eigen::MatrixXd>& d, bool full) {
-  if (full && d.rows() <= 8) {
-    // Few gyros: a plain product (long inner dimension) beats the symmetric rank update.
-    acc->noalias() += d * d.transpose();
-  } else if (full) {
-    acc->selfadjointView<Eigen::Lower>().rankUpdate(d);
+// Octave pyramid steps (sums and differences are exact IEEE operations, the same bits in both versions).
+// out(:, p) = x(:, 2p) + x(:, 2p+1) for p < np; x has column stride ldx, out is contiguous g x np.
+void PairSumsGeneric(const double* x, std::int64_t ldx, int g, std::int64_t np, double* out) {
+  for (std::int64_t p = 0; p < np; ++p) {
+    const double* a = x + 2 * p * ldx;
+    const double* b = a + ldx;
+    double* o = out + p * g;
+    for (int r = 0; r < g; ++r) o[r] = a[r] + b[r];
+  }
+}
+// out[t] = x[t] - x[t - g] for t < len (x contiguous with column stride g; x[-g..-1] readable).
+void ColumnDiffsGeneric(const double* x, int g, std::int64_t len, double* out) {
+  for (std::int64_t t = 0; t < len; ++t) out[t] = x[t] - x[t - g];
+}
+#if VGYRO_ALLAN_AVX2
+__attribute__((target("avx2,fma"))) void PairSumsAvx2(const double* x, std::int64_t ldx, int g, std::int64_t np,
+                                                       double* out) {
+  for (std::int64_t p = 0; p < np; ++p) {
+    const double* a = x + 2 * p * ldx;
+    const double* b = a + ldx;
+    double* o = out + p * g;
+    int r = 0;
+    for (; r + 4 <= g; r += 4) _mm256_storeu_pd(o + r, _mm256_add_pd(_mm256_loadu_pd(a + r), _mm256_loadu_pd(b + r)));
+    for (; r < g; ++r) o[r] = a[r] + b[r];
+  }
+}
+__attribute__((target("avx2,fma"))) void ColumnDiffsAvx2(const double* x, int g, std::int64_t len, double* out) {
+  std::int64_t t = 0;
+  for (; t + 8 <= len; t += 8) {
+    _mm256_storeu_pd(out + t, _mm256_sub_pd(_mm256_loadu_pd(x + t), _mm256_loadu_pd(x + t - g)));
+    _mm256_storeu_pd(out + t + 4, _mm256_sub_pd(_mm256_loadu_pd(x + t + 4), _mm256_loadu_pd(x + t + 4 - g)));
+  }
+  for (; t < len; ++t) out[t] = x[t] - x[t - g];
+}
+#endif
+void PairSums(const double* x, std::int64_t ldx, int g, std::int64_t np, double* out) {
+#if VGYRO_ALLAN_AVX2
+  if (HasAvx2()) return PairSumsAvx2(x, ldx, g, np, out);
+#endif
+  PairSumsGeneric(x, ldx, g, np, out);
+}
+void ColumnDiffs(const double* x, int g, std::int64_t len, double* out) {
+#if VGYRO_ALLAN_AVX2
+  if (HasAvx2()) return ColumnDiffsAvx2(x, g, len, out);
+#endif
+  ColumnDiffsGeneric(x, g, len, out);
+}
+
+// Accumulator of sum d d' over blocks: PadRows(g) x PadRows(g) (lower g x g triangle valid) for the
+// full matrix, g x 1 (the diagonal) otherwise.
+Eigen::MatrixXd MakeAcc(int g, bool full) {
+  return full ? Eigen::MatrixXd::Zero(PadRows(g), PadRows(g)) : Eigen::MatrixXd::Zero(g, 1);
+}
+
+// Folds the g x b block d (contiguous, readable PadRows(g) - g doubles past its end) into acc.
+void Accumulate(Eigen::MatrixXd* acc, const double* d, int g, std::int64_t b, bool full) {
+  if (full) {
+    SyrkLower(d, g, g, b, acc->data(), acc->rows());
   } else {
-    acc->diagonal() += d.rowwise().squaredNorm();
+    SumSquaresRows(d, g, g, b, acc->data());
   }
 }
 
-Eigen::MatrixXd Symmetric(const Eigen::MatrixXd& lower, bool full) {
-  if (!full) return Eigen::MatrixXd(lower.diagonal().asDiagonal());
-  return Eigen::MatrixXd(lower.selfadjointView<Eigen::Lower>());
+// The g x g symmetric matrix of an accumulator (diagonal matrix when !full).
+Eigen::MatrixXd Symmetric(const Eigen::MatrixXd& acc, int g, bool full) {
+  if (!full) return Eigen::MatrixXd(acc.col(0).head(g).asDiagonal());
+  return Eigen::MatrixXd(acc.topLeftCorner(g, g).selfadjointView<Eigen::Lower>());
 }
 
 // Non-overlapping estimate at one (not necessarily octave) scale, rate input: cluster sums computed
-// directly, differences in blocks. Returns sum of D D' in cluster-sum units (lower triangle).
+// directly, differences in blocks. Returns the accumulator of sum D D' in cluster-sum units.
 Eigen::MatrixXd NonOverlappingDirectRate(const Eigen::Ref<const Eigen::MatrixXd>& y, std::int64_t m, bool full) {
-  const Eigen::Index g = y.rows();
+  const int g = static_cast<int>(y.rows());
   const std::int64_t clusters = y.cols() / m;
-  Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(g, g);
+  Eigen::MatrixXd acc = MakeAcc(g, full);
   Eigen::MatrixXd sums(g, kBlock + 1);
-  Eigen::MatrixXd d(g, kBlock);
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(g, kBlock + 3);  // + slack for the kernel
   Eigen::VectorXd prev = y.leftCols(m).rowwise().sum();
   std::int64_t c = 1;
   while (c < clusters) {
@@ -92,7 +415,7 @@ Eigen::MatrixXd NonOverlappingDirectRate(const Eigen::Ref<const Eigen::MatrixXd>
     sums.col(0) = prev;
     for (Eigen::Index q = 0; q < b; ++q) sums.col(q + 1) = y.middleCols((c + q) * m, m).rowwise().sum();
     d.leftCols(b) = sums.middleCols(1, b) - sums.leftCols(b);
-    Accumulate(&acc, d.leftCols(b), full);
+    Accumulate(&acc, d.data(), g, b, full);
     prev = sums.col(b);
     c += b;
   }
@@ -100,13 +423,13 @@ Eigen::MatrixXd NonOverlappingDirectRate(const Eigen::Ref<const Eigen::MatrixXd>
 }
 
 // Non-overlapping estimate from the angle: cluster sum of rates times T = theta((c+1)m) - theta(cm).
-// Returns sum of D D' in angle units (divide by (m T)^2).
+// Returns the accumulator of sum D D' in angle units (divide by (m T)^2).
 Eigen::MatrixXd NonOverlappingDirectAngle(const Eigen::Ref<const Eigen::MatrixXd>& theta, std::int64_t m, bool full) {
-  const Eigen::Index g = theta.rows();
+  const int g = static_cast<int>(theta.rows());
   const std::int64_t n_rate = theta.cols() - 1;
   const std::int64_t clusters = n_rate / m;
-  Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(g, g);
-  Eigen::MatrixXd d(g, kBlock);
+  Eigen::MatrixXd acc = MakeAcc(g, full);
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(g, kBlock + 3);
   std::int64_t c = 0;  // difference index: D_c uses theta at c m, (c+1) m, (c+2) m
   while (c < clusters - 1) {
     const Eigen::Index b = static_cast<Eigen::Index>(std::min<std::int64_t>(kBlock, clusters - 1 - c));
@@ -114,7 +437,7 @@ Eigen::MatrixXd NonOverlappingDirectAngle(const Eigen::Ref<const Eigen::MatrixXd
       const std::int64_t k = (c + q) * m;
       d.col(q) = theta.col(k + 2 * m) - 2.0 * theta.col(k + m) + theta.col(k);
     }
-    Accumulate(&acc, d.leftCols(b), full);
+    Accumulate(&acc, d.data(), g, b, full);
     c += b;
   }
   return acc;
@@ -122,7 +445,7 @@ Eigen::MatrixXd NonOverlappingDirectAngle(const Eigen::Ref<const Eigen::MatrixXd
 
 // sum_{k=k0}^{k0+b-1} (s[k+2m] - 2 s[k+m] + s[k])^2 for one gyro. The generic version keeps four
 // independent partial sums; on x86-64 with AVX2 + FMA (checked at run time) the same loop runs on
-// 4-wide vectors with four vector accumulators.
+// 4-wide vectors with four vector accumulators and fused multiply-adds.
 double SecondDiffSumSqGeneric(const double* s, std::int64_t m, std::int64_t k0, std::int64_t b) {
   double acc[4] = {0.0, 0.0, 0.0, 0.0};
   std::int64_t k = k0;
@@ -140,50 +463,107 @@ double SecondDiffSumSqGeneric(const double* s, std::int64_t m, std::int64_t k0, 
   return (acc[0] + acc[1]) + (acc[2] + acc[3]);
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-typedef double V4d __attribute__((vector_size(32)));
+#if VGYRO_ALLAN_AVX2
 __attribute__((target("avx2,fma"))) double SecondDiffSumSqAvx2(const double* s, std::int64_t m, std::int64_t k0,
                                                                  std::int64_t b) {
-  V4d acc[4] = {};
-  const V4d two = {2.0, 2.0, 2.0, 2.0};
+  __m256d acc[4] = {_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd()};
+  const __m256d two = _mm256_set1_pd(2.0);
   std::int64_t k = k0;
   const std::int64_t end = k0 + b;
   for (; k + 16 <= end; k += 16) {
     for (int u = 0; u < 4; ++u) {
       const double* p = s + k + 4 * u;
-      V4d a, b2, c;
-      std::memcpy(&a, p + 2 * m, sizeof a);
-      std::memcpy(&b2, p + m, sizeof b2);
-      std::memcpy(&c, p, sizeof c);
-      const V4d d = a - two * b2 + c;
-      acc[u] += d * d;
+      const __m256d outer = _mm256_add_pd(_mm256_loadu_pd(p + 2 * m), _mm256_loadu_pd(p));
+      const __m256d d = _mm256_fnmadd_pd(two, _mm256_loadu_pd(p + m), outer);  // (a + c) - 2 b
+      acc[u] = _mm256_fmadd_pd(d, d, acc[u]);
     }
   }
-  const V4d t = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-  double total = (t[0] + t[1]) + (t[2] + t[3]);
+  const __m256d t = _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3]));
+  alignas(32) double lanes[4];
+  _mm256_store_pd(lanes, t);
+  double total = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
   if (k < end) total += SecondDiffSumSqGeneric(s, m, k, end - k);
   return total;
-}
-bool HasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
 }
 #endif
 
 double SecondDiffSumSq(const double* s, std::int64_t m, std::int64_t k0, std::int64_t b) {
-#if defined(__x86_64__) && defined(__GNUC__)
+#if VGYRO_ALLAN_AVX2
   if (HasAvx2()) return SecondDiffSumSqAvx2(s, m, k0, b);
 #endif
   return SecondDiffSumSqGeneric(s, m, k0, b);
 }
 
+#if VGYRO_ALLAN_AVX2
+// D[t] = (a[t] + c[t]) - 2 mid[t], t < len.
+__attribute__((target("avx2,fma"))) void SecondDiffFlatAvx2(const double* a, const double* mid, const double* c,
+                                                             std::int64_t len, double* D) {
+  const __m256d two = _mm256_set1_pd(2.0);
+  std::int64_t t = 0;
+  for (; t + 8 <= len; t += 8) {
+    const __m256d o0 = _mm256_add_pd(_mm256_loadu_pd(a + t), _mm256_loadu_pd(c + t));
+    const __m256d o1 = _mm256_add_pd(_mm256_loadu_pd(a + t + 4), _mm256_loadu_pd(c + t + 4));
+    _mm256_storeu_pd(D + t, _mm256_fnmadd_pd(two, _mm256_loadu_pd(mid + t), o0));
+    _mm256_storeu_pd(D + t + 4, _mm256_fnmadd_pd(two, _mm256_loadu_pd(mid + t + 4), o1));
+  }
+  for (; t < len; ++t) D[t] = std::fma(-2.0, mid[t], a[t] + c[t]);
+}
+#endif
+
+// D(:, q) = s(:, k0+q+2m) - 2 s(:, k0+q+m) + s(:, k0+q) for q < b; s column stride lds, D contiguous g x b.
+void SecondDiffBlock(const double* s, std::int64_t lds, int g, std::int64_t m, std::int64_t k0, std::int64_t b,
+                     double* D) {
+  if (lds == g) {
+    // Contiguous columns: one flat elementwise loop.
+    const double* c = s + k0 * g;
+    const double* mid = c + m * g;
+    const double* a = c + 2 * m * g;
+    const std::int64_t len = static_cast<std::int64_t>(g) * b;
+#if VGYRO_ALLAN_AVX2
+    if (HasAvx2()) return SecondDiffFlatAvx2(a, mid, c, len, D);
+#endif
+    for (std::int64_t t = 0; t < len; ++t) D[t] = a[t] - 2.0 * mid[t] + c[t];
+    return;
+  }
+  for (std::int64_t q = 0; q < b; ++q) {
+    const double* c = s + (k0 + q) * lds;
+    const double* mid = c + m * lds;
+    const double* a = c + 2 * m * lds;
+    double* o = D + q * g;
+    for (int i = 0; i < g; ++i) o[i] = a[i] - 2.0 * mid[i] + c[i];
+  }
+}
+
+constexpr std::int64_t kPageDoubles = 4096 / sizeof(double);
+
+// A slot in buf (which has kPageDoubles of room) whose address modulo 4 KiB lies just below all three
+// streams x0, x1, x2 when they fit in half a page's arc, so that stores to the slot never alias the
+// loads that follow them (the store buffer spans well under 2 KiB).
+double* AliasFreeSlot(double* buf, const double* x0, const double* x1, const double* x2) {
+  auto phase = [](const void* p) { return static_cast<std::int64_t>(reinterpret_cast<std::uintptr_t>(p) & 4095); };
+  std::int64_t ph[3] = {phase(x0), phase(x1), phase(x2)};
+  std::sort(ph, ph + 3);
+  // Largest gap between cyclically consecutive phases: the slot goes just after it (below the others).
+  std::int64_t start = ph[0], gap = ph[0] + 4096 - ph[2];
+  for (int i = 1; i < 3; ++i) {
+    if (ph[i] - ph[i - 1] > gap) {
+      gap = ph[i] - ph[i - 1];
+      start = ph[i];
+    }
+  }
+  const std::int64_t want = (start - 256) & 4095;  // 256 bytes below the lowest stream
+  const std::int64_t shift = ((want - phase(buf)) & 4095) & ~std::int64_t{7};
+  return buf + shift / static_cast<std::int64_t>(sizeof(double));
+}
+
 // Fully overlapping: s is a g x (N+1) "cumulative sum" (angle, any scale), d_k = s_{k+2m} - 2 s_{k+m} + s_k.
-// All scales are processed block by block so that a block of each stream is reused from cache.
+// Returns one accumulator (MakeAcc) per scale. All scales are processed block by block so that a block of
+// each stream is reused from cache by every scale that reads it.
 std::vector<Eigen::MatrixXd> OverlappingFromCumsum(const Eigen::Ref<const Eigen::MatrixXd>& s,
                                                    const std::vector<std::int64_t>& m, bool full) {
-  const Eigen::Index g = s.rows();
+  const int g = static_cast<int>(s.rows());
   const std::int64_t n = s.cols() - 1;
-  std::vector<Eigen::MatrixXd> acc(m.size(), Eigen::MatrixXd::Zero(g, g));
+  std::vector<Eigen::MatrixXd> acc(m.size(), MakeAcc(g, full));
   std::int64_t kmax = 0;
   for (std::int64_t mm : m) kmax = std::max(kmax, n - 2 * mm + 1);
   if (g == 1 && s.outerStride() != 1) {
@@ -205,19 +585,198 @@ std::vector<Eigen::MatrixXd> OverlappingFromCumsum(const Eigen::Ref<const Eigen:
     for (size_t si = 0; si < m.size(); ++si) acc[si](0, 0) = part[si];
     return acc;
   }
-  // Several gyros: one scale at a time, so that the three windows stream sequentially through
-  // memory (prefetch-friendly) and each block of differences is folded in with one product.
-  Eigen::MatrixXd d(g, kBlock);
-  for (size_t si = 0; si < m.size(); ++si) {
-    const std::int64_t terms = n - 2 * m[si] + 1;
-    const std::int64_t mm = m[si];
-    for (std::int64_t k0 = 0; k0 < terms; k0 += kBlock) {
-      const Eigen::Index b = static_cast<Eigen::Index>(std::min<std::int64_t>(kBlock, terms - k0));
-      d.leftCols(b) = s.middleCols(k0 + 2 * mm, b) - 2.0 * s.middleCols(k0 + mm, b) + s.middleCols(k0, b);
-      Accumulate(&acc[si], d.leftCols(b), full);
+  // Several gyros: per block of epochs, every scale's differences (g x b, in L1) folded in by the
+  // rank-update kernel.
+  // The differences are stored and reloaded at once; a store followed by loads whose addresses agree
+  // with it modulo 4 KiB stalls (false store-to-load forwarding), which costs up to 2x here. The buffer
+  // has 4 KiB of room and each block's differences go to the offset that keeps them clear of the three
+  // windows (AliasFreeSlot).
+  std::vector<double> dv(static_cast<size_t>(g) * static_cast<size_t>(kOverlapBlockG) + 4 + kPageDoubles, 0.0);
+  for (std::int64_t k0 = 0; k0 < kmax; k0 += kOverlapBlockG) {
+    for (size_t si = 0; si < m.size(); ++si) {
+      const std::int64_t terms = n - 2 * m[si] + 1;
+      if (k0 >= terms) continue;
+      const std::int64_t b = std::min<std::int64_t>(kOverlapBlockG, terms - k0);
+      const double* w = s.data() + k0 * s.outerStride();
+      double* d = AliasFreeSlot(dv.data(), w, w + m[si] * s.outerStride(), w + 2 * m[si] * s.outerStride());
+      SecondDiffBlock(s.data(), s.outerStride(), g, m[si], k0, b, d);
+      Accumulate(&acc[si], d, g, b, full);
     }
   }
   return acc;
+}
+
+// s(:, 0) = 0, s(:, k+1) = sum_{t<=k} (y(:, t) - mean): cumulative sum of the mean-removed rate (the
+// estimate is invariant to a constant offset; removing it keeps the sums small), compensated (Kahan)
+// summation so the sums stay accurate over long records.
+void KahanStep(double v, double* sum, double* comp) {
+  const double x = v - *comp;
+  const double t = *sum + x;
+  *comp = (t - *sum) - x;
+  *sum = t;
+}
+
+#if VGYRO_ALLAN_AVX2
+// 2 <= g <= 8 gyros: the column as two 4-wide vectors (masked past g). Vector adds round exactly like the
+// scalar ones, so both versions give the same sums bit for bit.
+__attribute__((target("avx2,fma"))) void ColumnMasks(int g, __m256i* lo, __m256i* hi) {
+  alignas(32) long long m[8];
+  for (int i = 0; i < 8; ++i) m[i] = i < g ? -1 : 0;
+  *lo = _mm256_load_si256(reinterpret_cast<const __m256i*>(m));
+  *hi = _mm256_load_si256(reinterpret_cast<const __m256i*>(m + 4));
+}
+
+__attribute__((target("avx2,fma"))) void ColumnSumAvx2(const double* in, std::int64_t ld, int g, std::int64_t n,
+                                                        double* sum) {
+  __m256i lo, hi;
+  ColumnMasks(g, &lo, &hi);
+  __m256d a0 = _mm256_setzero_pd(), a1 = a0, b0 = a0, b1 = a0;
+  std::int64_t k = 0;
+  for (; k + 2 <= n; k += 2) {
+    const double* c0 = in + k * ld;
+    const double* c1 = c0 + ld;
+    a0 = _mm256_add_pd(a0, _mm256_maskload_pd(c0, lo));
+    b0 = _mm256_add_pd(b0, _mm256_maskload_pd(c0 + 4, hi));
+    a1 = _mm256_add_pd(a1, _mm256_maskload_pd(c1, lo));
+    b1 = _mm256_add_pd(b1, _mm256_maskload_pd(c1 + 4, hi));
+  }
+  if (k < n) {
+    a0 = _mm256_add_pd(a0, _mm256_maskload_pd(in + k * ld, lo));
+    b0 = _mm256_add_pd(b0, _mm256_maskload_pd(in + k * ld + 4, hi));
+  }
+  alignas(32) double t[8];
+  _mm256_store_pd(t, _mm256_add_pd(a0, a1));
+  _mm256_store_pd(t + 4, _mm256_add_pd(b0, b1));
+  for (int i = 0; i < g; ++i) sum[i] = t[i];
+}
+
+__attribute__((target("avx2,fma"))) void KahanCumsumAvx2(const double* in, std::int64_t ld, int g, std::int64_t n,
+                                                          const double* mu, double* out) {
+  __m256i lo, hi;
+  ColumnMasks(g, &lo, &hi);
+  const __m256d mlo = _mm256_maskload_pd(mu, lo), mhi = _mm256_maskload_pd(mu + 4, hi);
+  __m256d slo = _mm256_setzero_pd(), clo = slo, shi = slo, chi = slo;
+  for (std::int64_t k = 0; k < n; ++k) {
+    const double* col = in + k * ld;
+    double* o = out + k * g;
+    const __m256d xlo = _mm256_sub_pd(_mm256_sub_pd(_mm256_maskload_pd(col, lo), mlo), clo);
+    const __m256d tlo = _mm256_add_pd(slo, xlo);
+    clo = _mm256_sub_pd(_mm256_sub_pd(tlo, slo), xlo);
+    slo = tlo;
+    _mm256_maskstore_pd(o, lo, slo);
+    if (g > 4) {
+      const __m256d xhi = _mm256_sub_pd(_mm256_sub_pd(_mm256_maskload_pd(col + 4, hi), mhi), chi);
+      const __m256d thi = _mm256_add_pd(shi, xhi);
+      chi = _mm256_sub_pd(_mm256_sub_pd(thi, shi), xhi);
+      shi = thi;
+      _mm256_maskstore_pd(o + 4, hi, shi);
+    }
+  }
+}
+#endif
+
+// Large buffers written once and streamed many times: ask Linux for transparent huge pages (fewer
+// page faults and TLB misses; a hint, ignored where unsupported).
+void AdviseHugePages(void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(p);
+  const std::uintptr_t begin = (a + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t end = (a + bytes) & ~(kHuge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
+Eigen::MatrixXd CenteredCumsum(const Eigen::Ref<const Eigen::MatrixXd>& y) {
+  const int g = static_cast<int>(y.rows());
+  const std::int64_t n = y.cols();
+  const std::int64_t ld = y.outerStride();
+  const double* in = y.data();
+  std::vector<double> mu(static_cast<size_t>(g), 0.0);
+  if (g == 1) {
+    double part[4] = {0.0, 0.0, 0.0, 0.0};
+    std::int64_t k = 0;
+    for (; k + 4 <= n; k += 4) {
+      for (int u = 0; u < 4; ++u) part[u] += in[(k + u) * ld];
+    }
+    for (; k < n; ++k) part[0] += in[k * ld];
+    mu[0] = (part[0] + part[1]) + (part[2] + part[3]);
+  } else {
+#if VGYRO_ALLAN_AVX2
+    if (g <= 8 && HasAvx2()) {
+      ColumnSumAvx2(in, ld, g, n, mu.data());
+    } else
+#endif
+    {
+      for (std::int64_t k = 0; k < n; ++k) {
+        const double* col = in + k * ld;
+        for (int i = 0; i < g; ++i) mu[static_cast<size_t>(i)] += col[i];
+      }
+    }
+  }
+  for (double& v : mu) v /= static_cast<double>(n);
+  Eigen::MatrixXd s(g, n + 1);
+  AdviseHugePages(s.data(), static_cast<std::size_t>(s.size()) * sizeof(double));
+  s.col(0).setZero();
+  double* out = s.data();
+  if (g == 1) {
+    // One sequence: Kahan's recurrence is a chain of four dependent additions per sample. Split the
+    // record into kSeg segments run side by side: pass 1 sums each segment, the running compensated
+    // total of the segments before it is each segment's starting state, pass 2 writes the sums.
+    constexpr int kSeg = 4;
+    const std::int64_t len = (n + kSeg - 1) / kSeg;
+    double su[kSeg] = {}, co[kSeg] = {};
+    const double m0 = mu[0];
+    for (std::int64_t t = 0; t < len; ++t) {
+      for (int p = 0; p < kSeg; ++p) {
+        const std::int64_t k = p * len + t;
+        if (k < n) KahanStep(in[k * ld] - m0, &su[p], &co[p]);
+      }
+    }
+    double start_su[kSeg], start_co[kSeg];
+    double run_su = 0.0, run_co = 0.0;
+    for (int p = 0; p < kSeg; ++p) {
+      start_su[p] = run_su;
+      start_co[p] = run_co;
+      KahanStep(su[p], &run_su, &run_co);   // segment total su - co
+      KahanStep(-co[p], &run_su, &run_co);
+    }
+    for (int p = 0; p < kSeg; ++p) {
+      su[p] = start_su[p];
+      co[p] = start_co[p];
+    }
+    for (std::int64_t t = 0; t < len; ++t) {
+      for (int p = 0; p < kSeg; ++p) {
+        const std::int64_t k = p * len + t;
+        if (k < n) {
+          KahanStep(in[k * ld] - m0, &su[p], &co[p]);
+          out[k + 1] = su[p];
+        }
+      }
+    }
+    return s;
+  }
+  // Several gyros: g independent recurrences per epoch, column by column (rowwise() on a column-major
+  // matrix would stride through memory g times).
+#if VGYRO_ALLAN_AVX2
+  if (g <= 8 && HasAvx2()) {
+    KahanCumsumAvx2(in, ld, g, n, mu.data(), out + g);
+    return s;
+  }
+#endif
+  std::vector<double> sum(static_cast<size_t>(g), 0.0), comp(static_cast<size_t>(g), 0.0);
+  for (std::int64_t k = 0; k < n; ++k) {
+    const double* col = in + k * ld;
+    double* o = out + (k + 1) * g;
+    for (int i = 0; i < g; ++i) {
+      KahanStep(col[i] - mu[static_cast<size_t>(i)], &sum[static_cast<size_t>(i)], &comp[static_cast<size_t>(i)]);
+      o[i] = sum[static_cast<size_t>(i)];
+    }
+  }
+  return s;
 }
 
 std::vector<std::string> DefaultNames(int g) {
@@ -330,7 +889,11 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
   std::sort(m.begin(), m.end());
   m.erase(std::unique(m.begin(), m.end()), m.end());
   VGYRO_RETURN_IF_ERROR(CheckScales(m, n));
-  VGYRO_RETURN_IF_ERROR(CheckFinite(samples, 0, nullptr));
+  // Octave scales of the non-overlapping estimator go through the octave accumulator, whose Push checks
+  // every sample (same message) while feeding the pyramid: one pass over the record instead of two.
+  const bool pyramid_checks =
+      estimator == AllanEstimator::kNonOverlapping && std::any_of(m.begin(), m.end(), IsPowerOfTwo);
+  if (!pyramid_checks) VGYRO_RETURN_IF_ERROR(CheckFinite(samples, 0, nullptr));
 
   AllanCovarianceSet set;
   set.estimator = estimator;
@@ -366,10 +929,10 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
       const double mm = static_cast<double>(m[s]);
       if (kind == InputKind::kAngle) {
         const double scale = 1.0 / (mm * T);
-        set.ac[s] = Symmetric(NonOverlappingDirectAngle(samples, m[s], full_matrix), full_matrix) *
+        set.ac[s] = Symmetric(NonOverlappingDirectAngle(samples, m[s], full_matrix), g, full_matrix) *
                     (scale * scale / (2.0 * static_cast<double>(set.count[s])));
       } else {
-        set.ac[s] = Symmetric(NonOverlappingDirectRate(samples, m[s], full_matrix), full_matrix) /
+        set.ac[s] = Symmetric(NonOverlappingDirectRate(samples, m[s], full_matrix), g, full_matrix) /
                     (mm * mm * 2.0 * static_cast<double>(set.count[s]));
       }
     }
@@ -384,35 +947,13 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
     sums = OverlappingFromCumsum(samples, m, full_matrix);
     unit = 1.0 / T;
   } else {
-    // Cumulative sum of the mean-removed rate (the estimate is invariant to a constant offset; removing
-    // it keeps the sums small), compensated summation so the sums stay accurate over long records.
-    // Column by column: rowwise() on a column-major matrix would stride through memory g times.
-    Eigen::VectorXd mean = Eigen::VectorXd::Zero(g);
-    for (std::int64_t k = 0; k < n; ++k) mean += samples.col(k);
-    mean /= static_cast<double>(n);
-    Eigen::MatrixXd s(g, n + 1);
-    s.col(0).setZero();
-    std::vector<double> sum(static_cast<size_t>(g), 0.0), comp(static_cast<size_t>(g), 0.0);
-    const double* mu = mean.data();
-    for (std::int64_t k = 0; k < n; ++k) {
-      const double* in = &samples.coeffRef(0, k);
-      double* out = s.data() + (k + 1) * g;
-      double* su = sum.data();
-      double* co = comp.data();
-      for (int i = 0; i < g; ++i) {
-        const double x = in[i] - mu[i] - co[i];
-        const double t = su[i] + x;
-        co[i] = (t - su[i]) - x;
-        su[i] = t;
-        out[i] = t;
-      }
-    }
+    const Eigen::MatrixXd s = CenteredCumsum(samples);
     sums = OverlappingFromCumsum(s, m, full_matrix);
   }
   set.ac.resize(m.size());
   for (size_t si = 0; si < m.size(); ++si) {
     const double f = unit / static_cast<double>(m[si]);
-    set.ac[si] = Symmetric(sums[si], full_matrix) * (f * f / (2.0 * static_cast<double>(set.count[si])));
+    set.ac[si] = Symmetric(sums[si], g, full_matrix) * (f * f / (2.0 * static_cast<double>(set.count[si])));
   }
   return set;
 }
@@ -434,7 +975,7 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const GyroRecord& record, Al
 NonOverlappingOctaveAccumulator::NonOverlappingOctaveAccumulator(int num_gyros, double sample_period_s,
                                                                  InputKind kind, bool include_m1)
     : g_(num_gyros), T_(sample_period_s), kind_(kind), first_level_(include_m1 ? 0 : 1) {
-  levels_.reserve(64);
+  levels_.reserve(64);  // never reallocated: Feed hands a level's scratch buffer to the next level
 }
 
 Status NonOverlappingOctaveAccumulator::Push(const Eigen::Ref<const Eigen::MatrixXd>& chunk) {
@@ -445,78 +986,141 @@ Status NonOverlappingOctaveAccumulator::Push(const Eigen::Ref<const Eigen::Matri
   if (!(T_ > 0.0) || !std::isfinite(T_)) {
     return InvalidArgumentError("sample period must be finite and > 0, got " + std::to_string(T_) + " s");
   }
-  VGYRO_RETURN_IF_ERROR(CheckFinite(chunk, n_in_, nullptr));
+  if (chunk.cols() == 0) return OkStatus();
+  if (chunk.cols() <= kCheckFirstMax) {
+    // Short chunk: check it all first (it stays in cache for the pyramid).
+    VGYRO_RETURN_IF_ERROR(CheckFinite(chunk, n_in_, nullptr));
+    return PushBlocks(chunk, false);
+  }
+  // Long chunk: check each block just before it is fed; on an error restore the state (small:
+  // O(g^2 log N)) so that the accumulator is unchanged, as for a short chunk.
+  const std::vector<Level> saved = levels_;
+  const std::int64_t saved_rate = n_rate_, saved_in = n_in_;
+  const Eigen::VectorXd saved_angle = last_angle_;
+  Status st = PushBlocks(chunk, true);
+  if (!st.ok()) {
+    levels_.assign(saved.begin(), saved.end());  // keeps the reserved capacity
+    n_rate_ = saved_rate;
+    n_in_ = saved_in;
+    last_angle_ = saved_angle;
+  }
+  return st;
+}
+
+Status NonOverlappingOctaveAccumulator::PushBlocks(const Eigen::Ref<const Eigen::MatrixXd>& chunk, bool check) {
   const Eigen::Index n = chunk.cols();
-  if (n == 0) return OkStatus();
+  const Eigen::Index ld = chunk.outerStride();
   if (kind_ == InputKind::kRate) {
-    for (Eigen::Index k0 = 0; k0 < n; k0 += kBlock) {
-      const Eigen::Index b = std::min<Eigen::Index>(kBlock, n - k0);
-      Feed(0, chunk.middleCols(k0, b));
+    for (Eigen::Index k0 = 0; k0 < n; k0 += kPushBlock) {
+      const Eigen::Index b = std::min<Eigen::Index>(kPushBlock, n - k0);
+      if (check) VGYRO_RETURN_IF_ERROR(CheckFinite(chunk.middleCols(k0, b), n_in_ + k0, nullptr));
+      // While this block goes through the pyramid, the kernel prefetches the next one.
+      const Eigen::Index b_next = std::min<Eigen::Index>(kPushBlock, n - k0 - b);
+      pf_next_ = reinterpret_cast<const char*>(chunk.data() + (k0 + b) * ld);
+      pf_end_ = b_next > 0 ? reinterpret_cast<const char*>(chunk.data() + (k0 + b + b_next - 1) * ld + g_) : pf_next_;
+      Feed(0, chunk.data() + k0 * ld, ld, b);
+      n_rate_ += b;
     }
-    n_rate_ += n;
   } else {
     Eigen::Index start = 0;
     if (n_in_ == 0) {
+      if (check) VGYRO_RETURN_IF_ERROR(CheckFinite(chunk.leftCols(1), 0, nullptr));
       last_angle_ = chunk.col(0);
       start = 1;
     }
-    Eigen::MatrixXd rate(g_, std::min<Eigen::Index>(kBlock, n));
-    for (Eigen::Index k0 = start; k0 < n; k0 += kBlock) {
-      const Eigen::Index b = std::min<Eigen::Index>(kBlock, n - k0);
+    Eigen::MatrixXd rate(g_, std::min<Eigen::Index>(kPushBlock, n));
+    for (Eigen::Index k0 = start; k0 < n; k0 += kPushBlock) {
+      const Eigen::Index b = std::min<Eigen::Index>(kPushBlock, n - k0);
+      if (check) VGYRO_RETURN_IF_ERROR(CheckFinite(chunk.middleCols(k0, b), n_in_ + k0, nullptr));
       rate.col(0) = (chunk.col(k0) - last_angle_) / T_;
       if (b > 1) rate.middleCols(1, b - 1) = (chunk.middleCols(k0 + 1, b - 1) - chunk.middleCols(k0, b - 1)) / T_;
       last_angle_ = chunk.col(k0 + b - 1);
-      Feed(0, rate.leftCols(b));
+      Feed(0, rate.data(), g_, b);
       n_rate_ += b;
     }
   }
+  pf_next_ = pf_end_ = nullptr;
   n_in_ += n;
   return OkStatus();
 }
 
-void NonOverlappingOctaveAccumulator::Feed(size_t level, const Eigen::Ref<const Eigen::MatrixXd>& x) {
+void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n) {
+  const int g = g_;
+  const bool differences = static_cast<int>(level) >= first_level_;
   if (levels_.size() <= level) {
     Level fresh;
-    fresh.pending = Eigen::VectorXd::Zero(g_);
-    fresh.prev = Eigen::VectorXd::Zero(g_);
-    fresh.sum_dd = Eigen::MatrixXd::Zero(g_, g_);
+    fresh.pending = Eigen::VectorXd::Zero(g);
+    fresh.prev = Eigen::VectorXd::Zero(g);
+    if (differences) {
+      fresh.sum_dd = Eigen::MatrixXd::Zero(PadRows(g), PadRows(g));
+      fresh.dbuf = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(g) * kAccBlock + 4);  // + kernel slack
+    }
     levels_.push_back(std::move(fresh));
   }
-  const Eigen::Index n = x.cols();
   Eigen::Index np = 0;
+  const double* next = nullptr;
   {
     Level& L = levels_[level];
-    if (static_cast<int>(level) >= first_level_) {
-      if (L.dbuf.cols() != kAccBlock) L.dbuf.resize(g_, kAccBlock);
-      auto push = [&](const auto& diff) {
-        L.dbuf.col(L.nbuf++) = diff;
+    if (differences) {
+      // Differences of consecutive cluster sums, appended to the buffer a run at a time; every full
+      // buffer of kAccBlock differences goes through the rank-update kernel.
+      Eigen::Index k = L.has_prev ? 0 : 1;
+      while (k < n) {
+        const Eigen::Index cnt = std::min<Eigen::Index>(kAccBlock - L.nbuf, n - k);
+        double* out = L.dbuf.data() + L.nbuf * g;
+        Eigen::Index q = 0;
+        if (k == 0) {
+          for (int i = 0; i < g; ++i) out[i] = x[i] - L.prev(i);
+          q = 1;
+        }
+        if (ldx == g) {
+          ColumnDiffs(x + (k + q) * g, g, (cnt - q) * g, out + q * g);
+        } else {
+          for (; q < cnt; ++q) {
+            const double* cur = x + (k + q) * ldx;
+            double* o = out + q * g;
+            for (int i = 0; i < g; ++i) o[i] = cur[i] - cur[i - ldx];
+          }
+        }
+        L.nbuf += cnt;
+        k += cnt;
         if (L.nbuf == kAccBlock) {
-          L.sum_dd.selfadjointView<Eigen::Lower>().rankUpdate(L.dbuf);
+          PrefetchCursor pf{pf_next_, pf_end_};
+          SyrkLower(L.dbuf.data(), g, g, kAccBlock, L.sum_dd.data(), L.sum_dd.rows(), &pf);
+          pf_next_ = pf.next;
           L.nbuf = 0;
         }
-      };
-      if (L.has_prev) push(x.col(0) - L.prev);
-      for (Eigen::Index k = 1; k < n; ++k) push(x.col(k) - x.col(k - 1));
+      }
     }
-    L.prev = x.col(n - 1);
+    const double* last = x + (n - 1) * ldx;
+    for (int i = 0; i < g; ++i) L.prev(i) = last[i];
     L.has_prev = true;
     L.clusters += n;
-    if (L.next.cols() < (n + 1) / 2) L.next.resize(g_, (n + 1) / 2);
+    // Pair sums: the cluster sums of the next level.
+    const Eigen::Index need = static_cast<Eigen::Index>(g) * ((n + 1) / 2);
+    if (L.next.size() < need) L.next.resize(need);
+    double* nx = L.next.data();
     Eigen::Index i = 0;
     if (L.has_pending) {
-      L.next.col(np++) = L.pending + x.col(0);
+      for (int r = 0; r < g; ++r) nx[r] = L.pending(r) + x[r];
+      np = 1;
       i = 1;
       L.has_pending = false;
     }
-    for (; i + 1 < n; i += 2) L.next.col(np++) = x.col(i) + x.col(i + 1);
+    const Eigen::Index pairs = (n - i) / 2;
+    PairSums(x + i * ldx, ldx, g, pairs, nx + np * g);
+    np += pairs;
+    i += 2 * pairs;
     if (i < n) {
-      L.pending = x.col(i);
+      const double* a = x + i * ldx;
+      for (int r = 0; r < g; ++r) L.pending(r) = a[r];
       L.has_pending = true;
     }
-    if (np == 0) return;
+    next = nx;
   }
-  // levels_ has capacity 64 reserved, so the reference to this level's buffer stays valid.
-  Feed(level + 1, levels_[level].next.leftCols(np));
+  if (np == 0) return;
+  // levels_ has capacity 64 reserved (never reallocated), so this level's buffer stays put.
+  Feed(level + 1, next, g, np);
 }
 
 StatusOr<AllanCovarianceSet> NonOverlappingOctaveAccumulator::Finish(const std::vector<std::int64_t>& m_in) const {
@@ -547,8 +1151,8 @@ StatusOr<AllanCovarianceSet> NonOverlappingOctaveAccumulator::Finish(const std::
     const double md = static_cast<double>(mm);
     set.count.push_back(L.clusters - 1);
     Eigen::MatrixXd sum_dd = L.sum_dd;
-    if (L.nbuf > 0) sum_dd.selfadjointView<Eigen::Lower>().rankUpdate(L.dbuf.leftCols(L.nbuf));
-    set.ac.push_back(Eigen::MatrixXd(sum_dd.selfadjointView<Eigen::Lower>()) /
+    if (L.nbuf > 0) SyrkLower(L.dbuf.data(), g_, g_, L.nbuf, sum_dd.data(), sum_dd.rows());
+    set.ac.push_back(Eigen::MatrixXd(sum_dd.topLeftCorner(g_, g_).selfadjointView<Eigen::Lower>()) /
                      (md * md * 2.0 * static_cast<double>(L.clusters - 1)));
   }
   return set;

@@ -82,6 +82,27 @@ TEST(AllanEstimator, NonFiniteSampleNamesTheEpoch) {
   const Status st = acc.Push(y.rightCols(100));
   EXPECT_THAT(st.message(), HasSubstr("epoch 137"));
   EXPECT_EQ(acc.num_samples(), 100);  // state kept
+  // A long chunk is checked block by block while it is fed; an error late in it restores the state,
+  // so pushing the clean data afterwards gives exactly the batch result.
+  const std::int64_t n = 20000;
+  Eigen::MatrixXd z = Simulate(3, n, 5);
+  NonOverlappingOctaveAccumulator big(3, 1.0, InputKind::kRate, false);
+  ASSERT_TRUE(big.Push(z.leftCols(5000)).ok());
+  Eigen::MatrixXd bad = z.rightCols(n - 5000);
+  bad(1, 14000) = std::numeric_limits<double>::infinity();
+  const Status st_big = big.Push(bad);
+  EXPECT_EQ(st_big.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(st_big.message(), HasSubstr("epoch 19000"));
+  EXPECT_THAT(st_big.message(), HasSubstr("gyro 1"));
+  EXPECT_EQ(big.num_samples(), 5000);
+  ASSERT_TRUE(big.Push(z.rightCols(n - 5000)).ok());
+  auto streamed = big.Finish();
+  auto m = MakeScales("octave", n, AllanEstimator::kNonOverlapping);
+  auto batch = ComputeAllanCovariance(z, 1.0, InputKind::kRate, AllanEstimator::kNonOverlapping, *m);
+  ASSERT_TRUE(streamed.ok() && batch.ok());
+  for (size_t s = 0; s < batch->m.size(); ++s) {
+    EXPECT_TRUE((streamed->ac[s].array() == batch->ac[s].array()).all()) << "m = " << batch->m[s];
+  }
 }
 
 TEST(AllanEstimator, StreamingAccumulatorEqualsBatchExactly) {

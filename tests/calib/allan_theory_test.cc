@@ -3,16 +3,20 @@
 //
 // Design. Two gyros with full R_d and Q_d (correlated white noise and random walk), R_d ~ 1,
 // Q_d ~ 4e-3 per sample, so the Allan minimum m0 = sqrt(3 R/Q) ~ 27 lies inside the tested scales
-// 8..64 and the cross term c_x is a large part of the variance there. N = 2048, K = 12000 runs.
+// 8..64 and the cross term c_x is a large part of the variance there. N = 2048, K = 24000 runs per
+// test (disjoint seed ranges).
 // Tolerances:
 //  - mean of an estimate over K runs: standard error sqrt(Var/K) with Var from the exact kernel;
 //    we allow 4 standard errors (two-sided probability 6e-5 per check for a correct implementation).
 //  - covariance of two estimates a, b with correlation rho: the sample covariance of K nearly
-//    Gaussian pairs has relative standard error sqrt((1 + rho^2) / K) / |rho| (and sqrt(2/K) for a
-//    variance; the estimates are chi-square-like, whose excess kurtosis adds a little). We only test
-//    pairs with |rho| >= 0.7 against the 5 % target, for which 3 standard errors stay below 5 % (K > 1.49 (3/0.05/0.7)^2 = 10950), and then check the 5 %
-//    target the issue asks for; every pair with |rho| >= 0.2 (all scale pairs) is checked against
-//    4 of its standard errors.
+//    Gaussian pairs has relative standard error rel_se = sqrt((1 + rho^2) / K) / |rho| (sqrt(2/K) for
+//    a variance; the estimates are chi-square-like, whose excess kurtosis adds a little). The issue's
+//    target is 5 % at every scale pair tested; we test it on every pair with |rho| >= 0.7, and K is
+//    chosen so that 5 % is more than 4 standard errors there: 4 rel_se < 0.05 needs
+//    K > (1 + 0.7^2) (4 / 0.05 / 0.7)^2 = 19461 (asserted per pair); K = 24000 gives 4 rel_se <= 4.5 %.
+//    (With K = 12000, 5 % was only ~3 standard errors and a correct implementation missed it now and
+//    then, e.g. 5.16 % on Cov(AC_11(64)) with the ziggurat stream.) Every pair with |rho| >= 0.2 (all
+//    scale pairs) is also checked against 4 of its standard errors.
 #include <cmath>
 #include <cstdint>
 #include <iostream>
@@ -29,7 +33,7 @@ namespace vgyro {
 namespace {
 
 constexpr std::int64_t kN = 2048;
-constexpr int kRuns = 12000;
+constexpr int kRuns = 24000;
 const std::vector<std::int64_t> kScales = {8, 16, 32, 64};
 
 struct Entry {
@@ -121,16 +125,14 @@ void Check(AllanEstimator est, RandomWalkSampling sampling, std::uint64_t seed) 
         ++resolved;
       }
       if (std::abs(rho) < 0.7) continue;
-      ASSERT_LT(3.0 * rel_se, 0.05);  // the design keeps the 5 % target above 3 standard errors
+      ASSERT_LT(4.0 * rel_se, 0.05);  // the design keeps the 5 % target above 4 standard errors
       const double rel = mc.cov(p, q) / theory(p, q) - 1.0;
       const Entry& a = kEntries[static_cast<size_t>(p)];
       const Entry& b = kEntries[static_cast<size_t>(q)];
-      // 5 % is >= 3 standard errors only (assert above), so over ~15 correlated pairs a correct simulator
-      // misses it now and then: the ziggurat stream (foundation) gives 5.16 % = 3.1 SE on Cov(AC_11(64)).
-      // The bound is therefore 5 % or 4 SE, whichever is larger (the same 4 SE as the check above).
-      EXPECT_LT(std::abs(rel), std::max(0.05, 4.0 * rel_se)) << "Cov(AC_" << a.i << a.j << "(m=" << kScales[static_cast<size_t>(a.scale)]
+      EXPECT_LT(std::abs(rel), 0.05) << "Cov(AC_" << a.i << a.j << "(m=" << kScales[static_cast<size_t>(a.scale)]
                                      << "), AC_" << b.i << b.j << "(m=" << kScales[static_cast<size_t>(b.scale)]
-                                     << ")): MC " << mc.cov(p, q) << " theory " << theory(p, q);
+                                     << ")): MC " << mc.cov(p, q) << " theory " << theory(p, q) << ", "
+                                     << std::abs(rel) / rel_se << " standard errors";
       worst = std::max(worst, std::abs(rel));
       ++tested;
       if (a.scale != b.scale) ++cross_scale;
@@ -153,11 +155,11 @@ TEST(AllanTheory, NonOverlappingMeansAndCovariancesMatchMonteCarlo) {
 }
 
 TEST(AllanTheory, OverlappingMeansAndCovariancesMatchMonteCarlo) {
-  Check(AllanEstimator::kOverlapping, RandomWalkSampling::kIntervalAverage, 20000);
+  Check(AllanEstimator::kOverlapping, RandomWalkSampling::kIntervalAverage, 100000);
 }
 
 TEST(AllanTheory, NonOverlappingPointSampledRandomWalk) {
-  Check(AllanEstimator::kNonOverlapping, RandomWalkSampling::kPoint, 40000);
+  Check(AllanEstimator::kNonOverlapping, RandomWalkSampling::kPoint, 200000);
 }
 
 }  // namespace

@@ -108,13 +108,16 @@ class NonOverlappingOctaveAccumulator {
     bool has_pending = false;
     Eigen::VectorXd prev;     // previous complete cluster sum (for the difference)
     bool has_prev = false;
-    Eigen::MatrixXd sum_dd;   // sum of D D' in cluster-sum units (lower triangle valid), full blocks
-    Eigen::MatrixXd dbuf;     // differences not yet in sum_dd (fixed-size blocks: results do not
-    Eigen::Index nbuf = 0;    // depend on how the record was chunked)
+    Eigen::MatrixXd sum_dd;   // sum of D D' in cluster-sum units, full blocks (padded to a multiple of 4
+                              // rows/columns; the lower g x g triangle is valid)
+    Eigen::VectorXd dbuf;     // differences not yet in sum_dd, g x block column-major plus slack (fixed-size
+    Eigen::Index nbuf = 0;    // blocks: results do not depend on how the record was chunked)
     std::int64_t clusters = 0;  // complete clusters seen
-    Eigen::MatrixXd next;       // scratch: cluster sums handed to the next level
+    Eigen::VectorXd next;       // scratch: cluster sums handed to the next level (g x n column-major)
   };
-  void Feed(size_t level, const Eigen::Ref<const Eigen::MatrixXd>& sums);
+  // x: g x n column-major with column stride ldx (rate samples or cluster sums of this level).
+  void Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n);
+  Status PushBlocks(const Eigen::Ref<const Eigen::MatrixXd>& chunk, bool check);
 
   int g_;
   double T_;
@@ -124,6 +127,8 @@ class NonOverlappingOctaveAccumulator {
   std::int64_t n_in_ = 0;
   Eigen::VectorXd last_angle_;
   std::vector<Level> levels_;
+  const char* pf_next_ = nullptr;  // the next block of the chunk being pushed (prefetch hint only)
+  const char* pf_end_ = nullptr;
 };
 
 // ---------------------------------------------------------------------------------------------
