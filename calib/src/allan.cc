@@ -1013,12 +1013,18 @@ Status NonOverlappingOctaveAccumulator::PushBlocks(const Eigen::Ref<const Eigen:
   if (kind_ == InputKind::kRate) {
     for (Eigen::Index k0 = 0; k0 < n; k0 += kPushBlock) {
       const Eigen::Index b = std::min<Eigen::Index>(kPushBlock, n - k0);
-      if (check) VGYRO_RETURN_IF_ERROR(CheckFinite(chunk.middleCols(k0, b), n_in_ + k0, nullptr));
       // While this block goes through the pyramid, the kernel prefetches the next one.
       const Eigen::Index b_next = std::min<Eigen::Index>(kPushBlock, n - k0 - b);
       pf_next_ = reinterpret_cast<const char*>(chunk.data() + (k0 + b) * ld);
       pf_end_ = b_next > 0 ? reinterpret_cast<const char*>(chunk.data() + (k0 + b + b_next - 1) * ld + g_) : pf_next_;
-      Feed(0, chunk.data() + k0 * ld, ld, b);
+      // Checking: level 0 probes its outputs (every sample enters one), so the block is read once; only
+      // a flagged block (a non-finite sample, or a sum that overflowed) is scanned to name the epoch, and
+      // the caller restores the state on an error.
+      double probe = 0.0;
+      Feed(0, chunk.data() + k0 * ld, ld, b, check ? &probe : nullptr);
+      if (check && !(probe == 0.0)) {
+        VGYRO_RETURN_IF_ERROR(CheckFinite(chunk.middleCols(k0, b), n_in_ + k0, nullptr));
+      }
       n_rate_ += b;
     }
   } else {
@@ -1044,7 +1050,8 @@ Status NonOverlappingOctaveAccumulator::PushBlocks(const Eigen::Ref<const Eigen:
   return OkStatus();
 }
 
-void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n) {
+void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n,
+                                           double* probe) {
   const int g = g_;
   const bool differences = static_cast<int>(level) >= first_level_;
   if (levels_.size() <= level) {
@@ -1115,6 +1122,10 @@ void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen:
       const double* a = x + i * ldx;
       for (int r = 0; r < g; ++r) L.pending(r) = a[r];
       L.has_pending = true;
+    }
+    if (probe != nullptr) {
+      // Zero exactly when every output pair sum and the new unpaired sample are finite.
+      *probe = ZeroProbe(nx, np * g) + (L.has_pending && i < n ? ZeroProbe(L.pending.data(), g) : 0.0);
     }
     next = nx;
   }

@@ -116,7 +116,8 @@ class NonOverlappingOctaveAccumulator {
     Eigen::VectorXd next;       // scratch: cluster sums handed to the next level (g x n column-major)
   };
   // x: g x n column-major with column stride ldx (rate samples or cluster sums of this level).
-  void Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n);
+  // probe (optional): set to 0 if every sample of x is finite (and no pair sum overflowed), else NaN.
+  void Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n, double* probe = nullptr);
   Status PushBlocks(const Eigen::Ref<const Eigen::MatrixXd>& chunk, bool check);
 
   int g_;
