@@ -42,11 +42,12 @@ constexpr Eigen::Index kOverlapBlockG = VGYRO_OVERLAP_BLOCK_G;
 #define VGYRO_ACC_BLOCK 128
 #endif
 constexpr Eigen::Index kAccBlock = VGYRO_ACC_BLOCK;
-// Rate epochs per step of the octave accumulator's Push (finite check and level 0 in cache).
-constexpr Eigen::Index kPushBlock = 1024;
+// Rate epochs per step of the octave accumulator's Push (finite check and level 0 in cache; 256 keeps
+// the block, its pair sums and the prefetched next block well inside L2).
+constexpr Eigen::Index kPushBlock = 256;
 // Push checks chunks up to this many epochs before feeding them; longer chunks are checked block by
 // block while being fed (one pass over memory), with the previous state restored on an error.
-constexpr Eigen::Index kCheckFirstMax = 4 * kPushBlock;
+constexpr Eigen::Index kCheckFirstMax = 4096;
 
 std::string Num(std::int64_t v) { return std::to_string(v); }
 
@@ -69,9 +70,13 @@ bool HasAvx2() {
 // Rows padded to a multiple of the 4-wide vector.
 int PadRows(int g) { return (g + 3) & ~3; }
 
+// The kernel prefetches a line of the next input block every (kPrefetchMask + 1)-th step of its loop:
+// a line per step costs the kernel more than the pass over the block gains (measured).
+constexpr std::int64_t kPrefetchMask = 1;
 struct PrefetchCursor {
   const char* next = nullptr;
   const char* end = nullptr;
+
 };
 
 // Symmetric rank-b update C += D D' (lower triangle), D column-major g x b with column stride ldd,
@@ -108,7 +113,7 @@ __attribute__((target("avx2,fma"))) void SyrkTile3Avx2(const double* D, std::int
   __m256d a03 = VGYRO_SYRK_LOAD(3, 0), a13 = VGYRO_SYRK_LOAD(3, 1), a23 = VGYRO_SYRK_LOAD(3, 2);
   const double* p = D;
   for (std::int64_t k = 0; k < b; ++k, p += ldd) {
-    if (q < q_end) {
+    if (q < q_end && (k & kPrefetchMask) == 0) {
       _mm_prefetch(q, _MM_HINT_T1);
       q += 64;
     }
@@ -147,7 +152,7 @@ __attribute__((target("avx2,fma"))) void SyrkTile2Avx2(const double* D, std::int
   __m256d a03 = VGYRO_SYRK_LOAD(3, 0), a13 = VGYRO_SYRK_LOAD(3, 1);
   const double* p = D;
   for (std::int64_t k = 0; k < b; ++k, p += ldd) {
-    if (q < q_end) {
+    if (q < q_end && (k & kPrefetchMask) == 0) {
       _mm_prefetch(q, _MM_HINT_T1);
       q += 64;
     }
@@ -331,52 +336,128 @@ int Log2(std::int64_t m) {
   return j;
 }
 
-// Octave pyramid steps (sums and differences are exact IEEE operations, the same bits in both versions).
-// out(:, p) = x(:, 2p) + x(:, 2p+1) for p < np; x has column stride ldx, out is contiguous g x np.
-void PairSumsGeneric(const double* x, std::int64_t ldx, int g, std::int64_t np, double* out) {
-  for (std::int64_t p = 0; p < np; ++p) {
-    const double* a = x + 2 * p * ldx;
-    const double* b = a + ldx;
-    double* o = out + p * g;
-    for (int r = 0; r < g; ++r) o[r] = a[r] + b[r];
+// One octave pyramid step over columns x(:, 0 .. n-1) of a level (cluster sums, column stride ldx), a
+// single pass over x (sums and differences are exact IEEE operations: both versions give the same bits):
+//   d != nullptr: d(:, q) = x(:, q) - x(:, q-1), with prev0 for x(:, -1); d contiguous g x n;
+//   pair sums of consecutive columns into out (contiguous, the next level's cluster sums); *pend is the
+//   unpaired column carried in (paired with x(:, 0)) and, on return, the unpaired column left (a pointer
+//   into x) or nullptr;
+//   probe != nullptr: adds sum(out * 0) (0 exactly when every pair sum is finite).
+// Returns the number of pair sums written.
+std::int64_t LevelStepGeneric(const double* x, std::int64_t ldx, int g, std::int64_t n, const double* prev0, double* d,
+                              const double** pend, double* out, double* probe) {
+  const double* prev = prev0;
+  const double* pd = *pend;
+  std::int64_t np = 0;
+  double acc = 0.0;
+  for (std::int64_t q = 0; q < n; ++q) {
+    const double* c = x + q * ldx;
+    if (d != nullptr) {
+      double* o = d + q * g;
+      for (int r = 0; r < g; ++r) o[r] = c[r] - prev[r];
+    }
+    if (pd != nullptr) {
+      double* o = out + np * g;
+      for (int r = 0; r < g; ++r) o[r] = pd[r] + c[r];
+      if (probe != nullptr) {
+        for (int r = 0; r < g; ++r) acc += o[r] * 0.0;
+      }
+      ++np;
+      pd = nullptr;
+    } else {
+      pd = c;
+    }
+    prev = c;
   }
-}
-// out[t] = x[t] - x[t - g] for t < len (x contiguous with column stride g; x[-g..-1] readable).
-void ColumnDiffsGeneric(const double* x, int g, std::int64_t len, double* out) {
-  for (std::int64_t t = 0; t < len; ++t) out[t] = x[t] - x[t - g];
+  *pend = pd;
+  if (probe != nullptr) *probe += acc;
+  return np;
 }
 #if VGYRO_ALLAN_AVX2
-__attribute__((target("avx2,fma"))) void PairSumsAvx2(const double* x, std::int64_t ldx, int g, std::int64_t np,
-                                                       double* out) {
-  for (std::int64_t p = 0; p < np; ++p) {
-    const double* a = x + 2 * p * ldx;
-    const double* b = a + ldx;
-    double* o = out + p * g;
-    int r = 0;
-    for (; r + 4 <= g; r += 4) _mm256_storeu_pd(o + r, _mm256_add_pd(_mm256_loadu_pd(a + r), _mm256_loadu_pd(b + r)));
-    for (; r < g; ++r) o[r] = a[r] + b[r];
+__attribute__((target("avx2,fma"))) inline void DiffColAvx2(const double* c, const double* p, int g, double* o) {
+  int r = 0;
+  for (; r + 4 <= g; r += 4) _mm256_storeu_pd(o + r, _mm256_sub_pd(_mm256_loadu_pd(c + r), _mm256_loadu_pd(p + r)));
+  for (; r < g; ++r) o[r] = c[r] - p[r];
+}
+__attribute__((target("avx2,fma"))) inline void PairColAvx2(const double* a, const double* b, int g, double* o,
+                                                            __m256d* acc, double* acc_s) {
+  int r = 0;
+  for (; r + 4 <= g; r += 4) {
+    const __m256d v = _mm256_add_pd(_mm256_loadu_pd(a + r), _mm256_loadu_pd(b + r));
+    _mm256_storeu_pd(o + r, v);
+    *acc = _mm256_fmadd_pd(v, _mm256_setzero_pd(), *acc);
+  }
+  for (; r < g; ++r) {
+    o[r] = a[r] + b[r];
+    *acc_s += o[r] * 0.0;
   }
 }
-__attribute__((target("avx2,fma"))) void ColumnDiffsAvx2(const double* x, int g, std::int64_t len, double* out) {
-  std::int64_t t = 0;
-  for (; t + 8 <= len; t += 8) {
-    _mm256_storeu_pd(out + t, _mm256_sub_pd(_mm256_loadu_pd(x + t), _mm256_loadu_pd(x + t - g)));
-    _mm256_storeu_pd(out + t + 4, _mm256_sub_pd(_mm256_loadu_pd(x + t + 4), _mm256_loadu_pd(x + t + 4 - g)));
+// Rows in whole 4-wide vectors, the last g % 4 rows scalar. Pairs are processed two columns at a time
+// once the carried-in column is consumed (no branch per column).
+__attribute__((target("avx2,fma"))) std::int64_t LevelStepAvx2(const double* x, std::int64_t ldx, int g,
+                                                                std::int64_t n, const double* prev0, double* d,
+                                                                const double** pend, double* out, double* probe) {
+  const int gv = g & ~3;
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d acc = zero;
+  double acc_s = 0.0;
+  std::int64_t np = 0;
+  std::int64_t q = 0;
+  const double* prev = prev0;
+  if (*pend != nullptr && n > 0) {
+    if (d != nullptr) DiffColAvx2(x, prev, g, d);
+    PairColAvx2(*pend, x, g, out, &acc, &acc_s);
+    np = 1;
+    prev = x;
+    q = 1;
   }
-  for (; t < len; ++t) out[t] = x[t] - x[t - g];
+  for (; q + 2 <= n; q += 2) {
+    const double* c0 = x + q * ldx;
+    const double* c1 = c0 + ldx;
+    if (d != nullptr) {
+      double* o = d + q * g;
+      int r = 0;
+      for (; r < gv; r += 4) {
+        const __m256d v0 = _mm256_loadu_pd(c0 + r), v1 = _mm256_loadu_pd(c1 + r);
+        _mm256_storeu_pd(o + r, _mm256_sub_pd(v0, _mm256_loadu_pd(prev + r)));
+        _mm256_storeu_pd(o + g + r, _mm256_sub_pd(v1, v0));
+        const __m256d s = _mm256_add_pd(v0, v1);
+        _mm256_storeu_pd(out + np * g + r, s);
+        acc = _mm256_fmadd_pd(s, zero, acc);
+      }
+      for (; r < g; ++r) {
+        o[r] = c0[r] - prev[r];
+        o[g + r] = c1[r] - c0[r];
+        out[np * g + r] = c0[r] + c1[r];
+        acc_s += out[np * g + r] * 0.0;
+      }
+    } else {
+      PairColAvx2(c0, c1, g, out + np * g, &acc, &acc_s);
+    }
+    ++np;
+    prev = c1;
+  }
+  const double* pd = nullptr;
+  if (q < n) {
+    const double* c = x + q * ldx;
+    if (d != nullptr) DiffColAvx2(c, prev, g, d + q * g);
+    pd = c;
+  }
+  *pend = pd;
+  if (probe != nullptr) {
+    alignas(32) double lanes[4];
+    _mm256_store_pd(lanes, acc);
+    *probe += ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + acc_s;
+  }
+  return np;
 }
 #endif
-void PairSums(const double* x, std::int64_t ldx, int g, std::int64_t np, double* out) {
+std::int64_t LevelStep(const double* x, std::int64_t ldx, int g, std::int64_t n, const double* prev0, double* d,
+                       const double** pend, double* out, double* probe) {
 #if VGYRO_ALLAN_AVX2
-  if (HasAvx2()) return PairSumsAvx2(x, ldx, g, np, out);
+  if (HasAvx2()) return LevelStepAvx2(x, ldx, g, n, prev0, d, pend, out, probe);
 #endif
-  PairSumsGeneric(x, ldx, g, np, out);
-}
-void ColumnDiffs(const double* x, int g, std::int64_t len, double* out) {
-#if VGYRO_ALLAN_AVX2
-  if (HasAvx2()) return ColumnDiffsAvx2(x, g, len, out);
-#endif
-  ColumnDiffsGeneric(x, g, len, out);
+  return LevelStepGeneric(x, ldx, g, n, prev0, d, pend, out, probe);
 }
 
 // Accumulator of sum d d' over blocks: PadRows(g) x PadRows(g) (lower g x g triangle valid) for the
@@ -1068,29 +1149,29 @@ void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen:
   const double* next = nullptr;
   {
     Level& L = levels_[level];
-    if (differences) {
-      // Differences of consecutive cluster sums, appended to the buffer a run at a time; every full
-      // buffer of kAccBlock differences goes through the rank-update kernel.
-      Eigen::Index k = L.has_prev ? 0 : 1;
-      while (k < n) {
-        const Eigen::Index cnt = std::min<Eigen::Index>(kAccBlock - L.nbuf, n - k);
-        double* out = L.dbuf.data() + L.nbuf * g;
-        Eigen::Index q = 0;
-        if (k == 0) {
-          for (int i = 0; i < g; ++i) out[i] = x[i] - L.prev(i);
-          q = 1;
-        }
-        if (ldx == g) {
-          ColumnDiffs(x + (k + q) * g, g, (cnt - q) * g, out + q * g);
-        } else {
-          for (; q < cnt; ++q) {
-            const double* cur = x + (k + q) * ldx;
-            double* o = out + q * g;
-            for (int i = 0; i < g; ++i) o[i] = cur[i] - cur[i - ldx];
-          }
-        }
+    const Eigen::Index need = static_cast<Eigen::Index>(g) * ((n + 1) / 2);
+    if (L.next.size() < need) L.next.resize(need);
+    double* nx = L.next.data();
+    const double* pend = L.has_pending ? L.pending.data() : nullptr;
+    double acc = 0.0;
+    double* pr = probe != nullptr ? &acc : nullptr;
+    Eigen::Index k = 0;
+    if (differences && !L.has_prev) {
+      // The very first cluster sum of the level: no difference yet.
+      np += LevelStep(x, ldx, g, 1, nullptr, nullptr, &pend, nx, pr);
+      k = 1;
+    }
+    const double* prev = k == 1 ? x : L.prev.data();
+    while (k < n) {
+      // One pass per run: differences into the buffer (every full buffer of kAccBlock goes through the
+      // rank-update kernel; fixed blocks, so the result does not depend on the chunking) and pair sums.
+      const Eigen::Index cnt = differences ? std::min<Eigen::Index>(kAccBlock - L.nbuf, n - k) : n - k;
+      double* dout = differences ? L.dbuf.data() + L.nbuf * g : nullptr;
+      np += LevelStep(x + k * ldx, ldx, g, cnt, prev, dout, &pend, nx + np * g, pr);
+      prev = x + (k + cnt - 1) * ldx;
+      k += cnt;
+      if (differences) {
         L.nbuf += cnt;
-        k += cnt;
         if (L.nbuf == kAccBlock) {
           PrefetchCursor pf{pf_next_, pf_end_};
           SyrkLower(L.dbuf.data(), g, g, kAccBlock, L.sum_dd.data(), L.sum_dd.rows(), &pf);
@@ -1103,30 +1184,13 @@ void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen:
     for (int i = 0; i < g; ++i) L.prev(i) = last[i];
     L.has_prev = true;
     L.clusters += n;
-    // Pair sums: the cluster sums of the next level.
-    const Eigen::Index need = static_cast<Eigen::Index>(g) * ((n + 1) / 2);
-    if (L.next.size() < need) L.next.resize(need);
-    double* nx = L.next.data();
-    Eigen::Index i = 0;
+    // pend is either nullptr or a column of x left unpaired by this call (n >= 1 consumed any carried one).
+    L.has_pending = pend != nullptr;
     if (L.has_pending) {
-      for (int r = 0; r < g; ++r) nx[r] = L.pending(r) + x[r];
-      np = 1;
-      i = 1;
-      L.has_pending = false;
+      for (int i = 0; i < g; ++i) L.pending(i) = pend[i];
+      if (pr != nullptr) acc += ZeroProbe(L.pending.data(), g);
     }
-    const Eigen::Index pairs = (n - i) / 2;
-    PairSums(x + i * ldx, ldx, g, pairs, nx + np * g);
-    np += pairs;
-    i += 2 * pairs;
-    if (i < n) {
-      const double* a = x + i * ldx;
-      for (int r = 0; r < g; ++r) L.pending(r) = a[r];
-      L.has_pending = true;
-    }
-    if (probe != nullptr) {
-      // Zero exactly when every output pair sum and the new unpaired sample are finite.
-      *probe = ZeroProbe(nx, np * g) + (L.has_pending && i < n ? ZeroProbe(L.pending.data(), g) : 0.0);
-    }
+    if (probe != nullptr) *probe = acc;
     next = nx;
   }
   if (np == 0) return;
