@@ -123,7 +123,15 @@ class NormalEquationCost : public ceres::CostFunction {
     if (!phin.allFinite()) return false;
     Eigen::Map<Eigen::VectorXd>(residuals, lay_.n_phi()) = uc_ * phin - w_;
     if (jacobians != nullptr) {
-      const Eigen::MatrixXd J = uc_ * dphi;
+      // J = Uc dphi; dphi is sparse (a Cholesky-map row has at most i + j + 2 entries), so the product
+      // is accumulated column by column over its nonzeros (O(n^2 g) instead of O(n^3)).
+      Eigen::MatrixXd J = Eigen::MatrixXd::Zero(uc_.rows(), dphi.cols());
+      for (Eigen::Index t = 0; t < dphi.cols(); ++t) {
+        for (Eigen::Index p = 0; p < dphi.rows(); ++p) {
+          const double v = dphi(p, t);
+          if (v != 0.0) J.col(t) += v * uc_.col(p);
+        }
+      }
       const int sizes[3] = {lay_.n_q(), lay_.n_r(), lay_.n_e()};
       int col = 0;
       for (int b = 0; b < (lay_.extra ? 3 : 2); ++b) {
@@ -161,6 +169,13 @@ struct NormalEquations {
   Eigen::VectorXd w;
   double constant = 0.0;  // chi^2 = |Uc phin - w|^2 + constant
   bool ridge = false;
+  // The unconstrained GLS solution H^-1 b (normalized parameters) and its covariance H^-1.
+  Eigen::VectorXd phin_gls() const { return uc.triangularView<Eigen::Upper>().solve(w); }
+  Eigen::MatrixXd h_inverse() const {
+    const Eigen::MatrixXd ui =
+        uc.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(uc.rows(), uc.cols()));
+    return ui * ui.transpose();
+  }
 };
 
 // Scales phi = s .* phin.
@@ -332,6 +347,70 @@ Eigen::MatrixXd ClipEigenvalues(const Eigen::MatrixXd& M, double floor) {
   return es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
 }
 
+
+// E[x | x >= 0] for x ~ N(mu, sigma^2): mu + sigma phi(z) / Phi(z), z = mu / sigma (Mills ratio for z << 0).
+double TruncatedNormalMean(double mu, double sigma) {
+  if (!(sigma > 0.0)) return std::max(mu, 0.0);
+  const double z = mu / sigma;
+  if (z < -30.0) {
+    const double a = -z;  // phi/Phi ~ a + 1/a - 2/a^3
+    return sigma * (1.0 / a - 2.0 / (a * a * a));
+  }
+  const double phi = std::exp(-0.5 * z * z) / std::sqrt(2.0 * M_PI);
+  const double Phi = 0.5 * std::erfc(-z / std::sqrt(2.0));
+  return mu + sigma * phi / Phi;
+}
+
+// The posterior mean of Q under a flat prior on the PSD cone, eigen-direction by eigen-direction:
+// q_gls is the unconstrained GLS estimate with covariance cov_q (pair order), r the fitted R. In the
+// basis X (X' R X = I, X' q_gls X = diag(l)) each eigenvalue l_k has standard error s_k (first order,
+// d l_k = u_k' dQ u_k); it is replaced by E[l | l >= 0] under N(l_k, s_k^2). Resolved directions
+// (l_k >> s_k) keep l_k; unresolved ones get about 0.8 s_k instead of 0 (a singular Q would put all
+// the OLC weight on a direction whose drift the data does not show).
+Eigen::MatrixXd PosteriorMeanQ(const Eigen::MatrixXd& q_gls, const Eigen::MatrixXd& cov_q, const Eigen::MatrixXd& r,
+                               const Layout& lay, int* lifted);
+
+// The posterior-mean Q from the unconstrained GLS solution of the normal equations.
+Eigen::MatrixXd LiftedQ(const NormalEquations& ne, const Layout& lay, double q_scale, const Eigen::MatrixXd& r,
+                        int* lifted) {
+  const int g = lay.g;
+  const Eigen::VectorXd phin = ne.phin_gls();
+  const Eigen::MatrixXd hinv = ne.h_inverse();
+  Eigen::MatrixXd q_gls(g, g);
+  for (int p = 0; p < lay.n_pairs; ++p) {
+    const int i = lay.pairs[p].first, j = lay.pairs[p].second;
+    q_gls(i, j) = q_gls(j, i) = q_scale * phin(lay.off_q() + p);
+  }
+  const Eigen::MatrixXd cov_q = q_scale * q_scale * hinv.block(lay.off_q(), lay.off_q(), lay.n_pairs, lay.n_pairs);
+  return PosteriorMeanQ(q_gls, cov_q, r, lay, lifted);
+}
+
+Eigen::MatrixXd PosteriorMeanQ(const Eigen::MatrixXd& q_gls, const Eigen::MatrixXd& cov_q, const Eigen::MatrixXd& r,
+                               const Layout& lay, int* lifted) {
+  const int g = lay.g;
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(0.5 * (q_gls + q_gls.transpose()), r);
+  const Eigen::MatrixXd X = ges.eigenvectors();
+  Eigen::VectorXd l = ges.eigenvalues();
+  *lifted = 0;
+  Eigen::VectorXd se(g);
+  for (int k = 0; k < g; ++k) {
+    Eigen::VectorXd a(lay.n_pairs);
+    for (int p = 0; p < lay.n_pairs; ++p) {
+      const int i = lay.pairs[p].first, j = lay.pairs[p].second;
+      a(p) = (i == j ? 1.0 : 2.0) * X(i, k) * X(j, k);
+    }
+    se(k) = std::sqrt(std::max(0.0, a.dot(cov_q * a)));
+  }
+  for (int k = 0; k < g; ++k) {
+    const double sk = se(k);
+    const double post = TruncatedNormalMean(l(k), sk);
+    if (l(k) < 2.0 * sk) ++*lifted;
+    l(k) = post;
+  }
+  const Eigen::MatrixXd RX = r * X;
+  return RX * l.asDiagonal() * RX.transpose();
+}
+
 struct SolveOutcome {
   bool ok = false;
   int iterations = 0;
@@ -349,8 +428,27 @@ void SetupProblem(ceres::Problem* problem, const Layout& lay, Theta* th, const N
   }
 }
 
-SolveOutcome Solve(ceres::Problem* problem, int max_iterations) {
+// Stops the solver once a step lowers chi^2 = 2 cost + constant by less than chi2_tolerance: on the
+// boundary of the PSD cone (a rank-deficient Cholesky factor) Levenberg-Marquardt converges only
+// sublinearly, and changes of chi^2 far below 1 are statistically meaningless.
+class Chi2Callback : public ceres::IterationCallback {
+ public:
+  explicit Chi2Callback(double chi2_tolerance) : tol_(chi2_tolerance) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (s.iteration > 0 && s.step_is_successful && 2.0 * std::abs(s.cost_change) < tol_) {
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  double tol_;
+};
+
+SolveOutcome Solve(ceres::Problem* problem, int max_iterations, double chi2_tolerance = 0.0) {
   ceres::Solver::Options opt;
+  Chi2Callback callback(chi2_tolerance);
+  if (chi2_tolerance > 0.0) opt.callbacks.push_back(&callback);
   opt.linear_solver_type = ceres::DENSE_QR;
   opt.num_threads = 1;
   opt.max_num_iterations = max_iterations;
@@ -397,6 +495,7 @@ Status JointFitOptions::Validate() const {
   if (!(psd_floor_fraction > 0.0) || psd_floor_fraction >= 1.0) {
     return InvalidArgumentError("psd_floor_fraction must be in (0, 1)");
   }
+  if (!(chi2_tolerance >= 0.0)) return InvalidArgumentError("chi2_tolerance must be >= 0");
   if (!(support_sigmas > 0.0)) return InvalidArgumentError("support_sigmas must be > 0");
   return paper.Validate();
 }
@@ -548,7 +647,8 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
       VGYRO_ASSIGN_OR_RETURN(ne, BuildNormalEquations(set, km, lay, sc, st));
       ceres::Problem problem;
       SetupProblem(&problem, lay, &th, ne);
-      const SolveOutcome so = Solve(&problem, options.max_solver_iterations);
+      const SolveOutcome so = Solve(&problem, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
+                                    options.chi2_tolerance);
       ++sum.reweightings;
       sum.solver_iterations += so.iterations;
       sum.initial_cost = so.initial_cost;
@@ -558,7 +658,14 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
         sum.message = so.message;
         break;
       }
-      const ModelState next = StateFromTheta(th, lay, sc);
+      ModelState next = StateFromTheta(th, lay, sc);
+      if (options.lift_unresolved && options.lifted_weights) {
+        // The next reweighting's weights use the lifted Q (positive definite, consistent with what the
+        // data resolves), averaged with the previous state so that the iteration cannot cycle.
+        int lifted = 0;
+        const Eigen::MatrixXd ql = LiftedQ(ne, lay, sc.q, next.r_d, &lifted);
+        next.q_d = it == 0 ? ql : options.lifted_weights_damping * st.q_d + (1.0 - options.lifted_weights_damping) * ql;
+      }
       sum.last_relative_change = RelativeChange(set, st, next);
       st = next;
       if (sum.last_relative_change < options.reweight_tolerance) {
@@ -574,6 +681,23 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   VGYRO_ASSIGN_OR_RETURN(ne, BuildNormalEquations(set, km, lay, sc, st));
   ceres::Problem problem;
   SetupProblem(&problem, lay, &th, ne);
+  if (sum.termination != FitTermination::kSolverFailure) {
+    // The full solve under the final weights (the reweightings' solves are capped).
+    const SolveOutcome so = Solve(&problem, options.max_solver_iterations, options.chi2_tolerance);
+    sum.solver_iterations += so.iterations;
+    sum.initial_cost = so.initial_cost;
+    if (!so.ok) {
+      sum.termination = FitTermination::kSolverFailure;
+      sum.message = so.message;
+    } else {
+      st.r_d = StateFromTheta(th, lay, sc).r_d;
+      if (lay.extra) {
+        const ModelState fin = StateFromTheta(th, lay, sc);
+        st.eq = fin.eq;
+        st.eb = fin.eb;
+      }
+    }
+  }
   {
     ceres::Problem::EvaluateOptions eo;
     double cost = 0.0;
@@ -588,9 +712,25 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   sum.chi2_per_dof = sum.chi2 / dof;
 
   out.r_d = 0.5 * (st.r_d + st.r_d.transpose());
-  out.q_d = 0.5 * (st.q_d + st.q_d.transpose());
+  {
+    const Eigen::MatrixXd q_fit = StateFromTheta(th, lay, sc).q_d;
+    out.q_d_fit = 0.5 * (q_fit + q_fit.transpose());
+  }
+  out.q_d = out.q_d_fit;
   out.r_d_stderr = Eigen::MatrixXd::Zero(g, g);
   out.q_d_stderr = Eigen::MatrixXd::Zero(g, g);
+  if (options.lift_unresolved) {
+    int lifted = 0;
+    out.q_d = LiftedQ(ne, lay, sc.q, out.r_d, &lifted);
+    out.q_unresolved_directions = lifted;
+    if (lifted > 0) {
+      std::ostringstream os;
+      os << lifted << " of " << g
+         << " eigen-directions of Q are not resolved by the record (GLS eigenvalue < 2 standard errors): "
+            "reported at their posterior mean on the PSD cone instead of 0";
+      out.notes.push_back(os.str());
+    }
+  }
 
   // Covariance of phi (physical units): ceres::Covariance on theta, delta method through the map.
   const int n = lay.n_phi();

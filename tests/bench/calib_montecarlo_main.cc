@@ -23,6 +23,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
@@ -189,6 +190,96 @@ int Speed(int g, std::int64_t n) {
   return 0;
 }
 
+
+// Diagnosis of the joint fit on the factor array: the default fit, and the fit started (and weighted)
+// at the true model, with the eigenvalues of the fitted Q in the true model's whitening basis.
+int Diagnose(int g, std::int64_t n, std::uint64_t seed) {
+  const vgyro::ArrayNoiseModel model = FactorArray(g);
+  const vgyro::GyroRecord rec = SimulateFactorArray(g, n, seed);
+  auto set = vgyro::ComputeAllanCovariance(rec, AllanEstimator::kOverlapping,
+                                           *vgyro::MakeScales("octave", n, AllanEstimator::kOverlapping));
+  if (!set.ok()) return 1;
+  const Eigen::MatrixXd Q = model.Q_per_sample(), R = model.R_per_sample();
+  auto report = [&](const char* what, const Eigen::MatrixXd& q_hat, const std::string& extra) {
+    auto eff = vgyro::DriftEfficiency(q_hat, Q);
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(q_hat, Q);
+    std::printf("%-22s eff %s  eig(Q_hat vs Q): min %.3g max %.3g  %s\n", what,
+                eff.ok() ? std::to_string(*eff).c_str() : eff.status().message().c_str(), ges.eigenvalues().minCoeff(),
+                ges.eigenvalues().maxCoeff(), extra.c_str());
+  };
+  auto pf = vgyro::FitPaper(*set);
+  if (pf.ok()) report("paper", pf->q_d, "");
+  vgyro::JointFitOptions jo;
+  jo.compute_standard_errors = false;
+  if (const char* w = std::getenv("LW")) {
+    jo.lifted_weights = true;
+    jo.lifted_weights_damping = std::atof(w);
+  }
+  auto t0 = std::chrono::steady_clock::now();
+  auto jf = vgyro::FitJoint(*set, jo, pf.ok() ? &*pf : nullptr);
+  if (jf.ok()) report("joint", jf->q_d, jf->summary.BriefReport());
+  std::printf("  (%.2f s)\n", Seconds(t0));
+  if (pf.ok()) {
+    vgyro::PaperFitResult at_truth = *pf;
+    at_truth.r_d = R;
+    at_truth.q_d = Q;
+    for (int i = 0; i < g; ++i) {
+      at_truth.gyros[i].r_d = R(i, i);
+      at_truth.gyros[i].q_d = Q(i, i);
+    }
+    jo.max_reweightings = 1;
+    auto jt = vgyro::FitJoint(*set, jo, &at_truth);
+    if (jt.ok()) report("joint, truth weights", jt->q_d, jt->summary.BriefReport());
+  }
+  return 0;
+}
+
+// Several seeds on the factor array: the efficiency of the paper fit (as is, and projected onto the
+// PSD cone by clipping its eigenvalues at 1e-3 of the mean diagonal) and of joint-fit variants.
+int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
+  const vgyro::ArrayNoiseModel model = FactorArray(g);
+  const Eigen::MatrixXd Q = model.Q_per_sample();
+  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, no lift", "joint, lifted weights"};
+  std::vector<std::vector<double>> eff(5);
+  std::vector<int> fail(5, 0);
+  auto add = [&](int k, const Eigen::MatrixXd& q_hat) {
+    auto e = vgyro::DriftEfficiency(q_hat, Q);
+    if (e.ok()) eff[k].push_back(*e); else ++fail[k];
+  };
+  for (int s = 0; s < seeds; ++s) {
+    const vgyro::GyroRecord rec = SimulateFactorArray(g, n, 100 + s);
+    auto set = vgyro::ComputeAllanCovariance(rec, AllanEstimator::kOverlapping,
+                                             *vgyro::MakeScales("octave", n, AllanEstimator::kOverlapping));
+    auto pf = vgyro::FitPaper(*set);
+    if (!set.ok() || !pf.ok()) return 1;
+    add(0, pf->q_d);
+    {
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(pf->q_d);
+      const double floor = 1e-3 * pf->q_d.diagonal().cwiseMax(0.0).mean();
+      add(1, es.eigenvectors() * es.eigenvalues().cwiseMax(floor).asDiagonal() * es.eigenvectors().transpose());
+    }
+    for (int v = 0; v < 3; ++v) {
+      vgyro::JointFitOptions jo;
+      jo.compute_standard_errors = false;
+      if (v == 1) jo.lift_unresolved = false;
+      if (v == 2) jo.lifted_weights = true;
+      auto jf = vgyro::FitJoint(*set, jo, &*pf);
+      if (jf.ok()) add(2 + v, jf->q_d); else ++fail[2 + v];
+    }
+  }
+  std::printf("factor array g = %d, N = %lld, %d seeds\n", g, static_cast<long long>(n), seeds);
+  for (int k = 0; k < 5; ++k) {
+    std::vector<double> v = eff[k];
+    std::sort(v.begin(), v.end());
+    double mean = 0;
+    for (double x : v) mean += x;
+    mean = v.empty() ? 0 : mean / v.size();
+    std::printf("  %-24s mean %.3f  median %.3f  min %.3f  (no weights: %d)\n", names[k], mean,
+                v.empty() ? 0 : v[v.size() / 2], v.empty() ? 0 : v.front(), fail[k]);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -196,6 +287,17 @@ int main(int argc, char** argv) {
     const int g = argc > 2 ? std::atoi(argv[2]) : 6;
     const std::int64_t n = argc > 3 ? static_cast<std::int64_t>(std::atof(argv[3])) : (std::int64_t{1} << 20);
     return Speed(g, n);
+  }
+  if (argc >= 2 && std::string(argv[1]) == "--factor-mc") {
+    return FactorMonteCarlo(argc > 2 ? std::atoi(argv[2]) : 12,
+                            argc > 3 ? static_cast<std::int64_t>(std::atof(argv[3])) : 1000000,
+                            argc > 4 ? std::atoi(argv[4]) : 16);
+  }
+  if (argc >= 2 && std::string(argv[1]) == "--diagnose") {
+    const int g = argc > 2 ? std::atoi(argv[2]) : 28;
+    const std::int64_t n = argc > 3 ? static_cast<std::int64_t>(std::atof(argv[3])) : 2000000;
+    const std::uint64_t seed = argc > 4 ? std::strtoull(argv[4], nullptr, 10) : 1;
+    return Diagnose(g, n, seed);
   }
   const int seeds = argc > 1 ? std::atoi(argv[1]) : 24;
   const int log2n = argc > 2 ? std::atoi(argv[2]) : 20;
@@ -232,8 +334,23 @@ int main(int argc, char** argv) {
       opt.taus = taus;
       if (e == 1 && joint_only) continue;
       if (e == 1) opt.estimator = AllanEstimator::kNonOverlapping;
-      auto cal = vgyro::CalibrateRecord(rec, opt);
       Stats* st = e == 0 ? &joint : &joint_nonovl;
+      if (std::getenv("VGYRO_ORACLE") != nullptr && e == 0) {
+        // Oracle weights: one reweighting, the estimator covariance evaluated at the true model.
+        auto set = vgyro::ComputeAllanCovariance(rec, AllanEstimator::kOverlapping,
+                                                 *vgyro::MakeScales(taus, n, AllanEstimator::kOverlapping));
+        auto pf = vgyro::FitPaper(*set);
+        vgyro::PaperFitResult at_truth = *pf;
+        at_truth.r_d = truth.R_per_sample();
+        at_truth.q_d = truth.Q_per_sample();
+        for (int i = 0; i < 6; ++i) at_truth.gyros[i].r_d = at_truth.r_d(i, i);
+        vgyro::JointFitOptions jo;
+        jo.max_reweightings = 1;
+        auto jf = vgyro::FitJoint(*set, jo, &at_truth);
+        if (jf.ok()) Score(jf->r_d, jf->q_d, jf->q_d_stderr, truth, Seconds(t0), st);
+        continue;
+      }
+      auto cal = vgyro::CalibrateRecord(rec, opt);
       if (cal.ok() && cal->joint) {
         Score(cal->joint->r_d, cal->joint->q_d, cal->joint->q_d_stderr, truth, Seconds(t0), st);
       } else {

@@ -180,6 +180,67 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
   EXPECT_LT(std::abs(fit->q_d(0, 0) - q_true), std::abs(plain->q_d(0, 0) - q_true));
 }
 
+// A 12-gyro array driven by two common drift factors plus small individual drifts (MATH.md §3's
+// example, smaller): at N = 2^20 the record resolves the common-factor directions of Q but not all
+// of the small individual ones, so the unconstrained GLS estimate is indefinite there. The least-
+// squares point on the PSD cone is then singular and its OLC weights load on a direction whose drift
+// the data does not show; the fit must instead report a positive definite Q (posterior mean of the
+// unresolved eigenvalues) and say how many directions were unresolved.
+ArrayNoiseModel TwoFactorArray(int g) {
+  NormalRng rng(77);
+  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(g, g), F(g, 2);
+  Eigen::VectorXd d(g);
+  for (int i = 0; i < g; ++i) {
+    R(i, i) = (0.5 + rng.Uniform()) * 1e-5;  // rad^2/s
+    F(i, 0) = (0.8 + 0.4 * rng.Uniform()) * 1e-5;
+    F(i, 1) = rng.Normal() * 1e-5;
+    d(i) = (0.2 + 0.3 * rng.Uniform()) * 1e-10;
+  }
+  Eigen::MatrixXd Q = F * F.transpose();
+  Q.diagonal() += d;
+  auto m = ArrayNoiseModel::Create(0.01, R, Q);
+  EXPECT_TRUE(m.ok());
+  return *m;
+}
+
+TEST(JointFit, UnresolvedDirectionsOfACorrelatedArrayDoNotCollapseTheWeights) {
+  const ArrayNoiseModel truth = TwoFactorArray(12);
+  const GyroRecord rec = Simulate(truth, std::int64_t{1} << 20, 21);
+  auto set = Stats(rec, AllanEstimator::kOverlapping);
+  ASSERT_TRUE(set.ok()) << set.status().message();
+  JointFitOptions opt;
+  opt.compute_standard_errors = false;
+  auto fit = FitJoint(*set, opt);
+  ASSERT_TRUE(fit.ok()) << fit.status().message();
+  JointFitOptions plain_opt = opt;
+  plain_opt.lift_unresolved = false;  // the least-squares point on the cone, weights there too
+  auto plain = FitJoint(*set, plain_opt);
+  ASSERT_TRUE(plain.ok()) << plain.status().message();
+
+  EXPECT_GT(fit->q_unresolved_directions, 0);
+  EXPECT_LT(fit->q_unresolved_directions, 12);
+  bool noted = false;
+  for (const auto& n : fit->notes) noted = noted || n.find("not resolved") != std::string::npos;
+  EXPECT_TRUE(noted);
+  // Reported Q: positive definite, and its unresolved eigenvalues are not pinned at 0 (the cone fit's are).
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> lifted(fit->q_d, truth.Q_per_sample());
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> cone(plain->q_d, truth.Q_per_sample());
+  EXPECT_GT(lifted.eigenvalues().minCoeff(), 1e-3);
+  EXPECT_LT(cone.eigenvalues().minCoeff(), 1e-6);
+  // RRW efficiency. Monte Carlo (calib_montecarlo --factor-mc 12 1048576 16: seeds 100..115, the same
+  // array from a direct factor sampler): the default fit has mean 0.42 and minimum 0.21, the cone fit
+  // (lift off) mean 0.065 and minimum 0.001. 0.15 is a gross-loss floor; this seed gives 0.28 and 0.07.
+  auto e_fit = DriftEfficiency(fit->q_d, truth.Q_per_sample());
+  auto e_plain = DriftEfficiency(plain->q_d, truth.Q_per_sample());
+  ASSERT_TRUE(e_fit.ok()) << e_fit.status().message();
+  EXPECT_GT(*e_fit, 0.15);
+  if (e_plain.ok()) {
+    EXPECT_GT(*e_fit, 2.0 * *e_plain);
+  }
+  std::printf("two-factor array g = 12, N = 2^20: efficiency %.3f (cone fit %.3f), %d unresolved directions\n",
+              *e_fit, e_plain.ok() ? *e_plain : 0.0, fit->q_unresolved_directions);
+}
+
 TEST(JointFit, DriftEfficiencyIsOneAtTheTruth) {
   const Eigen::MatrixXd Q = ReferenceSixGyroModel().Q_per_sample();
   auto e = DriftEfficiency(Q, Q);

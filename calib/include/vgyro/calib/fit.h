@@ -40,7 +40,17 @@ struct JointFitOptions {
   bool extra_terms = false;        // also fit quantization and bias instability per gyro
   int max_reweightings = 20;       // outer iterations (covariance recomputed at each)
   double reweight_tolerance = 1e-4;  // relative change of the model Allan covariances that stops them
-  int max_solver_iterations = 100;   // Ceres iterations per reweighting
+  int max_solver_iterations = 100;   // Ceres iterations of the final solve (under the final weights)
+  int reweighting_solver_iterations = 10;  // Ceres iterations per intermediate reweighting
+  // A Ceres solve also stops once a step lowers chi^2 by less than this: on the boundary of the PSD
+  // cone (a rank-deficient Cholesky factor) the solver converges only sublinearly, and chi^2 changes
+  // far below 1 do not matter statistically.
+  double chi2_tolerance = 1e-3;
+  // Report Q as the posterior mean under a flat prior on the PSD cone, eigen-direction by
+  // eigen-direction (see JointFitResult::q_d), rather than the least-squares point on the cone.
+  bool lift_unresolved = true;
+  bool lifted_weights = true;
+  double lifted_weights_damping = 0.5;
   // Initial Q: eigenvalues of the paper's Q clipped below at this fraction of its mean diagonal.
   double psd_floor_fraction = 1e-3;
   bool compute_standard_errors = true;
@@ -81,7 +91,15 @@ struct ExtraTermSupport {
 };
 
 struct JointFitResult {
-  Eigen::MatrixXd r_d, q_d;                      // g x g, (rad/s)^2 per sample; PSD
+  // g x g, (rad/s)^2 per sample. q_d is positive definite: with lift_unresolved, in the basis X with
+  // X' R X = I, X' Q_gls X = diag(l) (Q_gls the unconstrained GLS estimate under the final weights),
+  // each eigenvalue l_k is replaced by E[l | l >= 0] for l ~ N(l_k, se_k^2): resolved directions
+  // (l_k >> se_k) keep l_k, unresolved ones get about 0.8 se_k rather than 0. A Q that is singular in
+  // an unresolved direction would put the OLC weights on a combination whose drift the data does not
+  // show (on a 28-gyro array that cost two orders of magnitude of efficiency).
+  Eigen::MatrixXd r_d, q_d;
+  Eigen::MatrixXd q_d_fit;                       // the Ceres least-squares fit on the PSD cone (PSD)
+  int q_unresolved_directions = 0;               // eigen-directions with l_k < 2 se_k
   Eigen::MatrixXd r_d_stderr, q_d_stderr;        // standard error of each entry (0 when not computed)
   std::vector<ExtraNoiseTerms> terms;            // size g with extra_terms, else empty (SI units)
   std::vector<ExtraNoiseTerms> terms_stderr;     // their standard errors (same fields)
