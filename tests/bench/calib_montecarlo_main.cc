@@ -4,6 +4,12 @@
 //                                           joint scales TAUS = the library default "octave")
 //   calib_montecarlo --speed G N            time one joint calibration (statistics + fit) of a
 //                                           G-gyro array (G = 6: the reference; else a 2-factor array)
+//   calib_montecarlo --factor-mc G N SEEDS  efficiency of paper / projected paper / joint variants on
+//                                           the 2-factor array over SEEDS seeds (100, 101, ...)
+//   calib_montecarlo --diagnose G N SEED    one 2-factor record: eigenvalues of the fitted Q against the
+//                                           truth, and the fit started and weighted at the truth
+// Environment: VGYRO_ORACLE=1 makes the accuracy table's joint row use oracle weights (the estimator
+// covariance at the true model, one reweighting); LW=D (diagnose) sets lifted_weights_damping.
 //
 // Figures per mode, over the seeds:
 //   efficiency   [1/(1'Q^-1 1)] / (c_hat' Q c_hat), c_hat the OLC weights of the fitted Q, true Q
