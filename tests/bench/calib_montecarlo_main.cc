@@ -31,6 +31,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include "factor_array.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
@@ -112,37 +113,15 @@ vgyro::GyroRecord Simulate(const vgyro::ArrayNoiseModel& model, std::int64_t n, 
   return rec;
 }
 
-// A g-gyro array driven by two common drift factors plus individual drifts (MATH.md §3's example).
-vgyro::ArrayNoiseModel FactorArray(int g) {
-  vgyro::NormalRng rng(77);
-  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(g, g), F(g, 2);
-  Eigen::VectorXd d(g);
-  for (int i = 0; i < g; ++i) {
-    R(i, i) = (0.5 + rng.Uniform()) * 1e-5;  // rad^2/s
-    F(i, 0) = (0.8 + 0.4 * rng.Uniform()) * 1e-5;
-    F(i, 1) = rng.Normal() * 1e-5;
-    d(i) = (0.2 + 0.3 * rng.Uniform()) * 1e-10;
-  }
-  Eigen::MatrixXd Q = F * F.transpose();
-  Q.diagonal() += d;
-  auto m = vgyro::ArrayNoiseModel::Create(0.01, R, Q);
-  if (!m.ok()) std::exit(1);
-  return *m;
-}
+vgyro::ArrayNoiseModel FactorArray(int g) { return vgyro::TwoFactorArray(g).Model(); }
 
 // The factor array sampled directly, O(N g) (the general simulator costs O(N g^2)): the bias is
 // b_k = F f_k + e_k with f, e independent random walks; point-sampled (the interval-average term
 // Q T^2/(6 tau) is negligible at these scales).
 vgyro::GyroRecord SimulateFactorArray(int g, std::int64_t n, std::uint64_t seed) {
   vgyro::NormalRng rng(seed);
-  vgyro::NormalRng rng_model(77);
-  Eigen::VectorXd r(g), f0(g), f1(g), d(g);
-  for (int i = 0; i < g; ++i) {  // same draws as FactorArray
-    r(i) = (0.5 + rng_model.Uniform()) * 1e-5;
-    f0(i) = (0.8 + 0.4 * rng_model.Uniform()) * 1e-5;
-    f1(i) = rng_model.Normal() * 1e-5;
-    d(i) = (0.2 + 0.3 * rng_model.Uniform()) * 1e-10;
-  }
+  const vgyro::TwoFactorArray fa(g);
+  const Eigen::VectorXd r = fa.r, f0 = fa.f.col(0), f1 = fa.f.col(1), d = fa.d;
   const double T = 0.01;
   const Eigen::VectorXd sr = (r / T).cwiseSqrt(), sd = (d * T).cwiseSqrt();
   const double sf = std::sqrt(T);

@@ -10,6 +10,7 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include "factor_array.h"
 #include "test_util.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
@@ -186,25 +187,8 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
 // squares point on the PSD cone is then singular and its OLC weights load on a direction whose drift
 // the data does not show; the fit must instead report a positive definite Q (posterior mean of the
 // unresolved eigenvalues) and say how many directions were unresolved.
-ArrayNoiseModel TwoFactorArray(int g) {
-  NormalRng rng(77);
-  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(g, g), F(g, 2);
-  Eigen::VectorXd d(g);
-  for (int i = 0; i < g; ++i) {
-    R(i, i) = (0.5 + rng.Uniform()) * 1e-5;  // rad^2/s
-    F(i, 0) = (0.8 + 0.4 * rng.Uniform()) * 1e-5;
-    F(i, 1) = rng.Normal() * 1e-5;
-    d(i) = (0.2 + 0.3 * rng.Uniform()) * 1e-10;
-  }
-  Eigen::MatrixXd Q = F * F.transpose();
-  Q.diagonal() += d;
-  auto m = ArrayNoiseModel::Create(0.01, R, Q);
-  EXPECT_TRUE(m.ok());
-  return *m;
-}
-
 TEST(JointFit, UnresolvedDirectionsOfACorrelatedArrayDoNotCollapseTheWeights) {
-  const ArrayNoiseModel truth = TwoFactorArray(12);
+  const ArrayNoiseModel truth = TwoFactorArray(12).Model();
   const GyroRecord rec = Simulate(truth, std::int64_t{1} << 20, 21);
   auto set = Stats(rec, AllanEstimator::kOverlapping);
   ASSERT_TRUE(set.ok()) << set.status().message();
