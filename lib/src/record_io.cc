@@ -12,6 +12,7 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -424,6 +425,27 @@ class CsvReader final : public RecordReader {
         if (name.size() >= 2 && name.front() == '"' && name.back() == '"') name = name.substr(1, name.size() - 2);
         if (name.empty()) {
           return InvalidArgumentError(Where() + "header: column " + std::to_string(i + 1) + " has no name");
+        }
+        // A name the writer could not write back (a quote inside, or a control character such as NUL)
+        // is refused here, shown with the bad bytes escaped.
+        const auto bad = std::find_if(name.begin(), name.end(), [](char ch) {
+          const auto u = static_cast<unsigned char>(ch);
+          return ch == '"' || u < 0x20 || u == 0x7f;
+        });
+        if (bad != name.end()) {
+          std::string shown;
+          for (char ch : name) {
+            const auto u = static_cast<unsigned char>(ch);
+            if (u < 0x20 || u >= 0x7f) {
+              char hex[8];
+              std::snprintf(hex, sizeof hex, "\\x%02x", u);
+              shown += hex;
+            } else {
+              shown += ch;
+            }
+          }
+          return InvalidArgumentError(Where() + "header: column " + std::to_string(i + 1) + " name '" + shown +
+                                      "' contains a quote or a control character");
         }
         column_names_.push_back(name);
       }

@@ -1,4 +1,5 @@
-// Regression tests for inputs found by the record fuzz targets (tests/fuzz/fuzz_*_reader.cc).
+// Regression tests for inputs found by the record fuzz targets (tests/fuzz/fuzz_*_reader.cc). The CSV
+// header-name case (2026-12-16) is RecordIoErrors.HeaderNameWithAQuoteOrControlCharacter in record_io_test.cc.
 #include <unistd.h>
 
 #include <cstdio>

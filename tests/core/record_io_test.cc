@@ -374,6 +374,25 @@ TEST(RecordIo, SampleRateOptionIsCheckedAgainstTheTimeColumn) {
 // ----------------------------------------------------------------------------------------------
 // Bad input: CSV.
 
+TEST(RecordIoErrors, HeaderNameWithAQuoteOrControlCharacter) {
+  // Regression (libFuzzer, fuzz_csv_reader, 2026-12-16): a header cell holding NUL bytes and a quote
+  // was accepted as a gyro name that the writer then refused, so a read record could not be written
+  // back. Such names are now refused at the header, with the bad bytes escaped in the message.
+  const std::string crash("\x94\0\0 `\0\0" "89047319\"\n0.61492195387645\n", 34);
+  ReadOptions rate;
+  rate.sample_rate_hz = 100.0;
+  const std::string p = WriteText("ctrlname.csv", crash);
+  ExpectError(ReadRecord(p, rate), StatusCode::kInvalidArgument,
+              {p + ":1:", "column 1", "\\x00", "quote or a control character"});
+  const std::string q = WriteText("quotename.csv", "t_s,a\"b\n0,1\n");
+  ExpectError(ReadRecord(q, {}), StatusCode::kInvalidArgument, {q + ":1:", "column 2", "a\"b"});
+  // A name wrapped in quotes is still fine.
+  const std::string ok = WriteText("quoted.csv", "t_s,\"gx\"\n0,1\n0.01,2\n");
+  auto r = ReadRecord(ok, {});
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->gyro_names, std::vector<std::string>{"gx"});
+}
+
 TEST(RecordIoErrors, MissingFile) {
   const std::string p = TempPath("does_not_exist.csv");
   ExpectError(ReadRecord(p, {}), StatusCode::kNotFound, {p});

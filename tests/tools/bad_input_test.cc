@@ -144,6 +144,8 @@ std::vector<Case> Cases() {
        {"r.csv:4", "duplicate time stamp"}},
       {"CsvDuplicateColumnName", {{"r.csv", "t_s,g0,g0\n0,1,2\n0.01,1,2\n"}}, cal + "r.csv", 3,
        {"r.csv:1", "'g0' appears twice"}},
+      {"CsvControlCharInName", {{"r.csv", std::string("t_s,g\0x,g1\n0,1,2\n0.01,1,2\n", 26)}}, cal + "r.csv", 3,
+       {"r.csv:1", "column 2 name 'g\\x00x' contains a quote or a control character"}},
       {"CsvNoTimeNoRate", {{"r.csv", "g0,g1\n1,2\n3,4\n"}}, cal + "r.csv", 3, {"r.csv", "no time column"}},
       {"CsvUnknownColumn", {{"r.csv", GoodCsv()}}, cal + "r.csv --columns g0,zz", 3, {"r.csv", "no gyro column named 'zz'"}},
       {"CsvRateDisagreesWithTime", {{"r.csv", GoodCsv()}}, cal + "r.csv --sample-rate 50", 3,
