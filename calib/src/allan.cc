@@ -48,6 +48,9 @@ constexpr Eigen::Index kPushBlock = 256;
 // Push checks chunks up to this many epochs before feeding them; longer chunks are checked block by
 // block while being fed (one pass over memory), with the previous state restored on an error.
 constexpr Eigen::Index kCheckFirstMax = 4096;
+// Shortest run for which the octave accumulator forms level 1 straight from the samples (FeedLevels01);
+// shorter ones (and the few columns that align the state) take the general path.
+constexpr Eigen::Index kFuseMin = 8;
 
 std::string Num(std::int64_t v) { return std::to_string(v); }
 
@@ -72,7 +75,16 @@ int PadRows(int g) { return (g + 3) & ~3; }
 
 // The kernel prefetches a line of the next input block every (kPrefetchMask + 1)-th step of its loop:
 // a line per step costs the kernel more than the pass over the block gains (measured).
-constexpr std::int64_t kPrefetchMask = 1;
+#ifndef VGYRO_PF_MASK
+#define VGYRO_PF_MASK 1
+#endif
+#ifndef VGYRO_PF_HINT
+#define VGYRO_PF_HINT _MM_HINT_T1
+#endif
+constexpr std::int64_t kPrefetchMask = VGYRO_PF_MASK;
+#ifndef VGYRO_PF_STEP
+#define VGYRO_PF_STEP 64
+#endif
 struct PrefetchCursor {
   const char* next = nullptr;
   const char* end = nullptr;
@@ -114,8 +126,8 @@ __attribute__((target("avx2,fma"))) void SyrkTile3Avx2(const double* D, std::int
   const double* p = D;
   for (std::int64_t k = 0; k < b; ++k, p += ldd) {
     if (q < q_end && (k & kPrefetchMask) == 0) {
-      _mm_prefetch(q, _MM_HINT_T1);
-      q += 64;
+      _mm_prefetch(q, VGYRO_PF_HINT);
+      q += VGYRO_PF_STEP;
     }
     const __m256d v0 = _mm256_loadu_pd(p + r0), v1 = _mm256_loadu_pd(p + r0 + 4), v2 = _mm256_loadu_pd(p + r0 + 8);
     __m256d x = _mm256_broadcast_sd(p + j0);
@@ -153,8 +165,8 @@ __attribute__((target("avx2,fma"))) void SyrkTile2Avx2(const double* D, std::int
   const double* p = D;
   for (std::int64_t k = 0; k < b; ++k, p += ldd) {
     if (q < q_end && (k & kPrefetchMask) == 0) {
-      _mm_prefetch(q, _MM_HINT_T1);
-      q += 64;
+      _mm_prefetch(q, VGYRO_PF_HINT);
+      q += VGYRO_PF_STEP;
     }
     const __m256d v0 = _mm256_loadu_pd(p + r0), v1 = _mm256_loadu_pd(p + r0 + 4);
     __m256d x = _mm256_broadcast_sd(p + j0);
@@ -374,39 +386,46 @@ std::int64_t LevelStepGeneric(const double* x, std::int64_t ldx, int g, std::int
   return np;
 }
 #if VGYRO_ALLAN_AVX2
+// The AVX2 probe ORs the bit patterns of v * 0 (each lane +-0 or a NaN): the OR of +-0 is +-0 and a NaN
+// stays a NaN, so the lanes' sum is 0 exactly when the generic version's sum is. An OR has one cycle of
+// latency (an accumulating FMA chain had four and bound the whole pass); two accumulators, and none at all
+// when the caller does not probe (kProbe = false).
 __attribute__((target("avx2,fma"))) inline void DiffColAvx2(const double* c, const double* p, int g, double* o) {
   int r = 0;
   for (; r + 4 <= g; r += 4) _mm256_storeu_pd(o + r, _mm256_sub_pd(_mm256_loadu_pd(c + r), _mm256_loadu_pd(p + r)));
   for (; r < g; ++r) o[r] = c[r] - p[r];
 }
+template <bool kProbe>
 __attribute__((target("avx2,fma"))) inline void PairColAvx2(const double* a, const double* b, int g, double* o,
                                                             __m256d* acc, double* acc_s) {
   int r = 0;
   for (; r + 4 <= g; r += 4) {
     const __m256d v = _mm256_add_pd(_mm256_loadu_pd(a + r), _mm256_loadu_pd(b + r));
     _mm256_storeu_pd(o + r, v);
-    *acc = _mm256_fmadd_pd(v, _mm256_setzero_pd(), *acc);
+    if (kProbe) *acc = _mm256_or_pd(*acc, _mm256_mul_pd(v, _mm256_setzero_pd()));
   }
   for (; r < g; ++r) {
     o[r] = a[r] + b[r];
-    *acc_s += o[r] * 0.0;
+    if (kProbe) *acc_s += o[r] * 0.0;
   }
 }
-// Rows in whole 4-wide vectors, the last g % 4 rows scalar. Pairs are processed two columns at a time
-// once the carried-in column is consumed (no branch per column).
+// Rows in whole 4-wide vectors (two at a time), the last g % 4 rows scalar. Pairs are processed two
+// columns at a time once the carried-in column is consumed (no branch per column).
+template <bool kDiff, bool kProbe>
 __attribute__((target("avx2,fma"))) std::int64_t LevelStepAvx2(const double* x, std::int64_t ldx, int g,
                                                                 std::int64_t n, const double* prev0, double* d,
                                                                 const double** pend, double* out, double* probe) {
   const int gv = g & ~3;
+  const int gv2 = g & ~7;
   const __m256d zero = _mm256_setzero_pd();
-  __m256d acc = zero;
+  __m256d acc = zero, acc2 = zero;
   double acc_s = 0.0;
   std::int64_t np = 0;
   std::int64_t q = 0;
   const double* prev = prev0;
   if (*pend != nullptr && n > 0) {
-    if (d != nullptr) DiffColAvx2(x, prev, g, d);
-    PairColAvx2(*pend, x, g, out, &acc, &acc_s);
+    if (kDiff) DiffColAvx2(x, prev, g, d);
+    PairColAvx2<kProbe>(*pend, x, g, out, &acc, &acc_s);
     np = 1;
     prev = x;
     q = 1;
@@ -414,25 +433,43 @@ __attribute__((target("avx2,fma"))) std::int64_t LevelStepAvx2(const double* x, 
   for (; q + 2 <= n; q += 2) {
     const double* c0 = x + q * ldx;
     const double* c1 = c0 + ldx;
-    if (d != nullptr) {
-      double* o = d + q * g;
-      int r = 0;
-      for (; r < gv; r += 4) {
-        const __m256d v0 = _mm256_loadu_pd(c0 + r), v1 = _mm256_loadu_pd(c1 + r);
-        _mm256_storeu_pd(o + r, _mm256_sub_pd(v0, _mm256_loadu_pd(prev + r)));
-        _mm256_storeu_pd(o + g + r, _mm256_sub_pd(v1, v0));
-        const __m256d s = _mm256_add_pd(v0, v1);
-        _mm256_storeu_pd(out + np * g + r, s);
-        acc = _mm256_fmadd_pd(s, zero, acc);
+    double* s = out + np * g;
+    double* o = kDiff ? d + q * g : nullptr;
+    int r = 0;
+    for (; r < gv2; r += 8) {
+      const __m256d u0 = _mm256_loadu_pd(c0 + r), u1 = _mm256_loadu_pd(c1 + r);
+      const __m256d w0 = _mm256_loadu_pd(c0 + r + 4), w1 = _mm256_loadu_pd(c1 + r + 4);
+      if (kDiff) {
+        _mm256_storeu_pd(o + r, _mm256_sub_pd(u0, _mm256_loadu_pd(prev + r)));
+        _mm256_storeu_pd(o + r + 4, _mm256_sub_pd(w0, _mm256_loadu_pd(prev + r + 4)));
+        _mm256_storeu_pd(o + g + r, _mm256_sub_pd(u1, u0));
+        _mm256_storeu_pd(o + g + r + 4, _mm256_sub_pd(w1, w0));
       }
-      for (; r < g; ++r) {
+      const __m256d su = _mm256_add_pd(u0, u1), sw = _mm256_add_pd(w0, w1);
+      _mm256_storeu_pd(s + r, su);
+      _mm256_storeu_pd(s + r + 4, sw);
+      if (kProbe) {
+        acc = _mm256_or_pd(acc, _mm256_mul_pd(su, zero));
+        acc2 = _mm256_or_pd(acc2, _mm256_mul_pd(sw, zero));
+      }
+    }
+    for (; r < gv; r += 4) {
+      const __m256d u0 = _mm256_loadu_pd(c0 + r), u1 = _mm256_loadu_pd(c1 + r);
+      if (kDiff) {
+        _mm256_storeu_pd(o + r, _mm256_sub_pd(u0, _mm256_loadu_pd(prev + r)));
+        _mm256_storeu_pd(o + g + r, _mm256_sub_pd(u1, u0));
+      }
+      const __m256d su = _mm256_add_pd(u0, u1);
+      _mm256_storeu_pd(s + r, su);
+      if (kProbe) acc = _mm256_or_pd(acc, _mm256_mul_pd(su, zero));
+    }
+    for (; r < g; ++r) {
+      if (kDiff) {
         o[r] = c0[r] - prev[r];
         o[g + r] = c1[r] - c0[r];
-        out[np * g + r] = c0[r] + c1[r];
-        acc_s += out[np * g + r] * 0.0;
       }
-    } else {
-      PairColAvx2(c0, c1, g, out + np * g, &acc, &acc_s);
+      s[r] = c0[r] + c1[r];
+      if (kProbe) acc_s += s[r] * 0.0;
     }
     ++np;
     prev = c1;
@@ -440,13 +477,13 @@ __attribute__((target("avx2,fma"))) std::int64_t LevelStepAvx2(const double* x, 
   const double* pd = nullptr;
   if (q < n) {
     const double* c = x + q * ldx;
-    if (d != nullptr) DiffColAvx2(c, prev, g, d + q * g);
+    if (kDiff) DiffColAvx2(c, prev, g, d + q * g);
     pd = c;
   }
   *pend = pd;
-  if (probe != nullptr) {
+  if (kProbe) {
     alignas(32) double lanes[4];
-    _mm256_store_pd(lanes, acc);
+    _mm256_store_pd(lanes, _mm256_or_pd(acc, acc2));
     *probe += ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + acc_s;
   }
   return np;
@@ -455,9 +492,166 @@ __attribute__((target("avx2,fma"))) std::int64_t LevelStepAvx2(const double* x, 
 std::int64_t LevelStep(const double* x, std::int64_t ldx, int g, std::int64_t n, const double* prev0, double* d,
                        const double** pend, double* out, double* probe) {
 #if VGYRO_ALLAN_AVX2
-  if (HasAvx2()) return LevelStepAvx2(x, ldx, g, n, prev0, d, pend, out, probe);
+  if (HasAvx2()) {
+    if (d != nullptr) {
+      return probe != nullptr ? LevelStepAvx2<true, true>(x, ldx, g, n, prev0, d, pend, out, probe)
+                              : LevelStepAvx2<true, false>(x, ldx, g, n, prev0, d, pend, out, probe);
+    }
+    return probe != nullptr ? LevelStepAvx2<false, true>(x, ldx, g, n, prev0, d, pend, out, probe)
+                            : LevelStepAvx2<false, false>(x, ldx, g, n, prev0, d, pend, out, probe);
+  }
 #endif
   return LevelStepGeneric(x, ldx, g, n, prev0, d, pend, out, probe);
+}
+
+// Levels 0 and 1 in one pass when level 0 has no differences (the octave grid without m = 1): level 1's
+// input column q is S(q) = x(:, 2q) + x(:, 2q+1), formed in registers instead of being stored by level 0
+// and read back. For q = 0 .. n-1: d(:, q) = S(q) - S(q-1) (prev holds S(-1) on entry and the last S on
+// return); pair sums of consecutive S into out, pend_in (or nullptr) being an unpaired S carried in;
+// an S left unpaired is written to pend_out (which may alias pend_in) and *pend_left set. probe != nullptr:
+// adds sum(S * 0). Same IEEE operations in the same order as LevelStep on level 0 then on level 1, so the
+// same bits. Returns the number of pair sums written.
+std::int64_t FusedStep01Generic(const double* x, std::int64_t ldx, int g, std::int64_t n, double* prev, double* d,
+                                const double* pend_in, double* pend_out, bool* pend_left, double* out,
+                                double* probe) {
+  std::int64_t np = 0;
+  std::int64_t q = 0;
+  double acc = 0.0;
+  if (pend_in != nullptr && n > 0) {
+    for (int r = 0; r < g; ++r) {
+      const double a = x[r] + x[ldx + r];
+      d[r] = a - prev[r];
+      out[r] = pend_in[r] + a;
+      prev[r] = a;
+      acc += a * 0.0;
+    }
+    np = 1;
+    q = 1;
+  }
+  for (; q + 2 <= n; q += 2) {
+    const double* c0 = x + 2 * q * ldx;
+    const double* c1 = c0 + ldx;
+    const double* c2 = c1 + ldx;
+    const double* c3 = c2 + ldx;
+    double* o = d + q * g;
+    double* w = out + np * g;
+    for (int r = 0; r < g; ++r) {
+      const double a = c0[r] + c1[r], b = c2[r] + c3[r];
+      o[r] = a - prev[r];
+      o[g + r] = b - a;
+      w[r] = a + b;
+      prev[r] = b;
+      acc += a * 0.0 + b * 0.0;
+    }
+    ++np;
+  }
+  *pend_left = q < n;
+  if (q < n) {
+    const double* c0 = x + 2 * q * ldx;
+    const double* c1 = c0 + ldx;
+    double* o = d + q * g;
+    for (int r = 0; r < g; ++r) {
+      const double a = c0[r] + c1[r];
+      o[r] = a - prev[r];
+      prev[r] = a;
+      pend_out[r] = a;
+      acc += a * 0.0;
+    }
+  }
+  if (probe != nullptr) *probe += acc;
+  return np;
+}
+#if VGYRO_ALLAN_AVX2
+template <bool kProbe>
+__attribute__((target("avx2,fma"))) std::int64_t FusedStep01Avx2(const double* x, std::int64_t ldx, int g,
+                                                                  std::int64_t n, double* prev, double* d,
+                                                                  const double* pend_in, double* pend_out,
+                                                                  bool* pend_left, double* out, double* probe) {
+  const int gv = g & ~3;
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d acc = zero, acc2 = zero;
+  double acc_s = 0.0;
+  std::int64_t np = 0;
+  std::int64_t q = 0;
+  if (pend_in != nullptr && n > 0) {
+    int r = 0;
+    for (; r < gv; r += 4) {
+      const __m256d a = _mm256_add_pd(_mm256_loadu_pd(x + r), _mm256_loadu_pd(x + ldx + r));
+      _mm256_storeu_pd(d + r, _mm256_sub_pd(a, _mm256_loadu_pd(prev + r)));
+      _mm256_storeu_pd(out + r, _mm256_add_pd(_mm256_loadu_pd(pend_in + r), a));
+      _mm256_storeu_pd(prev + r, a);
+      if (kProbe) acc = _mm256_or_pd(acc, _mm256_mul_pd(a, zero));
+    }
+    for (; r < g; ++r) {
+      const double a = x[r] + x[ldx + r];
+      d[r] = a - prev[r];
+      out[r] = pend_in[r] + a;
+      prev[r] = a;
+      if (kProbe) acc_s += a * 0.0;
+    }
+    np = 1;
+    q = 1;
+  }
+  for (; q + 2 <= n; q += 2) {
+    const double* c0 = x + 2 * q * ldx;
+    const double* c1 = c0 + ldx;
+    const double* c2 = c1 + ldx;
+    const double* c3 = c2 + ldx;
+    double* o = d + q * g;
+    double* w = out + np * g;
+    int r = 0;
+    for (; r < gv; r += 4) {
+      const __m256d a = _mm256_add_pd(_mm256_loadu_pd(c0 + r), _mm256_loadu_pd(c1 + r));
+      const __m256d b = _mm256_add_pd(_mm256_loadu_pd(c2 + r), _mm256_loadu_pd(c3 + r));
+      _mm256_storeu_pd(o + r, _mm256_sub_pd(a, _mm256_loadu_pd(prev + r)));
+      _mm256_storeu_pd(o + g + r, _mm256_sub_pd(b, a));
+      _mm256_storeu_pd(w + r, _mm256_add_pd(a, b));
+      _mm256_storeu_pd(prev + r, b);
+      if (kProbe) {
+        acc = _mm256_or_pd(acc, _mm256_mul_pd(a, zero));
+        acc2 = _mm256_or_pd(acc2, _mm256_mul_pd(b, zero));
+      }
+    }
+    for (; r < g; ++r) {
+      const double a = c0[r] + c1[r], b = c2[r] + c3[r];
+      o[r] = a - prev[r];
+      o[g + r] = b - a;
+      w[r] = a + b;
+      prev[r] = b;
+      if (kProbe) acc_s += a * 0.0 + b * 0.0;
+    }
+    ++np;
+  }
+  *pend_left = q < n;
+  if (q < n) {
+    const double* c0 = x + 2 * q * ldx;
+    const double* c1 = c0 + ldx;
+    double* o = d + q * g;
+    for (int r = 0; r < g; ++r) {
+      const double a = c0[r] + c1[r];
+      o[r] = a - prev[r];
+      prev[r] = a;
+      pend_out[r] = a;
+      if (kProbe) acc_s += a * 0.0;
+    }
+  }
+  if (kProbe) {
+    alignas(32) double lanes[4];
+    _mm256_store_pd(lanes, _mm256_or_pd(acc, acc2));
+    *probe += ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + acc_s;
+  }
+  return np;
+}
+#endif
+std::int64_t FusedStep01(const double* x, std::int64_t ldx, int g, std::int64_t n, double* prev, double* d,
+                         const double* pend_in, double* pend_out, bool* pend_left, double* out, double* probe) {
+#if VGYRO_ALLAN_AVX2
+  if (HasAvx2()) {
+    return probe != nullptr ? FusedStep01Avx2<true>(x, ldx, g, n, prev, d, pend_in, pend_out, pend_left, out, probe)
+                            : FusedStep01Avx2<false>(x, ldx, g, n, prev, d, pend_in, pend_out, pend_left, out, probe);
+  }
+#endif
+  return FusedStep01Generic(x, ldx, g, n, prev, d, pend_in, pend_out, pend_left, out, probe);
 }
 
 // Accumulator of sum d d' over blocks: PadRows(g) x PadRows(g) (lower g x g triangle valid) for the
@@ -1133,6 +1327,7 @@ Status NonOverlappingOctaveAccumulator::PushBlocks(const Eigen::Ref<const Eigen:
 
 void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n,
                                            double* probe) {
+  if (level == 0 && first_level_ == 1 && n >= kFuseMin) return FeedLevels01(x, ldx, n, probe);
   const int g = g_;
   const bool differences = static_cast<int>(level) >= first_level_;
   if (levels_.size() <= level) {
@@ -1196,6 +1391,57 @@ void NonOverlappingOctaveAccumulator::Feed(size_t level, const double* x, Eigen:
   if (np == 0) return;
   // levels_ has capacity 64 reserved (never reallocated), so this level's buffer stays put.
   Feed(level + 1, next, g, np);
+}
+
+// Level 0 without differences: levels 0 and 1 in one pass (FusedStep01). The general path takes the few
+// columns until level 0 holds no unpaired sample and level 1 has its first cluster sum, and a last odd one.
+void NonOverlappingOctaveAccumulator::FeedLevels01(const double* x, Eigen::Index ldx, Eigen::Index n, double* probe) {
+  const int g = g_;
+  double acc = 0.0;
+  Eigen::Index k = 0;
+  auto general = [&](Eigen::Index cnt) {
+    double p = 0.0;
+    Feed(0, x + k * ldx, ldx, cnt, probe != nullptr ? &p : nullptr);  // cnt < kFuseMin: not fused
+    acc += p;
+    k += cnt;
+  };
+  if (!levels_.empty() && levels_[0].has_pending) general(1);
+  if (levels_.size() < 2 || !levels_[1].has_prev) general(2);
+  const Eigen::Index m = (n - k) / 2;  // level-1 cluster sums formed here
+  if (m > 0) {
+    Level& L0 = levels_[0];
+    Level& L = levels_[1];
+    const Eigen::Index need = static_cast<Eigen::Index>(g) * ((m + 1) / 2);
+    if (L.next.size() < need) L.next.resize(need);
+    double* nx = L.next.data();
+    Eigen::Index np = 0;
+    bool pending = L.has_pending;
+    double* pr = probe != nullptr ? &acc : nullptr;
+    for (Eigen::Index j = 0; j < m;) {
+      const Eigen::Index cnt = std::min<Eigen::Index>(kAccBlock - L.nbuf, m - j);
+      bool left = false;
+      np += FusedStep01(x + (k + 2 * j) * ldx, ldx, g, cnt, L.prev.data(), L.dbuf.data() + L.nbuf * g,
+                        pending ? L.pending.data() : nullptr, L.pending.data(), &left, nx + np * g, pr);
+      pending = left;
+      j += cnt;
+      L.nbuf += cnt;
+      if (L.nbuf == kAccBlock) {
+        PrefetchCursor pf{pf_next_, pf_end_};
+        SyrkLower(L.dbuf.data(), g, g, kAccBlock, L.sum_dd.data(), L.sum_dd.rows(), &pf);
+        pf_next_ = pf.next;
+        L.nbuf = 0;
+      }
+    }
+    L.has_pending = pending;
+    L.clusters += m;
+    const double* last = x + (k + 2 * m - 1) * ldx;
+    for (int i = 0; i < g; ++i) L0.prev(i) = last[i];
+    L0.clusters += 2 * m;
+    k += 2 * m;
+    if (np > 0) Feed(2, nx, g, np);
+  }
+  if (k < n) general(n - k);
+  if (probe != nullptr) *probe = acc;
 }
 
 StatusOr<AllanCovarianceSet> NonOverlappingOctaveAccumulator::Finish(const std::vector<std::int64_t>& m_in) const {

@@ -118,6 +118,7 @@ class NonOverlappingOctaveAccumulator {
   // x: g x n column-major with column stride ldx (rate samples or cluster sums of this level).
   // probe (optional): set to 0 if every sample of x is finite (and no pair sum overflowed), else NaN.
   void Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n, double* probe = nullptr);
+  void FeedLevels01(const double* x, Eigen::Index ldx, Eigen::Index n, double* probe);
   Status PushBlocks(const Eigen::Ref<const Eigen::MatrixXd>& chunk, bool check);
 
   int g_;
