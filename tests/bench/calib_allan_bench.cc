@@ -2,6 +2,8 @@
 //   build/release/tests/bench/bench_calib_allan --benchmark_min_time=1x
 // Data: i.i.d. normal samples (timing does not depend on the noise model). Memory: g = 28, N = 1e7
 // holds 2.2 GB.
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -74,6 +76,40 @@ void BM_PlainSumPass_28Gyros_1e7(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_PlainSumPass_28Gyros_1e7)->Unit(benchmark::kMillisecond)->Iterations(5);
+
+// Target 2 on a shared host: the two benchmarks above run minutes apart, and other machines' memory traffic
+// can change the plain pass between them by 2-3x. Here each iteration runs the octave covariance and then the
+// plain pass, back to back; the counters are the minimum of each over the iterations, the ratio of those
+// minima and the median of the per-iteration ratios. Only a plain pass near its quiet value (about 125 ms
+// on the reference machine) says anything about the 3x target: under memory contention the plain pass
+// slows more than the compute-bound octave pass and the ratio drops.
+void BM_OctaveOverPlain_28Gyros_1e7(benchmark::State& state) {
+  const Eigen::MatrixXd& y = Data(28, kN);
+  auto m = MakeScales("octave", kN, AllanEstimator::kNonOverlapping);
+  std::vector<double> octave, plain, ratio;
+  using Clock = std::chrono::steady_clock;
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    auto set = ComputeAllanCovariance(y, 1.0, InputKind::kRate, AllanEstimator::kNonOverlapping, *m);
+    benchmark::DoNotOptimize(set->ac.back()(0, 1));
+    const auto t1 = Clock::now();
+    Eigen::VectorXd s = Eigen::VectorXd::Zero(28);
+    for (Eigen::Index k = 0; k < y.cols(); ++k) s += y.col(k);
+    benchmark::DoNotOptimize(s(0));
+    const auto t2 = Clock::now();
+    octave.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    plain.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+    ratio.push_back(octave.back() / plain.back());
+  }
+  const double o = *std::min_element(octave.begin(), octave.end());
+  const double p = *std::min_element(plain.begin(), plain.end());
+  std::sort(ratio.begin(), ratio.end());
+  state.counters["octave_min_ms"] = o;
+  state.counters["plain_min_ms"] = p;
+  state.counters["ratio_of_mins"] = o / p;
+  state.counters["median_ratio"] = ratio[ratio.size() / 2];
+}
+BENCHMARK(BM_OctaveOverPlain_28Gyros_1e7)->Unit(benchmark::kMillisecond)->Iterations(7);
 
 // Target 3: g = 6, N = 1e7, full fully-overlapping covariance at octave tau: <= 2 s.
 void BM_OverlappingOctaveCovariance_6Gyros_1e7(benchmark::State& state) {

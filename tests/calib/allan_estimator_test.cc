@@ -1,4 +1,5 @@
 // Allan estimators: scale grids, bad input, streaming accumulator == batch, confidence bounds.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -102,6 +103,43 @@ TEST(AllanEstimator, NonFiniteSampleNamesTheEpoch) {
   ASSERT_TRUE(streamed.ok() && batch.ok());
   for (size_t s = 0; s < batch->m.size(); ++s) {
     EXPECT_TRUE((streamed->ac[s].array() == batch->ac[s].array()).all()) << "m = " << batch->m[s];
+  }
+}
+
+// Without m = 1 the accumulator forms level 1 straight from the samples for runs of 8 or more and takes
+// the general path for shorter ones and for the columns that align its state (an unpaired sample, an
+// unpaired level-1 sum, the first level-1 sum). Irregular chunk sizes reach every combination of these
+// states at every offset within the rank-update blocks; 6 gyros leave a scalar row tail. All must give
+// the same bits as one chunk of 1 sample at a time (general path only) and as the batch call.
+TEST(AllanEstimator, StreamingIrregularChunksEqualOneSampleAtATimeExactly) {
+  const std::int64_t n = 20011;
+  const Eigen::MatrixXd y = Simulate(6, n, 5);
+  NonOverlappingOctaveAccumulator one(6, 0.01, InputKind::kRate, false);
+  for (Eigen::Index k = 0; k < n; ++k) ASSERT_TRUE(one.Push(y.middleCols(k, 1)).ok());
+  auto ref = one.Finish();
+  ASSERT_TRUE(ref.ok());
+  auto batch = ComputeAllanCovariance(y, 0.01, InputKind::kRate, AllanEstimator::kNonOverlapping, ref->m);
+  ASSERT_TRUE(batch.ok());
+  for (size_t s = 0; s < ref->m.size(); ++s) {
+    EXPECT_TRUE((batch->ac[s].array() == ref->ac[s].array()).all()) << "batch, m = " << ref->m[s];
+  }
+  const std::vector<std::vector<Eigen::Index>> patterns = {{9}, {1, 9}, {8, 3, 17, 130, 2}, {129}, {255, 1}, {5000, 7}};
+  for (const auto& pattern : patterns) {
+    NonOverlappingOctaveAccumulator acc(6, 0.01, InputKind::kRate, false);
+    size_t i = 0;
+    for (Eigen::Index k = 0; k < n;) {
+      const Eigen::Index c = std::min<Eigen::Index>(pattern[i++ % pattern.size()], n - k);
+      ASSERT_TRUE(acc.Push(y.middleCols(k, c)).ok());
+      k += c;
+    }
+    auto set = acc.Finish();
+    ASSERT_TRUE(set.ok());
+    ASSERT_EQ(set->m, ref->m);
+    for (size_t s = 0; s < set->m.size(); ++s) {
+      EXPECT_EQ(set->count[s], ref->count[s]);
+      EXPECT_TRUE((set->ac[s].array() == ref->ac[s].array()).all())
+          << "pattern starting " << pattern[0] << ", m = " << set->m[s];
+    }
   }
 }
 
