@@ -73,8 +73,12 @@ bool HasAvx2() {
 // Rows padded to a multiple of the 4-wide vector.
 int PadRows(int g) { return (g + 3) & ~3; }
 
-// The kernel prefetches a line of the next input block every (kPrefetchMask + 1)-th step of its loop:
-// a line per step costs the kernel more than the pass over the block gains (measured).
+// The kernel prefetches the next input block, a line every (kPrefetchMask + 1)-th step of its loop: a line
+// per step costs the kernel more than the pass over the block gains (measured). Tuning knobs for
+// experiments, like VGYRO_ACC_BLOCK (no effect on the result): VGYRO_PF_MASK, VGYRO_PF_HINT (T0/T1/T2/NTA
+// measured alike on Zen 3: all fill L1, and those fills, not the instructions, are what the kernel pays)
+// and VGYRO_PF_STEP (bytes between prefetches; a line in 2 or more leaves gaps the hardware prefetcher
+// does not fill in time, measured slower).
 #ifndef VGYRO_PF_MASK
 #define VGYRO_PF_MASK 1
 #endif
