@@ -370,19 +370,45 @@ double TruncatedNormalMean(double mu, double sigma) {
 Eigen::MatrixXd PosteriorMeanQ(const Eigen::MatrixXd& q_gls, const Eigen::MatrixXd& cov_q, const Eigen::MatrixXd& r,
                                const Layout& lay, int* lifted);
 
-// The posterior-mean Q from the unconstrained GLS solution of the normal equations.
-Eigen::MatrixXd LiftedQ(const NormalEquations& ne, const Layout& lay, double q_scale, const Eigen::MatrixXd& r,
-                        int* lifted) {
+// The unconstrained GLS estimate of Q (H^-1 b) and its covariance (pair order), physical units.
+void GlsQ(const NormalEquations& ne, const Layout& lay, double q_scale, Eigen::MatrixXd* q_gls, Eigen::MatrixXd* cov_q) {
   const int g = lay.g;
   const Eigen::VectorXd phin = ne.phin_gls();
   const Eigen::MatrixXd hinv = ne.h_inverse();
-  Eigen::MatrixXd q_gls(g, g);
+  q_gls->resize(g, g);
   for (int p = 0; p < lay.n_pairs; ++p) {
     const int i = lay.pairs[p].first, j = lay.pairs[p].second;
-    q_gls(i, j) = q_gls(j, i) = q_scale * phin(lay.off_q() + p);
+    (*q_gls)(i, j) = (*q_gls)(j, i) = q_scale * phin(lay.off_q() + p);
   }
-  const Eigen::MatrixXd cov_q = q_scale * q_scale * hinv.block(lay.off_q(), lay.off_q(), lay.n_pairs, lay.n_pairs);
+  *cov_q = q_scale * q_scale * hinv.block(lay.off_q(), lay.off_q(), lay.n_pairs, lay.n_pairs);
+}
+
+// The posterior-mean Q from the unconstrained GLS solution of the normal equations.
+Eigen::MatrixXd LiftedQ(const NormalEquations& ne, const Layout& lay, double q_scale, const Eigen::MatrixXd& r,
+                        int* lifted) {
+  Eigen::MatrixXd q_gls, cov_q;
+  GlsQ(ne, lay, q_scale, &q_gls, &cov_q);
   return PosteriorMeanQ(q_gls, cov_q, r, lay, lifted);
+}
+
+// Shrinkage intensity of Q's correlations toward 0 (target diag Q; Schaefer & Strimmer 2005, target
+// "D", the Ledoit-Wolf rule in correlation units): alpha = sum_{i<j} Var(r_ij) / sum_{i<j} r_ij^2,
+// r_ij = Q_ij / sqrt(Q_ii Q_jj), Var(r_ij) ~ Var(Q_ij) / (Q_ii Q_jj) from the GLS covariance; clipped
+// to [0, 1]. The denominator (observed squares) estimates bias^2 + variance, so alpha is the
+// estimated variance share of the off-diagonal entries: near 0 when the record resolves the
+// correlations, large when it does not.
+double CorrelationShrinkage(const Eigen::MatrixXd& q, const Eigen::MatrixXd& cov_q, const Layout& lay) {
+  double var = 0.0, sq = 0.0;
+  for (int p = 0; p < lay.n_pairs; ++p) {
+    const int i = lay.pairs[p].first, j = lay.pairs[p].second;
+    if (i == j) continue;
+    const double dd = q(i, i) * q(j, j);
+    if (!(dd > 0.0)) return 0.0;
+    var += cov_q(p, p) / dd;
+    sq += q(i, j) * q(i, j) / dd;
+  }
+  if (!(sq > 0.0) || !std::isfinite(var)) return 0.0;
+  return std::clamp(var / sq, 0.0, 1.0);
 }
 
 Eigen::MatrixXd PosteriorMeanQ(const Eigen::MatrixXd& q_gls, const Eigen::MatrixXd& cov_q, const Eigen::MatrixXd& r,
@@ -729,6 +755,24 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
          << " eigen-directions of Q are not resolved by the record (GLS eigenvalue < 2 standard errors): "
             "reported at their posterior mean on the PSD cone instead of 0";
       out.notes.push_back(os.str());
+    }
+  }
+  if (options.shrink_correlations && g > 1) {
+    Eigen::MatrixXd q_gls, cov_q;
+    GlsQ(ne, lay, sc.q, &q_gls, &cov_q);
+    const double alpha = CorrelationShrinkage(out.q_d, cov_q, lay);
+    out.q_correlation_shrinkage = alpha;
+    if (alpha > 0.0) {
+      // A convex combination of two PSD matrices (the diagonals are unchanged).
+      const Eigen::MatrixXd diag = out.q_d.diagonal().asDiagonal();
+      out.q_d = (1.0 - alpha) * out.q_d + alpha * diag;
+      if (alpha >= 0.01) {
+        std::ostringstream os;
+        os.precision(3);
+        os << "Q's cross-correlations shrunk toward 0 by " << alpha
+           << " (their estimated variance share; Ledoit-Wolf / Schaefer-Strimmer intensity)";
+        out.notes.push_back(os.str());
+      }
     }
   }
 

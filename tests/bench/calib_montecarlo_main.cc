@@ -18,7 +18,8 @@
 //                off-diagonal entries do not dominate)
 //   coverage     fraction of (seed, gyro) with |Q_hat_ii - Q_ii| <= 2 SE(Q_hat_ii) (joint only)
 // Paper mode: the paper's non-overlapping octave estimator; "paper+ovl": the same algorithm fed with
-// the overlapping estimator (MATH.md §8 quotes 0.94 for it). Joint: the library default.
+// the overlapping estimator (MATH.md §8 quotes 0.94 for it). Joint: the library default;
+// "joint+nov": with the non-overlapping estimator; "joint-shr": without the correlation shrinkage.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -224,7 +225,7 @@ int Diagnose(int g, std::int64_t n, std::uint64_t seed) {
 int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
   const vgyro::ArrayNoiseModel model = FactorArray(g);
   const Eigen::MatrixXd Q = model.Q_per_sample();
-  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, no lift", "joint, lifted weights"};
+  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, no lift", "joint, no shrinkage"};
   std::vector<std::vector<double>> eff(5);
   std::vector<int> fail(5, 0);
   auto add = [&](int k, const Eigen::MatrixXd& q_hat) {
@@ -247,7 +248,7 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
       vgyro::JointFitOptions jo;
       jo.compute_standard_errors = false;
       if (v == 1) jo.lift_unresolved = false;
-      if (v == 2) jo.lifted_weights = true;
+      if (v == 2) jo.shrink_correlations = false;
       auto jf = vgyro::FitJoint(*set, jo, &*pf);
       if (jf.ok()) add(2 + v, jf->q_d); else ++fail[2 + v];
     }
@@ -290,7 +291,7 @@ int main(int argc, char** argv) {
   const std::string taus = argc > 3 ? argv[3] : "octave";
   const bool joint_only = argc > 4 && std::string(argv[4]) == "joint";
   const vgyro::ArrayNoiseModel truth = vgyro::ReferenceSixGyroModel();
-  Stats paper, paper_ovl, joint, joint_nonovl;
+  Stats paper, paper_ovl, joint, joint_nonovl, joint_noshrink;
   for (int s = 0; s < seeds; ++s) {
     const vgyro::GyroRecord rec = Simulate(truth, n, 1000 + s);
     if (!joint_only) {
@@ -313,13 +314,14 @@ int main(int argc, char** argv) {
         ++paper_ovl.failures;
       }
     }
-    for (int e = 0; e < 2; ++e) {
+    for (int e = 0; e < 3; ++e) {
       auto t0 = std::chrono::steady_clock::now();
       vgyro::CalibrationOptions opt;
       opt.taus = taus;
       if (e == 1 && joint_only) continue;
       if (e == 1) opt.estimator = AllanEstimator::kNonOverlapping;
-      Stats* st = e == 0 ? &joint : &joint_nonovl;
+      if (e == 2) opt.joint.shrink_correlations = false;
+      Stats* st = e == 0 ? &joint : e == 1 ? &joint_nonovl : &joint_noshrink;
       if (std::getenv("VGYRO_ORACLE") != nullptr && e == 0) {
         // Oracle weights: one reweighting, the estimator covariance evaluated at the true model.
         auto set = vgyro::ComputeAllanCovariance(rec, AllanEstimator::kOverlapping,
@@ -351,5 +353,6 @@ int main(int argc, char** argv) {
   paper_ovl.Print("paper+ovl");
   joint.Print("joint");
   joint_nonovl.Print("joint+nov");
+  joint_noshrink.Print("joint-shr");
   return 0;
 }

@@ -86,8 +86,8 @@ TEST_P(JointFitReference, RecoversTheSixGyroArray) {
   // Not an SE-derived bound: the efficiency of one fit varies from run to run. Issue 4 asks the joint fit
   // with its default (overlapping) estimator never to fall below 0.85; that floor is kept for it. The
   // non-overlapping estimator has no such target (its 24-seed Monte-Carlo minimum is 0.82, docs/calibration.md)
-  // and this seed gives 0.835, so it only gets a gross-loss floor of 0.8. The SE-based checks above are the
-  // real test of both.
+  // and this seed gave 0.835 before the correlation shrinkage (0.89 with it), so it only gets a gross-loss
+  // floor of 0.8. The SE-based checks above are the real test of both.
   std::printf("drift efficiency (%s): %.4f\n", AllanEstimatorName(GetParam()), *eff);
   EXPECT_GT(*eff, GetParam() == AllanEstimator::kOverlapping ? 0.85 : 0.8);
   EXPECT_LE(*eff, 1.0 + 1e-12);
@@ -96,6 +96,37 @@ TEST_P(JointFitReference, RecoversTheSixGyroArray) {
 
 INSTANTIATE_TEST_SUITE_P(Estimators, JointFitReference,
                          ::testing::Values(AllanEstimator::kOverlapping, AllanEstimator::kNonOverlapping));
+
+// The correlation shrinkage intensity is the estimated variance share of Q's off-diagonal entries:
+// on the 6-gyro array, whose correlations the record resolves, it is small, and it falls like 1/N
+// (the GLS variances do, the squared correlations do not): four times the record, a quarter of the
+// intensity (checked with a factor-2 margin for the sampling spread of the estimate).
+TEST(JointFit, CorrelationShrinkageVanishesAsTheRecordGrows) {
+  const ArrayNoiseModel truth = ReferenceSixGyroModel();
+  double alpha[2] = {0.0, 0.0};
+  for (int k = 0; k < 2; ++k) {
+    const GyroRecord rec = Simulate(truth, std::int64_t{1} << (19 + 2 * k), 31);
+    auto set = Stats(rec, AllanEstimator::kOverlapping);
+    ASSERT_TRUE(set.ok()) << set.status().message();
+    JointFitOptions opt;
+    opt.compute_standard_errors = false;
+    auto fit = FitJoint(*set, opt);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    alpha[k] = fit->q_correlation_shrinkage;
+    JointFitOptions off = opt;
+    off.shrink_correlations = false;
+    auto raw = FitJoint(*set, off);
+    ASSERT_TRUE(raw.ok()) << raw.status().message();
+    // q_d = (1 - alpha) raw + alpha diag(raw).
+    Eigen::MatrixXd expect = (1.0 - alpha[k]) * raw->q_d;
+    expect.diagonal() = raw->q_d.diagonal();
+    EXPECT_LT((fit->q_d - expect).norm(), 1e-12 * raw->q_d.norm());
+  }
+  std::printf("shrinkage intensity: N = 2^19 %.4f, N = 2^21 %.4f\n", alpha[0], alpha[1]);
+  EXPECT_GT(alpha[0], 0.0);
+  EXPECT_LT(alpha[0], 0.3);
+  EXPECT_LT(alpha[1], 0.5 * alpha[0]);
+}
 
 TEST(JointFit, FullWhiteNoiseMatrix) {
   Eigen::MatrixXd R(3, 3), Q(3, 3);
@@ -198,22 +229,34 @@ TEST(JointFit, UnresolvedDirectionsOfACorrelatedArrayDoNotCollapseTheWeights) {
   ASSERT_TRUE(fit.ok()) << fit.status().message();
   JointFitOptions plain_opt = opt;
   plain_opt.lift_unresolved = false;  // the least-squares point on the cone, weights there too
+  plain_opt.shrink_correlations = false;
   auto plain = FitJoint(*set, plain_opt);
   ASSERT_TRUE(plain.ok()) << plain.status().message();
+  JointFitOptions lift_opt = opt;
+  lift_opt.shrink_correlations = false;  // the lift alone
+  auto lift = FitJoint(*set, lift_opt);
+  ASSERT_TRUE(lift.ok()) << lift.status().message();
 
   EXPECT_GT(fit->q_unresolved_directions, 0);
   EXPECT_LT(fit->q_unresolved_directions, 12);
   bool noted = false;
   for (const auto& n : fit->notes) noted = noted || n.find("not resolved") != std::string::npos;
   EXPECT_TRUE(noted);
-  // Reported Q: positive definite, and its unresolved eigenvalues are not pinned at 0 (the cone fit's are).
-  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> lifted(fit->q_d, truth.Q_per_sample());
+  // The lifted Q: positive definite, its unresolved eigenvalues not pinned at 0 (the cone fit's are).
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> lifted(lift->q_d, truth.Q_per_sample());
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> cone(plain->q_d, truth.Q_per_sample());
   EXPECT_GT(lifted.eigenvalues().minCoeff(), 1e-3);
   EXPECT_LT(cone.eigenvalues().minCoeff(), 1e-6);
+  // The default then shrinks the correlations (the record does not resolve them: a sizeable
+  // intensity) and keeps the diagonal.
+  EXPECT_GT(fit->q_correlation_shrinkage, 0.05);
+  EXPECT_LT(fit->q_correlation_shrinkage, 1.0);
+  EXPECT_EQ(lift->q_correlation_shrinkage, 0.0);
+  for (int i = 0; i < 12; ++i) EXPECT_DOUBLE_EQ(fit->q_d(i, i), lift->q_d(i, i));
   // RRW efficiency. Monte Carlo (calib_montecarlo --factor-mc 12 1048576 16: seeds 100..115, the same
-  // array from a direct factor sampler): the default fit has mean 0.42 and minimum 0.21, the cone fit
-  // (lift off) mean 0.065 and minimum 0.001. 0.15 is a gross-loss floor; this seed gives 0.28 and 0.07.
+  // array from a direct factor sampler): the default fit has mean 0.72 and minimum 0.52, the lift alone
+  // mean 0.42 and minimum 0.21, the cone fit (lift off) mean 0.065 and minimum 0.001. 0.15 is a
+  // gross-loss floor; this seed gives 0.70, 0.28 and 0.07.
   auto e_fit = DriftEfficiency(fit->q_d, truth.Q_per_sample());
   auto e_plain = DriftEfficiency(plain->q_d, truth.Q_per_sample());
   ASSERT_TRUE(e_fit.ok()) << e_fit.status().message();

@@ -51,6 +51,9 @@ struct JointFitOptions {
   bool lift_unresolved = true;
   bool lifted_weights = true;
   double lifted_weights_damping = 0.5;
+  // Shrink the reported Q's cross-correlations toward 0 (target diag Q) by the Ledoit-Wolf /
+  // Schaefer-Strimmer intensity computed from the GLS covariance (see JointFitResult::q_d).
+  bool shrink_correlations = true;
   // Initial Q: eigenvalues of the paper's Q clipped below at this fraction of its mean diagonal.
   double psd_floor_fraction = 1e-3;
   bool compute_standard_errors = true;
@@ -97,9 +100,14 @@ struct JointFitResult {
   // (l_k >> se_k) keep l_k, unresolved ones get about 0.8 se_k rather than 0. A Q that is singular in
   // an unresolved direction would put the OLC weights on a combination whose drift the data does not
   // show (on a 28-gyro array that cost two orders of magnitude of efficiency).
+  // With shrink_correlations, q_d is then (1 - a) q_d + a diag(q_d), a = q_correlation_shrinkage =
+  // sum Var(r_ij) / sum r_ij^2 over i < j (r the correlations of Q, Var from the GLS covariance),
+  // clipped to [0, 1]: the estimated variance share of the off-diagonal entries. It lowers the OLC
+  // weights' error where the record does not resolve the correlations (docs/calibration.md §2).
   Eigen::MatrixXd r_d, q_d;
   Eigen::MatrixXd q_d_fit;                       // the Ceres least-squares fit on the PSD cone (PSD)
   int q_unresolved_directions = 0;               // eigen-directions with l_k < 2 se_k
+  double q_correlation_shrinkage = 0.0;          // the intensity a applied to q_d (0: none)
   Eigen::MatrixXd r_d_stderr, q_d_stderr;        // standard error of each entry (0 when not computed)
   std::vector<ExtraNoiseTerms> terms;            // size g with extra_terms, else empty (SI units)
   std::vector<ExtraNoiseTerms> terms_stderr;     // their standard errors (same fields)
