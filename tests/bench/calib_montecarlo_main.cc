@@ -57,9 +57,12 @@ struct Stats {
       for (double x : v) s += x;
       return v.empty() ? 0.0 : s / static_cast<double>(v.size());
     };
-    std::printf("%-10s runs %3zu  eff mean %.4f  min %.4f  max %.4f  relerr R %.4f  relerr Q %.4f", name, eff.size(),
-                mean(eff), *std::min_element(eff.begin(), eff.end()), *std::max_element(eff.begin(), eff.end()),
-                mean(rel_r), mean(rel_q));
+    double ss = 0.0;
+    for (double x : eff) ss += (x - mean(eff)) * (x - mean(eff));
+    const double se = eff.size() > 1 ? std::sqrt(ss / static_cast<double>(eff.size() - 1) / eff.size()) : 0.0;
+    std::printf("%-10s runs %3zu  eff mean %.4f (se %.4f)  min %.4f  max %.4f  relerr R %.4f  relerr Q %.4f", name,
+                eff.size(), mean(eff), se, *std::min_element(eff.begin(), eff.end()),
+                *std::max_element(eff.begin(), eff.end()), mean(rel_r), mean(rel_q));
     if (coverage_total > 0) std::printf("  coverage(Q_ii +-2SE) %.3f", double(covered) / coverage_total);
     std::printf("  time %.3f s/run", mean(time_s));
     if (failures > 0) std::printf("  failures %d", failures);
@@ -225,7 +228,7 @@ int Diagnose(int g, std::int64_t n, std::uint64_t seed) {
 int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
   const vgyro::ArrayNoiseModel model = FactorArray(g);
   const Eigen::MatrixXd Q = model.Q_per_sample();
-  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, no lift", "joint, no shrinkage"};
+  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, cone point", "joint, lift only"};
   std::vector<std::vector<double>> eff(5);
   std::vector<int> fail(5, 0);
   auto add = [&](int k, const Eigen::MatrixXd& q_hat) {
@@ -247,8 +250,8 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
     for (int v = 0; v < 3; ++v) {
       vgyro::JointFitOptions jo;
       jo.compute_standard_errors = false;
-      if (v == 1) jo.lift_unresolved = false;
-      if (v == 2) jo.shrink_correlations = false;
+      if (v == 1) jo.lift_unresolved = false;  // the least-squares point on the PSD cone
+      if (v >= 1) jo.shrink_correlations = false;
       auto jf = vgyro::FitJoint(*set, jo, &*pf);
       if (jf.ok()) add(2 + v, jf->q_d); else ++fail[2 + v];
     }
@@ -354,5 +357,14 @@ int main(int argc, char** argv) {
   joint.Print("joint");
   joint_nonovl.Print("joint+nov");
   joint_noshrink.Print("joint-shr");
+  if (joint.eff.size() == joint_noshrink.eff.size() && joint.eff.size() > 1) {
+    // Paired over the same seeds: what the correlation shrinkage adds.
+    const size_t k = joint.eff.size();
+    double m = 0.0, ss = 0.0;
+    for (size_t i = 0; i < k; ++i) m += joint.eff[i] - joint_noshrink.eff[i];
+    m /= static_cast<double>(k);
+    for (size_t i = 0; i < k; ++i) ss += std::pow(joint.eff[i] - joint_noshrink.eff[i] - m, 2);
+    std::printf("joint - joint-shr, paired: %+.4f (se %.4f)\n", m, std::sqrt(ss / static_cast<double>(k - 1) / k));
+  }
   return 0;
 }
