@@ -18,7 +18,8 @@
 //                off-diagonal entries do not dominate)
 //   coverage     fraction of (seed, gyro) with |Q_hat_ii - Q_ii| <= 2 SE(Q_hat_ii) (joint only)
 // Paper mode: the paper's non-overlapping octave estimator; "paper+ovl": the same algorithm fed with
-// the overlapping estimator (MATH.md §8 quotes 0.94 for it). Joint: the library default.
+// the overlapping estimator (MATH.md §8 quotes 0.94 for it). Joint: the library default;
+// "joint+nov": with the non-overlapping estimator; "joint-shr": without the correlation shrinkage.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -56,9 +57,12 @@ struct Stats {
       for (double x : v) s += x;
       return v.empty() ? 0.0 : s / static_cast<double>(v.size());
     };
-    std::printf("%-10s runs %3zu  eff mean %.4f  min %.4f  max %.4f  relerr R %.4f  relerr Q %.4f", name, eff.size(),
-                mean(eff), *std::min_element(eff.begin(), eff.end()), *std::max_element(eff.begin(), eff.end()),
-                mean(rel_r), mean(rel_q));
+    double ss = 0.0;
+    for (double x : eff) ss += (x - mean(eff)) * (x - mean(eff));
+    const double se = eff.size() > 1 ? std::sqrt(ss / static_cast<double>(eff.size() - 1) / eff.size()) : 0.0;
+    std::printf("%-10s runs %3zu  eff mean %.4f (se %.4f)  min %.4f  max %.4f  relerr R %.4f  relerr Q %.4f", name,
+                eff.size(), mean(eff), se, *std::min_element(eff.begin(), eff.end()),
+                *std::max_element(eff.begin(), eff.end()), mean(rel_r), mean(rel_q));
     if (coverage_total > 0) std::printf("  coverage(Q_ii +-2SE) %.3f", double(covered) / coverage_total);
     std::printf("  time %.3f s/run", mean(time_s));
     if (failures > 0) std::printf("  failures %d", failures);
@@ -224,7 +228,7 @@ int Diagnose(int g, std::int64_t n, std::uint64_t seed) {
 int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
   const vgyro::ArrayNoiseModel model = FactorArray(g);
   const Eigen::MatrixXd Q = model.Q_per_sample();
-  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, no lift", "joint, lifted weights"};
+  const char* names[] = {"paper", "paper, PSD-projected", "joint (default)", "joint, cone point", "joint, lift only"};
   std::vector<std::vector<double>> eff(5);
   std::vector<int> fail(5, 0);
   auto add = [&](int k, const Eigen::MatrixXd& q_hat) {
@@ -246,8 +250,8 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
     for (int v = 0; v < 3; ++v) {
       vgyro::JointFitOptions jo;
       jo.compute_standard_errors = false;
-      if (v == 1) jo.lift_unresolved = false;
-      if (v == 2) jo.lifted_weights = true;
+      if (v == 1) jo.lift_unresolved = false;  // the least-squares point on the PSD cone
+      if (v >= 1) jo.shrink_correlations = false;
       auto jf = vgyro::FitJoint(*set, jo, &*pf);
       if (jf.ok()) add(2 + v, jf->q_d); else ++fail[2 + v];
     }
@@ -290,7 +294,7 @@ int main(int argc, char** argv) {
   const std::string taus = argc > 3 ? argv[3] : "octave";
   const bool joint_only = argc > 4 && std::string(argv[4]) == "joint";
   const vgyro::ArrayNoiseModel truth = vgyro::ReferenceSixGyroModel();
-  Stats paper, paper_ovl, joint, joint_nonovl;
+  Stats paper, paper_ovl, joint, joint_nonovl, joint_noshrink;
   for (int s = 0; s < seeds; ++s) {
     const vgyro::GyroRecord rec = Simulate(truth, n, 1000 + s);
     if (!joint_only) {
@@ -313,13 +317,14 @@ int main(int argc, char** argv) {
         ++paper_ovl.failures;
       }
     }
-    for (int e = 0; e < 2; ++e) {
+    for (int e = 0; e < 3; ++e) {
       auto t0 = std::chrono::steady_clock::now();
       vgyro::CalibrationOptions opt;
       opt.taus = taus;
       if (e == 1 && joint_only) continue;
       if (e == 1) opt.estimator = AllanEstimator::kNonOverlapping;
-      Stats* st = e == 0 ? &joint : &joint_nonovl;
+      if (e == 2) opt.joint.shrink_correlations = false;
+      Stats* st = e == 0 ? &joint : e == 1 ? &joint_nonovl : &joint_noshrink;
       if (std::getenv("VGYRO_ORACLE") != nullptr && e == 0) {
         // Oracle weights: one reweighting, the estimator covariance evaluated at the true model.
         auto set = vgyro::ComputeAllanCovariance(rec, AllanEstimator::kOverlapping,
@@ -351,5 +356,15 @@ int main(int argc, char** argv) {
   paper_ovl.Print("paper+ovl");
   joint.Print("joint");
   joint_nonovl.Print("joint+nov");
+  joint_noshrink.Print("joint-shr");
+  if (joint.eff.size() == joint_noshrink.eff.size() && joint.eff.size() > 1) {
+    // Paired over the same seeds: what the correlation shrinkage adds.
+    const size_t k = joint.eff.size();
+    double m = 0.0, ss = 0.0;
+    for (size_t i = 0; i < k; ++i) m += joint.eff[i] - joint_noshrink.eff[i];
+    m /= static_cast<double>(k);
+    for (size_t i = 0; i < k; ++i) ss += std::pow(joint.eff[i] - joint_noshrink.eff[i] - m, 2);
+    std::printf("joint - joint-shr, paired: %+.4f (se %.4f)\n", m, std::sqrt(ss / static_cast<double>(k - 1) / k));
+  }
   return 0;
 }
