@@ -18,7 +18,7 @@ std::string FormatDouble(double v) {
   return os.str();
 }
 
-// c = M^-1 1 / (1'M^-1 1) with LDLT; rejects zero pivots and 1'M^-1 1 <= 0.
+// c = M^-1 1 / (1'M^-1 1) with LDLT; rejects zero or negative pivots (singular or indefinite M).
 StatusOr<Eigen::VectorXd> Eq43(const Eigen::MatrixXd& M, const char* what) {
   const Eigen::Index g = M.rows();
   Eigen::LDLT<Eigen::MatrixXd> ldlt(M);
@@ -27,6 +27,14 @@ StatusOr<Eigen::VectorXd> Eq43(const Eigen::MatrixXd& M, const char* what) {
   if (ldlt.info() != Eigen::Success || !(dmax > 0) || !(d.cwiseAbs().minCoeff() > 1e-14 * dmax)) {
     return FailedPreconditionError(std::string(what) +
                                    " is singular, Eq. 43 is undefined (use olc-pinv or olc-reg)");
+  }
+  if (d.minCoeff() < 0.0) {
+    // The pivots' signs are the inertia of M (Sylvester): M is indefinite. Eq. 43 would still give a
+    // stationary point of c'Mc on 1'c = 1 when 1'M^-1 1 > 0, but not its minimum, and the drift
+    // c'Mc it predicts can be negative.
+    return FailedPreconditionError(std::string(what) + " is indefinite (LDLT pivot " + FormatDouble(d.minCoeff()) +
+                                   " < 0): Eq. 43 gives no minimum-drift weights (use olc-reg or olc-pinv, "
+                                   "or a PSD-constrained fit)");
   }
   const Eigen::VectorXd x = ldlt.solve(Eigen::VectorXd::Ones(g));
   const double s = x.sum();

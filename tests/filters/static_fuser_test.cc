@@ -80,5 +80,29 @@ TEST(StaticFuserTest, RejectsBadInput) {
   EXPECT_EQ(f->epochs(), 1);
 }
 
+// An indefinite Q with 1'Q^-1 1 > 0: Eq. 43 still has a solution, but it is a stationary point of c'Qc
+// on 1'c = 1, not a minimum (c'Qc is unbounded below there). The OLC rule must refuse it and name the
+// ways out (the regularized rule, the truncated pseudo-inverse).
+TEST(StaticFuserTest, OlcRefusesAnIndefiniteQ) {
+  Eigen::MatrixXd q(2, 2);
+  q << 2.0, 0.0, 0.0, -1.0;  // 1'Q^-1 1 = 0.5 - 1 < 0: refused by the sign test as well
+  Eigen::MatrixXd q2(3, 3);
+  q2 << 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -4.0;  // 1'Q^-1 1 = 1 + 1 - 0.25 = 1.75 > 0, indefinite
+  FuserOptions opt;
+  opt.kind = FuserKind::kOlc;
+  auto c = StaticCombinerWeights(FuserKind::kOlc, q2, opt);
+  ASSERT_FALSE(c.ok());
+  EXPECT_EQ(c.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(c.status().message().find("indefinite"), std::string::npos) << c.status().message();
+  EXPECT_NE(c.status().message().find("olc-reg"), std::string::npos) << c.status().message();
+  EXPECT_FALSE(StaticCombinerWeights(FuserKind::kOlc, q, opt).ok());
+  // A positive definite Q of the same shape works and gives the textbook weights.
+  q2(2, 2) = 4.0;
+  auto ok = StaticCombinerWeights(FuserKind::kOlc, q2, opt);
+  ASSERT_TRUE(ok.ok()) << ok.status().message();
+  EXPECT_NEAR((*ok)(0), 1.0 / 2.25, 1e-15);
+  EXPECT_NEAR((*ok)(2), 0.25 / 2.25, 1e-15);
+}
+
 }  // namespace
 }  // namespace vgyro

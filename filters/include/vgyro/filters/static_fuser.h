@@ -30,7 +30,7 @@
 namespace vgyro {
 
 // Weights (sum 1) of a static combiner for a symmetric drift matrix Q (any units). kind must be a static
-// kind. kFailedPrecondition when Q is singular / indefinite for that rule (olc: 1'Q^-1 1 <= 0 or zero pivot).
+// kind. kFailedPrecondition when Q is singular / indefinite for that rule (olc: a zero or negative LDLT pivot, or 1'Q^-1 1 <= 0).
 StatusOr<Eigen::VectorXd> StaticCombinerWeights(FuserKind kind, const Eigen::MatrixXd& Q, const FuserOptions& options);
 
 class StaticFuser final : public Fuser {
