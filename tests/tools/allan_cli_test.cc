@@ -62,7 +62,7 @@ Csv ReadCsv(const fs::path& p) {
 class AllanCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
+    dir_ = fs::path(VGYRO_TEST_TMP) /
            ("vgyro_allan_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);

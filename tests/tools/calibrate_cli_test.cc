@@ -32,7 +32,7 @@ std::string Slurp(const fs::path& p) {
 class CalibrateCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
+    dir_ = fs::path(VGYRO_TEST_TMP) /
            ("vgyro_calibrate_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);

@@ -53,7 +53,7 @@ constexpr double kCountsToRadPerS = kPi / (180.0 * 16.4);
 class RealData : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string((std::filesystem::temp_directory_path() /
+    dir_ = new std::string((std::filesystem::path(VGYRO_TEST_TMP) /
                             ("vgyro_real_data_test_" + std::to_string(::getpid()))).string());
     std::filesystem::create_directories(*dir_);
     const std::string cmd = "zcat '" + kData + "' | awk -f '" + kAwk + "' > '" + *dir_ + "/static.csv' 2> '" +

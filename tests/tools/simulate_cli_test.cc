@@ -23,7 +23,7 @@ namespace vgyro {
 namespace {
 
 std::string TempDir() {
-  const auto d = std::filesystem::temp_directory_path() /
+  const auto d = std::filesystem::path(VGYRO_TEST_TMP) /
                  ("vgyro_simulate_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
                   std::to_string(static_cast<long>(std::hash<std::string>{}(
                       ::testing::UnitTest::GetInstance()->current_test_info()->name()))));

@@ -30,7 +30,7 @@ inline std::string ReadFile(const std::string& path) {
 // A fresh directory under the system temp dir, unique per test.
 inline std::string TempDir(const std::string& name) {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const std::filesystem::path p = std::filesystem::temp_directory_path() /
+  const std::filesystem::path p = std::filesystem::path(VGYRO_TEST_TMP) /
                                   ("vgyro_tools_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + name);
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
