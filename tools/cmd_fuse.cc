@@ -3,8 +3,10 @@
 //
 // Output CSV columns: t_s, rate_rad_s (fused rate), variance_rad2_per_s2 (predicted variance of
 // rate - true rate), gyros_used (count), gyros_used_mask (bit i = model gyro i), status
-// (all | subset | fallback | none).
+// (all | subset | fallback | none). With --allow-missing, NaN gyro cells are missing samples (the
+// fusers' dropout handling, docs/fusion.md); without it they are an error, as for every other command.
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <fstream>
 #include <iostream>
@@ -38,6 +40,7 @@ struct FuseArgs {
   std::int64_t chunk = 65536;
   int precision = 17;
   bool quiet = false;
+  bool allow_missing = false;
 };
 
 int RunFuse(const FuseArgs& a) {
@@ -61,6 +64,7 @@ int RunFuse(const FuseArgs& a) {
   ro.rate_unit = *unit;
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
+  ro.allow_missing = a.allow_missing;
   auto reader = RecordReader::Open(a.input, ro);
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
@@ -112,6 +116,7 @@ int RunFuse(const FuseArgs& a) {
   Eigen::VectorXd times, t_rate;
   FuseBatch out;
   std::int64_t k_rate = 0, subset_epochs = 0, fallback_epochs = 0;
+  std::vector<std::int64_t> missing(static_cast<size_t>(g), 0);  // per gyro (--allow-missing)
   Eigen::VectorXd last_angle;   // angle input: the previous epoch, to difference across chunks
   bool have_last = false;
   while (true) {
@@ -140,6 +145,11 @@ int RunFuse(const FuseArgs& a) {
                         : Eigen::VectorXd(Eigen::VectorXd::LinSpaced(m, 0, static_cast<double>(m - 1)).array() * T +
                                           static_cast<double>(k_rate) * T);
     }
+    if (a.allow_missing) {
+      for (Eigen::Index k = 0; k < m; ++k) {
+        for (int i = 0; i < g; ++i) missing[static_cast<size_t>(i)] += std::isnan(rates(i, k)) ? 1 : 0;
+      }
+    }
     Status s = f.UpdateBatch(t_rate, rates, &out);
     if (!s.ok()) return ReportError(s.WithPrefix(a.input + ": "));
     for (Eigen::Index k = 0; k < m; ++k) {
@@ -167,6 +177,11 @@ int RunFuse(const FuseArgs& a) {
     }
     std::cerr << "\nvgyro fuse: epochs with a subset of gyros " << subset_epochs << ", fallback " << fallback_epochs
               << ", with no gyro " << f.epochs_without_gyros() << "\n";
+    if (a.allow_missing) {
+      std::cerr << "vgyro fuse: missing samples per gyro:";
+      for (int i = 0; i < g; ++i) std::cerr << ' ' << model->gyro_names()[static_cast<size_t>(i)] << '=' << missing[static_cast<size_t>(i)];
+      std::cerr << "\n";
+    }
   }
   return kExitOk;
 }
@@ -210,6 +225,9 @@ void RegisterFuse(CLI::App& app, int* result) {
       ->capture_default_str();
   cmd->add_option("--precision", args->precision, "CSV significant digits")->check(CLI::Range(1, 17))
       ->capture_default_str();
+  cmd->add_flag("--allow-missing", args->allow_missing,
+                 "read NaN (or empty) gyro cells as missing samples: each epoch is fused from the gyros present "
+                 "(status subset / fallback / none; rate input only; counts in the summary)");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
   cmd->callback([args, result]() { *result = RunFuse(*args); });
 }

@@ -585,13 +585,21 @@ class CsvReader final : public RecordReader {
         if (slot == -2 && time_is_ns_) {
           VGYRO_RETURN_IF_ERROR(ParseNs(cb, ce, col, t));
         } else {
-          if (!ParseDouble(cb, ce, &v)) {
+          const bool missing_ok = slot >= 0 && options_.allow_missing;
+          if (missing_ok && cb == ce) {
+            v = std::numeric_limits<double>::quiet_NaN();  // an empty gyro cell: no sample
+          } else if (!ParseDouble(cb, ce, &v)) {
             if (cb == ce) return InvalidArgumentError(Where() + ColumnLabel(col) + ": empty cell");
             return InvalidArgumentError(Where() + ColumnLabel(col) + ": '" + CellText(cb, ce) + "' is not a number");
           }
-          if (!std::isfinite(v)) {
+          if (missing_ok && std::isnan(v)) {
+            ++timing_.missing_samples;
+          } else if (!std::isfinite(v)) {
             return InvalidArgumentError(Where() + ColumnLabel(col) + ": non-finite value '" + CellText(cb, ce) +
-                                        "' (missing samples are not allowed in files)");
+                                        (options_.allow_missing && slot >= 0
+                                             ? "' (NaN or an empty cell marks a missing sample; +-Inf is not one)"
+                                             : "' (missing samples are not allowed here; `vgyro fuse "
+                                               "--allow-missing` reads NaN cells as missing samples)"));
           }
           if (slot >= 0) {
             out[slot] = v * scale_;
@@ -902,6 +910,10 @@ class BinaryReader final : public RecordReader {
       if (!finite) {
         for (size_t i = 0; i < g; ++i) {
           const double v = LoadLittleEndianDouble(row + static_cast<size_t>(cols_[i]) * 8);
+          if (options_.allow_missing && std::isnan(v)) {
+            ++timing_.missing_samples;
+            continue;
+          }
           if (!std::isfinite(v)) {
             const std::int64_t epoch = first_epoch + static_cast<std::int64_t>(k);
             return InvalidArgumentError(name_ + ": epoch " + std::to_string(epoch) + " (byte " +
@@ -1071,6 +1083,9 @@ Status ReadOptions::Validate() const {
   if (!(gap_tolerance > 0) || !std::isfinite(gap_tolerance)) {
     return InvalidArgumentError("gap tolerance must be finite and > 0, got " + FormatDouble(gap_tolerance));
   }
+  if (allow_missing && input != InputKind::kRate) {
+    return InvalidArgumentError("missing samples (NaN cells) are supported for rate input only, not angle input");
+  }
   for (size_t i = 0; i < columns.size(); ++i) {
     if (columns[i].empty()) return InvalidArgumentError("--columns: empty column name");
     for (size_t k = 0; k < i; ++k) {
@@ -1086,6 +1101,7 @@ std::string TimingReport::Summary() const {
   os << epochs << " epochs";
   if (compressed) os << " (gzip)";
   if (comment_lines > 0) os << ", " << comment_lines << " comment lines";
+  if (missing_samples > 0) os << ", " << missing_samples << " missing samples (NaN)";
   if (!has_time_column) {
     os << ", no time column";
     return os.str();

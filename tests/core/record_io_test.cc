@@ -523,6 +523,52 @@ TEST(RecordIoErrors, BinarySizeNotAMultipleOfTheEpoch) {
   ExpectError(ReadRecord(gz, {}), StatusCode::kDataLoss, {gz, "middle of an epoch", "2 whole epochs", "8 bytes left"});
 }
 
+// ReadOptions::allow_missing (vgyro fuse --allow-missing): NaN or empty gyro cells are missing samples,
+// returned as NaN and counted; +-Inf, non-numbers and a NaN time stay errors; rate input only.
+TEST(RecordIo, MissingSamplesWhenAllowed) {
+  ReadOptions ro;
+  ro.allow_missing = true;
+  const std::string p = WriteText("missing.csv", "t_s,a,b\n0,1,2\n1,nan,2\n2,,NaN\n3,4,5\n");
+  TimingReport tr;
+  auto r = ReadRecord(p, ro, &tr);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_EQ(r->num_epochs(), 4);
+  EXPECT_EQ(r->samples(0, 0), 1.0);
+  EXPECT_TRUE(std::isnan(r->samples(0, 1)));
+  EXPECT_EQ(r->samples(1, 1), 2.0);
+  EXPECT_TRUE(std::isnan(r->samples(0, 2)));
+  EXPECT_TRUE(std::isnan(r->samples(1, 2)));
+  EXPECT_EQ(r->samples(1, 3), 5.0);
+  EXPECT_EQ(tr.missing_samples, 3);
+  EXPECT_THAT(tr.Summary(), HasSubstr("3 missing samples"));
+  // Without the option the same file is an error that names the option.
+  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p + ":3: ", "column 2 ('a')", "--allow-missing"});
+  // Still errors with it.
+  for (const std::string cell : {"inf", "-inf", "x"}) {
+    const std::string q = WriteText("missing_bad.csv", "t_s,a\n0,1\n1," + cell + "\n");
+    ExpectError(ReadRecord(q, ro), StatusCode::kInvalidArgument, {q + ":3: ", "column 2 ('a')"});
+  }
+  const std::string t = WriteText("missing_t.csv", "t_s,a\n0,1\nnan,2\n");
+  ExpectError(ReadRecord(t, ro), StatusCode::kInvalidArgument, {t + ":3: ", "column 1 ('t_s')"});
+  const std::string te = WriteText("missing_te.csv", "t_s,a\n0,1\n,2\n");
+  ExpectError(ReadRecord(te, ro), StatusCode::kInvalidArgument, {te + ":3: ", "column 1 ('t_s')", "empty cell"});
+  ReadOptions angle = ro;
+  angle.input = InputKind::kAngle;
+  ExpectError(ReadRecord(p, angle), StatusCode::kInvalidArgument, {"rate input only"});
+  // Binary: NaN accepted and counted, Inf still an error.
+  const std::string b = WriteDoubles("missing.bin", {1, 2, 3, std::nan(""), 5, 6},
+                                     R"({"sample_period_s": 1, "gyros": ["a", "b"]})");
+  TimingReport tb;
+  auto rb = ReadRecord(b, ro, &tb);
+  ASSERT_TRUE(rb.ok()) << rb.status().message();
+  EXPECT_TRUE(std::isnan(rb->samples(1, 1)));
+  EXPECT_EQ(rb->samples(0, 2), 5.0);
+  EXPECT_EQ(tb.missing_samples, 1);
+  const std::string bi = WriteDoubles("missing_inf.bin", {1, 2, 3, HUGE_VAL, 5, 6},
+                                      R"({"sample_period_s": 1, "gyros": ["a", "b"]})");
+  ExpectError(ReadRecord(bi, ro), StatusCode::kInvalidArgument, {bi, "epoch 1", "gyro 'b'", "non-finite"});
+}
+
 TEST(RecordIoErrors, BinaryNonFinite) {
   const std::string p = WriteDoubles("nan.bin", {1, 2, 3, std::nan(""), 5, 6},
                                      R"({"sample_period_s": 1, "gyros": ["a", "b"]})");

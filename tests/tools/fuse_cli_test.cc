@@ -95,6 +95,65 @@ TEST_F(FuseCli, EveryFuserMatchesLibrary) {
   }
 }
 
+// --allow-missing: NaN / empty gyro cells reach the fuser as missing samples (docs/fusion.md): the epoch
+// is fused from the gyros present, exactly as the library does it; an epoch with no gyro gives a NaN row
+// with status none; every input epoch has its output row. Without the flag the same file is bad input.
+TEST_F(FuseCli, MissingSamplesWithAllowMissing) {
+  auto model = vgyro::LoadModel(model_);
+  ASSERT_TRUE(model.ok());
+  auto rec = vgyro::ReadRecord(rec_, {});
+  ASSERT_TRUE(rec.ok());
+  const std::string holes = (dir_ / "holes.csv").string();
+  {
+    std::ifstream in(rec_);
+    std::ofstream out(holes);
+    std::string line;
+    for (int k = -1; std::getline(in, line); ++k) {
+      if (k == 100 || k == 200) {
+        std::vector<std::string> cells;
+        std::stringstream ss(line);
+        for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+        if (k == 100) cells[3] = "nan";  // gyro g2
+        if (k == 200) {
+          for (size_t i = 1; i < cells.size(); ++i) cells[i] = i % 2 ? "NaN" : "";
+        }
+        line.clear();
+        for (size_t i = 0; i < cells.size(); ++i) line += (i ? "," : "") + cells[i];
+      }
+      out << line << "\n";
+    }
+  }
+  const std::string out = (dir_ / "f.csv").string();
+  EXPECT_EQ(RunVgyro("fuse " + holes + " --model " + model_ + " -q -o " + out), 3);
+  ASSERT_EQ(RunVgyro("fuse " + holes + " --model " + model_ + " --allow-missing --chunk 150 -q -o " + out), 0);
+  std::ifstream f(out);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(f, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 5001u);
+  EXPECT_EQ(lines[201], std::to_string(static_cast<long long>(rec->time_s(200))) + ",nan,nan,0,0,none");
+  vgyro::FuserOptions opt;
+  opt.kind = vgyro::FuserKind::kOlc;
+  auto fu = vgyro::MakeFuser(opt, *model);
+  ASSERT_TRUE(fu.ok());
+  Eigen::MatrixXd y = rec->samples;
+  y(2, 100) = std::nan("");
+  y.col(200).setConstant(std::nan(""));
+  vgyro::FuseBatch lib;
+  ASSERT_TRUE((*fu)->UpdateBatch(rec->time_s, y, &lib).ok());
+  std::stringstream ss(lines[101]);
+  FusedRow r;
+  char c;
+  ss >> r.t >> c >> r.rate >> c >> r.var >> c >> r.used >> c >> r.mask >> c;
+  std::getline(ss, r.status);
+  EXPECT_EQ(r.status, "subset");
+  EXPECT_EQ(r.used, 5);
+  EXPECT_EQ(r.mask, 63u & ~4u);
+  EXPECT_NEAR(r.rate, lib.rate_rad_s(100), 1e-12 * (1 + std::abs(lib.rate_rad_s(100))));
+  EXPECT_NEAR(r.var, lib.variance_rad2_per_s2(100), 1e-12 * lib.variance_rad2_per_s2(100));
+  // Angle input has no missing-sample convention.
+  EXPECT_EQ(RunVgyro("fuse " + holes + " --model " + model_ + " --allow-missing --input angle -q -o " + out), 3);
+}
+
 TEST_F(FuseCli, ExitCodes) {
   const std::string out = (dir_ / "o.csv").string();
   EXPECT_EQ(RunVgyro("fuse " + rec_ + " --model " + model_ + " --fuser nope -o " + out), 2);

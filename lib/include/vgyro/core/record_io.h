@@ -56,6 +56,11 @@ struct ReadOptions {
   RecordFormat format = RecordFormat::kAuto;  // kAuto: binary if a sidecar `<path>.json` exists
   // A time step larger than (1 + gap_tolerance) * T counts as a gap.
   double gap_tolerance = 0.5;
+  // Missing samples: a gyro cell that is NaN (CSV: nan, NaN, or empty; binary: any NaN) means "this gyro
+  // has no sample at this epoch" and is returned as NaN (the fusers' dropout convention) and counted in
+  // TimingReport::missing_samples. Rate input only. +-Inf and non-numbers stay errors, and so does a NaN
+  // time. Off by default: statistics and calibration need every sample.
+  bool allow_missing = false;
   Status Validate() const;
 };
 
@@ -73,6 +78,7 @@ struct TimingReport {
   // |median_dt - T| / T when ReadOptions::sample_rate_hz was given as well as a time column (<= 1 %).
   double rate_mismatch_rel = 0.0;
   bool compressed = false;                 // the input was gzip data
+  std::int64_t missing_samples = 0;        // NaN gyro cells accepted (ReadOptions::allow_missing)
   // One line for the user, e.g. "12000 epochs, 2 gaps (largest 0.5 s, first at line 301), jitter 1e-5 s rms".
   std::string Summary() const;
 };
