@@ -15,6 +15,9 @@
 // Algorithms 1-2 projected onto the PSD cone (eigenvalues clipped to a floor).
 // Standard errors: ceres::Covariance on the parameters, propagated by the delta method to R_ij, Q_ij
 // and to the OLC drift 1/(1'Q^-1 1) (gradient c c', c the OLC weights).
+// Reported Q (JointFitResult::q_d): the GLS estimate with its unresolved eigen-directions at their
+// posterior mean on the PSD cone, then its correlations shrunk toward 0 by the Ledoit-Wolf /
+// Schaefer-Strimmer intensity (docs/calibration.md §2); the plain cone fit is q_d_fit.
 //
 // Example:
 //   VGYRO_ASSIGN_OR_RETURN(vgyro::JointFitResult fit, vgyro::FitJoint(set, {}));
