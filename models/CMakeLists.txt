@@ -3,5 +3,7 @@ vgyro_add_layer(models models SOURCES
   src/theory.cc
   src/simulator.cc
   src/model_io.cc
+  src/array_geometry.cc
+  src/array_geometry_io.cc
 )
 target_link_libraries(vgyro_models PUBLIC vgyro::core Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
