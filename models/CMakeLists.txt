@@ -5,5 +5,6 @@ vgyro_add_layer(models models SOURCES
   src/model_io.cc
   src/array_geometry.cc
   src/array_geometry_io.cc
+  src/imu_alignment.cc
 )
 target_link_libraries(vgyro_models PUBLIC vgyro::core Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)

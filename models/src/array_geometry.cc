@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <Eigen/SVD>
 
 namespace vgyro {

@@ -5,6 +5,7 @@
 #include <iterator>
 #include <sstream>
 
+#include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
 namespace vgyro {
