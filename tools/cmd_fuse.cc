@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "cmd_imu.h"
 #include "commands.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/filters/fuser.h"
@@ -41,12 +42,48 @@ struct FuseArgs {
   int precision = 17;
   bool quiet = false;
   bool allow_missing = false;
+  std::string array_path;   // --array: the virtual IMU (cmd_imu.cc)
+  std::string kalibr;
+  bool fdi = false, fdi_exclude = false;
+  double fdi_false_alarm = 1e-6;
+  int fdi_window = 16;
 };
 
 int RunFuse(const FuseArgs& a) {
   auto kind = ParseFuserKind(a.fuser);
   if (!kind.ok()) {
     std::cerr << "vgyro fuse: --fuser: " << kind.status().message() << "\n";
+    return kExitUsage;
+  }
+  if (!a.array_path.empty()) {   // the virtual IMU: 3-axis output
+    if (a.input_kind != "rate" || !a.columns.empty()) {
+      std::cerr << "vgyro fuse: --array takes rate input and selects the columns itself (no --input angle, --columns)\n";
+      return kExitUsage;
+    }
+    ImuFuseArgs ia;
+    ia.input = a.input;
+    ia.model_path = a.model_path;
+    ia.array_path = a.array_path;
+    ia.out = a.out;
+    ia.kalibr = a.kalibr;
+    ia.fuser.kind = *kind;
+    ia.fuser.kalman_q_w_rad2_per_s3 = a.q_w;
+    ia.fuser.kalman_steady_state = a.steady_state;
+    ia.fuser.regularization = a.regularization;
+    ia.sample_rate_hz = a.sample_rate_hz;
+    ia.rate_unit = a.rate_unit;
+    ia.chunk = a.chunk;
+    ia.precision = a.precision;
+    ia.quiet = a.quiet;
+    ia.allow_missing = a.allow_missing;
+    ia.fdi = a.fdi || a.fdi_exclude;
+    ia.fdi_exclude = a.fdi_exclude;
+    ia.fdi_false_alarm = a.fdi_false_alarm;
+    ia.fdi_window = a.fdi_window;
+    return RunFuseImu(ia);
+  }
+  if (!a.kalibr.empty() || a.fdi || a.fdi_exclude) {
+    std::cerr << "vgyro fuse: --kalibr and --fdi need --array (the virtual IMU)\n";
     return kExitUsage;
   }
   auto unit = ParseRateUnit(a.rate_unit);
@@ -229,6 +266,19 @@ void RegisterFuse(CLI::App& app, int* result) {
                  "read NaN (or empty) gyro cells as missing samples: each epoch is fused from the gyros present "
                  "(status subset / fallback / none; rate input only; counts in the summary)");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
+  cmd->add_option("--array", args->array_path,
+                  "vgyro-array JSON (docs/array_description.md): fuse to a 3-axis virtual IMU (columns t_s, "
+                  "omega_x/y/z_rad_s, var_x/y/z_rad2_per_s2, gyros_used, gyros_used_mask, status)");
+  cmd->add_option("--kalibr", args->kalibr, "--array: also write a Kalibr / OpenVINS imu.yaml of the virtual IMU");
+  cmd->add_flag("--fdi", args->fdi, "--array: parity-space fault detection columns (fdi_statistic, fdi_threshold, "
+                "fdi_alarm, fdi_isolated)");
+  cmd->add_flag("--fdi-exclude", args->fdi_exclude, "--array: exclude an isolated gyro from then on (implies --fdi)");
+  cmd->add_option("--fdi-false-alarm", args->fdi_false_alarm, "--fdi: false-alarm probability per epoch")
+      ->check(CLI::Range(1e-15, 0.5))
+      ->capture_default_str();
+  cmd->add_option("--fdi-window", args->fdi_window, "--fdi: epochs summed by the test")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
   cmd->callback([args, result]() { *result = RunFuse(*args); });
 }
 

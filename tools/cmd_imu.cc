@@ -1,0 +1,351 @@
+// `vgyro fuse --array` (the virtual IMU) and `vgyro align`.
+//
+// fuse --array output CSV columns: t_s, omega_x_rad_s, omega_y_rad_s, omega_z_rad_s (the fused body rate),
+// var_x_rad2_per_s2, var_y_rad2_per_s2, var_z_rad2_per_s2 (diagonal of its predicted error covariance),
+// gyros_used, gyros_used_mask, status (all | subset | rank-deficient | none); with --fdi also
+// fdi_statistic, fdi_threshold, fdi_alarm (0/1), fdi_isolated (record column name or empty).
+// The CSV is written to <output>.tmp and renamed when complete.
+#include "cmd_imu.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+
+#include "commands.h"
+#include "kalibr_export.h"
+#include "text_table.h"
+#include "vgyro/core/record_io.h"
+#include "vgyro/filters/imu_fdi.h"
+#include "vgyro/filters/imu_fuser.h"
+#include "vgyro/models/array_geometry_io.h"
+#include "vgyro/models/imu_alignment.h"
+#include "vgyro/models/model_io.h"
+
+namespace vgyro::tools {
+namespace {
+
+// Output written under a temporary name, renamed into place by Commit().
+class PendingFile {
+ public:
+  explicit PendingFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {}
+  ~PendingFile() {
+    if (file_.is_open()) file_.close();
+    if (!committed_ && path_ != "-") std::remove(tmp_.c_str());
+  }
+  Status Open() {
+    if (path_ == "-") return OkStatus();
+    file_.open(tmp_);
+    if (!file_) return NotFoundError(path_ + ": cannot open for writing");
+    return OkStatus();
+  }
+  std::ostream& stream() { return path_ == "-" ? std::cout : file_; }
+  Status Commit() {
+    stream().flush();
+    if (!stream()) return DataLossError(path_ + ": write failed");
+    if (path_ == "-") return OkStatus();
+    file_.close();
+    if (std::rename(tmp_.c_str(), path_.c_str()) != 0) return DataLossError(path_ + ": cannot rename " + tmp_);
+    committed_ = true;
+    return OkStatus();
+  }
+
+ private:
+  std::string path_, tmp_;
+  std::ofstream file_;
+  bool committed_ = false;
+};
+
+std::string Mat3(const Eigen::Matrix3d& M) {
+  std::ostringstream os;
+  os.precision(4);
+  for (int i = 0; i < 3; ++i) os << (i ? "; " : "[") << M(i, 0) << ' ' << M(i, 1) << ' ' << M(i, 2);
+  os << ']';
+  return os.str();
+}
+
+// The signed axis permutation nearest to C, e.g. "[-y, -x, -z]", and its angle from C (deg).
+std::string NearestAxes(const Eigen::Matrix3d& C, double* angle_deg) {
+  Eigen::Matrix3d P = Eigen::Matrix3d::Zero();
+  std::string out = "[";
+  for (int a = 0; a < 3; ++a) {
+    Eigen::Index k = 0;
+    C.row(a).cwiseAbs().maxCoeff(&k);
+    P(a, k) = C(a, k) < 0 ? -1.0 : 1.0;
+    out += std::string(a ? ", " : "") + (C(a, k) < 0 ? "-" : "") + "xyz"[k];
+  }
+  *angle_deg = RotationAngleDeg(P, C);
+  return out + "]";
+}
+
+}  // namespace
+
+int RunFuseImu(const ImuFuseArgs& a) {
+  auto unit = ParseRateUnit(a.rate_unit);
+  if (!unit.ok()) {
+    std::cerr << "vgyro fuse: --rate-unit: " << unit.status().message() << "\n";
+    return kExitUsage;
+  }
+  auto geo = LoadArrayGeometry(a.array_path);
+  if (!geo.ok()) return ReportError(geo.status());
+  if (geo->dimension() != 3) {
+    std::cerr << "vgyro fuse: " << a.array_path
+              << ": a single-axis array (rank 1) is fused by plain `vgyro fuse` without --array\n";
+    return kExitUsage;
+  }
+  ModelReadOptions mo;
+  mo.allow_non_psd = true;
+  auto model = LoadModel(a.model_path, mo);
+  if (!model.ok()) return ReportError(model.status());
+  if (model->num_gyros() != geo->num_gyros()) {
+    return ReportError(InvalidArgumentError(a.array_path + ": describes " + std::to_string(geo->num_gyros()) +
+                                            " gyros, the model " + a.model_path + " has " +
+                                            std::to_string(model->num_gyros())));
+  }
+  // Every record column must be described by the array file (and the other way round); the record is read
+  // in the array's order.
+  ReadOptions probe;
+  probe.sample_rate_hz = a.sample_rate_hz;
+  probe.rate_unit = *unit;
+  probe.allow_missing = a.allow_missing;
+  {
+    auto rd0 = RecordReader::Open(a.input, probe);
+    if (!rd0.ok()) return ReportError(rd0.status());
+    Status s = CheckColumnsAccountedFor(*geo, (*rd0)->gyro_names(), a.array_path);
+    if (!s.ok()) return ReportError(s);
+  }
+  ReadOptions ro = probe;
+  ro.columns = geo->gyro_names();
+  auto reader = RecordReader::Open(a.input, ro);
+  if (!reader.ok()) return ReportError(reader.status());
+  RecordReader& rd = **reader;
+  const int m = geo->num_gyros();
+  const double T = model->sample_period_s();
+  if (std::abs(rd.sample_period_s() - T) > 0.01 * T) {
+    return ReportError(InvalidArgumentError(a.input + ": sample period differs from the model's by more than 1 %"));
+  }
+  auto fuser = MakeImuFuser(a.fuser, *model, geo->H());
+  if (!fuser.ok()) {
+    if (fuser.status().code() == StatusCode::kFailedPrecondition) {
+      std::cerr << "vgyro fuse: error: " << fuser.status().message() << "\n";
+      return kExitUnsupported;
+    }
+    return ReportError(fuser.status());
+  }
+  ImuFuser& f = **fuser;
+  std::unique_ptr<ParityFdi> fdi;
+  if (a.fdi) {
+    FdiOptions fo;
+    fo.false_alarm_per_epoch = a.fdi_false_alarm;
+    fo.window_epochs = a.fdi_window;
+    auto p = ParityFdi::Create(*model, geo->H(), fo);
+    if (!p.ok()) {
+      std::cerr << "vgyro fuse: --fdi: " << p.status().message() << "\n";
+      return p.status().code() == StatusCode::kFailedPrecondition ? kExitUnsupported : kExitUsage;
+    }
+    fdi = std::make_unique<ParityFdi>(std::move(*p));
+  }
+
+  PendingFile out(a.out);
+  Status os_ok = out.Open();
+  if (!os_ok.ok()) return ReportError(os_ok);
+  std::ostream& os = out.stream();
+  os.precision(a.precision);
+  os << "t_s,omega_x_rad_s,omega_y_rad_s,omega_z_rad_s,var_x_rad2_per_s2,var_y_rad2_per_s2,var_z_rad2_per_s2,"
+        "gyros_used,gyros_used_mask,status";
+  if (fdi) os << ",fdi_statistic,fdi_threshold,fdi_alarm,fdi_isolated";
+  os << "\n";
+  const auto start = std::chrono::steady_clock::now();
+  Eigen::MatrixXd chunk;
+  Eigen::VectorXd times;
+  ImuFuseBatch batch;
+  std::int64_t k_total = 0, rank_deficient = 0, alarms = 0;
+  std::vector<std::int64_t> isolated(static_cast<size_t>(m), 0);
+  while (true) {
+    auto n = rd.Next(&chunk, static_cast<Eigen::Index>(a.chunk), &times);
+    if (!n.ok()) return ReportError(n.status());
+    if (*n == 0) break;
+    const bool has_time = rd.timing().has_time_column && times.size() >= *n;
+    const Eigen::VectorXd t = has_time ? Eigen::VectorXd(times.head(*n))
+                                       : Eigen::VectorXd((Eigen::ArrayXd::LinSpaced(*n, 0, static_cast<double>(*n - 1)) +
+                                                          static_cast<double>(k_total)) * T);
+    for (Eigen::Index k = 0; k < *n; ++k) {
+      std::string fdi_cols;
+      if (fdi && chunk.col(k).allFinite()) {
+        auto fr = fdi->Update(chunk.col(k));
+        if (!fr.ok()) return ReportError(fr.status().WithPrefix(a.input + ": "));
+        std::ostringstream fs;
+        fs.precision(6);
+        fs << ',' << fr->statistic << ',' << fr->threshold << ',' << (fr->alarm ? 1 : 0) << ',';
+        if (fr->alarm) ++alarms;
+        if (fr->isolated_gyro >= 0) {
+          fs << geo->gyro_names()[static_cast<size_t>(fr->isolated_gyro)];
+          ++isolated[static_cast<size_t>(fr->isolated_gyro)];
+          if (a.fdi_exclude) f.SetExcluded(f.excluded() | (std::uint64_t{1} << fr->isolated_gyro));
+        }
+        fdi_cols = fs.str();
+      } else if (fdi) {
+        fdi_cols = ",nan,nan,0,";
+      }
+      auto r = f.Update(t(k), chunk.col(k));
+      if (!r.ok()) return ReportError(r.status().WithPrefix(a.input + ": "));
+      if (r->status == ImuFuseStatus::kRankDeficient) ++rank_deficient;
+      os << t(k) << ',' << r->rate_rad_s(0) << ',' << r->rate_rad_s(1) << ',' << r->rate_rad_s(2) << ','
+         << r->covariance_rad2_per_s2(0, 0) << ',' << r->covariance_rad2_per_s2(1, 1) << ','
+         << r->covariance_rad2_per_s2(2, 2) << ',' << r->gyros_used << ',' << r->gyros_used_mask << ','
+         << ImuFuseStatusName(r->status) << fdi_cols << '\n';
+    }
+    if (!os) return ReportError(DataLossError(a.out + ": write failed"));
+    k_total += *n;
+  }
+  if (k_total == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
+  Status c = out.Commit();
+  if (!c.ok()) return ReportError(c);
+  const ImuPredictedNoise p = f.Predicted();
+  if (!a.kalibr.empty()) {
+    // Kalibr takes one isotropic density: the largest eigenvalue of each 3 x 3 PSD (conservative).
+    KalibrGyro k;
+    k.fuser = f.Describe() + ", virtual IMU; largest eigenvalue of the 3 x 3 noise PSDs";
+    k.r_rad2_per_s = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(p.arw_psd_rad2_per_s).eigenvalues().maxCoeff();
+    k.q_rad2_per_s3 = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(p.rrw_psd_rad2_per_s3).eigenvalues().maxCoeff();
+    k.sample_period_s = T;
+    k.source = a.model_path + " + " + a.array_path;
+    Status s = WriteKalibrYaml(k, a.kalibr);
+    if (!s.ok()) return ReportError(s);
+  }
+  if (!a.quiet) {
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::cerr << "vgyro fuse: " << f.Describe() << ": " << m << " gyros, " << k_total << " epochs in " << secs
+              << " s\nvgyro fuse: predicted ARW PSD (rad^2/s) " << Mat3(p.arw_psd_rad2_per_s) << ", RRW PSD (rad^2/s^3) "
+              << Mat3(p.rrw_psd_rad2_per_s3) << "\nvgyro fuse: rank-deficient epochs (fewer than 3 axes left) "
+              << rank_deficient << "\n";
+    if (fdi) {
+      std::cerr << "vgyro fuse: fdi: " << alarms << " alarm epochs at a false-alarm rate of " << a.fdi_false_alarm
+                << " per epoch (window " << a.fdi_window << ")";
+      for (int i = 0; i < m; ++i) {
+        if (isolated[static_cast<size_t>(i)] > 0) std::cerr << "; " << geo->gyro_names()[static_cast<size_t>(i)] << " isolated " << isolated[static_cast<size_t>(i)] << "x";
+      }
+      if (f.excluded()) std::cerr << "; excluded mask " << f.excluded();
+      std::cerr << "\n";
+    }
+  }
+  return kExitOk;
+}
+
+namespace {
+
+struct AlignArgs {
+  std::string input, array_path, reference, out;
+  double sample_rate_hz = 62.5;
+  double min_rate = 0.0;
+  std::string rate_unit = "rad/s";
+  bool fit_scale = false;
+};
+
+int RunAlign(const AlignArgs& a) {
+  auto unit = ParseRateUnit(a.rate_unit);
+  if (!unit.ok()) {
+    std::cerr << "vgyro align: --rate-unit: " << unit.status().message() << "\n";
+    return kExitUsage;
+  }
+  auto geo = LoadArrayGeometry(a.array_path);
+  if (!geo.ok()) return ReportError(geo.status());
+  if (geo->imus().size() < 2) {
+    std::cerr << "vgyro align: " << a.array_path << ": needs at least two 3-axis IMUs (\"imus\")\n";
+    return kExitUsage;
+  }
+  ReadOptions ro;
+  ro.sample_rate_hz = a.sample_rate_hz;
+  ro.rate_unit = *unit;
+  ro.columns = geo->gyro_names();
+  auto rec = ReadRecord(a.input, ro);
+  if (!rec.ok()) return ReportError(rec.status());
+  std::vector<std::array<int, 3>> imus;
+  int ref = 0;
+  for (size_t i = 0; i < geo->imus().size(); ++i) {
+    const ImuMounting& mnt = geo->imus()[i];
+    imus.push_back({mnt.rows[0], mnt.rows[1], mnt.rows[2]});
+    if (mnt.name == a.reference) ref = static_cast<int>(i);
+  }
+  if (!a.reference.empty() && geo->imus()[static_cast<size_t>(ref)].name != a.reference) {
+    std::cerr << "vgyro align: --reference: no IMU named '" << a.reference << "' in " << a.array_path << "\n";
+    return kExitUsage;
+  }
+  AlignmentOptions opt;
+  opt.min_rate = a.min_rate;
+  opt.fit_scale = a.fit_scale;
+  auto al = AlignImus(rec->samples, imus, ref, opt);
+  if (!al.ok()) return ReportError(al.status());
+  // The estimated body_from_chip of IMU i is C_ref' C_i relative to the reference's stated mounting:
+  // chip_from_body_i = C_i,ref * chip_from_body_ref.
+  const Eigen::Matrix3d C_ref = geo->imus()[static_cast<size_t>(ref)].chip_from_body;
+  std::vector<ImuMounting> est = geo->imus();
+  std::ostringstream rep;
+  rep.precision(4);
+  rep << "vgyro align: " << a.input << ": " << (*al)[0].epochs_used << " epochs, reference "
+      << geo->imus()[static_cast<size_t>(ref)].name << "\n";
+  for (size_t i = 0; i < est.size(); ++i) {
+    const ImuAlignment& r = (*al)[i];
+    est[i].chip_from_body = r.chip_from_reference * C_ref;
+    const double diff = RotationAngleDeg(geo->imus()[i].chip_from_body, est[i].chip_from_body);
+    double perm_angle = 0.0;
+    const std::string axes = NearestAxes(est[i].chip_from_body, &perm_angle);
+    rep << "  " << est[i].name << ": axes " << axes << " (" << std::fixed << perm_angle << " deg from them), " << diff
+        << " deg from the array file's mounting; SE "
+        << r.angle_se_deg.transpose() << " deg (about the reference axes; white-residual assumption)";
+    if (a.fit_scale && static_cast<int>(i) != ref) {
+      rep << "; scale " << r.scale.transpose() << " +- " << r.scale_se.transpose() << ", non-orthogonality (xy xz yz) "
+          << r.nonorthogonality_deg.transpose() << " deg";
+    }
+    rep << std::defaultfloat << "\n";
+  }
+  std::cerr << rep.str();
+  // The array file with the estimated mountings (the free gyros, if any, are kept as they are).
+  Eigen::MatrixXd H = geo->H();
+  for (const ImuMounting& mnt : est) {
+    for (int ax = 0; ax < 3; ++ax) H.row(mnt.rows[ax]) = mnt.chip_from_body.row(ax);
+  }
+  auto g2 = ArrayGeometry::Create(geo->gyro_names(), H, est);
+  if (!g2.ok()) return ReportError(g2.status());
+  const std::string text = ArrayGeometryToJson(*g2);
+  if (a.out.empty()) return kExitOk;
+  const std::string tmp = a.out == "-" ? a.out : a.out + ".tmp";
+  Status s = WriteTextFile(tmp, text);
+  if (!s.ok()) return ReportError(s);
+  if (a.out != "-" && std::rename(tmp.c_str(), a.out.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return ReportError(DataLossError(a.out + ": cannot rename " + tmp));
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterAlign(CLI::App& app, int* result) {
+  auto args = std::make_shared<AlignArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "align",
+      "Mounting of each 3-axis IMU relative to a reference IMU from a record with rotations (Wahba / Procrustes "
+      "on the rates), with standard errors; optionally scale factors and non-orthogonality. Prints how far each "
+      "estimate is from the array file's mounting and writes the array file with the estimated mountings.");
+  cmd->add_option("input", args->input, "record with rotations (CSV or binary, optionally .gz)")->required();
+  cmd->add_option("--array", args->array_path, "vgyro-array JSON naming the IMUs' columns (and nominal mountings)")
+      ->required();
+  cmd->add_option("--reference", args->reference, "name of the reference IMU (default: the first)");
+  cmd->add_option("-o,--output", args->out, "array file with the estimated mountings ('-' = stdout)");
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz, for records without a time column (not used by the fit)")
+      ->capture_default_str();
+  cmd->add_option("--rate-unit", args->rate_unit, "rad/s, deg/s or deg/h (rotations do not depend on it)")
+      ->capture_default_str();
+  cmd->add_option("--min-rate", args->min_rate, "use epochs where the reference rate norm exceeds this (record units)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--scale", args->fit_scale, "also fit a general 3 x 3 map: scale factors and non-orthogonality");
+  cmd->callback([args, result]() { *result = RunAlign(*args); });
+}
+
+}  // namespace vgyro::tools
