@@ -87,6 +87,8 @@ StatusOr<ParityFdi> ParityFdi::Create(const ArrayNoiseModel& model, const Eigen:
   const Eigen::MatrixXd Qp = f.P_ * model.Q_per_sample() * f.P_.transpose();
   Eigen::LLT<Eigen::MatrixXd> llt(Rp);
   if (llt.info() != Eigen::Success) return FailedPreconditionError("fdi: P R P' is not positive definite");
+  f.Rp_ = Rp;
+  f.Qp_ = options.track_bias ? Qp : Eigen::MatrixXd::Zero(k, k);
   if (options.track_bias) {
     // Steady-state filter on beta (F = I, H = I): in coordinates whitened by Rp = L L', Qw = U diag(q) U',
     // the prior covariance is L U diag(x) U' L' with x^2/(1+x) = q, the gain L U diag(x/(1+x)) U' L^-1.
@@ -100,20 +102,20 @@ StatusOr<ParityFdi> ParityFdi::Create(const ArrayNoiseModel& model, const Eigen:
     const Eigen::MatrixXd LU = L * es.eigenvectors();
     const Eigen::MatrixXd LtinvU = L.transpose().triangularView<Eigen::Upper>().solve(es.eigenvectors());
     f.K_ = LU * (x / (1.0 + x)).matrix().asDiagonal() * LtinvU.transpose();
-    f.S_ = LU * x.matrix().asDiagonal() * LU.transpose() + Rp;   // prior + measurement noise
+    f.Pss_ = LU * x.matrix().asDiagonal() * LU.transpose();
+    f.S_ = f.Pss_ + Rp;   // prior + measurement noise
   } else {
     f.K_ = Eigen::MatrixXd::Zero(k, k);
+    f.Pss_ = Eigen::MatrixXd::Zero(k, k);
     f.S_ = Rp;
   }
   f.S_ = 0.5 * (f.S_ + f.S_.transpose()).eval();
-  f.s_llt_.compute(f.S_);
-  if (f.s_llt_.info() != Eigen::Success) return FailedPreconditionError("fdi: innovation covariance not positive definite");
-  f.Sinv_A_ = f.s_llt_.solve(f.P_);
-  f.a_norm_ = (f.P_.array() * f.Sinv_A_.array()).colwise().sum().transpose();
+  Eigen::LLT<Eigen::MatrixXd> sl(f.S_);
+  if (sl.info() != Eigen::Success) return FailedPreconditionError("fdi: innovation covariance not positive definite");
   // Isolation needs every pair of signatures to be distinguishable (not collinear in the S^-1 metric).
   f.can_isolate_ = k >= 2;
   if (f.can_isolate_) {
-    const Eigen::MatrixXd G = f.P_.transpose() * f.Sinv_A_;   // a_i' S^-1 a_j
+    const Eigen::MatrixXd G = f.P_.transpose() * sl.solve(f.P_);   // a_i' S^-1 a_j
     for (Eigen::Index i = 0; i < m && f.can_isolate_; ++i) {
       for (Eigen::Index j = i + 1; j < m; ++j) {
         const double c = G(i, j) / std::sqrt(G(i, i) * G(j, j));
@@ -126,14 +128,20 @@ StatusOr<ParityFdi> ParityFdi::Create(const ArrayNoiseModel& model, const Eigen:
   }
   f.threshold_ = ChiSquareUpperQuantile(static_cast<int>(k), options.false_alarm_per_epoch);
   f.window_ = Eigen::MatrixXd::Zero(k, options.window_epochs);
+  f.window_S_.assign(static_cast<size_t>(options.window_epochs), Eigen::MatrixXd::Zero(k, k));
   f.Reset();
   return f;
 }
 
 void ParityFdi::Reset() {
-  sum_ = Eigen::VectorXd::Zero(P_.rows());
-  beta_ = Eigen::VectorXd::Zero(P_.rows());
+  const Eigen::Index k = P_.rows();
+  sum_ = Eigen::VectorXd::Zero(k);
+  beta_ = Eigen::VectorXd::Zero(k);
+  sum_S_ = Eigen::MatrixXd::Zero(k, k);
   window_.setZero();
+  for (auto& S : window_S_) S.setZero();
+  Pprior_ = Rp_ + Qp_;   // after the first epoch sets beta = p (error covariance Rp)
+  steady_ = !options_.track_bias;
   head_ = 0;
   filled_ = 0;
   started_ = false;
@@ -144,29 +152,46 @@ StatusOr<FdiResult> ParityFdi::Update(const Eigen::Ref<const Eigen::VectorXd>& y
     return InvalidArgumentError("fdi: an epoch needs " + std::to_string(P_.cols()) + " finite rates");
   }
   const Eigen::VectorXd p = P_ * y;
+  FdiResult r;
+  r.threshold = threshold_;
   if (!started_ && options_.track_bias) {
     beta_ = p;   // the first epoch sets the bias level (its innovation is not tested)
     started_ = true;
-    FdiResult r;
-    r.threshold = threshold_;
     r.glr = Eigen::VectorXd::Zero(P_.cols());
     return r;
   }
   started_ = true;
   const Eigen::VectorXd nu = p - beta_;
+  const Eigen::MatrixXd& S_now = steady_ ? S_ : Eigen::MatrixXd(Pprior_ + Rp_);
   sum_ += nu - window_.col(head_);
   window_.col(head_) = nu;
+  sum_S_ += S_now - window_S_[static_cast<size_t>(head_)];
+  window_S_[static_cast<size_t>(head_)] = S_now;
   head_ = (head_ + 1) % static_cast<int>(window_.cols());
   filled_ = std::min<int>(filled_ + 1, static_cast<int>(window_.cols()));
-  const double Lw = static_cast<double>(filled_);
-  FdiResult r;
-  r.threshold = threshold_;
-  const Eigen::VectorXd Sinv_s = s_llt_.solve(sum_);
-  r.statistic = sum_.dot(Sinv_s) / Lw;
+  c_llt_.compute(sum_S_);
+  const Eigen::VectorXd Cinv_s = c_llt_.solve(sum_);
+  r.statistic = sum_.dot(Cinv_s);
   r.alarm = r.statistic > threshold_;
-  r.glr = (Sinv_A_.transpose() * sum_).array().square() / (Lw * a_norm_.array());
+  // GLR per gyro: (a_j'C^-1 s)^2 / (a_j'C^-1 a_j).
+  const Eigen::MatrixXd CinvA = c_llt_.solve(P_);
+  r.glr = (P_.transpose() * Cinv_s).array().square() / (P_.array() * CinvA.array()).colwise().sum().transpose();
   if (r.alarm && can_isolate_) r.glr.maxCoeff(&r.isolated_gyro);
-  if (!r.alarm) beta_.noalias() += K_ * nu;   // frozen during an alarm
+  if (!options_.track_bias) return r;
+  if (steady_) {
+    if (!r.alarm) beta_.noalias() += K_ * nu;   // frozen during an alarm
+    return r;
+  }
+  // Time-varying phase: K = P^- S^-1, P^+ = P^- - K P^-, next prior P^+ + Qp.
+  if (!r.alarm) {
+    Eigen::LLT<Eigen::MatrixXd> sl(S_now);
+    const Eigen::MatrixXd Kt = sl.solve(Pprior_);   // K' (S and P symmetric)
+    beta_.noalias() += Kt.transpose() * nu;
+    Pprior_ -= Pprior_ * Kt;
+    Pprior_ = 0.5 * (Pprior_ + Pprior_.transpose()).eval();
+  }
+  Pprior_ += Qp_;
+  if ((Pprior_ - Pss_).norm() < 1e-6 * Pss_.norm()) steady_ = true;
   return r;
 }
 

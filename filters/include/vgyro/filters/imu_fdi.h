@@ -8,12 +8,16 @@
 // stationary and whitening it by P R_d P' alone would make the false-alarm rate grow with time. The parity
 // bias beta = P b is a random walk (per-epoch covariance P Q_d P'), observed as p = beta + e with
 // e ~ N(0, P R_d P'): a steady-state Kalman filter on beta (closed form, as the fusers') tracks it, and its
-// innovations nu_k are white with the known covariance S under the no-fault hypothesis.
-// Detection: the sum of the last L innovations, s, and chi2_k = s'(L S)^-1 s ~ chi^2(m - r) without a
+// innovations nu_k are white with known covariances S_k under the no-fault hypothesis. The filter starts
+// time-varying from the first epoch (prior covariance P R_d P' on beta = the first p) and switches to the
+// closed-form steady state once its prior covariance has converged to it (relative 1e-6); an unknown
+// initial bias would otherwise be a coherent offset in every window.
+// Detection: the sum of the last L innovations, s, and chi2_k = s'C^-1 s, C = sum of their S_i (= L S in
+// steady state), ~ chi^2(m - r) without a
 // fault; alarm when chi2_k > the (1 - alpha) quantile, alpha = false_alarm_per_epoch (each epoch's test has
 // that false-alarm probability; tests of neighbouring epochs are correlated for L > 1).
 // Isolation (generalized likelihood ratio): a fault f on gyro j adds f P e_j to p; over the window
-// s ~ N(L f a_j, L S), a_j = P e_j, and the GLR of "gyro j" is (a_j'S^-1 s)^2 / (L a_j'S^-1 a_j). The gyro
+// s ~ N(L f a_j, C), a_j = P e_j, and the GLR of "gyro j" is (a_j'C^-1 s)^2 / (a_j'C^-1 a_j). The gyro
 // with the largest GLR is isolated when its signature is not collinear with another gyro's (m - r >= 2).
 // While an alarm is raised the bias tracker is frozen (a fault is not learned as drift).
 //
@@ -61,7 +65,7 @@ class ParityFdi {
   void Reset();
 
   const Eigen::MatrixXd& parity() const { return P_; }                  // (m - r) x m
-  const Eigen::MatrixXd& innovation_covariance() const { return S_; }   // S
+  const Eigen::MatrixXd& innovation_covariance() const { return S_; }   // steady-state S
   int dof() const { return static_cast<int>(P_.rows()); }
   double threshold() const { return threshold_; }
   bool can_isolate() const { return can_isolate_; }
@@ -69,11 +73,13 @@ class ParityFdi {
  private:
   ParityFdi() = default;
   FdiOptions options_;
-  Eigen::MatrixXd P_, K_, S_, Sinv_A_;   // Sinv_A_ = S^-1 A, A = P (columns a_j)
-  Eigen::VectorXd a_norm_;               // a_j' S^-1 a_j
+  Eigen::MatrixXd P_, K_, S_, Rp_, Qp_, Pss_;   // steady state: gain, innovation and prior covariances
   Eigen::MatrixXd window_;               // (m - r) x L ring buffer of innovations
+  std::vector<Eigen::MatrixXd> window_S_;   // their covariances (time-varying phase)
+  Eigen::MatrixXd sum_S_, Pprior_;
   Eigen::VectorXd sum_, beta_;
-  Eigen::LLT<Eigen::MatrixXd> s_llt_;
+  Eigen::LLT<Eigen::MatrixXd> c_llt_;
+  bool steady_ = false;
   int head_ = 0, filled_ = 0;
   bool started_ = false, can_isolate_ = false;
   double threshold_ = 0.0;
