@@ -6,7 +6,7 @@ if(TARGET vgyro_calib)
   list(APPEND _libs vgyro::calib)
 endif()
 # Monte-Carlo tests that take more than ~20 s in Release (excluded from the ASan run: -LE slow).
-set(_slow fuser_statistics_test)
+set(_slow fuser_statistics_test imu_fuser_statistics_test)
 # Tests that analyse outputs with the Allan statistics (output_fit.h) need vgyro::calib.
 set(_needs_calib fuser_statistics_test fuser_dropout_test)
 foreach(_src ${_filters_tests})
