@@ -126,6 +126,9 @@ StatusOr<ParityFdi> ParityFdi::Create(const ArrayNoiseModel& model, const Eigen:
       }
     }
   }
+  f.steady_llt_.compute(static_cast<double>(options.window_epochs) * f.S_);
+  f.steady_CinvA_ = f.steady_llt_.solve(f.P_);
+  f.steady_anorm_ = (f.P_.array() * f.steady_CinvA_.array()).colwise().sum().transpose();
   f.threshold_ = ChiSquareUpperQuantile(static_cast<int>(k), options.false_alarm_per_epoch);
   f.window_ = Eigen::MatrixXd::Zero(k, options.window_epochs);
   f.window_S_.assign(static_cast<size_t>(options.window_epochs), Eigen::MatrixXd::Zero(k, k));
@@ -142,6 +145,8 @@ void ParityFdi::Reset() {
   for (auto& S : window_S_) S.setZero();
   Pprior_ = Rp_ + Qp_;   // after the first epoch sets beta = p (error covariance Rp)
   steady_ = !options_.track_bias;
+  steady_in_window_ = 0;
+  window_steady_.assign(static_cast<size_t>(window_.cols()), false);
   head_ = 0;
   filled_ = 0;
   started_ = false;
@@ -165,17 +170,28 @@ StatusOr<FdiResult> ParityFdi::Update(const Eigen::Ref<const Eigen::VectorXd>& y
   const Eigen::MatrixXd& S_now = steady_ ? S_ : Eigen::MatrixXd(Pprior_ + Rp_);
   sum_ += nu - window_.col(head_);
   window_.col(head_) = nu;
-  sum_S_ += S_now - window_S_[static_cast<size_t>(head_)];
-  window_S_[static_cast<size_t>(head_)] = S_now;
-  head_ = (head_ + 1) % static_cast<int>(window_.cols());
-  filled_ = std::min<int>(filled_ + 1, static_cast<int>(window_.cols()));
-  c_llt_.compute(sum_S_);
-  const Eigen::VectorXd Cinv_s = c_llt_.solve(sum_);
+  const int L = static_cast<int>(window_.cols());
+  const size_t slot = static_cast<size_t>(head_);
+  if (window_steady_[slot]) --steady_in_window_;
+  window_steady_[slot] = steady_;
+  if (steady_) ++steady_in_window_;
+  sum_S_ += S_now - window_S_[slot];
+  window_S_[slot] = S_now;
+  head_ = (head_ + 1) % L;
+  filled_ = std::min<int>(filled_ + 1, L);
+  const bool use_steady = steady_in_window_ == L;   // the window holds L steady-state innovations: C = L S
+  if (!use_steady) c_llt_.compute(sum_S_);
+  const Eigen::LLT<Eigen::MatrixXd>& C = use_steady ? steady_llt_ : c_llt_;
+  const Eigen::VectorXd Cinv_s = C.solve(sum_);
   r.statistic = sum_.dot(Cinv_s);
   r.alarm = r.statistic > threshold_;
   // GLR per gyro: (a_j'C^-1 s)^2 / (a_j'C^-1 a_j).
-  const Eigen::MatrixXd CinvA = c_llt_.solve(P_);
-  r.glr = (P_.transpose() * Cinv_s).array().square() / (P_.array() * CinvA.array()).colwise().sum().transpose();
+  if (use_steady) {
+    r.glr = (P_.transpose() * Cinv_s).array().square() / steady_anorm_.array();
+  } else {
+    const Eigen::MatrixXd CinvA = c_llt_.solve(P_);
+    r.glr = (P_.transpose() * Cinv_s).array().square() / (P_.array() * CinvA.array()).colwise().sum().transpose();
+  }
   if (r.alarm && can_isolate_) r.glr.maxCoeff(&r.isolated_gyro);
   if (!options_.track_bias) return r;
   if (steady_) {
