@@ -282,10 +282,16 @@ FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std:
   r.gyros_used_mask = mask;
   r.gyros_used = static_cast<int>(s);
   r.status = mask == FullGyroMask(g_) ? FuseStatus::kAllGyros : FuseStatus::kSubset;
-  if (options_.kalman_steady_state && ++tv_epochs_ >= full_ss_.convergence_epochs) {
-    // Switch to the constant gain; keep the variance continuous (stationary part + random walk).
-    switched_ = true;
-    rw_variance_ = std::max(0.0, P_(0, 0) - full_ss_.stationary_variance_rad2_per_s2);
+  if (options_.kalman_steady_state) {
+    // Switch to the constant gain once the gain of the gyros measured now has converged; keep the
+    // variance continuous (that set's stationary part + random walk). With a subset measured from the
+    // start this is exactly the switch of a filter built on the subset model.
+    ++tv_epochs_;
+    const KalmanSteadyState* now = LookupSteadyState(mask);
+    if (now != nullptr && tv_epochs_ >= now->convergence_epochs) {
+      switched_ = true;
+      rw_variance_ = std::max(0.0, P_(0, 0) - now->stationary_variance_rad2_per_s2);
+    }
   }
   return r;
 }

@@ -7,10 +7,13 @@
 #include <iostream>
 #include <limits>
 
+#include <Eigen/LU>
+
 #include <gtest/gtest.h>
 
 #include "test_util.h"
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/simulator.h"
 
 namespace vgyro {
 namespace {
@@ -78,10 +81,18 @@ TEST(KalmanFuserTest, PredictedDriftMatchesDerivedFormula) {
 }
 
 // Dropping rows: with gyro 1 missing the update equals a filter built on the remaining rows.
+// Oracle 1 (one epoch): the textbook Kalman step on the filter's own prior, computed here with dense
+// matrices: P- = P + blkdiag(q_w dt, Q dt), K = P- H_S' (H_S P- H_S' + R_SS/T)^-1, x+ = x + K (y_S - H_S x).
+// Oracle 2 (a whole stream): gyro 1 missing from the first epoch on. The prediction and the update of
+// the marginal of (w, b_0, b_2) involve only that marginal (the random walk of b_1 and its row are
+// absent), so the full filter must give the outputs of a KalmanFuser built on Subset({0, 2}) with the
+// same q_w and priors. Both are floating-point reorderings of one computation: 1e-9 relative.
 TEST(KalmanFuserTest, MissingGyroDropsRow) {
   const ArrayNoiseModel model = FastModel();
+  const double T = model.sample_period_s();
+  const double q_w = 1.0;
   for (bool steady : {false, true}) {
-    auto kf = MakeKf(model, 1.0, steady);
+    auto kf = MakeKf(model, q_w, steady);
     Eigen::VectorXd y(3);
     y << 0.1, kNaN, -0.05;
     auto r0 = kf->Update(0.0, y);
@@ -89,17 +100,97 @@ TEST(KalmanFuserTest, MissingGyroDropsRow) {
     EXPECT_EQ(r0->gyros_used_mask, 0b101u);
     EXPECT_EQ(r0->status, FuseStatus::kSubset);
     EXPECT_TRUE(std::isfinite(r0->rate_rad_s));
+    // A few full epochs, then the dense one-epoch oracle with gyro 1 missing.
+    for (int k = 1; k <= 5; ++k) {
+      y << 0.1 * k, -0.02 * k, 0.03;
+      ASSERT_TRUE(kf->Update(k * T, y).ok());
+    }
+    if (!steady) {
+      const Eigen::VectorXd x = kf->state();
+      Eigen::MatrixXd P = kf->covariance();
+      P(0, 0) += q_w * T;
+      P.bottomRightCorner(3, 3) += model.Q_rad2_per_s3() * T;
+      Eigen::MatrixXd H = Eigen::MatrixXd::Zero(2, 4);
+      H << 1, 1, 0, 0,
+           1, 0, 0, 1;
+      Eigen::MatrixXd Rs(2, 2);
+      const Eigen::MatrixXd Rd = model.R_per_sample();
+      Rs << Rd(0, 0), Rd(0, 2), Rd(2, 0), Rd(2, 2);
+      Eigen::Vector2d ys(0.4, -0.1);
+      const Eigen::MatrixXd S = H * P * H.transpose() + Rs;
+      const Eigen::MatrixXd K = P * H.transpose() * S.inverse();  // explicit inverse: an independent route
+      const Eigen::VectorXd x_expect = x + K * (ys - H * x);
+      const Eigen::MatrixXd I_KH = Eigen::MatrixXd::Identity(4, 4) - K * H;
+      const Eigen::MatrixXd P_expect = I_KH * P;
+      y << ys(0), kNaN, ys(1);
+      auto r = kf->Update(6 * T, y);
+      ASSERT_TRUE(r.ok());
+      EXPECT_EIGEN_NEAR(kf->state(), x_expect, 1e-9, 1e-15);
+      EXPECT_EIGEN_NEAR(kf->covariance(), P_expect, 1e-8, 1e-15 * P_expect.cwiseAbs().maxCoeff());
+      EXPECT_NEAR(r->rate_rad_s, x_expect(0), 1e-9 * std::abs(x_expect(0)) + 1e-15);
+      EXPECT_NEAR(r->variance_rad2_per_s2, P_expect(0, 0), 1e-8 * P_expect(0, 0));
+    }
     y.setConstant(kNaN);
-    auto r1 = kf->Update(0.01, y);
+    auto r1 = kf->Update(0.1, y);
     ASSERT_TRUE(r1.ok());
     EXPECT_EQ(r1->status, FuseStatus::kNoGyros);
     EXPECT_TRUE(std::isnan(r1->rate_rad_s));
     y << 0.1, 0.2, 0.3;
-    auto r2 = kf->Update(0.02, y);
+    auto r2 = kf->Update(0.11, y);
     ASSERT_TRUE(r2.ok());
     EXPECT_EQ(r2->status, FuseStatus::kAllGyros);
     EXPECT_EQ(kf->epochs_without_gyros(), 1);
   }
+}
+
+TEST(KalmanFuserTest, PersistentDropoutEqualsFilterOnSubsetModel) {
+  const ArrayNoiseModel model = FastModel();
+  auto sub = model.Subset({0, 2});
+  ASSERT_TRUE(sub.ok());
+  const double T = model.sample_period_s();
+  for (bool steady : {false, true}) {
+    FuserOptions opt;
+    opt.kind = FuserKind::kKalman;
+    opt.kalman_q_w_rad2_per_s3 = 1.0;
+    opt.kalman_steady_state = steady;
+    opt.initial_rate_std_rad_s = 3.0;    // explicit: the defaults depend on the gyros in the model
+    opt.initial_bias_std_rad_s = 0.05;
+    auto full = KalmanFuser::Create(opt, model);
+    auto part = KalmanFuser::Create(opt, *sub);
+    ASSERT_TRUE(full.ok() && part.ok());
+    SimulatorOptions so;
+    so.seed = 5;
+    auto sim = ArraySimulator::Create(model, so);
+    ASSERT_TRUE(sim.ok());
+    const Eigen::Index n = 20000;
+    Eigen::MatrixXd y(3, n);
+    sim->Generate(y);
+    Eigen::MatrixXd y_sub(2, n);
+    y_sub.row(0) = y.row(0);
+    y_sub.row(1) = y.row(2);
+    y.row(1).setConstant(kNaN);
+    FuseBatch a, b;
+    ASSERT_TRUE((*full)->UpdateBatch(0.0, y, &a).ok());
+    ASSERT_TRUE((*part)->UpdateBatch(0.0, y_sub, &b).ok());
+    double max_rate = 0.0, max_var = 0.0;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      ASSERT_EQ(a.status[k], FuseStatus::kSubset) << k;
+      ASSERT_EQ(a.gyros_used_mask[k], 0b101u);
+      max_rate = std::max(max_rate, std::abs(a.rate_rad_s(k) - b.rate_rad_s(k)));
+      max_var = std::max(max_var, std::abs(a.variance_rad2_per_s2(k) / b.variance_rad2_per_s2(k) - 1.0));
+    }
+    const double scale = b.rate_rad_s.cwiseAbs().maxCoeff();
+    std::cout << (steady ? "steady" : "time-varying") << ": max |rate diff| / max |rate| = " << max_rate / scale
+              << ", max relative variance diff " << max_var << "\n";
+    EXPECT_LE(max_rate, 1e-9 * scale) << (steady ? "steady" : "time-varying");
+    EXPECT_LE(max_var, 1e-9) << (steady ? "steady" : "time-varying");
+    if (steady) {
+      // The subset's steady state the full filter uses is the subset filter's own.
+      EXPECT_EIGEN_NEAR((*full)->PredictedForSubset(0b101u)->arw_psd_rad2_per_s * Eigen::MatrixXd::Ones(1, 1),
+                        (*part)->Predicted().arw_psd_rad2_per_s * Eigen::MatrixXd::Ones(1, 1), 1e-9, 0.0);
+    }
+  }
+  (void)T;
 }
 
 TEST(KalmanFuserTest, SteadyStateModeMatchesTimeVaryingAfterConvergence) {
