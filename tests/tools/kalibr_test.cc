@@ -81,9 +81,10 @@ TEST(Kalibr, ForFuserIsModelDerived) {
   const Eigen::VectorXd qi1 = m.Q_rad2_per_s3().ldlt().solve(ones);
   const Eigen::VectorXd c = qi1 / ones.dot(qi1);
   EXPECT_NEAR(k->q_rad2_per_s3, 1.0 / ones.dot(qi1), 1e-12 / ones.dot(qi1));
-  EXPECT_NEAR(k->q_rad2_per_s3, 5.793185e-15, 1e-6 * 5.793185e-15 * 10);
+  // MATH.md §8 prints 7 significant digits: half a unit in the last one (was 10 times 1e-6 relative).
+  EXPECT_NEAR(k->q_rad2_per_s3, 5.793185e-15, 0.5e-21);
   EXPECT_NEAR(k->r_rad2_per_s, c.dot(m.R_rad2_per_s() * c), 1e-12 * k->r_rad2_per_s);
-  EXPECT_NEAR(k->r_rad2_per_s, 1.038312e-07, 1e-6 * 1.038312e-07 * 10);
+  EXPECT_NEAR(k->r_rad2_per_s, 1.038312e-07, 0.5e-13);
   EXPECT_EQ(k->sample_period_s, 1.0);
 }
 

@@ -85,7 +85,15 @@ TEST(SimulateCli, CsvGzipAndErrors) {
   auto rec = ReadRecord(out, {});
   ASSERT_TRUE(rec.ok()) << rec.status().ToString();
   EXPECT_EQ(rec->num_epochs(), 1000);
-  EXPECT_NEAR(rec->samples.mean(), 0.5, 1e-3);  // white noise sd ~5e-4 rad/s per sample, 6000 samples
+  // SE of the mean of g = 6 gyros x n = 1000 samples of y = w + b_k + v_k (b_0 = 0): the white part
+  // 1'R_d 1 / n and the random walk's 1'Q_d 1 (n-1)(2n-1)/(6n) (the mean of b_k = sum_{j<k} u_j),
+  // over g^2: 6.2e-6 rad/s; checked at 4 SE (it was 1e-3, about 160 SE).
+  auto model = LoadModel(kModel);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const double n = 1000.0, g = 6.0;
+  const double var_mean = (model->R_per_sample().sum() / n + model->Q_per_sample().sum() * (n - 1) * (2 * n - 1) / (6 * n)) / (g * g);
+  EXPECT_NEAR(rec->samples.mean(), 0.5, 4.0 * std::sqrt(var_mean)) << "SE " << std::sqrt(var_mean);
+  EXPECT_LT(std::sqrt(var_mean), 1e-5);
   // Usage errors exit 2, a bad model file 3.
   EXPECT_EQ(RunVgyro("simulate --model " + kModel + " --samples 10 --rate wobble -q -o " + dir + "/z.csv 2>/dev/null"), 2);
   EXPECT_EQ(RunVgyro("simulate --model " + kModel + " -o " + dir + "/z.csv 2>/dev/null"), 2);
