@@ -186,6 +186,50 @@ TEST(RecordIo, StreamingWriterTimesContinueAcrossChunks) {
   EXPECT_EQ(ReadBytes(p), "t_s,a\n0,1\n0.5,1\n1,2\n");
 }
 
+// AppendWithTimes: the given times go to the t_s column (CSV) exactly as given, across chunks and mixed
+// with Append (which continues at k T from the first epoch); a size mismatch is refused; the binary
+// writer keeps only the samples (its times are k T by the sidecar's period).
+TEST(RecordIo, AppendWithTimesWritesTheGivenTimes) {
+  const std::string p = TempPath("wtimes.csv");
+  auto w = RecordWriter::Open(p, {"a", "b"}, 0.5, {});
+  ASSERT_TRUE(w.ok());
+  Eigen::MatrixXd c(2, 2);
+  c << 1, 2, 3, 4;
+  ASSERT_TRUE((*w)->AppendWithTimes(c, Eigen::Vector2d(10.0, 10.25)).ok());
+  EXPECT_EQ((*w)->epochs_written(), 2);
+  const Status bad = (*w)->AppendWithTimes(c, Eigen::VectorXd::Constant(3, 11.0));
+  EXPECT_EQ(bad.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.message().find("2 epochs but 3 times"), std::string::npos) << bad.message();
+  EXPECT_EQ((*w)->epochs_written(), 2);
+  EXPECT_EQ((*w)->AppendWithTimes(Eigen::MatrixXd::Zero(3, 1), Eigen::VectorXd::Zero(1)).code(),
+            StatusCode::kInvalidArgument);
+  ASSERT_TRUE((*w)->AppendWithTimes(Eigen::MatrixXd::Constant(2, 1, 0.125), Eigen::VectorXd::Constant(1, 1e-3)).ok());
+  ASSERT_TRUE((*w)->Append(Eigen::MatrixXd::Constant(2, 1, -1.0)).ok());
+  EXPECT_EQ((*w)->epochs_written(), 4);
+  ASSERT_TRUE((*w)->Close().ok());
+  EXPECT_EQ(ReadBytes(p), "t_s,a,b\n10,1,3\n10.25,2,4\n0.001,0.125,0.125\n1.5,-1,-1\n");
+
+  WriteOptions no_t;
+  no_t.time_column = false;
+  const std::string q = TempPath("wtimes_not.csv");
+  auto w2 = RecordWriter::Open(q, {"a"}, 1.0, no_t);
+  ASSERT_TRUE(w2.ok());
+  ASSERT_TRUE((*w2)->AppendWithTimes(Eigen::MatrixXd::Constant(1, 2, 7.0), Eigen::Vector2d(3.0, 4.0)).ok());
+  ASSERT_TRUE((*w2)->Close().ok());
+  EXPECT_EQ(ReadBytes(q), "a\n7\n7\n");
+
+  const std::string b = TempPath("wtimes.bin");
+  auto wb = RecordWriter::Open(b, {"a", "b"}, 0.5, {});
+  ASSERT_TRUE(wb.ok());
+  ASSERT_TRUE((*wb)->AppendWithTimes(c, Eigen::Vector2d(10.0, 10.25)).ok());
+  EXPECT_EQ((*wb)->epochs_written(), 2);
+  ASSERT_TRUE((*wb)->Close().ok());
+  auto rec = ReadRecord(b, {});
+  ASSERT_TRUE(rec.ok()) << rec.status().ToString();
+  EXPECT_EQ(rec->samples, c);
+  EXPECT_EQ(rec->sample_period_s, 0.5);
+}
+
 // ----------------------------------------------------------------------------------------------
 // CSV features.
 
