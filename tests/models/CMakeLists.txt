@@ -1,5 +1,6 @@
 vgyro_add_test(models_test SOURCES
   array_noise_model_test.cc
   simulator_test.cc
+  theory_test.cc
   fuzz_regression_test.cc
   LIBS vgyro::models)
