@@ -221,34 +221,46 @@ TEST(AllanEstimator, BoundsEdfAndCoverage) {
     EXPECT_LT(b->adev_lo(static_cast<Eigen::Index>(s), 0), b->adev(static_cast<Eigen::Index>(s), 0));
     EXPECT_GT(b->adev_hi(static_cast<Eigen::Index>(s), 0), b->adev(static_cast<Eigen::Index>(s), 0));
   }
-  // Coverage of the true ADEV by the 68.3 % interval on simulated records (true model given):
-  // 400 records x 3 scales, binomial standard error sqrt(0.683 0.317 / 1200) = 1.3 %; the chi-square
-  // approximation of the AV distribution adds a small bias, so we allow 0.683 +- 0.06.
+  // Coverage of the true ADEV by the 68.3 % interval on simulated records (true model given). Every
+  // interval comes from its own record (K = 2400 records; record r uses estimator r mod 2 and scale
+  // (r / 2) mod 3), so the K hits are independent Bernoulli trials and the coverage has binomial SE
+  // sqrt(0.683 x 0.317 / 2400) = 0.0095; checked within 4 SE (0.038), overall and per estimator
+  // (n = 1200, SE 0.0134, 4 SE = 0.054). (It was 400 records x 3 scales x 2 estimators on the same
+  // records, correlated, at an underived +-0.06.)
   const Eigen::MatrixXd Qd = Eigen::MatrixXd::Constant(1, 1, 1e-3);
   auto model = ArrayNoiseModel::FromPerSample(1.0, R, Qd);
   ASSERT_TRUE(model.ok());
-  int inside = 0, total = 0;
+  constexpr int kRecords = 2400;
+  int inside = 0, inside_est[2] = {0, 0}, total_est[2] = {0, 0};
+  std::vector<double> r_fit, q_fit;
   Eigen::MatrixXd y(1, n);
-  for (int r = 0; r < 400; ++r) {
+  const std::int64_t scales[3] = {4, 64, 256};
+  for (int r = 0; r < kRecords; ++r) {
     SimulatorOptions opt;
     opt.seed = 500 + static_cast<std::uint64_t>(r);
     auto sim = ArraySimulator::Create(*model, opt);
     sim->Generate(y);
-    for (AllanEstimator est : {AllanEstimator::kNonOverlapping, AllanEstimator::kOverlapping}) {
-      auto s = ComputeAllanCovariance(y, 1.0, InputKind::kRate, est, {4, 64, 256});
-      auto bb = AllanConfidenceBounds(*s, R, Qd);
-      ASSERT_TRUE(bb.ok());
-      for (size_t k = 0; k < 3; ++k) {
-        const double truth = std::sqrt(AllanCovarianceMean(R, Qd, s->m[k])(0, 0));
-        const Eigen::Index kk = static_cast<Eigen::Index>(k);
-        inside += (bb->adev_lo(kk, 0) <= truth && truth <= bb->adev_hi(kk, 0)) ? 1 : 0;
-        ++total;
-      }
-    }
+    const int e = r % 2;
+    const AllanEstimator est = e == 0 ? AllanEstimator::kNonOverlapping : AllanEstimator::kOverlapping;
+    const std::int64_t m = scales[(r / 2) % 3];
+    auto s = ComputeAllanCovariance(y, 1.0, InputKind::kRate, est, {m});
+    ASSERT_TRUE(s.ok());
+    auto bb = AllanConfidenceBounds(*s, R, Qd);
+    ASSERT_TRUE(bb.ok());
+    const double truth = std::sqrt(AllanCovarianceMean(R, Qd, m)(0, 0));
+    const bool hit = bb->adev_lo(0, 0) <= truth && truth <= bb->adev_hi(0, 0);
+    inside += hit ? 1 : 0;
+    inside_est[e] += hit ? 1 : 0;
+    ++total_est[e];
   }
-  const double coverage = static_cast<double>(inside) / total;
-  std::cout << "68.3 % bound coverage: " << coverage << " over " << total << " intervals\n";
-  EXPECT_NEAR(coverage, 0.683, 0.06);
+  const double coverage = static_cast<double>(inside) / kRecords;
+  std::cout << "68.3 % bound coverage: " << coverage << " over " << kRecords << " independent intervals (non-overlapping "
+            << static_cast<double>(inside_est[0]) / total_est[0] << ", overlapping "
+            << static_cast<double>(inside_est[1]) / total_est[1] << ")\n";
+  EXPECT_NEAR(coverage, 0.683, 4 * std::sqrt(0.683 * 0.317 / kRecords));
+  for (int e = 0; e < 2; ++e) {
+    EXPECT_NEAR(static_cast<double>(inside_est[e]) / total_est[e], 0.683, 4 * std::sqrt(0.683 * 0.317 / total_est[e])) << e;
+  }
   // Bounds without a model: the simple fit recovers a white + random-walk curve.
   auto fit_set = ComputeAllanCovariance(y, 1.0, InputKind::kRate, AllanEstimator::kOverlapping, {1, 4, 16, 64, 256, 1024});
   const SimpleAllanFit fit = FitSimpleAllanModel(*fit_set);
@@ -257,6 +269,42 @@ TEST(AllanEstimator, BoundsEdfAndCoverage) {
   auto auto_bounds = AllanConfidenceBounds(*fit_set);
   ASSERT_TRUE(auto_bounds.ok());
   EXPECT_TRUE(auto_bounds->edf.allFinite());
+}
+
+// FitSimpleAllanModel on exact curves (no noise): a relative least-squares fit of R_d/m + Q_d m/3 must
+// return the curve's own coefficients to rounding, clamp a negative coefficient to 0 (the one-term
+// alternative), and fit each gyro of a set separately.
+TEST(AllanEstimator, SimpleFitRecoversExactCurves) {
+  AllanCovarianceSet set;
+  set.estimator = AllanEstimator::kOverlapping;
+  set.sample_period_s = 0.01;
+  set.num_samples = 1 << 20;
+  set.m = {1, 2, 4, 16, 64, 256, 1024, 4096, 16384};
+  const double r_d[3] = {2.5e-3, 1e-4, 4e-2}, q_d[3] = {3e-9, 0.0, 1e-5};
+  for (std::int64_t m : set.m) {
+    Eigen::MatrixXd ac = Eigen::MatrixXd::Zero(3, 3);
+    const double md = static_cast<double>(m);
+    for (int i = 0; i < 3; ++i) ac(i, i) = r_d[i] / md + q_d[i] * md / 3.0;
+    ac(0, 1) = ac(1, 0) = 1e-5 / md;   // off-diagonal entries are not used
+    set.ac.push_back(ac);
+    set.count.push_back(set.num_samples - 2 * m + 1);
+  }
+  const SimpleAllanFit fit = FitSimpleAllanModel(set);
+  ASSERT_EQ(fit.R_d.size(), 3);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(fit.R_d(i), r_d[i], 1e-10 * r_d[i]) << i;
+    EXPECT_NEAR(fit.Q_d(i), q_d[i], 1e-10 * q_d[i] + 1e-22) << i;
+  }
+  // A curve that falls faster than 1/m at large m would need Q_d < 0: the fit keeps Q_d = 0.
+  AllanCovarianceSet falling = set;
+  for (size_t k = 0; k < falling.m.size(); ++k) {
+    const double md = static_cast<double>(falling.m[k]);
+    falling.ac[k] = Eigen::MatrixXd::Constant(1, 1, 1e-2 / md - 1e-9 * md);
+    if (falling.ac[k](0, 0) <= 0) falling.ac[k](0, 0) = 1e-2 / md * 0.5;
+  }
+  const SimpleAllanFit f2 = FitSimpleAllanModel(falling);
+  EXPECT_EQ(f2.Q_d(0), 0.0);
+  EXPECT_GT(f2.R_d(0), 0.0);
 }
 
 }  // namespace

@@ -92,14 +92,21 @@ TEST(AllanKernels, MatchBruteForceTraceFormulaBothEstimatorsBothSamplings) {
   }
 }
 
-TEST(AllanKernels, PaperClosedFormsEqualExactKernelForPointSamplingOctaves) {
+// (Was named ...ForPointSamplingOctaves while comparing with the interval-average kernel.) The paper's
+// closed forms are the interval-averaged random walk's kernel (allan.h), not the point-sampled one:
+// their c_Q differs from the point-sampled kernel by far more than the 1e-9 agreement checked here.
+TEST(AllanKernels, PaperClosedFormsEqualExactKernelForIntervalAveragedOctaves) {
   // MATH.md §3 closed forms (c_R, c_Q and the derived c_X) for m2 = p m1, N a multiple of m2.
   for (std::int64_t n : {std::int64_t{1} << 10, std::int64_t{1} << 14, std::int64_t{3} << 12}) {
     for (std::int64_t m1 = 1; m1 <= n / 16; m1 *= 2) {
       for (std::int64_t m2 = m1; m2 <= n / 8; m2 *= 2) {
         SCOPED_TRACE("N=" + std::to_string(n) + " m1=" + std::to_string(m1) + " m2=" + std::to_string(m2));
-        ExpectKernelNear(PaperOctaveKernel(n, m1, m2),
+        const CovarianceKernel paper = PaperOctaveKernel(n, m1, m2);
+        ExpectKernelNear(paper,
                          EstimatorKernel(AllanEstimator::kNonOverlapping, n, m1, m2, RandomWalkSampling::kIntervalAverage), 1e-9);
+        const CovarianceKernel point = EstimatorKernel(AllanEstimator::kNonOverlapping, n, m1, m2, RandomWalkSampling::kPoint);
+        // The conventions differ at small scales (the gap falls like 1/m2^2).
+        if (m1 == 1 && m2 <= 8) EXPECT_GT(std::abs(point.c_q / paper.c_q - 1.0), 1e-3);
       }
     }
   }
@@ -121,6 +128,46 @@ TEST(AllanKernels, CovarianceOfEntriesHasWishartStructure) {
   EXPECT_EIGEN_NEAR(c, c.transpose(), 0.0, 0.0);
   EXPECT_GT(c.selfadjointView<Eigen::Lower>().ldlt().vectorD().minCoeff(), 0.0);
   EXPECT_EQ(AllanEntries(3, 2, false).size(), 6u);
+}
+
+// AllanEstimateCovariance for a 3-gyro array, full R and Q, both estimators, three scales, all 18
+// entries (i <= j): against the covariance of quadratic forms in the stacked samples x = vec(Y')
+// (gyro-major, N per gyro), computed here without the kernels: AC_ij(m) = x' U x with
+// U = sym(E_ij (x) A_m) (A_m the estimator's N x N form, E_ij the unit matrix), x ~ N(0, S),
+// S = R_d (x) I + Q_d (x) S_q (interval-averaged random walk), and Cov(x'Ux, x'Vx) = 2 tr(U S V S).
+TEST(AllanKernels, EstimateCovarianceMatchesStackedQuadraticForms) {
+  const int n = 40, g = 3;
+  Eigen::MatrixXd r(3, 3), q(3, 3);
+  r << 2.0, 0.3, -0.5, 0.3, 1.0, 0.2, -0.5, 0.2, 1.5;
+  q << 0.04, 0.01, 0.0, 0.01, 0.02, -0.005, 0.0, -0.005, 0.03;
+  const std::vector<std::int64_t> scales = {1, 3, 8};
+  const Eigen::MatrixXd sq = RandomWalkCovariance(n, RandomWalkSampling::kIntervalAverage);
+  Eigen::MatrixXd S = Eigen::MatrixXd::Zero(g * n, g * n);
+  for (int a = 0; a < g; ++a)
+    for (int b = 0; b < g; ++b)
+      S.block(a * n, b * n, n, n) = r(a, b) * Eigen::MatrixXd::Identity(n, n) + q(a, b) * sq;
+  for (AllanEstimator est : {AllanEstimator::kNonOverlapping, AllanEstimator::kOverlapping}) {
+    const AllanKernelTable table = ComputeKernelTable(est, n, scales);
+    const std::vector<AllanEntry> entries = AllanEntries(g, scales.size());
+    const Eigen::MatrixXd got = AllanEstimateCovariance(table, r, q, entries);
+    std::vector<Eigen::MatrixXd> forms;
+    for (const AllanEntry& e : entries) {
+      const Eigen::MatrixXd A = QuadraticForm(est, n, static_cast<int>(scales[static_cast<size_t>(e.scale)]));
+      Eigen::MatrixXd U = Eigen::MatrixXd::Zero(g * n, g * n);
+      U.block(e.i * n, e.j * n, n, n) += 0.5 * A;
+      U.block(e.j * n, e.i * n, n, n) += 0.5 * A;
+      forms.push_back(U * S);
+    }
+    const Eigen::Index p = static_cast<Eigen::Index>(entries.size());
+    Eigen::MatrixXd want(p, p);
+    for (Eigen::Index a = 0; a < p; ++a)
+      for (Eigen::Index b = 0; b < p; ++b) want(a, b) = 2.0 * (forms[a] * forms[b]).trace();
+    SCOPED_TRACE(AllanEstimatorName(est));
+    EXPECT_EIGEN_NEAR(got, want, 1e-10, 1e-14 * want.cwiseAbs().maxCoeff());
+    // A check that can fail: a different Q gives a different covariance.
+    EXPECT_GT((AllanEstimateCovariance(table, r, 2.0 * q, entries) - want).cwiseAbs().maxCoeff(),
+              1e-3 * want.cwiseAbs().maxCoeff());
+  }
 }
 
 TEST(AllanKernels, ChiSquareQuantileKnownValues) {
