@@ -1,5 +1,11 @@
 #include "allan_plot.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -153,10 +159,20 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   if (options.width_px < 200 || options.height_px < 150) {
     return InvalidArgumentError(path + ": plot size too small");
   }
+  // PLplot writes the file itself and reports no write errors: it draws into a temporary file in the same
+  // folder, which is checked and renamed onto `path` only when complete.
+  const std::string tmp_path = path + ".vgyro-tmp-" + std::to_string(::getpid());
   {
-    std::ofstream probe(path, std::ios::binary | std::ios::trunc);
+    std::ofstream probe(tmp_path, std::ios::binary | std::ios::trunc);
     if (!probe) return NotFoundError(path + ": cannot create the plot file");
   }
+  struct TmpGuard {
+    const std::string& p;
+    bool keep = false;
+    ~TmpGuard() {
+      if (!keep) ::unlink(p.c_str());
+    }
+  } guard{tmp_path};
   if (!DriverAvailable(device)) {
     return FailedPreconditionError(std::string("PLplot driver '") + device +
                                    "' is not installed (Debian: plplot-driver-cairo for PNG; svg is built in)");
@@ -197,7 +213,7 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   plmkstrm(&stream);
   if (stream < 0) return InternalError("PLplot: no free plot stream");
   plsdev(device);
-  plsfnam(path.c_str());
+  plsfnam(tmp_path.c_str());
   plspage(0.0, 0.0, options.width_px, options.height_px, 0, 0);
   plscolbg(255, 255, 255);
   plinit();
@@ -291,6 +307,14 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   plmtex("t", 1.2, 0.5, 0.5, "points: measured ADEV with 68 % confidence bars; lines: fitted (gyros) and predicted (virtual gyros) model");
   plend1();
   plsstrm(previous_stream);
+  struct stat st;
+  if (::stat(tmp_path.c_str(), &st) != 0 || st.st_size == 0) {
+    return DataLossError(path + ": the plot could not be written (PLplot produced no output)");
+  }
+  if (::rename(tmp_path.c_str(), path.c_str()) != 0) {
+    return DataLossError(path + ": cannot rename the finished plot into place: " + std::strerror(errno));
+  }
+  guard.keep = true;
   return OkStatus();
 }
 

@@ -8,12 +8,15 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "commands.h"
+#include "safety.h"
+#include "vgyro/core/output_file.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
@@ -91,6 +94,10 @@ Status WriteTable(const AllanCovarianceSet& set, const AllanDeviationBounds& b, 
 }
 
 int RunAllan(const AllanArgs& a) {
+  if (Status s = CheckDistinctPaths({{"input", a.input}}, {{"-o", a.out}}); !s.ok()) {
+    std::cerr << "vgyro allan: error: " << s.message() << "\n";
+    return kExitUsage;
+  }
   auto est = ParseAllanEstimator(a.estimator);
   if (!est.ok()) {
     std::cerr << "vgyro allan: --estimator: " << est.status().message() << "\n";
@@ -136,22 +143,19 @@ int RunAllan(const AllanArgs& a) {
     if (!s.ok()) return ReportError(s.status());
     set = std::move(*s);
   }
-  if (!a.quiet) std::cerr << "vgyro allan: " << a.input << ": " << timing.Summary() << "\n";
+  if (!a.quiet || timing.gaps > 0 || timing.rate_changes > 0) {
+    // Gaps and rate changes are shown even with -q: they change what the Allan deviation means.
+    std::cerr << "vgyro allan: " << (a.quiet ? "warning: " : "") << a.input << ": " << timing.Summary() << "\n";
+  }
   auto bounds = AllanConfidenceBounds(set);
   if (!bounds.ok()) return ReportError(bounds.status());
 
   const double u = RateUnitToRadPerS(*unit);
-  Status st;
-  if (a.out == "-") {
-    st = WriteTable(set, *bounds, u, a.covariance, a.precision, std::cout);
-  } else {
-    std::ofstream f(a.out);
-    if (!f) return ReportError(InvalidArgumentError(a.out + ": cannot open for writing"));
-    st = WriteTable(set, *bounds, u, a.covariance, a.precision, f);
-    f.close();
-    if (st.ok() && !f) st = InvalidArgumentError("write failed");
-  }
-  if (!st.ok()) return ReportError(InvalidArgumentError(a.out + ": " + std::string(st.message())));
+  // The whole table is formatted first and written in one go (to a temporary file renamed into place).
+  std::ostringstream table;
+  Status st = WriteTable(set, *bounds, u, a.covariance, a.precision, table);
+  if (st.ok()) st = WriteFileAtomically(a.out, table.str());
+  if (!st.ok()) return ReportError(st);
   if (!a.quiet) {
     std::cerr << "vgyro allan: " << set.num_gyros() << " gyros, " << set.num_samples << " rate samples, "
               << set.num_scales() << " scales (" << AllanEstimatorName(set.estimator) << ") -> "
@@ -180,7 +184,7 @@ void RegisterAllan(CLI::App& app, int* result) {
       ->capture_default_str();
   cmd->add_flag("--covariance", args->covariance, "also write the signed Allan covariance of every pair");
   cmd->add_option("-o,--output", args->out, "output CSV ('-' = stdout)")->required();
-  cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz (required when the file has no time column)");
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz (required when the file has no time column)")->check(FinitePositive);
   cmd->add_option("--rate-unit", args->rate_unit, "rad/s | deg/s | deg/h (also the unit of the output)")
       ->capture_default_str();
   cmd->add_option("--input", args->input_kind, "rate | angle")

@@ -8,6 +8,8 @@
 
 #include "calibration_report.h"
 #include "commands.h"
+#include "safety.h"
+#include "vgyro/core/output_file.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
@@ -35,6 +37,16 @@ struct CalibrateArgs {
 };
 
 int RunCalibrate(const CalibrateArgs& a) {
+  std::vector<NamedPath> outs = {{"-o", a.out}, {"--kalibr", a.kalibr}};
+  if (!a.report_dir.empty()) {
+    for (const char* f : {"calibration.txt", "report.md", "allan.svg", "allan.png"}) {
+      outs.push_back({"--report", (std::filesystem::path(a.report_dir) / f).string()});
+    }
+  }
+  if (Status s = CheckDistinctPaths({{"input", a.input}}, outs); !s.ok()) {
+    std::cerr << "vgyro calibrate: error: " << s.message() << "\n";
+    return kExitUsage;
+  }
   ReadOptions ro;
   ro.sample_rate_hz = a.sample_rate_hz;
   auto unit = ParseRateUnit(a.rate_unit);
@@ -70,9 +82,18 @@ int RunCalibrate(const CalibrateArgs& a) {
   TimingReport timing;
   auto rec = ReadRecord(a.input, ro, &timing);
   if (!rec.ok()) return ReportError(rec.status());
-  if (!a.quiet) std::cerr << "vgyro calibrate: " << a.input << ": " << timing.Summary() << "\n";
+  const bool timing_unusual = timing.gaps > 0 || timing.rate_changes > 0;
+  if (!a.quiet || timing_unusual) {
+    std::cerr << "vgyro calibrate: " << (a.quiet ? "warning: " : "") << a.input << ": " << timing.Summary() << "\n";
+  }
   auto cal = CalibrateRecord(*rec, opt);
   if (!cal.ok()) return ReportError(cal.status());
+  if (timing_unusual) {
+    // Also in the model file (fit.notes), where a reader of the model sees it.
+    ModelFitInfo fit = cal->model.fit_info();
+    fit.notes.push_back("input timing: " + timing.Summary());
+    cal->model.set_fit_info(std::move(fit));
+  }
   Status s = SaveModel(cal->model, a.out);
   if (!s.ok()) return ReportError(s);
   if (!a.kalibr.empty()) {
@@ -85,9 +106,8 @@ int RunCalibrate(const CalibrateArgs& a) {
     std::error_code ec;
     std::filesystem::create_directories(a.report_dir, ec);
     if (ec) return ReportError(InvalidArgumentError(a.report_dir + ": cannot create: " + ec.message()));
-    std::ofstream f(a.report_dir + "/calibration.txt");
-    f << summary;
-    if (!f) return ReportError(InvalidArgumentError(a.report_dir + "/calibration.txt: write failed"));
+    s = WriteFileAtomically(a.report_dir + "/calibration.txt", summary);
+    if (!s.ok()) return ReportError(s);
     // The Allan plot (SVG + PNG) and the Markdown page with the tables.
     s = WriteCalibrationReport(*cal, a.report_dir, a.input);
     if (!s.ok()) return ReportError(s);
@@ -117,7 +137,7 @@ void RegisterCalibrate(CLI::App& app, int* result) {
   cmd->add_option("-o,--output", args->out, "model file (JSON; '-' = stdout)")->required();
   cmd->add_option("--report", args->report_dir, "directory for the report: allan.svg/png (measured ADEV with bounds, fitted curves, virtual gyros), report.md, calibration.txt");
   cmd->add_option("--kalibr", args->kalibr, "also write a Kalibr IMU yaml (the OLC virtual gyro's noise)");
-  cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz (required when the file has no time column)");
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "Hz (required when the file has no time column)")->check(FinitePositive);
   cmd->add_option("--rate-unit", args->rate_unit, "rad/s | deg/s | deg/h")->capture_default_str();
   cmd->add_option("--input", args->input_kind, "rate | angle")
       ->check(CLI::IsMember({"rate", "angle"}))

@@ -1,11 +1,13 @@
 // `vgyro compare IN --model MODEL.json [--truth TRUTH.json] [--json OUT.json] [--report DIR]`: every
 // fuser on the same record; measured (Allan fit of each fused output) against predicted ARW and RRW,
 // and against the truth when a true model is given (INTERFACES.md "Comparison report").
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "commands.h"
+#include "safety.h"
 #include "compare.h"
 #include "input_options.h"
 #include "kalibr_export.h"
@@ -111,13 +113,26 @@ void RegisterCompare(CLI::App& app, int* result) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   sub->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
-      ->check(CLI::NonNegativeNumber)
+      ->check(FiniteNonNegative)
       ->capture_default_str();
   sub->add_option("--kalman-qw", args->kalman_qw, "kalman: true-rate random-walk PSD, rad^2/s^3 (0 = default)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(FiniteNonNegative);
   AddInputOptions(sub, &args->in);
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
+    std::vector<NamedPath> outs = {{"--json", args->json}, {"--kalibr", args->kalibr}};
+    if (!args->report.empty()) {
+      for (const char* f : {"report.md", "allan.svg", "allan.png"}) {
+        outs.push_back({"--report", (std::filesystem::path(args->report) / f).string()});
+      }
+    }
+    if (Status c = CheckDistinctPaths({{"input", args->input}, {"--model", args->model}, {"--truth", args->truth}},
+                                      outs);
+        !c.ok()) {
+      std::cerr << "vgyro compare: error: " << c.message() << "\n";
+      *result = kExitUsage;
+      return;
+    }
     const Status s = RunCompare(*args);
     *result = s.ok() ? kExitOk : ReportError(s);
   });

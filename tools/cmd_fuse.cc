@@ -5,6 +5,7 @@
 // rate - true rate), gyros_used (count), gyros_used_mask (bit i = model gyro i), status
 // (all | subset | fallback | none). With --allow-missing, NaN gyro cells are missing samples (the
 // fusers' dropout handling, docs/fusion.md); without it they are an error, as for every other command.
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -17,6 +18,8 @@
 #include <Eigen/Core>
 
 #include "commands.h"
+#include "safety.h"
+#include "vgyro/core/output_file.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/filters/fuser.h"
 #include "vgyro/models/model_io.h"
@@ -43,7 +46,42 @@ struct FuseArgs {
   bool allow_missing = false;
 };
 
+// One output row, formatted with std::to_chars: %.{precision}g for the doubles (the format of the
+// iostream this replaced, so the text is unchanged) and plain integers.
+class RowFormatter {
+ public:
+  explicit RowFormatter(int precision) : precision_(precision) {}
+  void Row(double t, double rate, double var, int used, std::uint64_t mask, const char* status, std::string* out) {
+    char line[256];
+    char* p = line;
+    char* const end = line + sizeof(line) - 2;
+    p = Num(p, end, t);
+    *p++ = ',';
+    p = Num(p, end, rate);
+    *p++ = ',';
+    p = Num(p, end, var);
+    *p++ = ',';
+    p = std::to_chars(p, end, used).ptr;
+    *p++ = ',';
+    p = std::to_chars(p, end, mask).ptr;
+    *p++ = ',';
+    out->append(line, p);
+    out->append(status);
+    out->push_back('\n');
+  }
+
+ private:
+  char* Num(char* p, char* end, double v) const {
+    return std::to_chars(p, end, v, std::chars_format::general, precision_).ptr;
+  }
+  int precision_;
+};
+
 int RunFuse(const FuseArgs& a) {
+  if (Status s = CheckDistinctPaths({{"input", a.input}, {"--model", a.model_path}}, {{"-o", a.out}}); !s.ok()) {
+    std::cerr << "vgyro fuse: error: " << s.message() << "\n";
+    return kExitUsage;
+  }
   auto kind = ParseFuserKind(a.fuser);
   if (!kind.ok()) {
     std::cerr << "vgyro fuse: --fuser: " << kind.status().message() << "\n";
@@ -69,6 +107,10 @@ int RunFuse(const FuseArgs& a) {
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
   const int g = model->num_gyros();
+  if (Status c = CheckChunkMemory("--chunk", a.chunk, g); !c.ok()) {
+    std::cerr << "vgyro fuse: error: " << c.message() << "\n";
+    return kExitUsage;
+  }
   if (rd.num_gyros() != g) {
     return ReportError(InvalidArgumentError(a.input + ": the record has " + std::to_string(rd.num_gyros()) +
                                             " gyro columns, the model " + a.model_path + " has " +
@@ -101,15 +143,13 @@ int RunFuse(const FuseArgs& a) {
   }
   Fuser& f = **fuser;
 
-  std::ofstream file;
-  std::ostream* os = &std::cout;
-  if (a.out != "-") {
-    file.open(a.out);
-    if (!file) return ReportError(InvalidArgumentError(a.out + ": cannot open for writing"));
-    os = &file;
-  }
-  os->precision(a.precision);
-  *os << "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+  // The output: a file is written to a temporary file and renamed into place when complete (an error or
+  // an interruption leaves no torn file under its name); stdout is written progressively, whole rows only.
+  auto out_file = OutputFile::Open(a.out, {});
+  if (!out_file.ok()) return ReportError(out_file.status());
+  OutputFile& of = **out_file;
+  of.buffer() += "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+  InstallInterruptHandler();
 
   const auto start = std::chrono::steady_clock::now();
   Eigen::MatrixXd chunk, rates;
@@ -119,7 +159,17 @@ int RunFuse(const FuseArgs& a) {
   std::vector<std::int64_t> missing(static_cast<size_t>(g), 0);  // per gyro (--allow-missing)
   Eigen::VectorXd last_angle;   // angle input: the previous epoch, to difference across chunks
   bool have_last = false;
+  RowFormatter fmt(a.precision);
   while (true) {
+    if (const int sig = InterruptSignal(); sig != 0) {
+      (void)of.Flush();
+      std::cerr << "vgyro fuse: interrupted by signal " << sig << " after " << k_rate << " epochs; "
+                << (a.out == "-" ? std::string("standard output ends with the last complete row")
+                                 : a.out + " not written (the previous file, if any, is unchanged)")
+                << "\n";
+      of.Abandon();
+      return kExitInterrupted;
+    }
     auto n = rd.Next(&chunk, static_cast<Eigen::Index>(a.chunk), &times);
     if (!n.ok()) return ReportError(n.status());
     if (*n == 0) break;
@@ -156,15 +206,20 @@ int RunFuse(const FuseArgs& a) {
       const FuseResult r = out.At(k);
       if (r.status == FuseStatus::kSubset) ++subset_epochs;
       if (r.status == FuseStatus::kFallback) ++fallback_epochs;
-      *os << t_rate(k) << ',' << r.rate_rad_s << ',' << r.variance_rad2_per_s2 << ',' << r.gyros_used << ','
-          << r.gyros_used_mask << ',' << FuseStatusName(r.status) << '\n';
+      fmt.Row(t_rate(k), r.rate_rad_s, r.variance_rad2_per_s2, r.gyros_used, r.gyros_used_mask,
+              FuseStatusName(r.status), &of.buffer());
+      if (of.buffer().size() >= OutputFile::kFlushBytes) {
+        if (Status w = of.Flush(); !w.ok()) return ReportError(w);
+      }
     }
-    if (!*os) return ReportError(InvalidArgumentError(a.out + ": write failed"));
     k_rate += m;
   }
-  os->flush();
-  if (!*os) return ReportError(InvalidArgumentError(a.out + ": write failed"));
   if (k_rate == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
+  if (Status w = of.Commit(); !w.ok()) return ReportError(w);
+  if (rd.timing().gaps > 0 || rd.timing().rate_changes > 0) {
+    // Never silent, not even with -q: gaps and rate changes change what the output means.
+    if (a.quiet) std::cerr << "vgyro fuse: warning: " << a.input << ": " << rd.timing().Summary() << "\n";
+  }
   if (!a.quiet) {
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const PredictedNoise p = f.Predicted();
@@ -201,7 +256,7 @@ void RegisterFuse(CLI::App& app, int* result) {
       ->check(CLI::IsMember({"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"}))
       ->capture_default_str();
   cmd->add_option("-o,--output", args->out, "output CSV ('-' = stdout)")->required();
-  cmd->add_option("--sample-rate", args->sample_rate_hz, "sample rate, Hz (required without a time column)");
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "sample rate, Hz (required without a time column)")->check(FinitePositive);
   cmd->add_option("--rate-unit", args->rate_unit, "unit of the gyro columns: rad/s, deg/s, deg/h")
       ->capture_default_str();
   cmd->add_option("--input", args->input_kind, "rate or angle (integrated rate)")
@@ -211,14 +266,14 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_option("--q-w", args->q_w,
                   "kalman: PSD of the true rate's random walk, rad^2/s^3 (0 = default 1e4 min R_ii / T^2; larger "
                   "tracks faster, smaller smooths more; see docs/fusion.md)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(FiniteNonNegative)
       ->capture_default_str();
   cmd->add_flag("--steady-state", args->steady_state, "kalman: constant steady-state gain after the warm-up");
   cmd->add_option("--pinv-drop", args->pinv_drop, "olc-pinv: number of smallest singular values of Q dropped")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
-      ->check(CLI::NonNegativeNumber)
+      ->check(FiniteNonNegative)
       ->capture_default_str();
   cmd->add_option("--chunk", args->chunk, "epochs read and fused per step")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24))

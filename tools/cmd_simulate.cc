@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 
 #include "commands.h"
+#include "safety.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/models/model_io.h"
 #include "vgyro/models/simulator.h"
@@ -29,8 +30,16 @@ struct SimulateArgs {
 };
 
 int RunSimulate(const SimulateArgs& a) {
+  if (Status c = CheckDistinctPaths({{"--model", a.model_path}}, {{"-o", a.out}}); !c.ok()) {
+    std::cerr << "vgyro simulate: error: " << c.message() << "\n";
+    return kExitUsage;
+  }
   auto model = LoadModel(a.model_path);
   if (!model.ok()) return ReportError(model.status());
+  if (Status c = CheckChunkMemory("--chunk", a.chunk, model->num_gyros()); !c.ok()) {
+    std::cerr << "vgyro simulate: error: " << c.message() << "\n";
+    return kExitUsage;
+  }
   SimulatorOptions opt;
   opt.seed = a.seed;
   auto profile = RateProfile::Parse(a.rate);
@@ -54,7 +63,15 @@ int RunSimulate(const SimulateArgs& a) {
   auto last_report = start;
   const bool show_progress = !a.quiet;
   std::int64_t done = 0;
+  InstallInterruptHandler();
   while (done < a.samples) {
+    if (const int sig = InterruptSignal(); sig != 0) {
+      std::cerr << "vgyro simulate: interrupted by signal " << sig << " after " << done << " epochs; "
+                << (a.out == "-" ? std::string("standard output ends with the last complete row")
+                                 : a.out + " not written (the previous file, if any, is unchanged)")
+                << "\n";
+      return kExitInterrupted;  // the writer's destructor removes its temporary file
+    }
     const Eigen::Index n = static_cast<Eigen::Index>(std::min<std::int64_t>(chunk.cols(), a.samples - done));
     auto block = chunk.leftCols(n);
     sim->Generate(block);

@@ -358,7 +358,8 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
                         {"Q_rad2_per_s3", rep.true_bounds->q_rad2_per_s3}};
   }
   j["notes"] = rep.notes;
-  return j.dump(2) + "\n";
+  // Names are validated as UTF-8 where they are read; `replace` keeps a bad byte from throwing here.
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 namespace {

@@ -3,14 +3,14 @@
 #include <iostream>
 
 #include "progress.h"
+#include "safety.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
 
 void AddInputOptions(CLI::App* app, InputArgs* args) {
   app->add_option("--sample-rate", args->sample_rate_hz,
-                  "sample rate in Hz (required when the file has neither a time column nor a sidecar)")
-      ->check(CLI::PositiveNumber);
+                  "sample rate in Hz (required when the file has neither a time column nor a sidecar)")->check(FinitePositive);
   app->add_option("--rate-unit", args->rate_unit, "unit of the gyro columns")
       ->check(CLI::IsMember({"rad/s", "deg/s", "deg/h"}))
       ->capture_default_str();
@@ -33,33 +33,14 @@ StatusOr<ReadOptions> ToReadOptions(const InputArgs& args) {
 
 StatusOr<GyroRecord> ReadInput(const std::string& path, const InputArgs& args, bool progress) {
   VGYRO_ASSIGN_OR_RETURN(const ReadOptions options, ToReadOptions(args));
-  VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<RecordReader> reader, RecordReader::Open(path, options));
-  const int g = reader->num_gyros();
-  constexpr Eigen::Index kChunk = 1 << 16;
-  std::vector<Eigen::MatrixXd> chunks;
-  Eigen::MatrixXd chunk;
-  Eigen::Index total = 0;
-  Progress p("reading " + (path == "-" ? std::string("<stdin>") : path) + " (epochs)", 0, progress);
-  for (;;) {
-    VGYRO_ASSIGN_OR_RETURN(const Eigen::Index n, reader->Next(&chunk, kChunk));
-    if (n == 0) break;
-    chunks.push_back(chunk.leftCols(n));
-    total += n;
-    p.Update(total);
+  Progress::Stage("reading " + (path == "-" ? std::string("<stdin>") : path), progress);
+  TimingReport timing;
+  // ReadRecord grows the record in place (peak <= 1.25 x the record, instead of chunks + a copy).
+  VGYRO_ASSIGN_OR_RETURN(GyroRecord rec, ReadRecord(path, options, &timing));
+  rec.time_s.resize(0);  // the commands here use the sample period, not the time stamps
+  if (progress || timing.gaps > 0 || timing.rate_changes > 0) {
+    std::cerr << "vgyro: " << (progress ? "" : "warning: ") << path << ": " << timing.Summary() << "\n";
   }
-  p.Done();
-  GyroRecord rec;
-  rec.gyro_names = reader->gyro_names();
-  rec.sample_period_s = reader->sample_period_s();
-  rec.kind = options.input;
-  rec.samples.resize(g, total);
-  Eigen::Index at = 0;
-  for (const auto& c : chunks) {
-    rec.samples.middleCols(at, c.cols()) = c;
-    at += c.cols();
-  }
-  const TimingReport& timing = reader->timing();
-  if (progress || timing.gaps > 0) std::cerr << "vgyro: " << path << ": " << timing.Summary() << "\n";
   VGYRO_RETURN_IF_ERROR(rec.Validate());
   if (rec.kind == InputKind::kAngle) return rec.AsRate();
   return rec;

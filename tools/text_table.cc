@@ -1,5 +1,7 @@
 #include "text_table.h"
 
+#include "vgyro/core/output_file.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -122,12 +124,7 @@ Status WriteTextFile(const std::string& path, const std::string& text) {
     std::cout << text << std::flush;
     return std::cout ? OkStatus() : DataLossError("<stdout>: write failed");
   }
-  std::ofstream out(path, std::ios::trunc | std::ios::binary);
-  if (!out) return NotFoundError(path + ": cannot create the file");
-  out << text;
-  out.close();
-  if (!out) return DataLossError(path + ": write failed");
-  return OkStatus();
+  return WriteFileAtomically(path, text);
 }
 
 }  // namespace vgyro::tools

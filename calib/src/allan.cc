@@ -2,6 +2,7 @@
 #include "vgyro/calib/allan.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cctype>
 #include <cmath>
 #include <cstddef>
@@ -337,9 +338,9 @@ Status CheckScales(const std::vector<std::int64_t>& m, std::int64_t n) {
   if (m.empty()) return InvalidArgumentError("no cluster sizes requested");
   for (std::int64_t mm : m) {
     if (mm < 1) return InvalidArgumentError("cluster size must be >= 1, got " + Num(mm));
-    if (n < 2 * mm) {
-      return OutOfRangeError("cluster size m = " + Num(mm) + " needs at least 2 clusters, i.e. " + Num(2 * mm) +
-                             " rate samples; the record has " + Num(n));
+    if (mm > n / 2) {  // n < 2 m without forming 2 m (which overflows for m > 2^62)
+      return OutOfRangeError("cluster size m = " + Num(mm) + " needs at least 2 clusters, i.e. 2 m rate samples; "
+                             "the record has " + Num(n));
     }
   }
   return OkStatus();
@@ -1139,8 +1140,9 @@ StatusOr<std::vector<std::int64_t>> MakeScales(const std::string& spec, std::int
     while (b > a && std::isspace(static_cast<unsigned char>(item[b - 1]))) --b;
     const std::string t = item.substr(a, b - a);
     char* end = nullptr;
+    errno = 0;
     const long long v = std::strtoll(t.c_str(), &end, 10);
-    if (t.empty() || end == t.c_str() || *end != '\0' || v < 1) {
+    if (t.empty() || end == t.c_str() || *end != '\0' || v < 1 || errno == ERANGE) {
       return InvalidArgumentError("bad scale spec '" + spec +
                                   "': expected octave, decade, all, K/decade or a list of cluster sizes m >= 1");
     }

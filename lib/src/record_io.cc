@@ -1,7 +1,10 @@
-// Record readers and writers (see record_io.h). Plain POSIX I/O through zlib's gzFile, which reads
-// gzip and plain data alike (it checks the magic bytes), a large buffer, and std::from_chars for
+// Record readers and writers (see record_io.h). Plain POSIX I/O (byte_input.h inflates gzip members
+// itself, output_file.h writes through a temporary file), a bounded line buffer, and std::from_chars for
 // the numbers: no iostream on the hot path.
 #include "vgyro/core/record_io.h"
+
+#include "vgyro/core/output_file.h"
+#include "byte_input.h"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -16,6 +19,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <new>
 #include <sstream>
 #include <system_error>
 #include <unordered_map>
@@ -27,7 +31,6 @@ namespace vgyro {
 namespace {
 
 constexpr size_t kReadBufferBytes = size_t{1} << 16;  // 64 KiB; grows for longer lines
-constexpr size_t kWriteBufferBytes = size_t{1} << 20;
 constexpr Eigen::Index kProbeRows = 1025;             // rows read at Open to find the sample period
 constexpr double kMaxRateMismatch = 0.01;             // --sample-rate vs time column
 
@@ -48,157 +51,7 @@ bool FileExists(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
 
-// ---------------------------------------------------------------------------------------------
-// Byte input: a file or stdin, gzip or plain (zlib detects the gzip magic bytes itself).
-class ByteInput {
- public:
-  static StatusOr<std::unique_ptr<ByteInput>> Open(const std::string& path) {
-    int fd = 0;
-    if (path == "-") {
-      fd = ::dup(0);
-      if (fd < 0) return NotFoundError("<stdin>: cannot read standard input: " + std::string(std::strerror(errno)));
-    } else {
-      fd = ::open(path.c_str(), O_RDONLY);
-      if (fd < 0) {
-        const int e = errno;
-        return NotFoundError(path + ": cannot open: " + std::strerror(e));
-      }
-      struct stat st;
-      if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) {
-        ::close(fd);
-        return InvalidArgumentError(path + ": is a directory, not a record file");
-      }
-    }
-    gzFile gz = gzdopen(fd, "rb");
-    if (gz == nullptr) {
-      ::close(fd);
-      return InternalError(DisplayName(path) + ": zlib could not open the stream");
-    }
-    gzbuffer(gz, 1u << 18);
-    return std::unique_ptr<ByteInput>(new ByteInput(path, gz));
-  }
-  ~ByteInput() {
-    if (gz_ != nullptr) gzclose(gz_);
-  }
-  ByteInput(const ByteInput&) = delete;
-  ByteInput& operator=(const ByteInput&) = delete;
-
-  // Reads up to n bytes (fewer only at the end); 0 at the end.
-  StatusOr<size_t> Read(char* out, size_t n) {
-    size_t total = 0;
-    while (total < n) {
-      const unsigned want = static_cast<unsigned>(std::min<size_t>(n - total, size_t{1} << 30));
-      const int got = gzread(gz_, out + total, want);
-      if (got < 0) {
-        int err = 0;
-        const char* msg = gzerror(gz_, &err);
-        return DataLossError(DisplayName(path_) + ": corrupt or truncated " + (compressed() ? "gzip " : "") +
-                             "data (" + (msg ? msg : "read error") + ")");
-      }
-      if (got == 0) {
-        // zlib reports a gzip stream cut short as Z_BUF_ERROR at the end.
-        int err = 0;
-        const char* msg = gzerror(gz_, &err);
-        if (err != Z_OK && err != Z_STREAM_END) {
-          return DataLossError(DisplayName(path_) + ": corrupt or truncated gzip data (" + (msg ? msg : "?") + ")");
-        }
-        break;
-      }
-      total += static_cast<size_t>(got);
-    }
-    return total;
-  }
-  bool compressed() const { return gzdirect(gz_) == 0; }
-
- private:
-  ByteInput(std::string path, gzFile gz) : path_(std::move(path)), gz_(gz) {}
-  std::string path_;
-  gzFile gz_ = nullptr;
-};
-
-// ---------------------------------------------------------------------------------------------
-// Byte output: plain file / stdout through write(2), or gzip.
-class ByteOutput {
- public:
-  static StatusOr<std::unique_ptr<ByteOutput>> Open(const std::string& path, bool gzip, int level) {
-    int fd = 1;
-    if (path != "-") {
-      fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (fd < 0) {
-        const int e = errno;
-        return NotFoundError(path + ": cannot open for writing: " + std::strerror(e));
-      }
-    }
-    std::unique_ptr<ByteOutput> out(new ByteOutput(path));
-    if (gzip) {
-      const int gfd = path == "-" ? ::dup(1) : fd;
-      const std::string mode = "wb" + std::to_string(std::clamp(level, 1, 9));
-      out->gz_ = gzdopen(gfd, mode.c_str());
-      if (out->gz_ == nullptr) {
-        ::close(gfd);
-        return InternalError(DisplayName(path) + ": zlib could not open the output stream");
-      }
-    } else {
-      out->fd_ = fd;
-    }
-    out->buf_.reserve(kWriteBufferBytes + 4096);
-    return out;
-  }
-  ~ByteOutput() { (void)Close(); }
-  ByteOutput(const ByteOutput&) = delete;
-  ByteOutput& operator=(const ByteOutput&) = delete;
-
-  std::string& buffer() { return buf_; }
-  Status MaybeFlush() { return buf_.size() >= kWriteBufferBytes ? Flush() : OkStatus(); }
-  Status Flush() {
-    if (!error_.ok()) return error_;
-    const char* p = buf_.data();
-    size_t left = buf_.size();
-    while (left > 0) {
-      if (gz_ != nullptr) {
-        const unsigned want = static_cast<unsigned>(std::min<size_t>(left, size_t{1} << 30));
-        const int w = gzwrite(gz_, p, want);
-        if (w <= 0) return error_ = DataLossError(DisplayName(path_) + ": gzip write failed");
-        p += w;
-        left -= static_cast<size_t>(w);
-      } else {
-        const ssize_t w = ::write(fd_, p, left);
-        if (w < 0) {
-          if (errno == EINTR) continue;
-          const int e = errno;
-          return error_ = DataLossError(DisplayName(path_) + ": write failed: " + std::strerror(e));
-        }
-        p += w;
-        left -= static_cast<size_t>(w);
-      }
-    }
-    buf_.clear();
-    return OkStatus();
-  }
-  Status Close() {
-    if (closed_) return error_;
-    Status s = Flush();
-    closed_ = true;
-    if (gz_ != nullptr) {
-      if (gzclose(gz_) != Z_OK && s.ok()) s = DataLossError(DisplayName(path_) + ": gzip close failed");
-      gz_ = nullptr;
-    } else if (fd_ >= 0 && path_ != "-") {
-      if (::close(fd_) != 0 && s.ok()) s = DataLossError(DisplayName(path_) + ": close failed");
-    }
-    fd_ = -1;
-    if (!s.ok()) error_ = s;
-    return s;
-  }
-
- private:
-  explicit ByteOutput(std::string path) : path_(std::move(path)) {}
-  std::string path_;
-  int fd_ = -1;
-  gzFile gz_ = nullptr;
-  std::string buf_;
-  Status error_;
-  bool closed_ = false;
-};
+using internal::ByteInput;
 
 // ---------------------------------------------------------------------------------------------
 // Number parsing.
@@ -218,6 +71,48 @@ inline bool ParseDouble(const char* b, const char* e, double* v) {
     return r.ptr == e;
   }
   return r.ec == std::errc() && r.ptr == e;
+}
+
+// Escaped for an error message: bytes outside printable ASCII as \xNN.
+std::string Escaped(const std::string& name) {
+  std::string shown;
+  for (char ch : name.substr(0, 80)) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (u < 0x20 || u >= 0x7f) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", u);
+      shown += hex;
+    } else {
+      shown += ch;
+    }
+  }
+  return shown;
+}
+
+bool ValidUtf8(const std::string& s) {
+  size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    int len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    if (len == 0 || (len == 2 && c < 0xc2) || i + static_cast<size_t>(len) > s.size()) return false;
+    for (int k = 1; k < len; ++k) {
+      if ((static_cast<unsigned char>(s[i + static_cast<size_t>(k)]) & 0xc0) != 0x80) return false;
+    }
+    i += static_cast<size_t>(len);
+  }
+  return true;
+}
+
+// A column or gyro name the writers can write back and JSON can hold: non-empty, valid UTF-8, no quote,
+// comma or control character. Empty string when fine, else what is wrong.
+std::string NameProblem(const std::string& name) {
+  if (name.empty()) return "is empty";
+  for (char ch : name) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (ch == '"' || ch == ',' || u < 0x20 || u == 0x7f) return "'" + Escaped(name) + "' contains a quote, a comma or a control character";
+  }
+  if (!ValidUtf8(name)) return "'" + Escaped(name) + "' is not valid UTF-8";
+  return {};
 }
 
 std::string CellText(const char* b, const char* e) {
@@ -252,13 +147,33 @@ class TimingTracker {
       jitter_sum_sq_ += d * d;
       ++jitter_n_;
       r->jitter_rms_s = std::sqrt(jitter_sum_sq_ / static_cast<double>(jitter_n_));
+      // Rate-change detector: the mean step of each block of kBlock regular steps against T. With a
+      // jitter sd sigma the block mean is off by sigma / 32, so 1 % of T is passed only by a real change
+      // (or by a jitter above 0.3 T, which is no sample rate at all).
+      block_sum_s_ += dt_s;
+      if (++block_n_ == kBlock) {
+        const double mean = block_sum_s_ / kBlock;
+        if (std::abs(mean - T_) > kMaxRateChange * T_) {
+          if (r->rate_changes == 0) {
+            r->first_rate_change_line = line;
+            r->rate_change_mean_dt_s = mean;
+          }
+          ++r->rate_changes;
+        }
+        block_sum_s_ = 0.0;
+        block_n_ = 0;
+      }
     }
   }
 
  private:
+  static constexpr int kBlock = 1024;
+  static constexpr double kMaxRateChange = 0.01;
   double T_ = 0.0, gap_limit_s_ = 0.0;
   std::int64_t steps_ = 0, jitter_n_ = 0;
   double jitter_sum_sq_ = 0.0;
+  double block_sum_s_ = 0.0;
+  int block_n_ = 0;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -355,7 +270,15 @@ class CsvReader final : public RecordReader {
         pos_ = 0;
         end_ = rest;
       }
-      if (end_ == buf_.size()) buf_.resize(buf_.size() * 2);
+      if (end_ == buf_.size()) {
+        // Bounded: a line that never ends is refused, not buffered until memory runs out.
+        if (buf_.size() >= options_.max_line_bytes) {
+          return InvalidArgumentError(name_ + ":" + std::to_string(line_no_ + 1) + ": line longer than " +
+                                      std::to_string(options_.max_line_bytes) +
+                                      " bytes (ReadOptions::max_line_bytes; not a record with line breaks?)");
+        }
+        buf_.resize(std::min(buf_.size() * 2, options_.max_line_bytes));
+      }
       VGYRO_ASSIGN_OR_RETURN(size_t got, in_->Read(buf_.data() + end_, buf_.size() - end_));
       if (got == 0) eof_ = true;
       end_ += got;
@@ -406,6 +329,12 @@ class CsvReader final : public RecordReader {
     if (!got) {
       return OutOfRangeError(name_ + ": empty file (no header and no data rows)");
     }
+    if (line_no_ == 1 && e - b >= 3 && std::memcmp(b, "\xEF\xBB\xBF", 3) == 0) b += 3;  // UTF-8 byte order mark
+    const std::int64_t ncells = 1 + std::count(b, e, ',');
+    if (ncells > options_.max_columns) {
+      return InvalidArgumentError(Where() + std::to_string(ncells) + " columns, more than the limit of " +
+                                  std::to_string(options_.max_columns) + " (ReadOptions::max_columns)");
+    }
     auto cells = SplitCells(b, e);
     // A header has no numeric cell; a line with some numbers is a data row (a bad cell in it is
     // then reported as such instead of silently turning the row into column names).
@@ -426,26 +355,10 @@ class CsvReader final : public RecordReader {
         if (name.empty()) {
           return InvalidArgumentError(Where() + "header: column " + std::to_string(i + 1) + " has no name");
         }
-        // A name the writer could not write back (a quote inside, or a control character such as NUL)
-        // is refused here, shown with the bad bytes escaped.
-        const auto bad = std::find_if(name.begin(), name.end(), [](char ch) {
-          const auto u = static_cast<unsigned char>(ch);
-          return ch == '"' || u < 0x20 || u == 0x7f;
-        });
-        if (bad != name.end()) {
-          std::string shown;
-          for (char ch : name) {
-            const auto u = static_cast<unsigned char>(ch);
-            if (u < 0x20 || u >= 0x7f) {
-              char hex[8];
-              std::snprintf(hex, sizeof hex, "\\x%02x", u);
-              shown += hex;
-            } else {
-              shown += ch;
-            }
-          }
-          return InvalidArgumentError(Where() + "header: column " + std::to_string(i + 1) + " name '" + shown +
-                                      "' contains a quote or a control character");
+        // A name the writer could not write back or JSON could not hold (a quote, a control character such
+        // as NUL, invalid UTF-8) is refused here, shown with the bad bytes escaped.
+        if (const std::string why = NameProblem(name); !why.empty()) {
+          return InvalidArgumentError(Where() + "header: column " + std::to_string(i + 1) + " name " + why);
         }
         column_names_.push_back(name);
       }
@@ -707,38 +620,104 @@ class CsvReader final : public RecordReader {
 struct Sidecar {
   double sample_period_s = 0.0;  // 0: absent
   std::vector<std::string> gyros;
+  std::int64_t epochs = -1;      // -1: absent
 };
 
-StatusOr<Sidecar> ReadSidecar(const std::string& sidecar_path) {
-  std::ifstream in(sidecar_path, std::ios::binary);
-  if (!in) return NotFoundError(sidecar_path + ": cannot open the sidecar of the binary record");
-  std::stringstream ss;
-  ss << in.rdbuf();
+// JSON text to an object, refusing duplicate keys (nlohmann would keep the last one silently).
+StatusOr<nlohmann::json> ParseJsonStrict(const std::string& text, const std::string& source) {
+  std::vector<std::vector<std::string>> keys;  // keys seen, one list per open object
+  std::string duplicate;
+  nlohmann::json::parser_callback_t cb = [&](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+    using E = nlohmann::json::parse_event_t;
+    if (event == E::object_start) {
+      keys.emplace_back();
+    } else if (event == E::object_end) {
+      if (!keys.empty()) keys.pop_back();
+    } else if (event == E::key && !keys.empty()) {
+      const std::string k = parsed.get<std::string>();
+      auto& seen = keys.back();
+      if (std::find(seen.begin(), seen.end(), k) != seen.end()) {
+        if (duplicate.empty()) duplicate = k;
+      } else {
+        seen.push_back(k);
+      }
+    }
+    return true;
+  };
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(ss.str());
+    j = nlohmann::json::parse(text, cb);
   } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number overflow
-    return InvalidArgumentError(sidecar_path + ": not valid JSON (" + e.what() + ")");
+    return InvalidArgumentError(source + ": not valid JSON (" + e.what() + ")");
   }
+  if (!duplicate.empty()) return InvalidArgumentError(source + ": key \"" + duplicate + "\" appears twice");
+  return j;
+}
+
+StatusOr<Sidecar> ReadSidecar(const std::string& sidecar_path, const ReadOptions& options) {
+  std::ifstream in(sidecar_path, std::ios::binary);
+  if (!in) return NotFoundError(sidecar_path + ": cannot open the sidecar of the binary record");
+  std::string text;
+  char buf[65536];
+  while (in) {
+    in.read(buf, sizeof buf);
+    text.append(buf, static_cast<size_t>(in.gcount()));
+    if (text.size() > options.max_line_bytes) {
+      return InvalidArgumentError(sidecar_path + ": sidecar larger than " + std::to_string(options.max_line_bytes) +
+                                  " bytes (ReadOptions::max_line_bytes)");
+    }
+  }
+  VGYRO_ASSIGN_OR_RETURN(nlohmann::json j, ParseJsonStrict(text, sidecar_path));
   if (!j.is_object()) return InvalidArgumentError(sidecar_path + ": must be a JSON object");
   Sidecar sc;
-  if (j.contains("sample_period_s")) {
-    const auto& v = j["sample_period_s"];
-    if (!v.is_number() || !(v.get<double>() > 0) || !std::isfinite(v.get<double>())) {
-      return InvalidArgumentError(sidecar_path + ": \"sample_period_s\" must be a finite number > 0");
+  try {
+    if (j.contains("format") && j["format"] != "vgyro-record") {
+      return InvalidArgumentError(sidecar_path + ": \"format\" must be \"vgyro-record\" (is this the sidecar of a "
+                                  "binary record?)");
     }
-    sc.sample_period_s = v.get<double>();
-  }
-  if (!j.contains("gyros")) return InvalidArgumentError(sidecar_path + ": missing key \"gyros\" (the gyro names)");
-  const auto& g = j["gyros"];
-  if (!g.is_array() || g.empty()) {
-    return InvalidArgumentError(sidecar_path + ": \"gyros\" must be a non-empty array of names");
-  }
-  for (size_t i = 0; i < g.size(); ++i) {
-    if (!g[i].is_string() || g[i].get<std::string>().empty()) {
-      return InvalidArgumentError(sidecar_path + ": \"gyros\"[" + std::to_string(i) + "] must be a non-empty string");
+    if (j.contains("dtype") && j["dtype"] != "float64") {
+      return InvalidArgumentError(sidecar_path + ": \"dtype\" " + j["dtype"].dump() +
+                                  " is not supported (binary records are float64 little-endian)");
     }
-    sc.gyros.push_back(g[i].get<std::string>());
+    if (j.contains("sample_period_s")) {
+      const auto& v = j["sample_period_s"];
+      if (!v.is_number() || !(v.get<double>() > 0) || !std::isfinite(v.get<double>())) {
+        return InvalidArgumentError(sidecar_path + ": \"sample_period_s\" must be a finite number > 0");
+      }
+      sc.sample_period_s = v.get<double>();
+    }
+    if (j.contains("epochs")) {
+      const auto& v = j["epochs"];
+      if (!v.is_number_integer() || v.get<std::int64_t>() < 0) {
+        return InvalidArgumentError(sidecar_path + ": \"epochs\" must be an integer >= 0");
+      }
+      sc.epochs = v.get<std::int64_t>();
+    }
+    if (!j.contains("gyros")) return InvalidArgumentError(sidecar_path + ": missing key \"gyros\" (the gyro names)");
+    const auto& g = j["gyros"];
+    if (!g.is_array() || g.empty()) {
+      return InvalidArgumentError(sidecar_path + ": \"gyros\" must be a non-empty array of names");
+    }
+    if (g.size() > static_cast<size_t>(options.max_columns)) {
+      return InvalidArgumentError(sidecar_path + ": " + std::to_string(g.size()) + " gyros, more than the limit of " +
+                                  std::to_string(options.max_columns) + " (ReadOptions::max_columns)");
+    }
+    for (size_t i = 0; i < g.size(); ++i) {
+      if (!g[i].is_string()) {
+        return InvalidArgumentError(sidecar_path + ": \"gyros\"[" + std::to_string(i) + "] must be a non-empty string");
+      }
+      const std::string name = g[i].get<std::string>();
+      if (const std::string why = NameProblem(name); !why.empty()) {
+        return InvalidArgumentError(sidecar_path + ": \"gyros\"[" + std::to_string(i) + "] " + why);
+      }
+      if (name == "t_s" || name == "timestamp_ns") {
+        return InvalidArgumentError(sidecar_path + ": \"gyros\"[" + std::to_string(i) + "] '" + name +
+                                    "' is reserved for a time column");
+      }
+      sc.gyros.push_back(name);
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return InvalidArgumentError(sidecar_path + ": " + e.what());
   }
   return sc;
 }
@@ -766,7 +745,7 @@ class BinaryReader final : public RecordReader {
       return NotFoundError(sidecar_path + ": missing sidecar of the binary record " + path +
                            " (needs \"sample_period_s\" and \"gyros\")");
     }
-    VGYRO_ASSIGN_OR_RETURN(Sidecar sc, ReadSidecar(sidecar_path));
+    VGYRO_ASSIGN_OR_RETURN(Sidecar sc, ReadSidecar(sidecar_path, options));
     VGYRO_ASSIGN_OR_RETURN(auto in, ByteInput::Open(path));
     std::unique_ptr<BinaryReader> r(new BinaryReader(path, options, std::move(in)));
     VGYRO_RETURN_IF_ERROR(r->Init(sc, sidecar_path));
@@ -806,6 +785,11 @@ class BinaryReader final : public RecordReader {
       if (epochs < want_epochs) break;  // end of data
     }
     timing_.epochs += n;
+    if (n == 0 && expected_epochs_ >= 0 && timing_.epochs != expected_epochs_) {
+      return error_ = DataLossError(name_ + ": holds " + std::to_string(timing_.epochs) +
+                                    " epochs, but its sidecar says " + std::to_string(expected_epochs_) +
+                                    " (truncated, a stale sidecar, or the wrong number of gyros)");
+    }
     return n;
   }
 
@@ -869,15 +853,19 @@ class BinaryReader final : public RecordReader {
     raw_.resize(epoch_bytes);
     VGYRO_ASSIGN_OR_RETURN(size_t got, in_->Read(raw_.data(), epoch_bytes));
     timing_.compressed = in_->compressed();
-    if (!timing_.compressed) {
-      struct stat st;
-      if (::stat(path_.c_str(), &st) == 0 && S_ISREG(st.st_mode)) {
-        const auto size = static_cast<std::uint64_t>(st.st_size);
-        if (size % epoch_bytes != 0) {
-          return DataLossError(name_ + ": size " + std::to_string(size) + " bytes is not a multiple of 8 * " +
-                               std::to_string(file_gyros_) + " = " + std::to_string(epoch_bytes) +
-                               " bytes (truncated, or the sidecar lists the wrong number of gyros)");
-        }
+    expected_epochs_ = sc.epochs;
+    if (in_->plain_file_size() >= 0) {
+      const auto size = static_cast<std::uint64_t>(in_->plain_file_size());
+      epochs_hint_ = static_cast<std::int64_t>(size / epoch_bytes);
+      if (size % epoch_bytes != 0) {
+        return DataLossError(name_ + ": size " + std::to_string(size) + " bytes is not a multiple of 8 * " +
+                             std::to_string(file_gyros_) + " = " + std::to_string(epoch_bytes) +
+                             " bytes (truncated, or the sidecar lists the wrong number of gyros)");
+      }
+      if (sc.epochs >= 0 && size / epoch_bytes != static_cast<std::uint64_t>(sc.epochs)) {
+        return DataLossError(name_ + ": holds " + std::to_string(size / epoch_bytes) + " epochs of " +
+                             std::to_string(file_gyros_) + " gyros, but the sidecar " + sidecar_path + " says " +
+                             std::to_string(sc.epochs) + " (a stale sidecar, or the wrong number of gyros)");
       }
     }
     if (got == 0) return OutOfRangeError(name_ + ": empty file (no epochs)");
@@ -930,6 +918,7 @@ class BinaryReader final : public RecordReader {
   std::unique_ptr<ByteInput> in_;
   std::string name_;
   int file_gyros_ = 0;
+  std::int64_t expected_epochs_ = -1;  // the sidecar's "epochs" (-1: absent)
   std::vector<int> cols_;
   bool identity_ = true;
   double scale_ = 1.0;
@@ -943,7 +932,7 @@ class BinaryReader final : public RecordReader {
 // ---------------------------------------------------------------------------------------------
 class CsvWriter final : public RecordWriter {
  public:
-  CsvWriter(std::unique_ptr<ByteOutput> out, int g, double T, const WriteOptions& options)
+  CsvWriter(std::unique_ptr<OutputFile> out, int g, double T, const WriteOptions& options)
       : out_(std::move(out)), g_(g), T_(T), options_(options) {}
 
   Status WriteHeader(const std::vector<std::string>& names) {
@@ -973,7 +962,7 @@ class CsvWriter final : public RecordWriter {
     return Write(chunk, &t);
   }
   std::int64_t epochs_written() const override { return k_; }
-  Status Close() override { return out_->Close(); }
+  Status Close() override { return out_->Commit(); }
 
  private:
   Status Write(const Eigen::Ref<const Eigen::MatrixXd>& chunk, const Eigen::VectorXd* times) {
@@ -1004,7 +993,7 @@ class CsvWriter final : public RecordWriter {
     return OkStatus();
   }
 
-  std::unique_ptr<ByteOutput> out_;
+  std::unique_ptr<OutputFile> out_;
   int g_;
   double T_;
   WriteOptions options_;
@@ -1013,7 +1002,7 @@ class CsvWriter final : public RecordWriter {
 
 class BinaryWriter final : public RecordWriter {
  public:
-  BinaryWriter(std::unique_ptr<ByteOutput> out, std::string path, std::vector<std::string> names, double T)
+  BinaryWriter(std::unique_ptr<OutputFile> out, std::string path, std::vector<std::string> names, double T)
       : out_(std::move(out)), path_(std::move(path)), names_(std::move(names)), T_(T) {}
 
   Status Append(const Eigen::Ref<const Eigen::MatrixXd>& chunk) override {
@@ -1046,25 +1035,27 @@ class BinaryWriter final : public RecordWriter {
   }
   std::int64_t epochs_written() const override { return k_; }
   Status Close() override {
-    VGYRO_RETURN_IF_ERROR(out_->Close());
+    // The data first, then the sidecar; each under its final name only when complete.
+    VGYRO_RETURN_IF_ERROR(out_->Commit());
     nlohmann::json j;
     j["format"] = "vgyro-record";
     j["version"] = 1;
     j["sample_period_s"] = T_;
     j["gyros"] = names_;
     j["epochs"] = k_;
+    j["dtype"] = "float64";
     j["layout"] = "float64 little-endian, row-major epochs";
-    const std::string sidecar = SidecarPath(path_);
-    std::ofstream f(sidecar, std::ios::binary);
-    if (!f) return NotFoundError(sidecar + ": cannot open for writing");
-    f << j.dump(2) << "\n";
-    f.close();
-    if (!f) return DataLossError(sidecar + ": write failed");
-    return OkStatus();
+    std::string text;
+    try {
+      text = j.dump(2) + "\n";
+    } catch (const nlohmann::json::exception& e) {  // invalid UTF-8 in a name
+      return InvalidArgumentError(SidecarPath(path_) + ": cannot write the sidecar (" + e.what() + ")");
+    }
+    return WriteFileAtomically(SidecarPath(path_), text);
   }
 
  private:
-  std::unique_ptr<ByteOutput> out_;
+  std::unique_ptr<OutputFile> out_;
   std::string path_;
   std::vector<std::string> names_;
   double T_;
@@ -1082,6 +1073,10 @@ Status ReadOptions::Validate() const {
   }
   if (!(gap_tolerance > 0) || !std::isfinite(gap_tolerance)) {
     return InvalidArgumentError("gap tolerance must be finite and > 0, got " + FormatDouble(gap_tolerance));
+  }
+  if (max_line_bytes < 1024 || max_columns < 1 || max_record_bytes < 1) {
+    return InvalidArgumentError("ReadOptions limits: max_line_bytes must be >= 1024, max_columns and "
+                                "max_record_bytes >= 1");
   }
   if (allow_missing && input != InputKind::kRate) {
     return InvalidArgumentError("missing samples (NaN cells) are supported for rate input only, not angle input");
@@ -1113,6 +1108,10 @@ std::string TimingReport::Summary() const {
        << first_gap_line << ")";
   }
   os << ", time step " << min_dt_s << " .. " << max_dt_s << " s, jitter " << jitter_rms_s << " s rms";
+  if (rate_changes > 0) {
+    os << ", SAMPLE RATE CHANGES: " << rate_changes << " blocks of 1024 steps off the period by > 1 % (first ending "
+       << "at line " << first_rate_change_line << ", mean step " << rate_change_mean_dt_s << " s)";
+  }
   if (rate_mismatch_rel > 0) os << ", sample rate differs from the time column by " << 100 * rate_mismatch_rel << " %";
   return os.str();
 }
@@ -1140,24 +1139,56 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
   VGYRO_ASSIGN_OR_RETURN(auto reader, RecordReader::Open(path, options));
   const Eigen::Index g = reader->num_gyros();
   const Eigen::Index kChunk = 65536;
-  std::vector<double> data;
-  std::vector<double> times;
   const bool has_time = reader->timing().has_time_column;
-  Eigen::MatrixXd chunk;
-  Eigen::VectorXd t;
-  while (true) {
-    VGYRO_ASSIGN_OR_RETURN(Eigen::Index n, reader->Next(&chunk, kChunk, has_time ? &t : nullptr));
-    if (n == 0) break;
-    data.insert(data.end(), chunk.data(), chunk.data() + n * g);
-    if (has_time) times.insert(times.end(), t.data(), t.data() + n);
-  }
+  const std::int64_t per_epoch_bytes = 8 * (g + (has_time ? 1 : 0));
+  const std::string name = path == "-" ? "<stdin>" : path;
+  auto too_big = [&](std::int64_t epochs) {
+    return OutOfRangeError(name + ": reading the whole record needs at least " + std::to_string(epochs) +
+                           " epochs x " + std::to_string(per_epoch_bytes) + " bytes = " +
+                           std::to_string(epochs / (std::int64_t{1} << 20) * per_epoch_bytes) +
+                           " MiB of memory, more than the limit of " +
+                           std::to_string(options.max_record_bytes >> 20) +
+                           " MiB (ReadOptions::max_record_bytes) or than this machine allows");
+  };
+  // The samples grow in place: Eigen's conservativeResize of a column-major matrix with fixed rows is a
+  // realloc (mremap for large blocks: no copy), by 1/4 at a time, so the peak stays <= 1.25 x the record
+  // (exactly 1 x when the size is known in advance: a plain binary file).
   GyroRecord rec;
-  const Eigen::Index N = static_cast<Eigen::Index>(data.size()) / g;
-  rec.samples = Eigen::Map<const Eigen::MatrixXd>(data.data(), g, N);
+  Eigen::VectorXd times;
+  Eigen::Index n_total = 0;
+  Eigen::Index capacity = reader->epochs_hint() >= 0 ? static_cast<Eigen::Index>(reader->epochs_hint()) : kChunk;
+  capacity = std::max<Eigen::Index>(capacity, 1);
+  if (capacity > options.max_record_bytes / per_epoch_bytes) return too_big(capacity);
+  try {
+    rec.samples.resize(g, capacity);
+    if (has_time) times.resize(capacity);
+    Eigen::MatrixXd chunk;
+    Eigen::VectorXd t;
+    while (true) {
+      VGYRO_ASSIGN_OR_RETURN(Eigen::Index n, reader->Next(&chunk, kChunk, has_time ? &t : nullptr));
+      if (n == 0) break;
+      if (n_total + n > capacity) {
+        const Eigen::Index want = std::max(n_total + n, capacity + capacity / 4);
+        if (want > options.max_record_bytes / per_epoch_bytes) return too_big(n_total + n);
+        capacity = want;
+        rec.samples.conservativeResize(g, capacity);
+        if (has_time) times.conservativeResize(capacity);
+      }
+      rec.samples.middleCols(n_total, n) = chunk.leftCols(n);
+      if (has_time) times.segment(n_total, n) = t.head(n);
+      n_total += n;
+    }
+    if (n_total != capacity) {
+      rec.samples.conservativeResize(g, n_total);
+      if (has_time) times.conservativeResize(n_total);
+    }
+  } catch (const std::bad_alloc&) {
+    return too_big(std::max<Eigen::Index>(n_total, capacity));
+  }
   rec.sample_period_s = reader->sample_period_s();
   rec.gyro_names = reader->gyro_names();
   rec.kind = options.input;
-  if (has_time) rec.time_s = Eigen::Map<const Eigen::VectorXd>(times.data(), N);
+  if (has_time) rec.time_s = std::move(times);
   if (timing != nullptr) *timing = reader->timing();
   return rec;
 }
@@ -1182,7 +1213,11 @@ StatusOr<std::unique_ptr<RecordWriter>> RecordWriter::Open(const std::string& pa
   if (format == RecordFormat::kBinary && path == "-") {
     return InvalidArgumentError("binary records need a file name for the sidecar, not '-'");
   }
-  VGYRO_ASSIGN_OR_RETURN(auto out, ByteOutput::Open(path, gz, options.gzip_level));
+  OutputFileOptions oo;
+  oo.gzip = gz;
+  oo.gzip_level = options.gzip_level;
+  oo.fsync = options.fsync;
+  VGYRO_ASSIGN_OR_RETURN(auto out, OutputFile::Open(path, oo));
   if (format == RecordFormat::kBinary) {
     return std::unique_ptr<RecordWriter>(new BinaryWriter(std::move(out), path, gyro_names, sample_period_s));
   }

@@ -1,6 +1,10 @@
 #include "vgyro/models/model_io.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
 #include <fstream>
 #include <iostream>
 #include <iterator>
@@ -8,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "vgyro/core/output_file.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro {
@@ -15,11 +20,17 @@ namespace {
 
 using nlohmann::json;
 
-StatusOr<Eigen::MatrixXd> MatrixFromJson(const json& j, const std::string& key, const std::string& source) {
+StatusOr<Eigen::MatrixXd> MatrixFromJson(const json& j, const std::string& key, const std::string& source,
+                                         int max_gyros) {
   if (!j.contains(key)) return InvalidArgumentError(source + ": missing key \"" + key + "\"");
   const json& a = j.at(key);
   if (!a.is_array() || a.empty()) return InvalidArgumentError(source + ": \"" + key + "\" must be a non-empty array of rows");
   const size_t g = a.size();
+  // Checked before the g x g allocation (ModelReadOptions::max_gyros).
+  if (g > static_cast<size_t>(max_gyros)) {
+    return InvalidArgumentError(source + ": \"" + key + "\" has " + std::to_string(g) + " rows, more than the limit of " +
+                                std::to_string(max_gyros) + " gyros (ModelReadOptions::max_gyros)");
+  }
   Eigen::MatrixXd M(g, g);
   for (size_t i = 0; i < g; ++i) {
     if (!a[i].is_array() || a[i].size() != g) {
@@ -31,7 +42,16 @@ StatusOr<Eigen::MatrixXd> MatrixFromJson(const json& j, const std::string& key, 
         return InvalidArgumentError(source + ": \"" + key + "\"[" + std::to_string(i) + "][" + std::to_string(k) +
                                     "] is not a number");
       }
-      M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = a[i][k].get<double>();
+      const double v = a[i][k].get<double>();
+      if (!std::isfinite(v)) {
+        return InvalidArgumentError(source + ": \"" + key + "\"[" + std::to_string(i) + "][" + std::to_string(k) +
+                                    "] is not finite");
+      }
+      if (i == k && v < 0) {
+        return InvalidArgumentError(source + ": \"" + key + "\"[" + std::to_string(i) + "][" + std::to_string(i) +
+                                    "] = " + std::to_string(v) + " is a negative variance");
+      }
+      M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = v;
     }
   }
   return M;
@@ -47,16 +67,67 @@ json MatrixToJson(const Eigen::MatrixXd& M) {
   return a;
 }
 
+// Parses JSON text and refuses duplicate keys in any object (nlohmann keeps the last one silently).
+StatusOr<json> ParseStrict(const std::string& text, const std::string& source) {
+  std::vector<std::vector<std::string>> keys;  // the keys seen so far, one list per open object
+  std::string duplicate;
+  json::parser_callback_t cb = [&](int /*depth*/, json::parse_event_t event, json& parsed) {
+    if (event == json::parse_event_t::object_start) {
+      keys.emplace_back();
+    } else if (event == json::parse_event_t::object_end) {
+      if (!keys.empty()) keys.pop_back();
+    } else if (event == json::parse_event_t::key && !keys.empty()) {
+      const std::string k = parsed.get<std::string>();
+      auto& seen = keys.back();
+      if (std::find(seen.begin(), seen.end(), k) != seen.end()) {
+        if (duplicate.empty()) duplicate = k;
+      } else {
+        seen.push_back(k);
+      }
+    }
+    return true;
+  };
+  json j;
+  try {
+    j = json::parse(text, cb);
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
+    return InvalidArgumentError(source + ": not valid JSON (" + e.what() + ")");
+  }
+  if (!duplicate.empty()) {
+    return InvalidArgumentError(source + ": key \"" + duplicate + "\" appears twice in one object");
+  }
+  return j;
+}
+
+// Gyro names: valid UTF-8, no control character, quote or comma (they become CSV header names).
+Status CheckName(const std::string& n, const std::string& source) {
+  if (n.empty()) return InvalidArgumentError(source + ": \"gyros\" holds an empty name");
+  size_t i = 0;
+  while (i < n.size()) {
+    const auto c = static_cast<unsigned char>(n[i]);
+    if (c < 0x20 || c == 0x7f || c == '"' || c == ',') {
+      return InvalidArgumentError(source + ": gyro name '" + n.substr(0, 40) +
+                                  "' contains a control character, a quote or a comma");
+    }
+    int len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    if (len == 0 || i + static_cast<size_t>(len) > n.size()) {
+      return InvalidArgumentError(source + ": gyro name is not valid UTF-8");
+    }
+    for (int k = 1; k < len; ++k) {
+      if ((static_cast<unsigned char>(n[i + static_cast<size_t>(k)]) & 0xc0) != 0x80) {
+        return InvalidArgumentError(source + ": gyro name is not valid UTF-8");
+      }
+    }
+    i += static_cast<size_t>(len);
+  }
+  return OkStatus();
+}
+
 }  // namespace
 
 StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::string& source,
                                         const ModelReadOptions& options) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
-    return InvalidArgumentError(source + ": not valid JSON (" + e.what() + ")");
-  }
+  VGYRO_ASSIGN_OR_RETURN(json j, ParseStrict(text, source));
   try {
     if (!j.is_object()) return InvalidArgumentError(source + ": a model file must be a JSON object");
     if (!j.contains("format") || j.at("format") != "vgyro-model") {
@@ -69,19 +140,30 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       return InvalidArgumentError(source + ": missing or non-numeric \"sample_period_s\"");
     }
     const double T = j.at("sample_period_s").get<double>();
-    VGYRO_ASSIGN_OR_RETURN(Eigen::MatrixXd R, MatrixFromJson(j, "R_rad2_per_s", source));
-    VGYRO_ASSIGN_OR_RETURN(Eigen::MatrixXd Q, MatrixFromJson(j, "Q_rad2_per_s3", source));
+    VGYRO_ASSIGN_OR_RETURN(Eigen::MatrixXd R, MatrixFromJson(j, "R_rad2_per_s", source, options.max_gyros));
+    VGYRO_ASSIGN_OR_RETURN(Eigen::MatrixXd Q, MatrixFromJson(j, "Q_rad2_per_s3", source, options.max_gyros));
     std::vector<std::string> names;
     if (j.contains("gyros")) {
       if (!j.at("gyros").is_array()) return InvalidArgumentError(source + ": \"gyros\" must be an array of names");
       for (const auto& n : j.at("gyros")) {
         if (!n.is_string()) return InvalidArgumentError(source + ": \"gyros\" must hold strings");
+        VGYRO_RETURN_IF_ERROR(CheckName(n.get<std::string>(), source));
         names.push_back(n.get<std::string>());
       }
     }
     auto made = options.allow_non_psd ? ArrayNoiseModel::CreateUnchecked(T, R, Q, names)
                                       : ArrayNoiseModel::Create(T, R, Q, names);
     if (!made.ok()) return made.status().WithPrefix(source + ": ");
+    if (options.allow_non_psd) {
+      // The one exception allow_non_psd makes is an indefinite Q (the paper's Algorithm 2): R, the white-noise
+      // covariance, must still be PSD, or every fused variance w' R w / T could come out negative.
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(made->R_rad2_per_s(), Eigen::EigenvaluesOnly);
+      const double lmax = es.eigenvalues().cwiseAbs().maxCoeff();
+      if (es.info() != Eigen::Success || es.eigenvalues().minCoeff() < -1e-12 * lmax) {
+        return FailedPreconditionError(source + ": \"R_rad2_per_s\" is not positive semidefinite (smallest "
+                                       "eigenvalue " + std::to_string(es.eigenvalues().minCoeff()) + ")");
+      }
+    }
     ArrayNoiseModel model = std::move(made).value();
     if (j.contains("terms")) {
       const json& t = j.at("terms");
@@ -160,17 +242,28 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
                 {"iterations", f.iterations}, {"termination", f.termination}, {"cost", f.cost},
                 {"chi2_per_dof", f.chi2_per_dof}, {"stderr", f.stderr_by_param}, {"notes", f.notes}};
   }
-  return j.dump(2) + "\n";
+  // Names are validated as UTF-8 where they are read; `replace` keeps a bad byte from throwing here.
+  return j.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
 StatusOr<ArrayNoiseModel> LoadModel(const std::string& path, const ModelReadOptions& options) {
   std::string text;
-  if (path == "-") {
-    text.assign(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
-  } else {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return NotFoundError(path + ": cannot open model file");
-    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  std::istream* in = &std::cin;
+  std::ifstream file;
+  if (path != "-") {
+    file.open(path, std::ios::binary);
+    if (!file) return NotFoundError(path + ": cannot open model file");
+    in = &file;
+  }
+  // Bounded read (ModelReadOptions::max_file_bytes): a model is a few kB.
+  char buf[65536];
+  while (*in) {
+    in->read(buf, sizeof buf);
+    text.append(buf, static_cast<size_t>(in->gcount()));
+    if (text.size() > options.max_file_bytes) {
+      return InvalidArgumentError((path == "-" ? std::string("<stdin>") : path) + ": model file larger than " +
+                                  std::to_string(options.max_file_bytes) + " bytes (ModelReadOptions::max_file_bytes)");
+    }
   }
   return ModelFromJson(text, path == "-" ? "<stdin>" : path, options);
 }
@@ -178,15 +271,10 @@ StatusOr<ArrayNoiseModel> LoadModel(const std::string& path, const ModelReadOpti
 Status SaveModel(const ArrayNoiseModel& model, const std::string& path) {
   const std::string text = ModelToJson(model);
   if (path == "-") {
-    std::cout << text;
-    return std::cout ? OkStatus() : InternalError("cannot write to standard output");
+    std::cout << text << std::flush;
+    return std::cout ? OkStatus() : DataLossError("<stdout>: write failed");
   }
-  std::ofstream out(path, std::ios::binary);
-  if (!out) return NotFoundError(path + ": cannot open for writing");
-  out << text;
-  out.close();
-  if (!out) return DataLossError(path + ": write failed");
-  return OkStatus();
+  return WriteFileAtomically(path, text);
 }
 
 }  // namespace vgyro

@@ -14,10 +14,16 @@
 //   kOutOfRange       empty file, header only, or too few rows to find the sample period
 //   kNotFound         missing file or sidecar, unknown --columns name
 //   kDataLoss         binary size not a multiple of 8 g bytes, truncated or corrupt gzip data
+// Also refused: lines longer than ReadOptions::max_line_bytes, more than max_columns columns, names that
+// are not valid UTF-8 or hold a quote, comma or control character (CSV header and sidecar alike; a UTF-8
+// byte order mark before the header is skipped), duplicate keys in the sidecar, a sidecar whose "epochs"
+// or "dtype" disagree with the data (kDataLoss / kInvalidArgument), and gzip data followed by anything that
+// is not another gzip member (kDataLoss; concatenated members are read whole).
 // Units: gyro values are multiplied by RateUnitToRadPerS(rate_unit) (rate input, giving rad/s; angle
 // input is scaled by the same factor, so deg/s gives deg -> rad). timestamp_ns is integer nanoseconds.
 // Sample period: ReadOptions::sample_rate_hz if set (checked against the time column when there is
-// one), else the sidecar, else the median step of the first (up to 1024) time steps.
+// one), else the sidecar, else the median step of the first (up to 1024) time steps. A later change of
+// rate is counted in TimingReport::rate_changes.
 // Time gaps and rate jitter are not errors: they are counted in TimingReport, which the caller
 // must show to the user.
 //
@@ -61,6 +67,12 @@ struct ReadOptions {
   // TimingReport::missing_samples. Rate input only. +-Inf and non-numbers stay errors, and so does a NaN
   // time. Off by default: statistics and calibration need every sample.
   bool allow_missing = false;
+  // Limits, checked before allocating (raise them for unusual records; docs/bad_input.md):
+  size_t max_line_bytes = size_t{1} << 20;  // longest CSV line (and largest sidecar), bytes
+  int max_columns = 4096;                   // CSV columns / sidecar gyros
+  // ReadRecord (the whole record in memory): refused with kOutOfRange, saying how much it needs, when the
+  // samples (and times) would take more than this many bytes.
+  std::int64_t max_record_bytes = std::int64_t{16} << 30;  // 16 GiB
   Status Validate() const;
 };
 
@@ -79,6 +91,11 @@ struct TimingReport {
   double rate_mismatch_rel = 0.0;
   bool compressed = false;                 // the input was gzip data
   std::int64_t missing_samples = 0;        // NaN gyro cells accepted (ReadOptions::allow_missing)
+  // A later change of sample rate: a block of 1024 steps (without gaps) whose mean step differs from T by
+  // more than 1 %. Counted over the whole record, not only the first rows that set T.
+  std::int64_t rate_changes = 0;
+  std::int64_t first_rate_change_line = 0;   // line where the first such block ends (0: none)
+  double rate_change_mean_dt_s = 0.0;        // mean step of that block
   // One line for the user, e.g. "12000 epochs, 2 gaps (largest 0.5 s, first at line 301), jitter 1e-5 s rms".
   std::string Summary() const;
 };
@@ -93,6 +110,8 @@ class RecordReader {
   // From the sidecar, the sample rate option, or the time column (median step of the first rows).
   double sample_period_s() const { return sample_period_s_; }
   const std::string& path() const { return path_; }
+  // The number of epochs when it is known before reading (a plain binary file), else -1.
+  std::int64_t epochs_hint() const { return epochs_hint_; }
 
   // Reads up to max_epochs epochs into *chunk (resized to g x max_epochs; the first n columns are
   // valid) and, when the file has a time column and time_s != nullptr, their times. Returns n; 0 at the end.
@@ -105,9 +124,11 @@ class RecordReader {
   std::string path_;
   std::vector<std::string> names_;
   double sample_period_s_ = 0.0;
+  std::int64_t epochs_hint_ = -1;
 };
 
-// Reads the whole record into memory.
+// Reads the whole record into memory (peak <= 1.25 x its size; refused with kOutOfRange, saying how
+// much it needs, beyond ReadOptions::max_record_bytes or when the allocation fails).
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options,
                                 TimingReport* timing = nullptr);
 
@@ -117,6 +138,7 @@ struct WriteOptions {
   bool time_column = true;                    // CSV: write t_s first
   int precision = 17;                         // CSV significant digits (>= 17: shortest exact round trip)
   int gzip_level = 1;                         // 1 (fast) .. 9 (small)
+  bool fsync = false;                         // fsync the file before renaming it into place
 };
 
 // Streaming writer (e.g. for `vgyro simulate` of records larger than memory).
@@ -131,7 +153,9 @@ class RecordWriter {
   virtual Status AppendWithTimes(const Eigen::Ref<const Eigen::MatrixXd>& chunk,
                                  const Eigen::Ref<const Eigen::VectorXd>& time_s) = 0;
   virtual std::int64_t epochs_written() const = 0;
-  // Flushes and writes the sidecar (binary). Must be called; the destructor does not report errors.
+  // Flushes and writes the sidecar (binary). Must be called: a file path is written to a temporary file in
+  // the same folder and renamed onto its final name here (vgyro/core/output_file.h); without Close() (an
+  // error, an interruption) the destructor removes the temporary file and the final name is untouched.
   virtual Status Close() = 0;
 };
 

@@ -11,6 +11,7 @@
 #ifndef VGYRO_MODELS_MODEL_IO_H_
 #define VGYRO_MODELS_MODEL_IO_H_
 
+#include <cstddef>
 #include <string>
 
 #include "vgyro/core/status.h"
@@ -20,7 +21,11 @@ namespace vgyro {
 
 struct ModelReadOptions {
   // Accept a model whose Q or R is not PSD (e.g. the paper's Algorithm 2 output), flagged by is_psd().
+  // R must be PSD even then, and every diagonal entry of R and Q (a variance) must be >= 0.
   bool allow_non_psd = false;
+  // Limits checked before allocating: the number of gyros (rows of R and Q) and the file size.
+  int max_gyros = 1024;
+  std::size_t max_file_bytes = std::size_t{64} << 20;  // 64 MiB
 };
 
 // `source` names the text in error messages (a file name).
