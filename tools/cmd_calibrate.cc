@@ -8,6 +8,7 @@
 
 #include "calibration_report.h"
 #include "commands.h"
+#include "segments.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
@@ -32,6 +33,7 @@ struct CalibrateArgs {
   bool extra_terms = false;
   bool allow_unidentified = false;
   bool quiet = false;
+  RealRecordArgs real;  // --map, --scale, --full-scale, --segments, ... (tools/segments.h)
 };
 
 int RunCalibrate(const CalibrateArgs& a) {
@@ -45,6 +47,10 @@ int RunCalibrate(const CalibrateArgs& a) {
   ro.rate_unit = *unit;
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
+  if (Status adj = AdjustReadOptions(a.real, &ro); !adj.ok()) {
+    std::cerr << "vgyro calibrate: " << adj.message() << "\n";
+    return kExitUsage;
+  }
 
   CalibrationOptions opt;
   auto method = ParseCalibrationMethod(a.method);
@@ -71,7 +77,8 @@ int RunCalibrate(const CalibrateArgs& a) {
   auto rec = ReadRecord(a.input, ro, &timing);
   if (!rec.ok()) return ReportError(rec.status());
   if (!a.quiet) std::cerr << "vgyro calibrate: " << a.input << ": " << timing.Summary() << "\n";
-  auto cal = CalibrateRecord(*rec, opt);
+  auto cal = CalibrateRealRecord(std::move(*rec), a.real, RateUnitToRadPerS(ro.rate_unit), opt,
+                                 a.quiet ? nullptr : &std::cerr);
   if (!cal.ok()) return ReportError(cal.status());
   Status s = SaveModel(cal->model, a.out);
   if (!s.ok()) return ReportError(s);
@@ -128,6 +135,7 @@ void RegisterCalibrate(CLI::App& app, int* result) {
                 "also fit quantization and bias instability per gyro and report which the data supports (joint)");
   cmd->add_flag("--allow-unidentified", args->allow_unidentified,
                 "write a model even when no gyro's rate random walk is identified (default: exit 4)");
+  AddRealRecordOptions(cmd, &args->real);
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
   cmd->callback([args, result]() { *result = RunCalibrate(*args); });
 }

@@ -47,6 +47,7 @@ AdevSeries VirtualSeries(const AllanCovarianceSet& set, const Eigen::VectorXd& c
   one.gyro_names = {label};
   one.m = set.m;
   one.count = set.count;
+  one.segment_lengths = set.segment_lengths;
   for (const auto& ac : set.ac) one.ac.push_back(Eigen::MatrixXd::Constant(1, 1, c.dot(ac * c)));
   const Eigen::MatrixXd r_d = Eigen::MatrixXd::Constant(1, 1, c.dot(model.R_per_sample() * c));
   const Eigen::MatrixXd q_d = Eigen::MatrixXd::Constant(1, 1, c.dot(model.Q_per_sample() * c));

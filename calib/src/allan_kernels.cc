@@ -10,6 +10,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "vgyro/calib/allan.h"
+#include "vgyro/calib/segmented_allan.h"
 
 namespace vgyro {
 namespace {
@@ -470,11 +471,14 @@ StatusOr<AllanDeviationBounds> AllanConfidenceBounds(const AllanCovarianceSet& s
   const double conf = 0.682689492137086;  // 1 sigma
   for (Eigen::Index k = 0; k < s; ++k) {
     const std::int64_t m = set.m[static_cast<size_t>(k)];
-    if (AllanTermCount(set.estimator, set.num_samples, m) < 1) {
+    const bool pooled = !set.segment_lengths.empty();  // segmented record (vgyro/calib/segmented_allan.h)
+    if ((pooled ? PooledTermCount(set.estimator, set.segment_lengths, m)
+                : AllanTermCount(set.estimator, set.num_samples, m)) < 1) {
       return OutOfRangeError("scale m = " + std::to_string(m) + " has no terms for " +
                              std::to_string(set.num_samples) + " samples");
     }
-    const CovarianceKernel kern = EstimatorKernel(set.estimator, set.num_samples, m, m, sampling);
+    const CovarianceKernel kern = pooled ? PooledEstimatorKernel(set.estimator, set.segment_lengths, m, m, sampling)
+                                         : EstimatorKernel(set.estimator, set.num_samples, m, m, sampling);
     const Eigen::MatrixXd mean = AllanCovarianceMean(R_d, Q_d, m, sampling);
     for (int i = 0; i < g; ++i) {
       const double av = set.ac[static_cast<size_t>(k)](i, i);

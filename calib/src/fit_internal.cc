@@ -7,6 +7,7 @@
 #include <Eigen/Cholesky>
 
 #include "vgyro/calib/allan.h"
+#include "vgyro/calib/segmented_allan.h"
 
 namespace vgyro::calib_internal {
 
@@ -33,6 +34,27 @@ KernelMatrices MakeKernelMatrices(AllanEstimator estimator, std::int64_t num_sam
       km.c_r(a, b) = km.c_r(b, a) = k.c_r;
       km.c_q(a, b) = km.c_q(b, a) = k.c_q;
       km.c_x(a, b) = km.c_x(b, a) = k.c_x;
+    }
+  }
+  return km;
+}
+
+KernelMatrices MakeKernelMatrices(const AllanCovarianceSet& set, bool paper_closed_form) {
+  if (set.segment_lengths.empty()) {
+    return MakeKernelMatrices(set.estimator, set.num_samples, set.m, paper_closed_form);
+  }
+  const AllanKernelTable table = KernelTableForSet(set);
+  const Eigen::Index K = static_cast<Eigen::Index>(set.m.size());
+  KernelMatrices km;
+  km.c_r.resize(K, K);
+  km.c_q.resize(K, K);
+  km.c_x.resize(K, K);
+  for (Eigen::Index a = 0; a < K; ++a) {
+    for (Eigen::Index b = 0; b < K; ++b) {
+      const CovarianceKernel& k = table.at(static_cast<size_t>(a), static_cast<size_t>(b));
+      km.c_r(a, b) = k.c_r;
+      km.c_q(a, b) = k.c_q;
+      km.c_x(a, b) = k.c_x;
     }
   }
   return km;

@@ -24,6 +24,10 @@ bool IsOctaveGrid(const std::vector<std::int64_t>& m);
 KernelMatrices MakeKernelMatrices(AllanEstimator estimator, std::int64_t num_samples,
                                   const std::vector<std::int64_t>& m, bool paper_closed_form);
 
+// The same for a set: the pooled kernels of vgyro/calib/segmented_allan.h when the set pools segments
+// (set.segment_lengths non-empty; the paper's closed forms do not apply to segments and are not used then).
+KernelMatrices MakeKernelMatrices(const AllanCovarianceSet& set, bool paper_closed_form);
+
 // Structural checks of a set: sizes, finite, at least min_scales scales, symmetric matrices.
 Status CheckSet(const AllanCovarianceSet& set, size_t min_scales);
 

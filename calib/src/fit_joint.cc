@@ -591,7 +591,7 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   }
   const PaperFitResult& pf = out.initial;
   if (static_cast<int>(pf.gyros.size()) != g) return InvalidArgumentError("initial fit has the wrong size");
-  const KernelMatrices km = calib_internal::MakeKernelMatrices(set.estimator, set.num_samples, set.m, false);
+  const KernelMatrices km = calib_internal::MakeKernelMatrices(set, false);
 
   // Initial point: the paper fit projected onto the PSD cone.
   ModelState st;

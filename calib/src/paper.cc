@@ -92,8 +92,7 @@ StatusOr<PaperFitResult> FitPaper(const AllanCovarianceSet& set, const PaperOpti
   VGYRO_RETURN_IF_ERROR(calib_internal::CheckDegenerate(set));
   const int g = set.num_gyros();
   const Eigen::Index K = static_cast<Eigen::Index>(set.m.size());
-  const KernelMatrices km = calib_internal::MakeKernelMatrices(set.estimator, set.num_samples, set.m,
-                                                               UsePaperKernels(set.estimator, set.m, options));
+  const KernelMatrices km = calib_internal::MakeKernelMatrices(set, UsePaperKernels(set.estimator, set.m, options));
   auto name = [&](int i) {
     return i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[i] : "g" + std::to_string(i);
   };

@@ -34,6 +34,9 @@ struct AllanCovarianceSet {
   std::vector<Eigen::MatrixXd> ac;         // AC(m_k), g x g, (rad/s)^2
   std::vector<std::int64_t> count;         // terms: M - 1 (non-overlapping) or N - 2m + 1 (overlapping)
   bool diagonal_only = false;              // only the Allan variances (diagonals) were computed; off-diagonals 0
+  // Pooled over disjoint segments (vgyro/calib/segmented_allan.h): rate samples per segment (sum =
+  // num_samples). Empty: one contiguous record of num_samples. Estimator covariances then use the pooled kernels.
+  std::vector<std::int64_t> segment_lengths;
 
   int num_gyros() const { return ac.empty() ? 0 : static_cast<int>(ac.front().rows()); }
   size_t num_scales() const { return m.size(); }

@@ -1,0 +1,24 @@
+// vgyro/calib/segmented_calibrate.h: calibration of a record made of disjoint segments (static poses,
+// pieces between gaps): pooled Allan covariances (vgyro/calib/segmented_allan.h), then the usual fit, whose
+// whitening uses the pooled estimator covariance. Scales: MakeSegmentScales(options.taus, ...).
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(auto cal, vgyro::CalibrateSegmentedRecord(record, segments, opt));
+#ifndef VGYRO_CALIB_SEGMENTED_CALIBRATE_H_
+#define VGYRO_CALIB_SEGMENTED_CALIBRATE_H_
+
+#include <vector>
+
+#include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/segmented_allan.h"
+
+namespace vgyro {
+
+// segments index the record's epochs. Angle input is differenced first; a segment [b, e) of angles is the
+// rate segment [b, e - 1). kOutOfRange when the segments support too few scales.
+StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, const std::vector<SampleSegment>& segments,
+                                                     const CalibrationOptions& options);
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CALIB_SEGMENTED_CALIBRATE_H_

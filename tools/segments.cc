@@ -1,0 +1,522 @@
+#include "segments.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "vgyro/calib/segmented_calibrate.h"
+
+namespace vgyro::tools {
+namespace {
+
+struct MapEntry {
+  std::string name, source;
+  double sign = 1.0;
+};
+
+StatusOr<std::vector<MapEntry>> ParseMap(const std::vector<std::string>& spec) {
+  std::vector<MapEntry> out;
+  for (const std::string& item : spec) {
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 >= item.size()) {
+      return InvalidArgumentError("--map: '" + item + "' is not NAME=SOURCE or NAME=-SOURCE");
+    }
+    MapEntry e;
+    e.name = item.substr(0, eq);
+    e.source = item.substr(eq + 1);
+    if (e.source[0] == '-' || e.source[0] == '+') {
+      e.sign = e.source[0] == '-' ? -1.0 : 1.0;
+      e.source = e.source.substr(1);
+    }
+    if (e.source.empty()) return InvalidArgumentError("--map: '" + item + "' names no source column");
+    for (const auto& o : out) {
+      if (o.name == e.name) return InvalidArgumentError("--map: gyro '" + e.name + "' is mapped twice");
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+
+int FindName(const std::vector<std::string>& names, const std::string& n) {
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == n) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+double Quantile(std::vector<double> v, double p) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size())));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+// The window statistics of one record.
+struct Window {
+  std::int64_t begin = 0, end = 0;
+  double v = 0.0;         // mean over gyros of var / floor
+  double level = 0.0;     // rms over gyros of (mean - local level) / sigma
+  double accel_v = 0.0;   // max over accelerometer channels of var / floor
+  bool moving = false;
+  bool rotation = false;
+};
+
+// Valid pieces: split at timestamp gaps and at epochs with a missing (NaN) gyro sample.
+std::vector<TimeInterval> ValidPieces(const GyroRecord& rec, const Eigen::VectorXd& t, std::int64_t* gaps,
+                                      std::int64_t* missing) {
+  const std::int64_t N = rec.num_epochs();
+  const double T = rec.sample_period_s;
+  std::vector<TimeInterval> out;
+  std::int64_t start = -1;
+  *gaps = 0;
+  *missing = 0;
+  for (std::int64_t k = 0; k < N; ++k) {
+    const bool bad = !rec.samples.col(k).allFinite();
+    const bool gap = k > 0 && t(k) - t(k - 1) > 1.5 * T;
+    if (gap) ++*gaps;
+    if (bad) ++*missing;
+    if (start >= 0 && (bad || gap)) {
+      out.push_back({start, k});
+      start = -1;
+    }
+    if (!bad && start < 0) start = k;
+  }
+  if (start >= 0) out.push_back({start, N});
+  return out;
+}
+
+std::vector<Window> MakeWindows(const std::vector<TimeInterval>& pieces, std::int64_t w) {
+  std::vector<Window> out;
+  for (const auto& p : pieces) {
+    const std::int64_t L = p.end - p.begin;
+    if (L < 2) continue;
+    const std::int64_t nw = std::max<std::int64_t>(1, L / w);
+    for (std::int64_t i = 0; i < nw; ++i) {
+      Window win;
+      win.begin = p.begin + i * w;
+      win.end = i + 1 == nw ? p.end : win.begin + w;
+      out.push_back(win);
+    }
+  }
+  return out;
+}
+
+void Stats(const Eigen::MatrixXd& x, const Window& w, Eigen::VectorXd* mean, Eigen::VectorXd* var) {
+  const Eigen::MatrixXd b = x.middleCols(w.begin, w.end - w.begin);
+  *mean = b.rowwise().mean();
+  const double n = static_cast<double>(b.cols());
+  *var = (b.colwise() - *mean).rowwise().squaredNorm() / std::max(1.0, n - 1.0);
+}
+
+void MergeInto(std::vector<TimeInterval>* v, std::int64_t b, std::int64_t e) {
+  if (!v->empty() && v->back().end >= b) {
+    v->back().end = std::max(v->back().end, e);
+  } else {
+    v->push_back({b, e});
+  }
+}
+
+std::string Fixed(double v, int digits) {
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(digits) << v;
+  return os.str();
+}
+
+double EpochTime(const Eigen::VectorXd& t, double T, std::int64_t k) {
+  if (k < t.size()) return t(k);
+  return t.size() > 0 ? t(t.size() - 1) + T * static_cast<double>(k - t.size() + 1) : 0.0;
+}
+
+// Given intervals: lines "begin_s,end_s" (or whitespace separated), '#' comments, an optional header.
+StatusOr<std::vector<std::pair<double, double>>> ReadSegmentFile(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) return NotFoundError(path + ": cannot open the segment file");
+  std::vector<std::pair<double, double>> out;
+  std::string line;
+  int lineno = 0;
+  while (std::getline(f, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t first = line.find_first_not_of(" \t");
+    if (first == std::string::npos || line[first] == '#') continue;
+    std::string s = line;
+    std::replace(s.begin(), s.end(), ',', ' ');
+    std::istringstream is(s);
+    double b = 0, e = 0;
+    std::string rest;
+    if (!(is >> b >> e)) {
+      if (out.empty() && line.find("begin") != std::string::npos) continue;  // header
+      return InvalidArgumentError(path + ":" + std::to_string(lineno) + ": expected 'begin_s,end_s', got '" + line +
+                                  "'");
+    }
+    if (is >> rest) {
+      return InvalidArgumentError(path + ":" + std::to_string(lineno) + ": more than two values in '" + line + "'");
+    }
+    if (!std::isfinite(b) || !std::isfinite(e) || !(e > b)) {
+      return InvalidArgumentError(path + ":" + std::to_string(lineno) + ": the interval [" + Fixed(b, 3) + ", " +
+                                  Fixed(e, 3) + ") is empty or not finite");
+    }
+    if (!out.empty() && b < out.back().second) {
+      return InvalidArgumentError(path + ":" + std::to_string(lineno) +
+                                  ": intervals must be increasing and disjoint (this one starts before the previous "
+                                  "one ends)");
+    }
+    out.emplace_back(b, e);
+  }
+  if (out.empty()) return InvalidArgumentError(path + ": no intervals in the segment file");
+  return out;
+}
+
+}  // namespace
+
+void AddRealRecordOptions(CLI::App* app, RealRecordArgs* args, bool with_segments) {
+  app->add_option("--map", args->map,
+                  "gyro columns by name with sign and axis mapping, NAME=SRC or NAME=-SRC (e.g. a board mounted "
+                  "upside down: imu2_z=-imu2_gyro_z); replaces --columns")
+      ->delimiter(',');
+  app->add_option("--scale", args->scale,
+                  "the columns hold raw counts: value in --rate-unit = count * FACTOR (e.g. 0.0609756 = 1/16.4 "
+                  "for a +-2000 deg/s MPU-9150 with --rate-unit deg/s)")
+      ->check(CLI::Range(1e-300, 1e300));
+  app->add_option("--full-scale", args->full_scale,
+                  "saturation: |value| >= VALUE (in --rate-unit, after --scale; one value or one per gyro) is a "
+                  "missing sample; it ends a segment")
+      ->delimiter(',')
+      ->check(CLI::PositiveNumber);
+  if (!with_segments) return;
+  app->add_option("--segments", args->segments,
+                  "auto (static segments detected from the rates) or FILE (intervals 'begin_s,end_s' per line): "
+                  "Allan statistics pooled over the segments, none straddling a boundary; gaps split segments");
+  app->add_option("--accel-columns", args->accel_columns,
+                  "accelerometer columns that also decide static or moving (--segments auto)")
+      ->delimiter(',');
+  app->add_option("--min-segment", args->min_segment_s, "shortest static segment kept, seconds")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app->add_option("--static-window", args->window_s, "window of the static detector, seconds")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app->add_option("--static-guard", args->guard_s, "time dropped next to motion, seconds")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app->add_option("--static-variance-factor", args->variance_factor,
+                  "a window moves when its variance exceeds the noise floor by this factor")
+      ->check(CLI::Range(1.0, 1e12))
+      ->capture_default_str();
+  app->add_option("--static-level-sigma", args->level_sigma,
+                  "a window moves when its mean departs from the local static level by this many noise sd")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+}
+
+Status AdjustReadOptions(const RealRecordArgs& args, ReadOptions* options) {
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<MapEntry> map, ParseMap(args.map));
+  if (!map.empty()) {
+    if (!options->columns.empty()) return InvalidArgumentError("--map and --columns: give one of them");
+    for (const auto& e : map) {
+      if (FindName(options->columns, e.source) < 0) options->columns.push_back(e.source);
+    }
+  }
+  if (!args.accel_columns.empty() && !options->columns.empty()) {
+    for (const auto& a : args.accel_columns) {
+      if (FindName(options->columns, a) < 0) options->columns.push_back(a);
+    }
+  }
+  return OkStatus();
+}
+
+StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor) {
+  PreparedRecord out;
+  if (rec.kind != InputKind::kRate && (args.transforms() || !args.segments.empty())) {
+    return InvalidArgumentError("--map, --scale, --full-scale, --accel-columns and --segments need rate input");
+  }
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<MapEntry> map, ParseMap(args.map));
+  const Eigen::Index N = rec.num_epochs();
+  std::vector<bool> is_accel(rec.gyro_names.size(), false);
+  for (const auto& a : args.accel_columns) {
+    const int k = FindName(rec.gyro_names, a);
+    if (k < 0) return NotFoundError("--accel-columns: no column '" + a + "' in the record");
+    is_accel[static_cast<size_t>(k)] = true;
+    out.accel_names.push_back(a);
+  }
+  out.accel.resize(static_cast<Eigen::Index>(out.accel_names.size()), N);
+  for (size_t i = 0; i < out.accel_names.size(); ++i) {
+    // Undo the rate-unit conversion: accelerometer channels keep their own unit.
+    out.accel.row(static_cast<Eigen::Index>(i)) =
+        rec.samples.row(FindName(rec.gyro_names, out.accel_names[i])) / rate_unit_factor;
+  }
+  GyroRecord& g = out.gyro;
+  g.sample_period_s = rec.sample_period_s;
+  g.kind = rec.kind;
+  g.time_s = rec.time_s;
+  if (!map.empty()) {
+    g.samples.resize(static_cast<Eigen::Index>(map.size()), N);
+    for (size_t i = 0; i < map.size(); ++i) {
+      const int k = FindName(rec.gyro_names, map[i].source);
+      if (k < 0) return NotFoundError("--map: no column '" + map[i].source + "' in the record");
+      g.samples.row(static_cast<Eigen::Index>(i)) = map[i].sign * rec.samples.row(k);
+      g.gyro_names.push_back(map[i].name);
+    }
+  } else {
+    std::vector<Eigen::Index> rows;
+    for (size_t k = 0; k < rec.gyro_names.size(); ++k) {
+      if (!is_accel[k]) {
+        rows.push_back(static_cast<Eigen::Index>(k));
+        g.gyro_names.push_back(rec.gyro_names[k]);
+      }
+    }
+    if (rows.empty()) return InvalidArgumentError("no gyro columns left after --accel-columns");
+    g.samples.resize(static_cast<Eigen::Index>(rows.size()), N);
+    for (size_t i = 0; i < rows.size(); ++i) g.samples.row(static_cast<Eigen::Index>(i)) = rec.samples.row(rows[i]);
+  }
+  if (args.scale != 1.0) g.samples *= args.scale;
+  const int ng = g.num_gyros();
+  if (!args.full_scale.empty()) {
+    if (args.full_scale.size() != 1 && static_cast<int>(args.full_scale.size()) != ng) {
+      return InvalidArgumentError("--full-scale: give one value or one per gyro (" + std::to_string(ng) + "), got " +
+                                  std::to_string(args.full_scale.size()));
+    }
+    for (Eigen::Index k = 0; k < N; ++k) {
+      bool any = false;
+      for (int i = 0; i < ng; ++i) {
+        const double fs = args.full_scale.size() == 1 ? args.full_scale[0] : args.full_scale[static_cast<size_t>(i)];
+        const double lim = fs * rate_unit_factor * (1.0 - 1e-9);
+        if (std::abs(g.samples(i, k)) >= lim) {
+          g.samples(i, k) = std::numeric_limits<double>::quiet_NaN();
+          ++out.saturated_samples;
+          any = true;
+        }
+      }
+      if (any) ++out.saturated_epochs;
+    }
+  }
+  return out;
+}
+
+Eigen::VectorXd EpochTimes(const GyroRecord& rec) {
+  if (rec.time_s.size() == rec.num_epochs()) return rec.time_s;
+  return Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0, rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1));
+}
+
+StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
+  const GyroRecord& rec = prep.gyro;
+  const std::int64_t N = rec.num_epochs();
+  const double T = rec.sample_period_s;
+  const int g = rec.num_gyros();
+  const Eigen::VectorXd t = EpochTimes(rec);
+  SegmentFinding f;
+  const std::vector<TimeInterval> pieces = ValidPieces(rec, t, &f.gaps, &f.missing_epochs);
+
+  // Windows and their statistics.
+  const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
+  std::vector<Window> win = MakeWindows(pieces, w);
+  const size_t W = win.size();
+  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(W)), var(g, static_cast<Eigen::Index>(W));
+  const int na = static_cast<int>(prep.accel.rows());
+  Eigen::MatrixXd avar(na, static_cast<Eigen::Index>(W));
+  for (size_t k = 0; k < W; ++k) {
+    Eigen::VectorXd mu, v;
+    Stats(rec.samples, win[k], &mu, &v);
+    mean.col(static_cast<Eigen::Index>(k)) = mu;
+    var.col(static_cast<Eigen::Index>(k)) = v;
+    if (na > 0) {
+      Stats(prep.accel, win[k], &mu, &v);
+      avar.col(static_cast<Eigen::Index>(k)) = v;
+    }
+  }
+  auto floor_of = [&](const Eigen::MatrixXd& m, int i) {
+    std::vector<double> v(m.cols());
+    for (Eigen::Index k = 0; k < m.cols(); ++k) v[static_cast<size_t>(k)] = m(i, k);
+    double q = Quantile(v, 0.25);
+    if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance
+      q = std::numeric_limits<double>::infinity();
+      for (double x : v) {
+        if (x > 0.0) q = std::min(q, x);
+      }
+      if (!std::isfinite(q)) q = 1e-300;
+    }
+    return q;
+  };
+  Eigen::VectorXd floor(g), afloor(na);
+  for (int i = 0; i < g; ++i) floor(i) = W > 0 ? floor_of(var, i) : 0.0;
+  for (int i = 0; i < na; ++i) afloor(i) = W > 0 ? floor_of(avar, i) : 0.0;
+  f.noise_floor_rad_s = floor.cwiseSqrt();
+  for (size_t k = 0; k < W; ++k) {
+    const Eigen::Index kk = static_cast<Eigen::Index>(k);
+    win[k].v = (var.col(kk).array() / floor.array()).mean();
+    win[k].rotation = win[k].v > 100.0;  // rms 10 sigma: not noise
+    for (int i = 0; i < na; ++i) win[k].accel_v = std::max(win[k].accel_v, avar(i, kk) / afloor(i));
+  }
+  // Local static level: median of the window means of the variance-static windows within +-min_segment.
+  const std::int64_t reach = std::max<std::int64_t>(1, static_cast<std::int64_t>(args.min_segment_s / (w * T)));
+  for (size_t k = 0; k < W; ++k) {
+    double s2 = 0.0;
+    for (int i = 0; i < g; ++i) {
+      std::vector<double> nb;
+      const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
+      const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
+      for (size_t q = lo; q < hi; ++q) {
+        if (win[q].v <= args.variance_factor) nb.push_back(mean(i, static_cast<Eigen::Index>(q)));
+      }
+      const double level = nb.empty() ? mean(i, static_cast<Eigen::Index>(k)) : Quantile(nb, 0.5);
+      const double d = mean(i, static_cast<Eigen::Index>(k)) - level;
+      s2 += d * d / floor(i);
+    }
+    win[k].level = std::sqrt(s2 / g);
+    win[k].moving = win[k].v > args.variance_factor || win[k].level > args.level_sigma ||
+                    (na > 0 && win[k].accel_v > args.variance_factor);
+  }
+  for (const auto& x : win) {
+    if (x.moving) MergeInto(&f.motion, x.begin, x.end);
+    if (x.rotation) MergeInto(&f.rotation, x.begin, x.end);
+  }
+
+  // Epochs usable: inside a valid piece; for auto, in a static window away from motion.
+  std::vector<char> keep(static_cast<size_t>(N), 0), start(static_cast<size_t>(N), 0);
+  for (const auto& p : pieces) std::fill(keep.begin() + p.begin, keep.begin() + p.end, 1);
+  const std::int64_t min_len = std::max<std::int64_t>(2, static_cast<std::int64_t>(std::ceil(args.min_segment_s / T - 1e-9)));
+  if (args.segments == "auto") {
+    const std::int64_t guard = static_cast<std::int64_t>(std::llround(args.guard_s / T));
+    for (const auto& m : f.motion) {
+      const std::int64_t b = std::max<std::int64_t>(0, m.begin - guard), e = std::min<std::int64_t>(N, m.end + guard);
+      std::fill(keep.begin() + b, keep.begin() + e, 0);
+    }
+  } else if (!args.segments.empty()) {
+    VGYRO_ASSIGN_OR_RETURN(const auto given, ReadSegmentFile(args.segments));
+    std::vector<char> in(static_cast<size_t>(N), 0);
+    for (const auto& [b, e] : given) {
+      const std::int64_t kb = std::lower_bound(t.data(), t.data() + N, b) - t.data();
+      const std::int64_t ke = std::lower_bound(t.data(), t.data() + N, e) - t.data();
+      std::fill(in.begin() + kb, in.begin() + ke, 1);
+      if (kb == ke) {
+        return OutOfRangeError(args.segments + ": the interval [" + Fixed(b, 3) + ", " + Fixed(e, 3) +
+                               ") s holds no epoch of the record (" + Fixed(t(0), 3) + " .. " + Fixed(t(N - 1), 3) +
+                               " s)");
+      }
+    }
+    for (std::int64_t k = 0; k < N; ++k) keep[static_cast<size_t>(k)] &= in[static_cast<size_t>(k)];
+    // Intervals that touch stay separate segments.
+    for (const auto& iv : given) {
+      const std::int64_t kb = std::lower_bound(t.data(), t.data() + N, iv.first) - t.data();
+      if (kb < N) start[static_cast<size_t>(kb)] = 1;
+    }
+  }
+  std::int64_t k = 0;
+  while (k < N) {
+    if (!keep[static_cast<size_t>(k)]) {
+      ++k;
+      continue;
+    }
+    std::int64_t e = k;
+    while (e < N && keep[static_cast<size_t>(e)] &&
+           (e == k || (t(e) - t(e - 1) <= 1.5 * T && !start[static_cast<size_t>(e)]))) {
+      ++e;
+    }
+    const bool use = args.segments == "auto" ? e - k >= min_len : e - k >= 2;
+    if (use) f.segments.push_back({k, e});
+    k = e;
+  }
+  return f;
+}
+
+std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& t, double T, size_t max) {
+  std::ostringstream os;
+  for (size_t i = 0; i < v.size() && i < max; ++i) {
+    os << (i ? ", " : "") << Fixed(EpochTime(t, T, v[i].begin), 2) << "-" << Fixed(EpochTime(t, T, v[i].end), 2)
+       << " s";
+  }
+  if (v.size() > max) os << ", ... (" << v.size() << " in all)";
+  return os.str();
+}
+
+std::string SegmentFinding::Summary(const Eigen::VectorXd& t, double T) const {
+  std::ostringstream os;
+  std::int64_t n = 0;
+  for (const auto& s : segments) n += s.length();
+  os << segments.size() << " segments, " << n << " epochs (" << Fixed(static_cast<double>(n) * T, 1) << " s)";
+  if (gaps > 0) os << "; " << gaps << " timestamp gaps split the record";
+  if (missing_epochs > 0) os << "; " << missing_epochs << " epochs with missing (saturated) samples excluded";
+  os << "\n";
+  for (size_t i = 0; i < segments.size(); ++i) {
+    os << "  segment " << i + 1 << ": " << Fixed(EpochTime(t, T, segments[i].begin), 2) << "-"
+       << Fixed(EpochTime(t, T, segments[i].end), 2) << " s (" << segments[i].length() << " epochs)\n";
+  }
+  if (!motion.empty()) os << "  motion: " << FormatIntervals(motion, t, T) << "\n";
+  return os.str();
+}
+
+Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const RealRecordArgs& args) {
+  const Eigen::VectorXd t = EpochTimes(rec.gyro);
+  const double T = rec.gyro.sample_period_s;
+  std::vector<TimeInterval> hit;
+  for (const auto& r : f.rotation) {
+    for (const auto& s : f.segments) {
+      if (r.begin < s.end && s.begin < r.end) {
+        MergeInto(&hit, std::max(r.begin, s.begin), std::min(r.end, s.end));
+      }
+    }
+  }
+  if (!hit.empty()) {
+    std::ostringstream os;
+    os << "not static: the rates exceed the noise floor by far (window rms > 10 noise sd: rotation, not noise) in "
+       << hit.size() << " interval" << (hit.size() > 1 ? "s" : "") << ": " << FormatIntervals(hit, t, T)
+       << "; a calibration needs static data: "
+       << (args.segments.empty() ? "use --segments auto (static segments detected from the rates) or --segments FILE"
+                                 : "remove these intervals from the segment file, or use --segments auto");
+    return OutOfRangeError(os.str());
+  }
+  if (f.segments.empty()) {
+    std::ostringstream os;
+    os << "not static: no static segment of at least " << args.min_segment_s << " s";
+    if (!f.motion.empty()) os << " (motion in " << FormatIntervals(f.motion, t, T) << ")";
+    return OutOfRangeError(os.str());
+  }
+  return OkStatus();
+}
+
+StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor,
+                                                const CalibrationOptions& options, std::ostream* log) {
+  if (rec.kind == InputKind::kAngle && !args.transforms() && args.segments.empty()) {
+    // Angle input: the static check on the rates, then the unchanged path.
+    PreparedRecord p;
+    p.gyro = rec.AsRate();
+    VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, args));
+    if (f.gaps == 0) {
+      VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, args));
+      return CalibrateRecord(rec, options);
+    }
+    return CalibrateRecord(rec, options);
+  }
+  VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(rec), args, rate_unit_factor));
+  VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(prep, args));
+  VGYRO_RETURN_IF_ERROR(CheckStatic(f, prep, args));
+  const Eigen::VectorXd t = EpochTimes(prep.gyro);
+  const double T = prep.gyro.sample_period_s;
+  if (prep.saturated_samples > 0 && log != nullptr) {
+    *log << "vgyro: " << prep.saturated_samples << " samples in " << prep.saturated_epochs
+         << " epochs at full scale (saturated): treated as missing, they end a segment\n";
+  }
+  const bool whole = args.segments.empty() && f.segments.size() == 1 && f.segments[0].begin == 0 &&
+                     f.segments[0].end == prep.gyro.num_epochs();
+  if (whole) return CalibrateRecord(prep.gyro, options);
+  if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
+  GyroRecord clean = std::move(prep.gyro);
+  for (Eigen::Index k = 0; k < clean.num_epochs(); ++k) {
+    if (!clean.samples.col(k).allFinite()) clean.samples.col(k).setZero();  // excluded from every segment
+  }
+  VGYRO_ASSIGN_OR_RETURN(CalibrationResult cal, CalibrateSegmentedRecord(clean, f.segments, options));
+  std::int64_t n = 0;
+  for (const auto& s : f.segments) n += s.length();
+  std::ostringstream os;
+  os << "Allan statistics pooled over " << f.segments.size() << " segments ("
+     << (args.segments == "auto" ? "static, detected" : args.segments.empty() ? "split at gaps/saturation" : "given")
+     << "; " << n << " epochs, " << Fixed(static_cast<double>(n) * T, 1) << " s): no cluster straddles a boundary";
+  cal.notes.push_back(os.str());
+  return cal;
+}
+
+}  // namespace vgyro::tools
