@@ -6,6 +6,10 @@ option(VGYRO_BUILD_TESTS "Build the unit tests" ON)
 option(VGYRO_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(VGYRO_BUILD_CALIB "Build the calibration layer (needs Ceres)" ON)
 option(VGYRO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The Python module (python/, docs/python.md): AUTO builds it when pybind11, Python 3 with numpy and its
+# headers are found, and never under VGYRO_SANITIZE (an ASan extension would need libasan preloaded).
+set(VGYRO_BUILD_PYTHON AUTO CACHE STRING "Build the vgyro Python module: AUTO (when pybind11 + numpy are found), ON, OFF")
+set_property(CACHE VGYRO_BUILD_PYTHON PROPERTY STRINGS AUTO ON OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -42,6 +46,9 @@ endif()
 if(VGYRO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(VGYRO_BUILD_CALIB AND (VGYRO_BUILD_PYTHON STREQUAL "ON" OR (VGYRO_BUILD_PYTHON STREQUAL "AUTO" AND NOT VGYRO_SANITIZE)))
+  add_subdirectory(python)
 endif()
 
 include(VgyroInstall)
