@@ -1,6 +1,7 @@
 // python/src/fuser.cc: vgyro.Fuser (filters/fuser.h), vgyro.FusedBatch and vgyro.to_kalibr.
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include "common.h"
 #include "kalibr_export.h"
@@ -9,10 +10,44 @@
 namespace vgyro::python {
 namespace {
 
+// Output buffers handed back by FusedBatch objects nobody references any more, for the next update_batch
+// of the same length: fresh memory costs a page fault per 4 KiB on first touch, which at 25 bytes per
+// epoch is slower than the fusion itself (docs/python.md, speed).
+struct BatchPool {
+  std::mutex mu;
+  std::vector<FuseBatch> free;
+  static constexpr size_t kMax = 2;
+  bool Take(Eigen::Index n, FuseBatch* out) {
+    std::lock_guard<std::mutex> lock(mu);
+    for (size_t i = 0; i < free.size(); ++i) {
+      if (free[i].size() == n) {
+        *out = std::move(free[i]);
+        free.erase(free.begin() + static_cast<std::ptrdiff_t>(i));
+        return true;
+      }
+    }
+    return false;
+  }
+  void Give(FuseBatch&& b) {
+    std::lock_guard<std::mutex> lock(mu);
+    if (free.size() >= kMax) free.erase(free.begin());
+    free.push_back(std::move(b));
+  }
+};
+
 // Outputs of one update_batch. The numpy arrays handed out view this object's buffers (no copy) and keep
-// it alive.
+// it alive; when it dies its buffers go back to the fuser's pool.
 struct FusedBatchPy {
   FuseBatch batch;
+  std::weak_ptr<BatchPool> pool;
+  FusedBatchPy() = default;
+  FusedBatchPy(const FusedBatchPy&) = delete;
+  FusedBatchPy& operator=(const FusedBatchPy&) = delete;
+  ~FusedBatchPy() {
+    if (auto p = pool.lock()) {
+      if (batch.size() > 0) p->Give(std::move(batch));
+    }
+  }
 };
 
 class FuserPy {
@@ -55,7 +90,12 @@ class FuserPy {
       throw py::value_error("out: a FusedBatch of " + std::to_string(out_in->batch.size()) +
                             " epochs cannot take " + std::to_string(v.num_epochs) + " epochs");
     }
-    auto out = out_in ? out_in : std::make_shared<FusedBatchPy>();
+    std::shared_ptr<FusedBatchPy> out = out_in;
+    if (!out) {
+      out = std::make_shared<FusedBatchPy>();
+      out->pool = pool_;
+      pool_->Take(v.num_epochs, &out->batch);
+    }
     Status st;
     {
       py::gil_scoped_release release;
@@ -87,6 +127,7 @@ class FuserPy {
 
  private:
   std::unique_ptr<Fuser> fuser_;
+  std::shared_ptr<BatchPool> pool_ = std::make_shared<BatchPool>();
   std::mutex mu_;           // update_batch runs without the GIL
   double next_t_s_ = 0.0;   // default time of the next batch's first epoch
 };
@@ -130,7 +171,8 @@ Outputs of Fuser.update_batch, one entry per epoch (numpy arrays viewing this ob
   gyros_used_mask       uint64, bit i set when gyro i contributed
   status                uint8: 0 all gyros, 1 subset, 2 fallback (plain average of a subset), 3 no gyros
 Passing a FusedBatch as `out=` to the next update_batch of the same length reuses its buffers (the arrays
-taken from it before are then overwritten).
+taken from it before are then overwritten). Without `out=`, the buffers of results that are no longer
+referenced (nor any array taken from them) are recycled for the next batch of the same length.
 )doc")
       .def_property_readonly("rate_rad_s",
                              [](py::object self) {

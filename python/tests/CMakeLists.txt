@@ -17,3 +17,10 @@ add_test(NAME python_install
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_install.sh ${PROJECT_BINARY_DIR} ${VGYRO_PYTHON_EXECUTABLE}
                  ${VGYRO_PYTHON_INSTALL_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(python_install PROPERTIES LABELS "python;package" TIMEOUT 900)
+# The notebook-style example of docs/ runs and writes its plot (a small record to keep it quick).
+add_test(NAME python_example_allan_plot
+         COMMAND ${VGYRO_PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/docs/examples/python_allan_plot.py
+                 --samples 65536 -o ${CMAKE_CURRENT_BINARY_DIR}/allan_python.png
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(python_example_allan_plot PROPERTIES ENVIRONMENT "${_env};MPLCONFIGDIR=${CMAKE_CURRENT_BINARY_DIR}/mpl"
+                     LABELS python TIMEOUT 300)

@@ -129,3 +129,18 @@ def test_to_kalibr(tmp_path, six_gyro_model):
     assert float(keys["gyroscope_noise_density"]) == pytest.approx(math.sqrt(p["arw_psd_rad2_per_s"]), rel=1e-9)
     assert float(keys["gyroscope_random_walk"]) == pytest.approx(math.sqrt(p["rrw_psd_rad2_per_s3"]), rel=1e-9)
     assert float(keys["update_rate"]) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_recycled_output_buffers_never_overwrite_live_arrays(six_gyro_model, six_gyro_record):
+    # update_batch recycles the buffers of results nobody references; an array taken from a result keeps
+    # that result (and its buffer) alive.
+    f = vgyro.Fuser(six_gyro_model, kind="olc")
+    y = six_gyro_record[:5000]
+    kept = f.update_batch(y).rate_rad_s            # the FusedBatch itself is dropped here
+    copy = kept.copy()
+    for _ in range(4):
+        r = f.update_batch(y * 2.0)
+        del r
+    np.testing.assert_array_equal(kept, copy)
+    ref = vgyro.Fuser(six_gyro_model, kind="olc").update_batch(y * 2.0).rate_rad_s
+    np.testing.assert_array_equal(f.update_batch(y * 2.0).rate_rad_s, ref)
