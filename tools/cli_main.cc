@@ -55,6 +55,7 @@ void BuildApp(CLI::App& app, int* result) {
   RegisterAllan(app, result);
   RegisterCalibrate(app, result);
   RegisterFuse(app, result);
+  RegisterAlign(app, result);
 }
 
 Status CheckSubcommandName(CLI::App& app, int argc, const char* const* argv) {
