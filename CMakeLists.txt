@@ -32,6 +32,7 @@ set(VGYRO_SHARED_DIR "${_vgyro_shared_default}" CACHE PATH "Path to the shared/ 
 
 add_subdirectory(lib)
 add_subdirectory(models)
+add_subdirectory(allan)
 add_subdirectory(filters)
 if(VGYRO_BUILD_CALIB)
   add_subdirectory(calib)

@@ -1,7 +1,7 @@
 include(CMakePackageConfigHelpers)
 set(VGYRO_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vgyro)
 
-set(_vgyro_layers core models filters)
+set(_vgyro_layers core models allan filters)
 if(VGYRO_BUILD_CALIB)
   list(APPEND _vgyro_layers calib)
 endif()

@@ -19,7 +19,7 @@ function(vgyro_add_test name)
 endfunction()
 
 # Each layer's tests live in tests/<layer>/ and register themselves there.
-foreach(_dir core models filters calib tools)
+foreach(_dir core models allan filters calib tools)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/CMakeLists.txt)
     add_subdirectory(${_dir})
   endif()

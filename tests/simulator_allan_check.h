@@ -24,7 +24,7 @@
 #include <gtest/gtest.h>
 
 #include "test_util.h"
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 

@@ -6,7 +6,7 @@
 
 #include <Eigen/Cholesky>
 
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 
 namespace vgyro::calib_internal {
 

@@ -11,8 +11,13 @@ find_package(vgyro 0.1 REQUIRED COMPONENTS filters)
 add_executable(nav_fuse main.cc)
 target_link_libraries(nav_fuse PRIVATE vgyro::filters)
 
+# The Allan-only consumer: the Allan statistics (no Ceres may be needed to find or link it either).
+find_package(vgyro 0.1 REQUIRED COMPONENTS allan)
+add_executable(allan_only allan_main.cc)
+target_link_libraries(allan_only PRIVATE vgyro::allan)
+
 if(VGYRO_DOWNSTREAM_CALIB)
   find_package(vgyro 0.1 REQUIRED COMPONENTS calib)
-  add_executable(calib_allan calib_main.cc)
-  target_link_libraries(calib_allan PRIVATE vgyro::calib)
+  add_executable(calib_fit calib_main.cc)
+  target_link_libraries(calib_fit PRIVATE vgyro::calib)
 endif()

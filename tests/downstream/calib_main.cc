@@ -1,62 +1,63 @@
-// Downstream consumer of vgyro::calib: the Allan covariance of a simulated array, checked against
-// the model. Exit 0 only when every check passes.
+// Downstream consumer of vgyro::calib (links Ceres): the joint fit of a simulated two-gyro array,
+// checked against the model it was simulated from. Exit 0 only when every check passes.
 #include <cmath>
 #include <cstdio>
 
 #include <Eigen/Core>
 
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/calib/fit.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 
 int main() {
-  // Two gyros with correlated white noise only (Q = 0), T = 1 s.
-  Eigen::MatrixXd R(2, 2);
+  // Two gyros, T = 1 s, correlated white noise and independent random walks.
+  Eigen::MatrixXd R(2, 2), Q(2, 2);
   R << 4e-6, 1e-6, 1e-6, 9e-6;
-  auto model = vgyro::ArrayNoiseModel::Create(1.0, R, Eigen::MatrixXd::Zero(2, 2));
+  Q << 1e-10, 0, 0, 2e-10;
+  auto model = vgyro::ArrayNoiseModel::Create(1.0, R, Q);
   if (!model.ok()) {
-    std::fprintf(stderr, "calib_allan: model: %s\n", model.status().ToString().c_str());
+    std::fprintf(stderr, "calib_fit: model: %s\n", model.status().ToString().c_str());
     return 1;
   }
   vgyro::SimulatorOptions sim_options;
-  sim_options.seed = 11;
+  sim_options.seed = 5;
   auto sim = vgyro::ArraySimulator::Create(*model, sim_options);
   if (!sim.ok()) {
-    std::fprintf(stderr, "calib_allan: simulator: %s\n", sim.status().ToString().c_str());
+    std::fprintf(stderr, "calib_fit: simulator: %s\n", sim.status().ToString().c_str());
     return 1;
   }
-  const Eigen::Index n = 65536;
-  const std::int64_t m = 16;
+  const Eigen::Index n = 1 << 18;
   Eigen::MatrixXd y(2, n);
   sim->Generate(y);
-  auto set = vgyro::ComputeAllanCovariance(y, 1.0, vgyro::InputKind::kRate, vgyro::AllanEstimator::kNonOverlapping,
-                                           {m});
-  if (!set.ok()) {
-    std::fprintf(stderr, "calib_allan: %s\n", set.status().ToString().c_str());
+  auto m = vgyro::MakeScales("octave", n, vgyro::AllanEstimator::kNonOverlapping);
+  if (!m.ok()) {
+    std::fprintf(stderr, "calib_fit: %s\n", m.status().ToString().c_str());
     return 1;
   }
-  // White noise: E[AC(m)] = R_d / m. The M - 1 second differences d_c of the non-overlapping estimator
-  // are MA(1) with lag-one correlation -1/2, so Var(AV) = 2 AV^2 (1 + 2 (1/2)^2) / (M - 1) = 3 AV^2 / (M - 1);
-  // allow 5 standard errors.
-  const double clusters = static_cast<double>(n / m);
+  auto set = vgyro::ComputeAllanCovariance(y, 1.0, vgyro::InputKind::kRate, vgyro::AllanEstimator::kNonOverlapping, *m);
+  if (!set.ok()) {
+    std::fprintf(stderr, "calib_fit: %s\n", set.status().ToString().c_str());
+    return 1;
+  }
+  auto fit = vgyro::FitJoint(*set);
+  if (!fit.ok()) {
+    std::fprintf(stderr, "calib_fit: FitJoint: %s\n", fit.status().ToString().c_str());
+    return 1;
+  }
+  // The white-noise variances are resolved to a fraction of a percent by 2^18 samples; the fit's GLS
+  // standard errors describe their sampling error, so allow 5 of them (a normal estimate is outside
+  // with probability 6e-7; the seed is fixed).
   int failures = 0;
   for (int i = 0; i < 2; ++i) {
-    const double expected = model->R_per_sample()(i, i) / static_cast<double>(m);
-    const double got = set->ac[0](i, i);
-    const double tol = 5.0 * expected * std::sqrt(3.0 / (clusters - 1.0));
-    const bool ok = std::isfinite(got) && std::abs(got - expected) <= tol;
-    std::printf("calib_allan: AC_%d%d(m=%lld) = %.6e, model %.6e (tol %.1e) %s\n", i, i, static_cast<long long>(m),
-                got, expected, tol, ok ? "ok" : "FAIL");
+    const double want = model->R_per_sample()(i, i);
+    const double got = fit->r_d(i, i);
+    const double se = fit->r_d_stderr(i, i);
+    const bool ok = std::isfinite(got) && se > 0.0 && std::abs(got - want) <= 5.0 * se;
+    std::printf("calib_fit: R_d(%d,%d) = %.6e +- %.1e, model %.6e %s\n", i, i, got, se, want, ok ? "ok" : "FAIL");
     if (!ok) ++failures;
   }
-  // The cross term has the model's sign and is symmetric.
-  const double cross = set->ac[0](0, 1);
-  if (!(cross > 0.0) || cross != set->ac[0](1, 0)) {
-    std::printf("calib_allan: AC_01 = %.6e, AC_10 = %.6e: FAIL (expected positive, symmetric)\n", cross,
-                set->ac[0](1, 0));
-    ++failures;
-  }
   if (failures != 0) return 1;
-  std::printf("calib_allan: OK\n");
+  std::printf("calib_fit: OK\n");
   return 0;
 }

@@ -5,9 +5,10 @@
 # Checks:
 #   1. `cmake --install` works; no installed CMake file names the source or build tree.
 #   2. The prefix is moved before use, so any absolute path to where it was installed breaks the build.
-#   3. The lean consumer (find_package(vgyro COMPONENTS filters), vgyro::filters) configures with Ceres hidden
-#      (CMAKE_DISABLE_FIND_PACKAGE_Ceres=ON), builds, runs, and neither its link line, nor `ldd`, nor `nm`
-#      shows Ceres.
+#   3. The lean consumers (find_package(vgyro COMPONENTS filters) / vgyro::filters, and
+#      find_package(vgyro COMPONENTS allan) / vgyro::allan) configure with Ceres hidden
+#      (CMAKE_DISABLE_FIND_PACKAGE_Ceres=ON), build, run, and neither their link lines, nor `ldd`, nor `nm`
+#      show Ceres.
 #   4. With --with-calib: asking for the calib component with Ceres hidden fails (so check 3 means
 #      something), and with Ceres visible the calib consumer builds, links Ceres, and runs.
 set -euo pipefail
@@ -56,23 +57,28 @@ link_line() {  # link_line BUILD_DIR TARGET: the commands that build TARGET (com
   if [ -f "$1/build.ninja" ]; then ninja -C "$1" -t commands "$2"; else cat "$1/CMakeFiles/$2.dir/link.txt"; fi
 }
 
-# 3. The lean consumer, with Ceres hidden.
+# 3. The lean consumers, with Ceres hidden.
 lean="$tmp/lean"
 configure "$lean" "$tmp/lean-configure.log" -DVGYRO_DOWNSTREAM_CALIB=OFF -DCMAKE_DISABLE_FIND_PACKAGE_Ceres=ON ||
-  { cat "$tmp/lean-configure.log" >&2; fail "lean consumer does not configure with Ceres hidden"; }
-cmake --build "$lean" -j 2 >"$tmp/lean-build.log" 2>&1 || { cat "$tmp/lean-build.log" >&2; fail "lean consumer does not build"; }
-[ -x "$lean/nav_fuse" ] || fail "no nav_fuse binary"
-link_line "$lean" nav_fuse >"$tmp/lean-link.txt"
-grep -q 'libvgyro_filters' "$tmp/lean-link.txt" || { cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line does not name libvgyro_filters (cannot check it)"; }
-if grep -qi ceres "$tmp/lean-link.txt"; then cat "$tmp/lean-link.txt" >&2; fail "nav_fuse link line mentions Ceres"; fi
-ldd "$lean/nav_fuse" >"$tmp/lean-ldd.txt" || fail "ldd nav_fuse"
-grep -q 'libc\.so' "$tmp/lean-ldd.txt" || { cat "$tmp/lean-ldd.txt" >&2; fail "ldd output unreadable"; }
-if grep -qi -e ceres -e glog -e gflags "$tmp/lean-ldd.txt"; then cat "$tmp/lean-ldd.txt" >&2; fail "nav_fuse loads Ceres (ldd)"; fi
-nm -C "$lean/nav_fuse" >"$tmp/lean-nm.txt" || fail "nm nav_fuse"
-grep -q 'vgyro::' "$tmp/lean-nm.txt" || fail "nm shows no vgyro symbol in nav_fuse (cannot check it)"
-if grep -qi 'ceres' "$tmp/lean-nm.txt"; then grep -i ceres "$tmp/lean-nm.txt" | head >&2; fail "nav_fuse has Ceres symbols"; fi
-step "nav_fuse: configured with Ceres hidden; link line, ldd and nm free of Ceres"
-"$lean/nav_fuse" || fail "nav_fuse exited with status $?"
+  { cat "$tmp/lean-configure.log" >&2; fail "lean consumers do not configure with Ceres hidden"; }
+cmake --build "$lean" -j 2 >"$tmp/lean-build.log" 2>&1 || { cat "$tmp/lean-build.log" >&2; fail "lean consumers do not build"; }
+check_lean() {  # check_lean EXE LIBRARY: EXE links LIBRARY and nothing of Ceres, then runs
+  local exe="$1" lib="$2"
+  [ -x "$lean/$exe" ] || fail "no $exe binary"
+  link_line "$lean" "$exe" >"$tmp/$exe-link.txt"
+  grep -q "$lib" "$tmp/$exe-link.txt" || { cat "$tmp/$exe-link.txt" >&2; fail "$exe link line does not name $lib (cannot check it)"; }
+  if grep -qi ceres "$tmp/$exe-link.txt"; then cat "$tmp/$exe-link.txt" >&2; fail "$exe link line mentions Ceres"; fi
+  ldd "$lean/$exe" >"$tmp/$exe-ldd.txt" || fail "ldd $exe"
+  grep -q 'libc\.so' "$tmp/$exe-ldd.txt" || { cat "$tmp/$exe-ldd.txt" >&2; fail "ldd output unreadable"; }
+  if grep -qi -e ceres -e glog -e gflags "$tmp/$exe-ldd.txt"; then cat "$tmp/$exe-ldd.txt" >&2; fail "$exe loads Ceres (ldd)"; fi
+  nm -C "$lean/$exe" >"$tmp/$exe-nm.txt" || fail "nm $exe"
+  grep -q 'vgyro::' "$tmp/$exe-nm.txt" || fail "nm shows no vgyro symbol in $exe (cannot check it)"
+  if grep -qi 'ceres' "$tmp/$exe-nm.txt"; then grep -i ceres "$tmp/$exe-nm.txt" | head >&2; fail "$exe has Ceres symbols"; fi
+  step "$exe: configured with Ceres hidden; link line, ldd and nm free of Ceres"
+  "$lean/$exe" || fail "$exe exited with status $?"
+}
+check_lean nav_fuse libvgyro_filters
+check_lean allan_only libvgyro_allan
 
 if [ "$with_calib" -eq 1 ]; then
   # 4a. Control: hiding Ceres must break the calib component, otherwise check 3 proves nothing.
@@ -87,9 +93,9 @@ if [ "$with_calib" -eq 1 ]; then
   configure "$full" "$tmp/full-configure.log" -DVGYRO_DOWNSTREAM_CALIB=ON ||
     { cat "$tmp/full-configure.log" >&2; fail "calib consumer does not configure"; }
   cmake --build "$full" -j 2 >"$tmp/full-build.log" 2>&1 || { cat "$tmp/full-build.log" >&2; fail "calib consumer does not build"; }
-  link_line "$full" calib_allan >"$tmp/full-link.txt"
-  grep -qi ceres "$tmp/full-link.txt" || { cat "$tmp/full-link.txt" >&2; fail "calib_allan link line has no Ceres: the Ceres check would be blind"; }
-  step "control: calib_allan's link line does name Ceres"
-  "$full/calib_allan" || fail "calib_allan exited with status $?"
+  link_line "$full" calib_fit >"$tmp/full-link.txt"
+  grep -qi ceres "$tmp/full-link.txt" || { cat "$tmp/full-link.txt" >&2; fail "calib_fit link line has no Ceres: the Ceres check would be blind"; }
+  step "control: calib_fit's link line does name Ceres"
+  "$full/calib_fit" || fail "calib_fit exited with status $?"
 fi
 echo "check_downstream: all checks passed"

@@ -1,6 +1,6 @@
 // Simulator tests: the normal generator, determinism and streaming, and the second moments of the
 // generated parts. Fixed seeds; every tolerance is a multiple of the estimator's standard error,
-// derived in the comment next to it. The Allan-variance check is tests/calib/simulator_allan_test.cc.
+// derived in the comment next to it. The Allan-variance check is tests/allan/simulator_allan_test.cc.
 #include "vgyro/models/simulator.h"
 
 #include <cmath>

@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
 #include "vgyro/core/gyro_record.h"

@@ -31,7 +31,7 @@
 
 #include <Eigen/Core>
 
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/calib/paper.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"

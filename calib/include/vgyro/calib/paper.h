@@ -24,7 +24,7 @@
 
 #include <Eigen/Core>
 
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/core/status.h"
 
 namespace vgyro {

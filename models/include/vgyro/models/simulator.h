@@ -31,6 +31,7 @@
 
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/random_walk_sampling.h"
 
 namespace vgyro {
 
@@ -46,8 +47,6 @@ struct RateProfile {
   // "zero", "const:W", "sin:AMP:FREQ_HZ", "steps:SIZE:PERIOD_S" (rad/s, Hz, s).
   static StatusOr<RateProfile> Parse(const std::string& spec);
 };
-
-enum class RandomWalkSampling { kIntervalAverage, kPoint };
 
 struct SimulatorOptions {
   std::uint64_t seed = 1;

@@ -1,5 +1,5 @@
 // Allan variance / covariance estimators (MATH.md §2). Kernels and bounds are in allan_kernels.cc.
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 
 #include <algorithm>
 #include <cctype>

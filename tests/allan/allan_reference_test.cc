@@ -10,7 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "test_util.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/core/record_io.h"
 
 namespace vgyro {

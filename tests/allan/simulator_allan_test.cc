@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "simulator_allan_check.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 

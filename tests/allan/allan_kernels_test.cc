@@ -16,7 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "test_util.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 
 namespace vgyro {
 namespace {

@@ -11,7 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "test_util.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 

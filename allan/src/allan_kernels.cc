@@ -9,7 +9,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 
 namespace vgyro {
 namespace {

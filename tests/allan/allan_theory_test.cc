@@ -25,7 +25,7 @@
 #include <Eigen/Core>
 #include <gtest/gtest.h>
 
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 
