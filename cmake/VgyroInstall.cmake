@@ -1,7 +1,7 @@
 include(CMakePackageConfigHelpers)
 set(VGYRO_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vgyro)
 
-set(_vgyro_layers core models allan filters)
+set(_vgyro_layers core io models allan filters)
 if(VGYRO_BUILD_CALIB)
   list(APPEND _vgyro_layers calib)
 endif()
@@ -9,6 +9,9 @@ foreach(layer IN LISTS _vgyro_layers)
   if(layer STREQUAL "core")
     set(_tgt vgyro_lib)
     set(_dir lib)
+  elseif(layer STREQUAL "io")
+    set(_tgt vgyro_io)
+    set(_dir "")  # its header is in lib/include, installed with core
   else()
     set(_tgt vgyro_${layer})
     set(_dir ${layer})
@@ -20,7 +23,9 @@ foreach(layer IN LISTS _vgyro_layers)
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
     RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-  install(DIRECTORY ${PROJECT_SOURCE_DIR}/${_dir}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  if(_dir)
+    install(DIRECTORY ${PROJECT_SOURCE_DIR}/${_dir}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  endif()
   install(EXPORT vgyro_${layer}Targets NAMESPACE vgyro:: DESTINATION ${VGYRO_CMAKE_DIR})
 endforeach()
 

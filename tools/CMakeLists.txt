@@ -10,7 +10,7 @@ list(REMOVE_ITEM _vgyro_tool_src ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
 add_library(vgyro_tools STATIC ${_vgyro_tool_src})
 vgyro_target_defaults(vgyro_tools)
 target_include_directories(vgyro_tools PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(vgyro_tools PUBLIC vgyro::core vgyro::models vgyro::allan CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(vgyro_tools PUBLIC vgyro::core vgyro::io vgyro::models vgyro::allan CLI11::CLI11 nlohmann_json::nlohmann_json
                       PkgConfig::PLPLOT)
 foreach(_l filters calib)
   if(TARGET vgyro_${_l})

@@ -4,7 +4,7 @@
 # Run them from a Release build, one at a time, on an otherwise idle machine.
 find_package(benchmark REQUIRED)
 add_custom_target(benchmarks)
-set(_libs vgyro::allan vgyro::models vgyro::core)
+set(_libs vgyro::allan vgyro::models vgyro::io vgyro::core)
 foreach(_l filters calib)
   if(TARGET vgyro_${_l})
     list(APPEND _libs vgyro::${_l})
