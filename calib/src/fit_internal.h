@@ -7,7 +7,7 @@
 
 #include <Eigen/Core>
 
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/core/status.h"
 
 namespace vgyro::calib_internal {
@@ -24,7 +24,7 @@ bool IsOctaveGrid(const std::vector<std::int64_t>& m);
 KernelMatrices MakeKernelMatrices(AllanEstimator estimator, std::int64_t num_samples,
                                   const std::vector<std::int64_t>& m, bool paper_closed_form);
 
-// The same for a set: the pooled kernels of vgyro/calib/segmented_allan.h when the set pools segments
+// The same for a set: the pooled kernels of vgyro/allan/segmented_allan.h when the set pools segments
 // (set.segment_lengths non-empty; the paper's closed forms do not apply to segments and are not used then).
 KernelMatrices MakeKernelMatrices(const AllanCovarianceSet& set, bool paper_closed_form);
 

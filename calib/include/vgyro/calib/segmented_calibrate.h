@@ -1,5 +1,5 @@
 // vgyro/calib/segmented_calibrate.h: calibration of a record made of disjoint segments (static poses,
-// pieces between gaps): pooled Allan covariances (vgyro/calib/segmented_allan.h), then the usual fit, whose
+// pieces between gaps): pooled Allan covariances (vgyro/allan/segmented_allan.h), then the usual fit, whose
 // whitening uses the pooled estimator covariance. Scales: MakeSegmentScales(options.taus, ...).
 //
 // Example:
@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "vgyro/calib/calibrate.h"
-#include "vgyro/calib/segmented_allan.h"
+#include "vgyro/allan/segmented_allan.h"
 
 namespace vgyro {
 

@@ -9,8 +9,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
-#include "vgyro/calib/allan.h"
-#include "vgyro/calib/segmented_allan.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/segmented_allan.h"
 
 namespace vgyro {
 namespace {
@@ -471,7 +471,7 @@ StatusOr<AllanDeviationBounds> AllanConfidenceBounds(const AllanCovarianceSet& s
   const double conf = 0.682689492137086;  // 1 sigma
   for (Eigen::Index k = 0; k < s; ++k) {
     const std::int64_t m = set.m[static_cast<size_t>(k)];
-    const bool pooled = !set.segment_lengths.empty();  // segmented record (vgyro/calib/segmented_allan.h)
+    const bool pooled = !set.segment_lengths.empty();  // segmented record (vgyro/allan/segmented_allan.h)
     if ((pooled ? PooledTermCount(set.estimator, set.segment_lengths, m)
                 : AllanTermCount(set.estimator, set.num_samples, m)) < 1) {
       return OutOfRangeError("scale m = " + std::to_string(m) + " has no terms for " +

@@ -1,4 +1,4 @@
-// vgyro/calib/segmented_allan.h: Allan statistics of a record made of disjoint segments (static poses of a
+// vgyro/allan/segmented_allan.h: Allan statistics of a record made of disjoint segments (static poses of a
 // calibration experiment, pieces between time gaps), pooled without any cluster straddling a boundary
 // (docs/allan_covariance.md, "Segmented records").
 //
@@ -30,8 +30,8 @@
 
 #include <Eigen/Core>
 
-#include "vgyro/calib/allan.h"
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 

@@ -1,6 +1,6 @@
-// Pooled Allan statistics over disjoint segments (vgyro/calib/segmented_allan.h). Built only on the public
+// Pooled Allan statistics over disjoint segments (vgyro/allan/segmented_allan.h). Built only on the public
 // batch estimator, octave accumulator and kernel functions of vgyro/calib/allan.h.
-#include "vgyro/calib/segmented_allan.h"
+#include "vgyro/allan/segmented_allan.h"
 
 #include <algorithm>
 #include <cctype>
