@@ -1,4 +1,4 @@
-// Segment-aware Allan statistics (vgyro/calib/segmented_allan.h): pooled kernels, the pooled estimate
+// Segment-aware Allan statistics (vgyro/allan/segmented_allan.h): pooled kernels, the pooled estimate
 // against the truth on a simulated record cut into segments with random bias offsets and gaps, the fit on
 // it, naive joining for contrast, and the streaming accumulator.
 #include <algorithm>
@@ -11,7 +11,7 @@
 #include "test_util.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
-#include "vgyro/calib/segmented_allan.h"
+#include "vgyro/allan/segmented_allan.h"
 #include "vgyro/calib/segmented_calibrate.h"
 #include "vgyro/core/units.h"
 #include "vgyro/models/array_noise_model.h"
