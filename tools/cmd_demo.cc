@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "cmd_imu.h"
 #include "commands.h"
 #include "compare.h"
 #include "kalibr_export.h"
@@ -178,6 +179,9 @@ Status RunDemo(const DemoArgs& a) {
   VGYRO_ASSIGN_OR_RETURN(const KalibrGyro kalibr, KalibrForFuser(joint->model, olc, path("model_joint.json")));
   VGYRO_RETURN_IF_ERROR(WriteKalibrYaml(kalibr, path("imu_olc.yaml")));
 
+  // Virtual IMU (issue 18): a 3-axis array, fused to a body rate (cmd_imu.cc).
+  VGYRO_ASSIGN_OR_RETURN(const std::string imu_section, VirtualImuDemoSection(a.seed));
+
   std::ostringstream head;
   head << "Simulated the 6-gyro reference array of MATH.md §8: " << a.samples << " epochs at "
        << FormatNumber("%g", 1.0 / truth.sample_period_s()) << " Hz (" << FormatNumber("%.1f", a.samples * truth.sample_period_s() / 3600.0)
@@ -185,7 +189,8 @@ Status RunDemo(const DemoArgs& a) {
   std::ostringstream md;
   md << head.str() << "\n\n## Calibration (the truth is known)\n\n```\n" << CalibrationTable(methods) << "```\n\n"
      << kCalibrationLegend << "\n\n## Virtual gyros (fusers designed on the joint model)\n\n"
-     << ComparisonMarkdown(rep) << "\n" << ModelMarkdown(joint->model);
+     << ComparisonMarkdown(rep) << "\n" << ModelMarkdown(joint->model) << "\n## Virtual IMU\n\n```\n" << imu_section
+     << "```\n";
   ComparisonPlotOptions popt;
   popt.fusers = {"average", "diagonal", "olc", "kalman"};
   VGYRO_RETURN_IF_ERROR(WriteReport(a.out_dir, "vgyro demo: 6-gyro reference array", md.str(),
@@ -199,6 +204,7 @@ Status RunDemo(const DemoArgs& a) {
             << CalibrationTable(methods) << WrapText(kCalibrationLegend) << "\n"
             << "Virtual gyros from the joint model (" << rep.fusers.size() << " fusers on the same record):\n"
             << FormatComparisonTable(rep) << "\n"
+            << imu_section << "\n"
             << "Timing: simulate " << FormatNumber("%.2f", t_sim) << " s, calibrate paper "
             << FormatNumber("%.2f", methods[0].seconds) << " s + joint " << FormatNumber("%.2f", methods[1].seconds)
             << " s, fuse and analyse " << FormatNumber("%.2f", t_cmp) << " s, total " << FormatNumber("%.1f", Seconds(t_start))

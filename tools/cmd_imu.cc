@@ -21,11 +21,14 @@
 #include "kalibr_export.h"
 #include "text_table.h"
 #include "vgyro/core/record_io.h"
+#include "vgyro/core/units.h"
 #include "vgyro/filters/imu_fdi.h"
 #include "vgyro/filters/imu_fuser.h"
 #include "vgyro/models/array_geometry_io.h"
 #include "vgyro/models/imu_alignment.h"
 #include "vgyro/models/model_io.h"
+#include "vgyro/models/simulator.h"
+#include <Eigen/Geometry>
 
 namespace vgyro::tools {
 namespace {
@@ -325,6 +328,62 @@ int RunAlign(const AlignArgs& a) {
 }
 
 }  // namespace
+
+StatusOr<std::string> VirtualImuDemoSection(std::uint64_t seed) {
+  const int n_imu = 4, m = 12;
+  const double T = 0.01;
+  NormalRng rng(seed);
+  Eigen::MatrixXd H(m, 3), R = Eigen::MatrixXd::Zero(m, m), Q = Eigen::MatrixXd::Zero(m, m);
+  for (int i = 0; i < n_imu; ++i) {
+    Eigen::Quaterniond q(rng.Normal(), rng.Normal(), rng.Normal(), rng.Normal());
+    H.middleRows(3 * i, 3) = q.normalized().toRotationMatrix();
+  }
+  for (int a = 0; a < m; ++a) {
+    for (int b = 0; b < m; ++b) {
+      const double s = (1.0 + 0.3 * (a % 5)) * (1.0 + 0.3 * (b % 5));
+      R(a, b) = (a == b ? 1.0 : (a / 3 == b / 3 ? 0.2 : 0.0)) * 1e-6 * std::sqrt(s);
+      Q(a, b) = (a == b ? 1.0 : (a / 3 == b / 3 ? 0.6 : 0.1)) * 1e-7 * s;
+    }
+  }
+  VGYRO_ASSIGN_OR_RETURN(ArrayNoiseModel model, ArrayNoiseModel::Create(T, R, Q));
+  const Eigen::Index N = 400000, L = 4000;
+  SimulatorOptions so;
+  so.seed = seed;
+  so.sampling = RandomWalkSampling::kPoint;
+  VGYRO_ASSIGN_OR_RETURN(ArraySimulator sim, ArraySimulator::Create(model, so));
+  Eigen::MatrixXd y(m, N);
+  sim.Generate(y);
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(N, 0.0, static_cast<double>(N - 1) * T);
+  std::vector<TableRow> rows;
+  for (FuserKind k : {FuserKind::kAverage, FuserKind::kOlc, FuserKind::kKalman}) {
+    FuserOptions fo;
+    fo.kind = k;
+    fo.kalman_steady_state = true;
+    VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<ImuFuser> f, MakeImuFuser(fo, model, H));
+    ImuFuseBatch out;
+    VGYRO_RETURN_IF_ERROR(f->UpdateBatch(t, y, &out));
+    const Eigen::Index nb = (N - 1) / L;
+    Eigen::Vector3d var = Eigen::Vector3d::Zero();
+    for (Eigen::Index i = 0; i < nb; ++i) {
+      var += (out.rate_rad_s.col((i + 1) * L) - out.rate_rad_s.col(i * L)).array().square().matrix();
+    }
+    var /= static_cast<double>(nb) * static_cast<double>(L) * T;   // ~ drift PSD (white part ~1 %)
+    const Eigen::Vector3d pred = f->Predicted().rrw_psd_rad2_per_s3.diagonal();
+    TableRow row{FuserKindName(k)};
+    for (int a = 0; a < 3; ++a) {
+      row.push_back(FormatNumber("%.3f", PsdToRrwDegPerHPerSqrtH(pred(a))) + " / " +
+                    FormatNumber("%.3f", PsdToRrwDegPerHPerSqrtH(var(a))));
+    }
+    rows.push_back(row);
+  }
+  std::ostringstream os;
+  os << "Virtual IMU: 4 randomly mounted 3-axis IMUs (m = 12, correlated drift inside each chip), " << N
+     << " epochs at 100 Hz. RRW per body axis, predicted / measured (lag " << L * T
+     << " s differences, ~" << FormatNumber("%.0f", 100.0 * std::sqrt(2.0 / static_cast<double>((N - 1) / L)))
+     << " % SE), deg/h/sqrt(h):\n"
+     << AlignTable({"fuser", "x", "y", "z"}, rows);
+  return os.str();
+}
 
 void RegisterAlign(CLI::App& app, int* result) {
   auto args = std::make_shared<AlignArgs>();

@@ -32,6 +32,10 @@ int RunFuseImu(const ImuFuseArgs& a);
 
 void RegisterAlign(CLI::App& app, int* result);
 
+// The demo's virtual-IMU section: a simulated board of 4 randomly mounted 3-axis IMUs (correlated noise
+// inside each chip) fused by average, olc and kalman; predicted and measured drift per axis. Plain text.
+StatusOr<std::string> VirtualImuDemoSection(std::uint64_t seed);
+
 }  // namespace vgyro::tools
 
 #endif  // VGYRO_TOOLS_CMD_IMU_H_

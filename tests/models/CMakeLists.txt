@@ -4,8 +4,8 @@ vgyro_add_test(models_test SOURCES
   theory_test.cc
   fuzz_regression_test.cc
   LIBS vgyro::models)
-# The virtual IMU's geometry file and alignment from data (issue 18); reads tests/data/ through vgyro::core.
+# The virtual IMU's geometry file and alignment from data (issue 18); reads tests/data/ through vgyro::io.
 vgyro_add_test(models_imu_test SOURCES
   array_geometry_test.cc
   imu_alignment_test.cc
-  LIBS vgyro::models vgyro::core)
+  LIBS vgyro::models vgyro::io vgyro::core)
