@@ -342,11 +342,11 @@ StatusOr<std::string> VirtualImuDemoSection(std::uint64_t seed) {
     for (int b = 0; b < m; ++b) {
       const double s = (1.0 + 0.3 * (a % 5)) * (1.0 + 0.3 * (b % 5));
       R(a, b) = (a == b ? 1.0 : (a / 3 == b / 3 ? 0.2 : 0.0)) * 1e-6 * std::sqrt(s);
-      Q(a, b) = (a == b ? 1.0 : (a / 3 == b / 3 ? 0.6 : 0.1)) * 1e-7 * s;
+      Q(a, b) = (a == b ? 1.0 : (a / 3 == b / 3 ? 0.6 : 0.1)) * 1e-5 * s;
     }
   }
   VGYRO_ASSIGN_OR_RETURN(ArrayNoiseModel model, ArrayNoiseModel::Create(T, R, Q));
-  const Eigen::Index N = 400000, L = 4000;
+  const Eigen::Index N = 1000000, L = 10000;
   SimulatorOptions so;
   so.seed = seed;
   so.sampling = RandomWalkSampling::kPoint;
@@ -367,7 +367,11 @@ StatusOr<std::string> VirtualImuDemoSection(std::uint64_t seed) {
     for (Eigen::Index i = 0; i < nb; ++i) {
       var += (out.rate_rad_s.col((i + 1) * L) - out.rate_rad_s.col(i * L)).array().square().matrix();
     }
-    var /= static_cast<double>(nb) * static_cast<double>(L) * T;   // ~ drift PSD (white part ~1 %)
+    // E[D^2] = L T Q_out + 2 R_out / T per axis: remove the white part with the predicted R_out (exact for
+    // the static fusers, the Nyquist level for the Kalman filter; it is ~20 % of E[D^2] here).
+    var /= static_cast<double>(nb);
+    var -= 2.0 * f->Predicted().arw_psd_rad2_per_s.diagonal() / T;
+    var /= static_cast<double>(L) * T;
     const Eigen::Vector3d pred = f->Predicted().rrw_psd_rad2_per_s3.diagonal();
     TableRow row{FuserKindName(k)};
     for (int a = 0; a < 3; ++a) {
@@ -379,7 +383,7 @@ StatusOr<std::string> VirtualImuDemoSection(std::uint64_t seed) {
   std::ostringstream os;
   os << "Virtual IMU: 4 randomly mounted 3-axis IMUs (m = 12, correlated drift inside each chip), " << N
      << " epochs at 100 Hz. RRW per body axis, predicted / measured (lag " << L * T
-     << " s differences, ~" << FormatNumber("%.0f", 100.0 * std::sqrt(2.0 / static_cast<double>((N - 1) / L)))
+     << " s differences, ~" << FormatNumber("%.0f", 50.0 * std::sqrt(2.0 / static_cast<double>((N - 1) / L)))
      << " % SE), deg/h/sqrt(h):\n"
      << AlignTable({"fuser", "x", "y", "z"}, rows);
   return os.str();
