@@ -163,7 +163,7 @@ Status CheckColumnsAccountedFor(const ArrayGeometry& geometry, const std::vector
   for (const std::string& c : record_columns) {
     if (geometry.IndexOf(c) < 0) {
       return InvalidArgumentError(source + ": record column '" + c +
-                                  "' is not described by the array file (list it, or select columns with --columns)");
+                                  "' is not described by the array file (every gyro column must be listed)");
     }
   }
   for (const std::string& n : geometry.gyro_names()) {
