@@ -12,7 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "vgyro/core/output_file.h"
+#include "vgyro/core/atomic_text_file.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro {
@@ -274,7 +274,7 @@ Status SaveModel(const ArrayNoiseModel& model, const std::string& path) {
     std::cout << text << std::flush;
     return std::cout ? OkStatus() : DataLossError("<stdout>: write failed");
   }
-  return WriteFileAtomically(path, text);
+  return WriteTextFileAtomically(path, text);  // vgyro::core: models must not pull zlib
 }
 
 }  // namespace vgyro
