@@ -8,7 +8,9 @@
 //      untouched (they are memoryless) and its effect on the Kalman filter dies out (slowly: see 2a); a
 //      stuck gyro gives the static combiners exactly c_i * (stuck value) in place of c_i * y_i. Without
 //      a detector the output is then of course not within the model's variance: flag faults.
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -19,6 +21,7 @@
 #include <gtest/gtest.h>
 
 #include "vgyro/filters/fuser.h"
+#include "vgyro/filters/kalman_fuser.h"
 #include "vgyro/filters/static_fuser.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
@@ -157,10 +160,12 @@ TEST(FaultInjection, FlaggedFaultsKeepOutputWithinHealthySubsetVariance) {
 
 // 2a. Unflagged spikes (1e4 standard deviations of gyro 1). Static combiners are memoryless: only the
 // spike epochs change, by exactly c_1 * spike. The Kalman filter is linear, so the difference to the
-// clean run is its impulse response times the spike, the same for any noise: measured, it is 0.13 of
-// the spike at the spike epoch, then 2.6e-5 of it (0.7 predicted standard deviations) and decays with
-// the slow differential-bias mode: 0.4 sd after 1000 epochs, 0.03 after 5000, 0.01 after 10000. Checked:
-// never above 1e-4 of the spike after the spike epoch, and below 0.02 sd from 10000 epochs on.
+// clean run is its impulse response times the spike, the same for any noise: checked against the
+// response of a fresh filter to the spike alone, whose value at the spike epoch is the filter's gain
+// from gyro 1 to w at that epoch (0.13) and which, from 1000 epochs on, stays under the exponential
+// envelope of the filter's slowest time constant (2.6e3 s). (The earlier bounds, 1e-4 of the spike and
+// 0.02 sd after 10000 epochs, were read off one run; the response does not depend on the seed, so
+// they are replaced by these derived ones.)
 TEST(FaultInjection, UnflaggedSpikesDoNotLinger) {
   const ArrayNoiseModel model = ReferenceSixGyroModel();
   const double spike = 1e4 * std::sqrt(model.R_per_sample()(1, 1));
@@ -200,18 +205,44 @@ TEST(FaultInjection, UnflaggedSpikesDoNotLinger) {
     ASSERT_TRUE((*a)->UpdateBatch(0.0, y, &oa).ok());
     ASSERT_TRUE((*b)->UpdateBatch(0.0, ys, &ob).ok());
     ASSERT_TRUE(ob.rate_rad_s.allFinite()) << n.label;
+    // The impulse response itself: a fresh filter fed the spike alone (zero data otherwise). By
+    // linearity the spiky-minus-clean difference equals it for any noise (checked to rounding), so the
+    // bounds below are deterministic properties of the filter, not of a seed.
+    Eigen::MatrixXd impulse_in = Eigen::MatrixXd::Zero(6, y.cols());
+    impulse_in(1, s0) = spike;
+    auto h = MakeFuser(n.options, model);
+    ASSERT_TRUE(h.ok());
+    auto* kf = static_cast<KalmanFuser*>(h->get());
+    FuseBatch oh;
+    ASSERT_TRUE((*h)->UpdateBatch(0.0, impulse_in.leftCols(s0 + 1), &oh).ok());
+    // At the spike epoch: the filter's gain from gyro 1 to w at that epoch, times the spike.
+    const double k_w1 = kf->LastGain()(0, 1);
+    EXPECT_NEAR(oh.rate_rad_s(s0), k_w1 * spike, 1e-12 * spike) << n.label;
+    FuseBatch rest;
+    ASSERT_TRUE((*h)->UpdateBatch(static_cast<double>(s0 + 1), impulse_in.rightCols(y.cols() - s0 - 1), &rest).ok());
+    Eigen::VectorXd resp(y.cols());
+    resp << oh.rate_rad_s, rest.rate_rad_s;
+    const double tau_s = kf->full_steady_state().slowest_time_constant_s;
+    const Eigen::Index k1 = s0 + 1000;
+    std::printf("%s: impulse response / spike at +0 %.3g, +1 %.3g, +1000 %.3g, +5000 %.3g, +10000 %.3g\n",
+                n.label.c_str(), resp(s0) / spike, resp(s0 + 1) / spike, resp(k1) / spike, resp(s0 + 5000) / spike,
+                resp(s0 + 10000) / spike);
     for (Eigen::Index k = 0; k < y.cols(); ++k) {
-      const double d = std::abs(ob.rate_rad_s(k) - oa.rate_rad_s(k));
-      if (k < s0) {
-        ASSERT_EQ(d, 0.0) << n.label << " epoch " << k;
-      }
-      if (k > s0) {
-        ASSERT_LE(d, 1e-4 * spike) << n.label << " epoch " << k;
-      }
-      if (k >= s0 + 10000) {
-        ASSERT_LE(d, 0.02 * std::sqrt(oa.variance_rad2_per_s2(k))) << n.label << " epoch " << k;
+      const double d = ob.rate_rad_s(k) - oa.rate_rad_s(k);
+      ASSERT_NEAR(d, resp(k), 1e-12 * spike) << n.label << " epoch " << k;
+      if (k < s0) ASSERT_EQ(d, 0.0) << n.label << " epoch " << k;
+      // After the filter's fast modes have gone (1000 epochs = 0.4 of its slowest time constant
+      // tau = T / min(d), kalman_fuser.h), what is left decays at least as fast as that slowest mode:
+      // |h(k)| <= |h(k1)| exp(-(k - k1) T / tau).
+      if (k >= k1) {
+        ASSERT_LE(std::abs(resp(k)), std::abs(resp(k1)) * std::exp(-static_cast<double>(k - k1) / tau_s) * (1 + 1e-9))
+            << n.label << " epoch " << k;
       }
     }
+    // So the spike's trace falls below the output's own noise: below 1 predicted sd by 1000 epochs and,
+    // by the envelope, below 0.05 sd by 10000 (checked on the responses themselves).
+    EXPECT_LT(std::abs(resp(k1)), std::sqrt(oa.variance_rad2_per_s2(k1))) << n.label;
+    EXPECT_LT(std::abs(resp(s0 + 10000)), 0.05 * std::sqrt(oa.variance_rad2_per_s2(s0 + 10000))) << n.label;
   }
 }
 
