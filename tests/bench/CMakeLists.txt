@@ -32,3 +32,20 @@ foreach(_src ${_mains})
   target_compile_definitions(${_name} PRIVATE VGYRO_SHARED_DIR="${VGYRO_SHARED_DIR}")
   add_dependencies(benchmarks ${_name})
 endforeach()
+
+# Reduced-size runs of the Monte-Carlo programs under ctest (issue 17 item 7), so that their checks gate
+# CI: each exits 1 when one of its checks fails. Label `slow` (excluded from the ASan run).
+#   long_run: 2e6 epochs (the full run is 1e8): symmetric PD covariance, finite outputs, |z| < 6 at
+#     checkpoints, flat RSS; ~4 s of CPU in Release.
+#   calib_montecarlo: 4 seeds of the 6-gyro array at N = 2^18 (every joint calibration succeeds), and
+#     2 seeds of the 12-gyro two-factor array at N = 2^18 (the default joint fit always gives weights).
+if(TARGET long_run)
+  add_test(NAME bench_long_run_reduced COMMAND long_run --epochs 2000000)
+  set_tests_properties(bench_long_run_reduced PROPERTIES LABELS slow TIMEOUT 900)
+endif()
+if(TARGET calib_montecarlo)
+  add_test(NAME bench_calib_montecarlo_reduced COMMAND calib_montecarlo 4 18)
+  add_test(NAME bench_calib_montecarlo_factor_reduced COMMAND calib_montecarlo --factor-mc 12 262144 2)
+  set_tests_properties(bench_calib_montecarlo_reduced bench_calib_montecarlo_factor_reduced
+                       PROPERTIES LABELS slow TIMEOUT 900)
+endif()

@@ -44,6 +44,23 @@ namespace {
 
 using vgyro::AllanEstimator;
 
+// A floor for a single-seed efficiency check, from the Monte-Carlo sample: z = log(1 - eff) is
+// modelled as normal (eff <= 1 with a long lower tail), and the floor 1 - exp(mean_z + 4 sd_z) is
+// undercut by a correct fit with probability 3e-5 under that model. Also printed: the sample minimum
+// (an estimate of the 1/(K+1) quantile).
+std::string LowerTailFloor(const std::vector<double>& eff) {
+  std::vector<double> z;
+  for (double e : eff) z.push_back(std::log(std::max(1e-12, 1.0 - e)));
+  if (z.size() < 2) return "";
+  double m = 0, ss = 0;
+  for (double v : z) m += v / static_cast<double>(z.size());
+  for (double v : z) ss += (v - m) * (v - m);
+  const double sd = std::sqrt(ss / static_cast<double>(z.size() - 1));
+  char buf[160];
+  std::snprintf(buf, sizeof(buf), "log(1-eff) mean %.3f sd %.3f -> 4-sd floor %.3f", m, sd, 1.0 - std::exp(m + 4 * sd));
+  return buf;
+}
+
 struct Stats {
   std::vector<double> eff, rel_r, rel_q, time_s;
   int covered = 0, coverage_total = 0, failures = 0;
@@ -64,6 +81,7 @@ struct Stats {
                 eff.size(), mean(eff), se, *std::min_element(eff.begin(), eff.end()),
                 *std::max_element(eff.begin(), eff.end()), mean(rel_r), mean(rel_q));
     if (coverage_total > 0) std::printf("  coverage(Q_ii +-2SE) %.3f", double(covered) / coverage_total);
+    std::printf("  %s", LowerTailFloor(eff).c_str());
     std::printf("  time %.3f s/run", mean(time_s));
     if (failures > 0) std::printf("  failures %d", failures);
     std::printf("\n");
@@ -263,10 +281,12 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
     double mean = 0;
     for (double x : v) mean += x;
     mean = v.empty() ? 0 : mean / v.size();
-    std::printf("  %-24s mean %.3f  median %.3f  min %.3f  (no weights: %d)\n", names[k], mean,
-                v.empty() ? 0 : v[v.size() / 2], v.empty() ? 0 : v.front(), fail[k]);
+    std::printf("  %-24s mean %.3f  median %.3f  min %.3f  (no weights: %d)  %s\n", names[k], mean,
+                v.empty() ? 0 : v[v.size() / 2], v.empty() ? 0 : v.front(), fail[k], LowerTailFloor(v).c_str());
   }
-  return 0;
+  // The default joint fit must always give OLC weights (its Q is positive definite by construction).
+  if (fail[2] > 0) std::printf("calib_montecarlo: FAIL the default joint fit gave no weights %d times\n", fail[2]);
+  return fail[2] > 0 ? 1 : 0;
 }
 
 }  // namespace
@@ -366,5 +386,9 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < k; ++i) ss += std::pow(joint.eff[i] - joint_noshrink.eff[i] - m, 2);
     std::printf("joint - joint-shr, paired: %+.4f (se %.4f)\n", m, std::sqrt(ss / static_cast<double>(k - 1) / k));
   }
-  return 0;
+  // A joint calibration that fails, or gives a Q without OLC weights, is a defect (the paper fit may
+  // legitimately return an indefinite Q): exit 1 so that the reduced run under ctest gates on it.
+  const int joint_failures = joint.failures + joint_nonovl.failures + joint_noshrink.failures;
+  if (joint_failures > 0) std::printf("calib_montecarlo: FAIL %d joint runs failed\n", joint_failures);
+  return joint_failures > 0 ? 1 : 0;
 }

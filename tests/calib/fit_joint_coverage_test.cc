@@ -23,6 +23,7 @@
 // gyros are nearly independent (R is diagonal), the Q_ii estimates are correlated through the full Q
 // (their correlation inflates the spread of the pooled statistics above the binomial one, so the
 // bounds hold with a somewhat higher false-alarm rate than the nominal 6e-5 per check).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -73,6 +74,7 @@ TEST(JointFitCoverage, ReportedStandardErrorsCoverTheTruth) {
   auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
   ASSERT_TRUE(m.ok());
   Scores r_diag, q_diag, q_off, olc;
+  std::vector<double> eff;
   constexpr int kSeeds = 24;
   GyroRecord rec;
   rec.samples.resize(6, n);
@@ -95,11 +97,22 @@ TEST(JointFitCoverage, ReportedStandardErrorsCoverTheTruth) {
       for (int j = i + 1; j < 6; ++j) q_off.Add(fit->q_d(i, j), fit->q_d_stderr(i, j), Q(i, j));
     }
     olc.Add(fit->olc_drift_d, fit->olc_drift_d_stderr, *drift);
+    auto e = DriftEfficiency(fit->q_d, Q);
+    ASSERT_TRUE(e.ok()) << e.status().ToString();
+    eff.push_back(*e);
   }
   CheckClass("R_d,ii", r_diag, true);
   CheckClass("Q_d,ii", q_diag, true);
   CheckClass("Q_d,i<j", q_off, true);
   CheckClass("OLC drift", olc, false);   // n = 24: only the +-2 SE lower bound (0.785) is informative
+  // Issue 4's target for the default joint fit, drift efficiency 0.85, as a mean over the 24 records:
+  // Monte Carlo (calib_montecarlo 64 19) gives a per-record mean 0.901 and sd 0.065, so the 24-record
+  // mean has SE 0.013 and falls below 0.85 with probability ~7e-5 (3.8 SE) for a correct fit.
+  double mean_eff = 0;
+  for (double e : eff) mean_eff += e / static_cast<double>(eff.size());
+  std::printf("drift efficiency: mean %.4f over %zu records, min %.4f\n", mean_eff, eff.size(),
+              *std::min_element(eff.begin(), eff.end()));
+  EXPECT_GE(mean_eff, 0.85);
 }
 
 }  // namespace

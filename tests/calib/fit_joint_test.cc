@@ -83,13 +83,15 @@ TEST_P(JointFitReference, RecoversTheSixGyroArray) {
   EXPECT_LT(std::abs(fit->olc_drift_d - *bound), 4.0 * fit->olc_drift_d_stderr);
   auto eff = DriftEfficiency(fit->q_d, truth.Q_per_sample());
   ASSERT_TRUE(eff.ok());
-  // Not an SE-derived bound: the efficiency of one fit varies from run to run. Issue 4 asks the joint fit
-  // with its default (overlapping) estimator never to fall below 0.85; that floor is kept for it. The
-  // non-overlapping estimator has no such target (its 24-seed Monte-Carlo minimum is 0.82, docs/calibration.md)
-  // and this seed gave 0.835 before the correlation shrinkage (0.89 with it), so it only gets a gross-loss
-  // floor of 0.8. The SE-based checks above are the real test of both.
+  // A gross-loss floor for one record, from a Monte-Carlo quantile (calib_montecarlo 64 19: seeds
+  // 1000..1063 of this array at this N). z = log(1 - efficiency) is close to normal there: overlapping
+  // mean -2.519, sd 0.659 (efficiency mean 0.901, min 0.690); non-overlapping mean -2.379, sd 0.628
+  // (mean 0.887, min 0.686). The floor is the 1e-3 quantile of that model, 1 - exp(mean + 3.09 sd):
+  // 0.383 and 0.355, so a correct fit fails it on one seed in a thousand. (The floors were 0.85 and
+  // 0.8, set from this seed's 0.91 / 0.89: about 17 % and 11 % of seeds fall below them. Issue 4's 0.85
+  // target is checked where it is meaningful, as a mean over 24 seeds: fit_joint_coverage_test.)
   std::printf("drift efficiency (%s): %.4f\n", AllanEstimatorName(GetParam()), *eff);
-  EXPECT_GT(*eff, GetParam() == AllanEstimator::kOverlapping ? 0.85 : 0.8);
+  EXPECT_GT(*eff, GetParam() == AllanEstimator::kOverlapping ? 0.383 : 0.355);
   EXPECT_LE(*eff, 1.0 + 1e-12);
   for (bool id : fit->q_identified) EXPECT_TRUE(id);
 }
@@ -205,6 +207,18 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
   EXPECT_FALSE(fit->term_support[1].quantization_supported) << fit->term_support[1].quantization_z;
   EXPECT_GT(fit->extra_terms_chi2_improvement, 0.0);
   EXPECT_EQ(fit->extra_terms_dof, 4);
+  // The fitted bias instability against its true value, within 4 of its reported SE; gyro b has none
+  // (true 0: within 4 SE of 0 too), and neither has quantization.
+  ASSERT_EQ(fit->terms_stderr.size(), 2u);
+  const double b_hat = fit->terms[0].bias_instability_rad_s, b_se = fit->terms_stderr[0].bias_instability_rad_s;
+  std::printf("bias instability: fitted %.4e +- %.2e rad/s, true 1.5e-3\n", b_hat, b_se);
+  ASSERT_GT(b_se, 0.0);
+  EXPECT_NEAR(b_hat, 1.5e-3, 4 * b_se);
+  EXPECT_LT(b_se, 0.25 * 1.5e-3);   // the record resolves it (z > 4)
+  EXPECT_NEAR(fit->terms[1].bias_instability_rad_s, 0.0, 4 * fit->terms_stderr[1].bias_instability_rad_s);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(fit->terms[i].quantization_rad, 0.0, 4 * fit->terms_stderr[i].quantization_rad) << i;
+  }
   // Without the terms, the bias instability leaks into gyro a's Q; with them it does not (as much).
   auto plain = FitJoint(*set, {});
   ASSERT_TRUE(plain.ok());
@@ -253,16 +267,23 @@ TEST(JointFit, UnresolvedDirectionsOfACorrelatedArrayDoNotCollapseTheWeights) {
   EXPECT_LT(fit->q_correlation_shrinkage, 1.0);
   EXPECT_EQ(lift->q_correlation_shrinkage, 0.0);
   for (int i = 0; i < 12; ++i) EXPECT_DOUBLE_EQ(fit->q_d(i, i), lift->q_d(i, i));
-  // RRW efficiency. Monte Carlo (calib_montecarlo --factor-mc 12 1048576 16: seeds 100..115, the same
-  // array from a direct factor sampler): the default fit has mean 0.72 and minimum 0.52, the lift alone
-  // mean 0.42 and minimum 0.21, the cone fit (lift off) mean 0.065 and minimum 0.001. 0.15 is a
-  // gross-loss floor; this seed gives 0.70, 0.28 and 0.07.
+  // RRW efficiency. Monte Carlo (calib_montecarlo --factor-mc 12 1048576 32: seeds 100..131, the same
+  // array from a direct factor sampler): the default fit has mean 0.702 and minimum 0.519, the lift
+  // alone mean 0.411 and minimum 0.204, the cone fit (lift off) mean 0.092 and minimum 0.001; this seed
+  // gives 0.70, 0.28 and 0.07. Floor for one record: z = log(1 - efficiency) of the default fit has mean
+  // -1.274 and sd 0.382 over those seeds; its 1e-3 quantile 1 - exp(-1.274 + 3.09 x 0.382) = 0.089 is
+  // the floor (it was 0.15, which a correct fit undercuts with probability 2e-3 under that model).
   auto e_fit = DriftEfficiency(fit->q_d, truth.Q_per_sample());
   auto e_plain = DriftEfficiency(plain->q_d, truth.Q_per_sample());
   ASSERT_TRUE(e_fit.ok()) << e_fit.status().message();
-  EXPECT_GT(*e_fit, 0.15);
+  EXPECT_GT(*e_fit, 0.089);
+  // The cone fit's Q may be singular, so that it gives no OLC weights at all: that is the worst case
+  // (efficiency 0), said explicitly rather than skipped.
   if (e_plain.ok()) {
     EXPECT_GT(*e_fit, 2.0 * *e_plain);
+  } else {
+    EXPECT_EQ(e_plain.status().code(), StatusCode::kFailedPrecondition) << e_plain.status().ToString();
+    std::printf("cone fit gives no OLC weights (%s): efficiency 0\n", e_plain.status().message().c_str());
   }
   std::printf("two-factor array g = 12, N = 2^20: efficiency %.3f (cone fit %.3f), %d unresolved directions\n",
               *e_fit, e_plain.ok() ? *e_plain : 0.0, fit->q_unresolved_directions);
