@@ -5,9 +5,9 @@ set(_slow fit_joint_coverage_test)
 foreach(_src ${_calib_tests})
   get_filename_component(_stem ${_src} NAME_WE)
   if(_stem IN_LIST _slow)
-    vgyro_add_test(calib_${_stem} SOURCES ${_src} LIBS vgyro::calib vgyro::models vgyro::core GTest::gmock
+    vgyro_add_test(calib_${_stem} SOURCES ${_src} LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock
                    LABELS slow)
   else()
-    vgyro_add_test(calib_${_stem} SOURCES ${_src} LIBS vgyro::calib vgyro::models vgyro::core GTest::gmock)
+    vgyro_add_test(calib_${_stem} SOURCES ${_src} LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock)
   endif()
 endforeach()
