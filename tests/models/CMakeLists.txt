@@ -3,9 +3,9 @@ vgyro_add_test(models_test SOURCES
   simulator_test.cc
   theory_test.cc
   fuzz_regression_test.cc
-  LIBS vgyro::models)
+  LIBS vgyro::models vgyro::io)  # vgyro::io: model_io.cc's SaveModel calls WriteFileAtomically (lib/src/output_file.cc)
 # The virtual IMU's geometry file and alignment from data (issue 18); reads tests/data/ through vgyro::core.
 vgyro_add_test(models_imu_test SOURCES
   array_geometry_test.cc
   imu_alignment_test.cc
-  LIBS vgyro::models vgyro::core)
+  LIBS vgyro::models vgyro::io vgyro::core)
