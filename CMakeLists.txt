@@ -22,13 +22,8 @@ if(VGYRO_BUILD_CALIB)
   find_package(Ceres 2.0 REQUIRED)
 endif()
 
-# Where the shared reference data lives (tests read it, never copy it).
-get_filename_component(_vgyro_shared_default "${CMAKE_CURRENT_SOURCE_DIR}/../shared" ABSOLUTE)
-if(NOT EXISTS "${_vgyro_shared_default}" AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/../../shared")
-  # a git worktree one level deeper (e.g. wt/<name> next to shared/'s parent)
-  get_filename_component(_vgyro_shared_default "${CMAKE_CURRENT_SOURCE_DIR}/../../shared" ABSOLUTE)
-endif()
-set(VGYRO_SHARED_DIR "${_vgyro_shared_default}" CACHE PATH "Path to the shared/ folder")
+# The tests' reference data is in tests/data/ (provenance and licences in tests/data/README.md): the
+# repository builds and tests without anything beside it.
 
 add_subdirectory(lib)
 add_subdirectory(models)

@@ -1,4 +1,4 @@
-// Shared test helpers: Eigen comparisons that print both matrices, and paths to shared/ data.
+// Shared test helpers: Eigen comparisons that print both matrices, and paths to the reference data in tests/data/.
 #ifndef VGYRO_TESTS_TEST_UTIL_H_
 #define VGYRO_TESTS_TEST_UTIL_H_
 
@@ -11,7 +11,15 @@
 
 namespace vgyro::testing {
 
-inline std::string SharedPath(const std::string& rel) { return std::string(VGYRO_SHARED_DIR) + "/" + rel; }
+// A reference file of tests/data/ (provenance and licences: tests/data/README.md). The suite reads no file
+// outside the repository (tests/self_contained_check.sh checks it).
+inline std::string TestDataPath(const std::string& rel) { return std::string(VGYRO_SOURCE_DIR) + "/tests/data/" + rel; }
+
+// Deprecated (kept for compatibility with code written when the data lived outside the repository): "data/X"
+// is tests/data/X.
+inline std::string SharedPath(const std::string& rel) {
+  return rel.rfind("data/", 0) == 0 ? TestDataPath(rel.substr(5)) : TestDataPath(rel);
+}
 
 // |a - b| <= abs_tol + rel_tol * |b| elementwise.
 inline ::testing::AssertionResult EigenNear(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double rel_tol,

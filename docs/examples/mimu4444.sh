@@ -1,17 +1,31 @@
-#!/bin/sh
-# The real 8-IMU array (OpenShoe MIMU4444, /work/shared/data/mimu4444_exp1) through vgyro: counts -> rad/s
-# with the mounting signs, static segments only, then `vgyro allan` and `vgyro calibrate`. See docs/real_data.md.
-#   docs/examples/mimu4444.sh [DATA_DIR] [OUT_DIR] [VGYRO]
-set -eu
+#!/usr/bin/env bash
+# The real 8-IMU array (OpenShoe MIMU4444; one experiment is in tests/data/mimu4444_exp1) through vgyro:
+# counts -> rad/s with the mounting signs, static segments only, then `vgyro allan` and `vgyro calibrate`.
+# See docs/real_data.md.
+#   docs/examples/mimu4444.sh COUNTS_CSV[.gz] [OUT_DIR] [VGYRO]
+# e.g. docs/examples/mimu4444.sh tests/data/mimu4444_exp1/exp_1_counts.csv.gz mimu4444_out build/release/tools/vgyro
+set -euo pipefail
 HERE=$(dirname "$0")
-DATA=${1:-/work/shared/data/mimu4444_exp1}
+usage() { echo "usage: mimu4444.sh COUNTS_CSV[.gz] [OUT_DIR] [VGYRO]" >&2; exit 2; }
+[ $# -ge 1 ] || usage
+COUNTS=$1
 OUT=${2:-mimu4444_out}
 VGYRO=${3:-vgyro}
+if [ -d "$COUNTS" ]; then
+  echo "mimu4444.sh: $COUNTS is a folder; give the decoded packet file (e.g. $COUNTS/exp_1_counts.csv.gz)" >&2
+  exit 2
+fi
+[ -r "$COUNTS" ] || { echo "mimu4444.sh: cannot read the packet file $COUNTS" >&2; exit 2; }
+command -v "$VGYRO" >/dev/null 2>&1 || { echo "mimu4444.sh: no vgyro executable at $VGYRO (third argument)" >&2; exit 2; }
+case "$COUNTS" in
+  *.gz) CAT=(zcat) ;;
+  *) CAT=(cat) ;;
+esac
 mkdir -p "$OUT"
 
 # 1. Raw int16 counts -> board-frame rad/s (counts * pi / (180 * 16.4); IMUs 2, 4, 6, 8 are mounted upside
 #    down: board (x, y, z) = (-y, -x, -z) of the chip), static segments only, each de-meaned, concatenated.
-zcat "$DATA/exp_1_counts.csv.gz" | awk -f "$HERE/mimu4444_static.awk" > "$OUT/static_rad_s.csv" 2> "$OUT/segments.txt"
+"${CAT[@]}" "$COUNTS" | awk -f "$HERE/mimu4444_static.awk" > "$OUT/static_rad_s.csv" 2> "$OUT/segments.txt"
 tail -n 1 "$OUT/segments.txt"
 
 # 2. Allan deviation of all 24 gyros (8 IMUs x 3 board axes), with the Allan covariances.

@@ -1,5 +1,5 @@
 # mimu4444_static.awk: OpenShoe MIMU4444 raw packets -> board-frame gyro rates (rad/s) of the static segments.
-# Input: the decoded packet CSV of /work/shared/data/mimu4444_exp1 (header, then packet_counter,
+# Input: the decoded packet CSV of tests/data/mimu4444_exp1 (header, then packet_counter,
 # timestamp_ticks_64MHz, and per IMU k = 1..8: acc x y z, gyro x y z, all raw int16 counts).
 # Output (stdout): CSV with header t_s,imu1_x,imu1_y,imu1_z,...,imu8_z; segment list on stderr.
 #

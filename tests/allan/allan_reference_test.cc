@@ -1,4 +1,4 @@
-// Allan estimators against published / independent reference values (shared/data/*/README.md).
+// Allan estimators against published / independent reference values (tests/data/*/README.md).
 #include <cmath>
 #include <cstdint>
 #include <fstream>

@@ -1,5 +1,5 @@
 // Paper mode (Algorithms 1 and 2, MATH.md §4-5) against the independent R implementation (synimu)
-// in shared/data/synimu_vz6: same Allan covariances in, same R, Q and OLC weights out to 1e-9.
+// in tests/data/synimu_vz6: same Allan covariances in, same R, Q and OLC weights out to 1e-9.
 #include <cstdint>
 #include <fstream>
 #include <map>

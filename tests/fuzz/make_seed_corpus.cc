@@ -1,11 +1,12 @@
-// Builds the seed corpora of the fuzz targets from the shared reference data (run_fuzzers.sh runs it):
-//   make_seed_corpus SHARED_DIR SOURCE_DIR OUT_DIR   ->   OUT_DIR/{csv,binary,model}/seed_*
-// csv:    the first lines of every text record under SHARED_DIR/data (gzip files decompressed), as
+// Builds the seed corpora of the fuzz targets from the tests' reference data (run_fuzzers.sh runs it):
+//   make_seed_corpus DATA_DIR SOURCE_DIR OUT_DIR   ->   OUT_DIR/{csv,binary,model}/seed_*
+// (DATA_DIR: SOURCE_DIR/tests/data)
+// csv:    the first lines of every text record under DATA_DIR (gzip files decompressed), as
 //         they are and gzip-compressed again, each with a few option bytes (fuzz_util.h, DecodeFlags).
 // binary: those heads that the CSV reader accepts, written by the library's binary writer, framed as
 //         option byte + sidecar + NUL + data (fuzz_binary_reader.cc).
 // model:  SOURCE_DIR/docs/examples/*.json, the reference 6-gyro model, and the true model of
-//         SHARED_DIR/data/synimu_vz6 (vz6_truth.txt: per-sample R_d, Q_d at T = 1 s), whole and a subset.
+//         DATA_DIR/synimu_vz6 (vz6_truth.txt: per-sample R_d, Q_d at T = 1 s), whole and a subset.
 // Exit 1 when a corpus would be empty.
 #include <dirent.h>
 #include <zlib.h>
@@ -92,10 +93,10 @@ void WriteSeed(const std::string& dir, const std::string& name, const std::strin
 
 int main(int argc, char** argv) {
   if (argc != 4) {
-    std::cerr << "usage: make_seed_corpus SHARED_DIR SOURCE_DIR OUT_DIR\n";
+    std::cerr << "usage: make_seed_corpus DATA_DIR SOURCE_DIR OUT_DIR\n";
     return 2;
   }
-  const std::string shared = argv[1], source = argv[2], out = argv[3];
+  const std::string data = argv[1], source = argv[2], out = argv[3];
   const std::string csv_dir = out + "/csv", bin_dir = out + "/binary", model_dir = out + "/model";
   for (const auto& d : {out, csv_dir, bin_dir, model_dir}) {
     if (std::system(("mkdir -p '" + d + "'").c_str()) != 0) return 1;
@@ -103,7 +104,6 @@ int main(int argc, char** argv) {
   int n_csv = 0, n_bin = 0, n_model = 0;
 
   // Record heads from every data set.
-  const std::string data = shared + "/data";
   for (const auto& set : ListDir(data)) {
     for (const auto& file : ListDir(data + "/" + set)) {
       const bool text_record = EndsWith(file, ".csv") || EndsWith(file, ".csv.gz") || EndsWith(file, ".DAT") ||

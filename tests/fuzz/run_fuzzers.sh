@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
-# Runs every libFuzzer target for a bounded time, seeded with a corpus built from the shared reference
-# data, and fails (exit 1) if any target finds a crash, a sanitizer report, a leak or a broken property.
+# Runs every libFuzzer target for a bounded time, seeded with a corpus built from the reference data in
+# tests/data, and fails (exit 1) if any target finds a crash, a sanitizer report, a leak or a broken property.
 #   tests/fuzz/run_fuzzers.sh FUZZ_BUILD_DIR [SECONDS_PER_TARGET]
-# Environment: VGYRO_SHARED_DIR (default: the CMake cache value, else ../shared next to the source tree);
-#              VGYRO_FUZZ_SECONDS (default 25, overridden by the second argument);
+# Environment: VGYRO_FUZZ_SECONDS (default 25, overridden by the second argument);
 #              VGYRO_FUZZ_WORK (default FUZZ_BUILD_DIR/fuzz-work): corpora and crash files are kept there,
 #              so a later run continues from the corpus of the earlier one.
 # Per target it prints the executions, the time and the corpus size; a crash input is left in
@@ -12,25 +11,21 @@ set -euo pipefail
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 build="$(cd "${1:?usage: run_fuzzers.sh FUZZ_BUILD_DIR [SECONDS]}" && pwd)"
 seconds="${2:-${VGYRO_FUZZ_SECONDS:-25}}"
-shared="${VGYRO_SHARED_DIR:-}"
-if [ -z "$shared" ] && [ -f "$build/CMakeCache.txt" ]; then
-  shared="$(sed -n 's/^VGYRO_SHARED_DIR:PATH=//p' "$build/CMakeCache.txt")"
-fi
-shared="${shared:-$src/../shared}"
+data="$src/tests/data"
 work="${VGYRO_FUZZ_WORK:-$build/fuzz-work}"
 bin="$build/tests/fuzz"
 
 say() { echo "run_fuzzers: $*" >&2; }
 fail() { say "FAIL: $*"; exit 1; }
 
-[ -d "$shared/data" ] || fail "no shared data at $shared/data (set VGYRO_SHARED_DIR)"
+[ -d "$data" ] || fail "no reference data at $data"
 for t in fuzz_csv_reader fuzz_binary_reader fuzz_model_json make_seed_corpus; do
   [ -x "$bin/$t" ] || fail "missing $bin/$t (build with: cmake --preset fuzz && cmake --build --preset fuzz)"
 done
 
 mkdir -p "$work"
 rm -rf "$work/seeds"
-"$bin/make_seed_corpus" "$shared" "$src" "$work/seeds" >&2 || fail "make_seed_corpus"
+"$bin/make_seed_corpus" "$data" "$src" "$work/seeds" >&2 || fail "make_seed_corpus"
 
 # Scratch files of the targets: in memory when possible.
 scratch_base=/dev/shm
@@ -50,7 +45,7 @@ for pair in csv_reader:csv binary_reader:binary model_json:model; do
   log="$work/$target.log"
   t0=$SECONDS
   set +e
-  # -max_len: big enough for the seeds (heads of the shared files, <= ~6 KB); -timeout: a single input
+  # -max_len: big enough for the seeds (heads of the reference files, <= ~6 KB); -timeout: a single input
   # that takes longer than 10 s is a hang; -rss_limit_mb: a runaway allocation is a finding.
   TMPDIR="$scratch" "$bin/$target" -max_total_time="$seconds" -max_len=8192 -timeout=10 -rss_limit_mb=2048 \
     -print_final_stats=1 -artifact_prefix="$work/$target-" "$corpus" "$work/seeds/$kind" >"$log" 2>&1

@@ -1,4 +1,4 @@
-// Real data (issue 6 item 5): the OpenShoe MIMU4444 8-IMU array of /work/shared/data/mimu4444_exp1
+// Real data (issue 6 item 5): the OpenShoe MIMU4444 8-IMU array of tests/data/mimu4444_exp1
 // through docs/examples/mimu4444_static.awk (counts -> rad/s, mounting signs, static segments), then the
 // Allan statistics and the calibration fits. Prints the per-gyro ARW and the white-noise correlation
 // matrix of the board-z array (the figures quoted in docs/real_data.md).
@@ -200,7 +200,7 @@ TEST_F(RealData, WhiteNoiseCorrelationOfTheBoardZArray) {
 TEST_F(RealData, ExampleScriptRunsAllanAndCalibrate) {
   const std::string out = *dir_ + "/script";
   const std::string script = std::string(VGYRO_SOURCE_DIR) + "/docs/examples/mimu4444.sh";
-  const std::string cmd = "sh '" + script + "' '" + vgyro::testing::SharedPath("data/mimu4444_exp1") + "' '" + out +
+  const std::string cmd = "bash '" + script + "' '" + kData + "' '" + out +
                           "' '" + VGYRO_EXE + "' > '" + *dir_ + "/script.log' 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream logf(*dir_ + "/script.log");
