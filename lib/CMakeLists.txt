@@ -11,6 +11,8 @@ target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 # record_io.cc (the binary sidecar).
 vgyro_add_layer(io io SOURCES
   src/record_io.cc
+  src/output_file.cc
+  src/byte_input.cc
 )
 target_link_libraries(vgyro_io PUBLIC vgyro::core Eigen3::Eigen
                       PRIVATE ZLIB::ZLIB $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
