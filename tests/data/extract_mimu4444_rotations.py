@@ -6,7 +6,7 @@ github hcarlsso/Self-Calibration-Inertial-Sensor-Arrays-BCD.jl commit 2f2a8b1, s
 Kept: epochs where IMU 1's gyro vector exceeds 328 counts (20 deg/s, i.e. the board is rotating), every 3rd
 of them; the 24 gyro columns only, raw int16 counts (deg/s = counts / 16.4), renamed imu<k>_<axis> in
 each chip's own frame. No time column (the kept epochs are not uniform in time; alignment does not use it).
-Usage: extract_mimu4444_rotations.py SHARED/data/mimu4444_exp1/exp_1_counts.csv.gz OUT.csv.gz
+Usage: extract_mimu4444_rotations.py tests/data/mimu4444_exp1/exp_1_counts.csv.gz OUT.csv.gz
 """
 import csv, gzip, math, sys
 
