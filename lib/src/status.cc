@@ -1,8 +1,5 @@
 #include "vgyro/core/status.h"
 
-#include <cstdio>
-#include <cstdlib>
-
 namespace vgyro {
 
 const char* StatusCodeName(StatusCode code) {
@@ -27,15 +24,5 @@ Status Status::WithPrefix(const std::string& prefix) const {
   if (ok()) return *this;
   return Status(code_, prefix + message_);
 }
-
-namespace internal {
-
-void DieOfBadStatusOrAccess(const Status& status) {
-  std::fprintf(stderr, "vgyro: StatusOr::value() called on an error: %s\n", status.ToString().c_str());
-  std::fflush(stderr);
-  std::abort();
-}
-
-}  // namespace internal
 
 }  // namespace vgyro

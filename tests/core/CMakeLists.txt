@@ -2,5 +2,4 @@ vgyro_add_test(core_test SOURCES
   status_units_test.cc
   record_io_test.cc
   fuzz_regression_test.cc
-  status_value_test.cc
   LIBS vgyro::io vgyro::core ZLIB::ZLIB GTest::gmock)
