@@ -8,7 +8,7 @@
 #   3. The lean consumers (find_package(vgyro COMPONENTS filters) / vgyro::filters, and
 #      find_package(vgyro COMPONENTS allan) / vgyro::allan) configure with Ceres hidden
 #      (CMAKE_DISABLE_FIND_PACKAGE_Ceres=ON), build, run, and neither their link lines, nor `ldd`, nor `nm`
-#      show Ceres. (They do pull zlib: vgyro::models writes model files through vgyro::io.)
+#      show Ceres; their link lines do not pull zlib either (only vgyro::io needs it).
 #   4. With --with-calib: asking for the calib component with Ceres hidden fails (so check 3 means
 #      something), and with Ceres visible the calib consumer builds, links Ceres, and runs.
 set -euo pipefail
@@ -68,6 +68,10 @@ check_lean() {  # check_lean EXE LIBRARY: EXE links LIBRARY and nothing of Ceres
   link_line "$lean" "$exe" >"$tmp/$exe-link.txt"
   grep -q "$lib" "$tmp/$exe-link.txt" || { cat "$tmp/$exe-link.txt" >&2; fail "$exe link line does not name $lib (cannot check it)"; }
   if grep -qi ceres "$tmp/$exe-link.txt"; then cat "$tmp/$exe-link.txt" >&2; fail "$exe link line mentions Ceres"; fi
+  # Nor zlib: the record readers (vgyro::io) are the only part that needs it.
+  if grep -q -e 'libz\.so' -e 'libz\.a' -e '[[:space:]]-lz\b' "$tmp/$exe-link.txt"; then
+    cat "$tmp/$exe-link.txt" >&2; fail "$exe link line pulls zlib"
+  fi
   ldd "$lean/$exe" >"$tmp/$exe-ldd.txt" || fail "ldd $exe"
   grep -q 'libc\.so' "$tmp/$exe-ldd.txt" || { cat "$tmp/$exe-ldd.txt" >&2; fail "ldd output unreadable"; }
   if grep -qi -e ceres -e glog -e gflags "$tmp/$exe-ldd.txt"; then cat "$tmp/$exe-ldd.txt" >&2; fail "$exe loads Ceres (ldd)"; fi
