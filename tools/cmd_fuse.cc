@@ -97,6 +97,8 @@ int RunFuse(const FuseArgs& a) {
   auto model = LoadModel(a.model_path, mo);
   if (!model.ok()) return ReportError(model.status());
 
+  // From here on SIGINT / SIGTERM only set a flag: the loop below stops between chunks, with whole rows.
+  InstallInterruptHandler();
   ReadOptions ro;
   ro.sample_rate_hz = a.sample_rate_hz;
   ro.rate_unit = *unit;
@@ -149,7 +151,6 @@ int RunFuse(const FuseArgs& a) {
   if (!out_file.ok()) return ReportError(out_file.status());
   OutputFile& of = **out_file;
   of.buffer() += "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
-  InstallInterruptHandler();
 
   const auto start = std::chrono::steady_clock::now();
   Eigen::MatrixXd chunk, rates;
@@ -160,16 +161,17 @@ int RunFuse(const FuseArgs& a) {
   Eigen::VectorXd last_angle;   // angle input: the previous epoch, to difference across chunks
   bool have_last = false;
   RowFormatter fmt(a.precision);
+  auto interrupted = [&](int sig) {
+    (void)of.Flush();
+    std::cerr << "vgyro fuse: interrupted by signal " << sig << " after " << k_rate << " epochs; "
+              << (a.out == "-" ? std::string("standard output ends with the last complete row")
+                               : a.out + " not written (the previous file, if any, is unchanged)")
+              << "\n";
+    of.Abandon();
+    return kExitInterrupted;
+  };
   while (true) {
-    if (const int sig = InterruptSignal(); sig != 0) {
-      (void)of.Flush();
-      std::cerr << "vgyro fuse: interrupted by signal " << sig << " after " << k_rate << " epochs; "
-                << (a.out == "-" ? std::string("standard output ends with the last complete row")
-                                 : a.out + " not written (the previous file, if any, is unchanged)")
-                << "\n";
-      of.Abandon();
-      return kExitInterrupted;
-    }
+    if (const int sig = InterruptSignal(); sig != 0) return interrupted(sig);
     auto n = rd.Next(&chunk, static_cast<Eigen::Index>(a.chunk), &times);
     if (!n.ok()) return ReportError(n.status());
     if (*n == 0) break;
@@ -214,6 +216,7 @@ int RunFuse(const FuseArgs& a) {
     }
     k_rate += m;
   }
+  if (const int sig = InterruptSignal(); sig != 0) return interrupted(sig);  // e.g. while waiting for the end
   if (k_rate == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
   if (Status w = of.Commit(); !w.ok()) return ReportError(w);
   if (rd.timing().gaps > 0 || rd.timing().rate_changes > 0) {

@@ -87,6 +87,13 @@ int RunSimulate(const SimulateArgs& a) {
                 << static_cast<std::int64_t>(static_cast<double>(done) / secs) << " epochs/s)\n";
     }
   }
+  if (InterruptSignal() != 0) {
+    std::cerr << "vgyro simulate: interrupted by signal " << InterruptSignal() << "; "
+              << (a.out == "-" ? std::string("standard output ends with the last complete row")
+                               : a.out + " not written (the previous file, if any, is unchanged)")
+              << "\n";
+    return kExitInterrupted;
+  }
   Status s = (*writer)->Close();
   if (!s.ok()) return ReportError(s);
   if (!a.quiet) {

@@ -84,7 +84,8 @@ void InstallInterruptHandler() {
   struct sigaction sa {};
   sa.sa_handler = OnInterrupt;
   sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESTART;  // reads and writes continue; the loop polls the flag between chunks
+  // Reads and writes continue (the loop polls the flag between chunks); a second signal acts as usual.
+  sa.sa_flags = SA_RESTART | SA_RESETHAND;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 }

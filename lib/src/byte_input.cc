@@ -50,19 +50,16 @@ ByteInput::~ByteInput() {
 }
 
 StatusOr<std::size_t> ByteInput::ReadRaw(char* out, std::size_t n) {
-  std::size_t total = 0;
-  while (total < n) {
-    const ssize_t got = ::read(fd_, out + total, n - total);
+  while (true) {
+    const ssize_t got = ::read(fd_, out, n);
     if (got < 0) {
       if (errno == EINTR) continue;
       const int e = errno;
       return DataLossError(name_ + ": read failed: " + std::strerror(e));
     }
-    if (got == 0) break;
-    total += static_cast<std::size_t>(got);
+    raw_offset_ += static_cast<std::uint64_t>(got);
+    return static_cast<std::size_t>(got);
   }
-  raw_offset_ += total;
-  return total;
 }
 
 Status ByteInput::Sniff() {
@@ -87,20 +84,32 @@ Status ByteInput::Sniff() {
 }
 
 StatusOr<std::size_t> ByteInput::Read(char* out, std::size_t n) {
-  if (!sniffed_) VGYRO_RETURN_IF_ERROR(Sniff());
-  if (gzip_) return Inflate(out, n);
-  std::size_t total = std::min(n, in_end_ - in_pos_);
-  std::memcpy(out, in_.data() + in_pos_, total);
-  in_pos_ += total;
-  if (total < n && !raw_eof_) {
-    VGYRO_ASSIGN_OR_RETURN(std::size_t got, ReadRaw(out + total, n - total));
-    if (got < n - total) raw_eof_ = true;
+  std::size_t total = 0;
+  while (total < n) {
+    VGYRO_ASSIGN_OR_RETURN(std::size_t got, ReadSome(out + total, n - total));
+    if (got == 0) break;
     total += got;
   }
   return total;
 }
 
-StatusOr<std::size_t> ByteInput::Inflate(char* out, std::size_t n) {
+StatusOr<std::size_t> ByteInput::ReadSome(char* out, std::size_t n) {
+  if (!sniffed_) VGYRO_RETURN_IF_ERROR(Sniff());
+  if (n == 0) return std::size_t{0};
+  if (gzip_) return Inflate(out, n, true);
+  if (in_pos_ < in_end_) {
+    const std::size_t k = std::min(n, in_end_ - in_pos_);
+    std::memcpy(out, in_.data() + in_pos_, k);
+    in_pos_ += k;
+    return k;
+  }
+  if (raw_eof_) return std::size_t{0};
+  VGYRO_ASSIGN_OR_RETURN(std::size_t got, ReadRaw(out, n));
+  if (got == 0) raw_eof_ = true;
+  return got;
+}
+
+StatusOr<std::size_t> ByteInput::Inflate(char* out, std::size_t n, bool some) {
   auto* z = static_cast<z_stream*>(z_);
   std::size_t total = 0;
   auto refill = [&]() -> Status {
@@ -117,6 +126,7 @@ StatusOr<std::size_t> ByteInput::Inflate(char* out, std::size_t n) {
     return OkStatus();
   };
   while (total < n && !done_) {
+    if (some && total > 0 && in_pos_ == in_end_) break;  // some output, and more input would mean waiting
     if (in_pos_ == in_end_ && !raw_eof_) VGYRO_RETURN_IF_ERROR(refill());
     if (!member_open_) {
       // Between members: the end, or the magic bytes of the next member; anything else is refused.

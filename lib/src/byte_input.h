@@ -26,6 +26,9 @@ class ByteInput {
   // Reads up to n bytes (fewer only at the end); 0 at the end. kDataLoss for corrupt or truncated gzip data
   // and for trailing bytes after the last gzip member.
   StatusOr<std::size_t> Read(char* out, std::size_t n);
+  // As Read, but returns as soon as some bytes are there (1..n; 0 only at the end): a pipe that delivers
+  // slowly is streamed, not waited on until n bytes have arrived.
+  StatusOr<std::size_t> ReadSome(char* out, std::size_t n);
   // Valid after the first Read.
   bool compressed() const { return gzip_; }
   // Size of a plain regular file, else -1.
@@ -33,9 +36,9 @@ class ByteInput {
 
  private:
   ByteInput() = default;
-  StatusOr<std::size_t> ReadRaw(char* out, std::size_t n);  // from the descriptor
+  StatusOr<std::size_t> ReadRaw(char* out, std::size_t n);  // one read(2) from the descriptor (0: end)
   Status Sniff();
-  StatusOr<std::size_t> Inflate(char* out, std::size_t n);
+  StatusOr<std::size_t> Inflate(char* out, std::size_t n, bool some);
   std::string name_;
   int fd_ = -1;
   bool sniffed_ = false, gzip_ = false, raw_eof_ = false, done_ = false;

@@ -279,7 +279,7 @@ class CsvReader final : public RecordReader {
         }
         buf_.resize(std::min(buf_.size() * 2, options_.max_line_bytes));
       }
-      VGYRO_ASSIGN_OR_RETURN(size_t got, in_->Read(buf_.data() + end_, buf_.size() - end_));
+      VGYRO_ASSIGN_OR_RETURN(size_t got, in_->ReadSome(buf_.data() + end_, buf_.size() - end_));
       if (got == 0) eof_ = true;
       end_ += got;
     }
