@@ -161,9 +161,9 @@ StatusOr<std::size_t> ByteInput::Inflate(char* out, std::size_t n, bool some) {
     if (rc == Z_OK) continue;
     if (rc == Z_BUF_ERROR && !(raw_eof_ && in_pos_ == in_end_)) continue;  // needs more input or output
     if (rc == Z_BUF_ERROR) {
-      return DataLossError(name_ + ": truncated gzip data (the stream ends inside a member)");
+      return DataLossError(name_ + ": corrupt or truncated gzip data (the stream ends inside a member)");
     }
-    return DataLossError(name_ + ": corrupt gzip data (" + (z->msg != nullptr ? z->msg : "inflate error") + ")");
+    return DataLossError(name_ + ": corrupt or truncated gzip data (" + (z->msg != nullptr ? z->msg : "inflate error") + ")");
   }
   return total;
 }

@@ -45,7 +45,7 @@ StatusOr<std::unique_ptr<OutputFile>> OutputFile::Open(const std::string& path, 
     if (fd < 0) {
       const int e = errno;
       out->tmp_path_.clear();
-      return NotFoundError(path + ": cannot create the output file: " + std::strerror(e));
+      return NotFoundError(path + ": cannot open for writing: " + std::strerror(e));
     }
     out->fd_ = fd;
   }

@@ -109,7 +109,8 @@ std::string NameProblem(const std::string& name) {
   if (name.empty()) return "is empty";
   for (char ch : name) {
     const auto u = static_cast<unsigned char>(ch);
-    if (ch == '"' || ch == ',' || u < 0x20 || u == 0x7f) return "'" + Escaped(name) + "' contains a quote, a comma or a control character";
+    if (ch == '"' || u < 0x20 || u == 0x7f) return "'" + Escaped(name) + "' contains a quote or a control character";
+    if (ch == ',') return "'" + Escaped(name) + "' contains a comma (the CSV separator)";
   }
   if (!ValidUtf8(name)) return "'" + Escaped(name) + "' is not valid UTF-8";
   return {};
