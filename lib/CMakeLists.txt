@@ -2,6 +2,7 @@ vgyro_add_layer(lib core SOURCES
   src/status.cc
   src/units.cc
   src/gyro_record.cc
+  src/atomic_file.cc
 )
 target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 

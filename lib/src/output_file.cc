@@ -7,25 +7,14 @@
 #include <zlib.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
-#include <system_error>
 
 namespace vgyro {
 namespace {
 
 std::string Shown(const std::string& path) { return path == "-" ? "<stdout>" : path; }
-
-std::string TempPathFor(const std::string& path) {
-  static std::atomic<unsigned> counter{0};  // distinct names within one process; no other state
-  const std::filesystem::path p(path);
-  const std::string name = "." + p.filename().string() + ".vgyro-tmp-" + std::to_string(::getpid()) + "-" +
-                           std::to_string(counter.fetch_add(1));
-  return (p.parent_path() / name).string();
-}
 
 }  // namespace
 
@@ -40,7 +29,7 @@ StatusOr<std::unique_ptr<OutputFile>> OutputFile::Open(const std::string& path, 
     if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
       return InvalidArgumentError(path + ": is a directory, not an output file");
     }
-    out->tmp_path_ = TempPathFor(path);
+    out->tmp_path_ = TemporaryPathFor(path);
     fd = ::open(out->tmp_path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
     if (fd < 0) {
       const int e = errno;
@@ -164,24 +153,6 @@ void OutputFile::Abandon() {
   buf_.clear();
   done_ = true;
   if (error_.ok()) error_ = DataLossError(Shown(path_) + ": output abandoned");
-}
-
-Status WriteFileAtomically(const std::string& path, std::string_view text, const OutputFileOptions& options) {
-  VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<OutputFile> out, OutputFile::Open(path, options));
-  VGYRO_RETURN_IF_ERROR(out->Append(text));
-  return out->Commit();
-}
-
-bool SameFile(const std::string& a, const std::string& b) {
-  if (a == "-" || b == "-") return a == b;
-  struct stat sa, sb;
-  const bool ea = ::stat(a.c_str(), &sa) == 0, eb = ::stat(b.c_str(), &sb) == 0;
-  if (ea && eb) return sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
-  if (ea != eb) return false;
-  std::error_code ec;
-  const auto na = std::filesystem::weakly_canonical(std::filesystem::absolute(a, ec), ec).lexically_normal();
-  const auto nb = std::filesystem::weakly_canonical(std::filesystem::absolute(b, ec), ec).lexically_normal();
-  return na == nb;
 }
 
 }  // namespace vgyro

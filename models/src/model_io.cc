@@ -12,7 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "vgyro/core/output_file.h"
+#include "vgyro/core/atomic_file.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro {

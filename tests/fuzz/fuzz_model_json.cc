@@ -34,6 +34,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, size_t size) {
   FUZZ_CHECK(model->Q_rad2_per_s3() == model->Q_rad2_per_s3().transpose(), "Q not symmetric");
   FUZZ_CHECK(static_cast<int>(model->gyro_names().size()) == g, "names");
   FUZZ_CHECK(options.allow_non_psd || model->is_psd(), "accepted a non-PSD model without allow_non_psd");
+  FUZZ_CHECK(model->R_rad2_per_s().diagonal().minCoeff() >= 0 && model->Q_rad2_per_s3().diagonal().minCoeff() >= 0,
+             "accepted a negative variance");
+  FUZZ_CHECK(g <= options.max_gyros, "accepted more gyros than ModelReadOptions::max_gyros");
   FUZZ_CHECK(model->extra_terms().empty() || static_cast<int>(model->extra_terms().size()) == g, "terms size");
 
   const std::string json = vgyro::ModelToJson(*model);

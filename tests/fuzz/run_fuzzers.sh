@@ -4,6 +4,7 @@
 #   tests/fuzz/run_fuzzers.sh FUZZ_BUILD_DIR [SECONDS_PER_TARGET]
 # Environment: VGYRO_SHARED_DIR (default: the CMake cache value, else ../shared next to the source tree);
 #              VGYRO_FUZZ_SECONDS (default 25, overridden by the second argument);
+#              VGYRO_FUZZ_SEED (default 1): libFuzzer's -seed, printed, so that a CI run can be repeated;
 #              VGYRO_FUZZ_WORK (default FUZZ_BUILD_DIR/fuzz-work): corpora and crash files are kept there,
 #              so a later run continues from the corpus of the earlier one.
 # Per target it prints the executions, the time and the corpus size; a crash input is left in
@@ -24,13 +25,22 @@ say() { echo "run_fuzzers: $*" >&2; }
 fail() { say "FAIL: $*"; exit 1; }
 
 [ -d "$shared/data" ] || fail "no shared data at $shared/data (set VGYRO_SHARED_DIR)"
-for t in fuzz_csv_reader fuzz_binary_reader fuzz_model_json make_seed_corpus; do
+for t in fuzz_csv_reader fuzz_binary_reader fuzz_model_json fuzz_cli make_seed_corpus; do
   [ -x "$bin/$t" ] || fail "missing $bin/$t (build with: cmake --preset fuzz && cmake --build --preset fuzz)"
 done
 
 mkdir -p "$work"
 rm -rf "$work/seeds"
 "$bin/make_seed_corpus" "$shared" "$src" "$work/seeds" >&2 || fail "make_seed_corpus"
+# Command-line seeds: one argument per line.
+mkdir -p "$work/seeds/cli"
+printf 'allan\nx.csv\n--taus\n6148914691236517206\n-o\ny.csv' >"$work/seeds/cli/taus"
+printf 'fuse\nx.csv\n--model\nm.json\n--chunk\n16777216\n--sample-rate\nnan\n-o\n-' >"$work/seeds/cli/fuse"
+printf 'simulate\n--model\nm.json\n--samples\n99999999999999999999\n--rate\nsin:1:2\n-o\nx.bin' >"$work/seeds/cli/sim"
+printf 'NOSUCH\n--help' >"$work/seeds/cli/unknown"
+printf 'allan\nx\n--taus\n3/decade\n--estimator\nnonoverlapping\n-o\n-' >"$work/seeds/cli/decade"
+seed="${VGYRO_FUZZ_SEED:-1}"
+say "libFuzzer -seed=$seed (set VGYRO_FUZZ_SEED to change it; the same seed and corpus repeat a run)"
 
 # Scratch files of the targets: in memory when possible.
 scratch_base=/dev/shm
@@ -42,7 +52,7 @@ export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 status=0
 summary=()
-for pair in csv_reader:csv binary_reader:binary model_json:model; do
+for pair in csv_reader:csv binary_reader:binary model_json:model cli:cli; do
   target="fuzz_${pair%%:*}"
   kind="${pair##*:}"
   corpus="$work/corpus-$kind"
@@ -51,8 +61,11 @@ for pair in csv_reader:csv binary_reader:binary model_json:model; do
   t0=$SECONDS
   set +e
   # -max_len: big enough for the seeds (heads of the shared files, <= ~6 KB); -timeout: a single input
-  # that takes longer than 10 s is a hang; -rss_limit_mb: a runaway allocation is a finding.
-  TMPDIR="$scratch" "$bin/$target" -max_total_time="$seconds" -max_len=8192 -timeout=10 -rss_limit_mb=2048 \
+  # that takes longer than 10 s is a hang; -rss_limit_mb and -malloc_limit_mb: a runaway allocation is a
+  # finding. (These are the memory limit under ASan: `ulimit -v` cannot be used with ASan, whose shadow
+  # memory needs terabytes of address space; the CLI attack tests use ulimit -v in the plain build.)
+  TMPDIR="$scratch" "$bin/$target" -seed="$seed" -max_total_time="$seconds" -max_len=8192 -timeout=10 \
+    -rss_limit_mb=2048 -malloc_limit_mb=1024 \
     -print_final_stats=1 -artifact_prefix="$work/$target-" "$corpus" "$work/seeds/$kind" >"$log" 2>&1
   rc=$?
   set -e

@@ -21,6 +21,7 @@
 #include <string>
 #include <string_view>
 
+#include "vgyro/core/atomic_file.h"  // WriteFileAtomically, SameFile
 #include "vgyro/core/status.h"
 
 namespace vgyro {
@@ -64,13 +65,6 @@ class OutputFile {
   Status error_;
   std::size_t bytes_written_ = 0;
 };
-
-// Writes `text` to `path` through an OutputFile ("-" = stdout).
-Status WriteFileAtomically(const std::string& path, std::string_view text, const OutputFileOptions& options = {});
-
-// True when the two paths name the same file: the same device and inode for files that exist, else the
-// same normalized absolute path. "-" equals only "-".
-bool SameFile(const std::string& a, const std::string& b);
 
 }  // namespace vgyro
 
