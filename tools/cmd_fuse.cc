@@ -52,6 +52,10 @@ struct FuseArgs {
   int fdi_window = 16;
 };
 
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
 // One output row, formatted with std::to_chars: %.{precision}g for the doubles (the format of the
 // iostream this replaced, so the text is unchanged) and plain integers.
 class RowFormatter {
@@ -184,10 +188,24 @@ int RunFuse(const FuseArgs& a) {
 
   // The output: a file is written to a temporary file and renamed into place when complete (an error or
   // an interruption leaves no torn file under its name); stdout is written progressively, whole rows only.
-  auto out_file = OutputFile::Open(a.out, {});
-  if (!out_file.ok()) return ReportError(out_file.status());
-  OutputFile& of = **out_file;
-  of.buffer() += "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+  // `-o x.bin` (or .bin.gz) writes a binary record with its JSON sidecar instead (vgyro/core/record_io.h):
+  // four float64 columns rate_rad_s, variance_rad2_per_s2, gyros_used, gyros_used_mask per epoch, times
+  // k T from the first output epoch (the status column follows from gyros_used).
+  const bool binary = EndsWith(a.out, ".bin") || EndsWith(a.out, ".bin.gz");
+  std::unique_ptr<OutputFile> text_out;
+  std::unique_ptr<RecordWriter> bin_out;
+  if (binary) {
+    auto w = RecordWriter::Open(a.out, {"rate_rad_s", "variance_rad2_per_s2", "gyros_used", "gyros_used_mask"}, T,
+                                {});
+    if (!w.ok()) return ReportError(w.status());
+    bin_out = std::move(*w);
+  } else {
+    auto o = OutputFile::Open(a.out, {});
+    if (!o.ok()) return ReportError(o.status());
+    text_out = std::move(*o);
+    text_out->buffer() += "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+  }
+  Eigen::MatrixXd bin_block;
 
   const auto start = std::chrono::steady_clock::now();
   Eigen::MatrixXd chunk, rates;
@@ -199,12 +217,13 @@ int RunFuse(const FuseArgs& a) {
   bool have_last = false;
   RowFormatter fmt(a.precision);
   auto interrupted = [&](int sig) {
-    (void)of.Flush();
+    if (text_out) (void)text_out->Flush();
     std::cerr << "vgyro fuse: interrupted by signal " << sig << " after " << k_rate << " epochs; "
               << (a.out == "-" ? std::string("standard output ends with the last complete row")
                                : a.out + " not written (the previous file, if any, is unchanged)")
               << "\n";
-    of.Abandon();
+    if (text_out) text_out->Abandon();
+    bin_out.reset();  // without Close(): its temporary file is removed
     return kExitInterrupted;
   };
   while (true) {
@@ -241,21 +260,30 @@ int RunFuse(const FuseArgs& a) {
     }
     Status s = f.UpdateBatch(t_rate, rates, &out);
     if (!s.ok()) return ReportError(s.WithPrefix(a.input + ": "));
+    if (bin_out) bin_block.resize(4, m);
     for (Eigen::Index k = 0; k < m; ++k) {
       const FuseResult r = out.At(k);
       if (r.status == FuseStatus::kSubset) ++subset_epochs;
       if (r.status == FuseStatus::kFallback) ++fallback_epochs;
-      fmt.Row(t_rate(k), r.rate_rad_s, r.variance_rad2_per_s2, r.gyros_used, r.gyros_used_mask,
-              FuseStatusName(r.status), &of.buffer());
-      if (of.buffer().size() >= OutputFile::kFlushBytes) {
-        if (Status w = of.Flush(); !w.ok()) return ReportError(w);
+      if (bin_out) {
+        bin_block.col(k) << r.rate_rad_s, r.variance_rad2_per_s2, static_cast<double>(r.gyros_used),
+            static_cast<double>(r.gyros_used_mask);
+        continue;
       }
+      fmt.Row(t_rate(k), r.rate_rad_s, r.variance_rad2_per_s2, r.gyros_used, r.gyros_used_mask,
+              FuseStatusName(r.status), &text_out->buffer());
+      if (text_out->buffer().size() >= OutputFile::kFlushBytes) {
+        if (Status w = text_out->Flush(); !w.ok()) return ReportError(w);
+      }
+    }
+    if (bin_out) {
+      if (Status w = bin_out->Append(bin_block); !w.ok()) return ReportError(w);
     }
     k_rate += m;
   }
   if (const int sig = InterruptSignal(); sig != 0) return interrupted(sig);  // e.g. while waiting for the end
   if (k_rate == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
-  if (Status w = of.Commit(); !w.ok()) return ReportError(w);
+  if (Status w = text_out ? text_out->Commit() : bin_out->Close(); !w.ok()) return ReportError(w);
   if (rd.timing().gaps > 0 || rd.timing().rate_changes > 0) {
     // Never silent, not even with -q: gaps and rate changes change what the output means.
     if (a.quiet) std::cerr << "vgyro fuse: warning: " << a.input << ": " << rd.timing().Summary() << "\n";
@@ -295,7 +323,10 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_option("--fuser", args->fuser, "average, diagonal, olc, olc-pinv, olc-reg or kalman")
       ->check(CLI::IsMember({"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"}))
       ->capture_default_str();
-  cmd->add_option("-o,--output", args->out, "output CSV ('-' = stdout)")->required();
+  cmd->add_option("-o,--output", args->out,
+                  "output CSV ('-' = stdout); a name ending in .bin or .bin.gz writes a binary record + .json sidecar "
+                  "(rate_rad_s, variance_rad2_per_s2, gyros_used, gyros_used_mask as float64)")
+      ->required();
   cmd->add_option("--sample-rate", args->sample_rate_hz, "sample rate, Hz (required without a time column)")->check(FinitePositive);
   cmd->add_option("--rate-unit", args->rate_unit, "unit of the gyro columns: rad/s, deg/s, deg/h")
       ->capture_default_str();

@@ -368,6 +368,31 @@ TEST_F(Attack, C4_LaterRateChangeAndGapsAreReportedEvenWithQuiet) {
   EXPECT_NE(c.err.find("1 gap"), std::string::npos) << c.err;
 }
 
+// Issue 15 item 7: `-o x.bin` really writes binary (4 float64 per epoch and a sidecar), readable back.
+TEST_F(Attack, FuseBinaryOutputIsABinaryRecord) {
+  Write("s.csv", Csv(3000));
+  Write("m.json", kModel2);
+  Expect(Sh("$VG fuse s.csv --model m.json -q -o f.bin"), 0, {});
+  EXPECT_EQ(fs::file_size(P("f.bin")), 3000u * 4 * 8);
+  EXPECT_NE(Slurp(P("f.bin.json")).find("\"epochs\": 3000"), std::string::npos) << Slurp(P("f.bin.json"));
+  // The same numbers as the CSV output (17 significant digits round-trip exactly).
+  Expect(Sh("$VG fuse s.csv --model m.json -q -o f.csv"), 0, {});
+  const std::string csv = Slurp(P("f.csv"));
+  const std::string bin = Slurp(P("f.bin"));
+  std::istringstream in(csv);
+  std::string line;
+  std::getline(in, line);  // header
+  for (int k = 0; k < 3000 && std::getline(in, line); k += 1) {
+    double t, rate, var;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &rate, &var), 3);
+    double b[2];
+    std::memcpy(b, bin.data() + static_cast<size_t>(k) * 32, 16);
+    ASSERT_EQ(b[0], rate) << "epoch " << k;
+    ASSERT_EQ(b[1], var) << "epoch " << k;
+  }
+  Expect(Sh("$VG allan f.bin -q --columns rate_rad_s -o a.csv"), 0, {});
+}
+
 TEST_F(Attack, C4_UnknownSubcommandIsAUsageError) {
   Expect(Sh("$VG NOSUCHCOMMAND --help"), 2, {"unknown subcommand 'NOSUCHCOMMAND'"});
   Expect(Sh("$VG NOSUCHCOMMAND"), 2, {"unknown subcommand"});
