@@ -256,9 +256,10 @@ TEST_F(Attack, C3_InterruptedStreamingLeavesNoTornFile) {
   Write("s.csv", Csv(3000));
   Write("m.json", kModel2);
   Write("f.csv", "previous good output\n");
-  // The input (a FIFO) stays open for 3 s after the data; the signal arrives meanwhile.
+  // The input (a FIFO) stays open for 5 s after the data; the signal arrives after 2 s (slow sanitizer
+  // builds included: the handler is installed before the input is opened).
   const Outcome r = Sh("mkfifo in1 && { $VG fuse in1 --model m.json --chunk 1000 -o f.csv & pid=$!; "
-                       "(cat s.csv; sleep 3) >in1 & sleep 1; kill -TERM $pid; wait $pid; }");
+                       "(cat s.csv; sleep 5) >in1 & sleep 2; kill -TERM $pid; wait $pid; }");
   Expect(r, 1, {"interrupted by signal 15", "not written"});
   EXPECT_TRUE(Slurp(P("f.csv")) == "previous good output\n") << "f.csv was replaced";
   for (const auto& e : fs::directory_iterator(dir_)) {
@@ -266,7 +267,7 @@ TEST_F(Attack, C3_InterruptedStreamingLeavesNoTornFile) {
   }
   // On stdout the rows written so far stay, and the last one is complete.
   const Outcome s = Sh("mkfifo in2 && { $VG fuse in2 --model m.json --chunk 1000 -o - >o.csv & pid=$!; "
-                       "(cat s.csv; sleep 3) >in2 & sleep 1; kill -INT $pid; wait $pid; }",
+                       "(cat s.csv; sleep 5) >in2 & sleep 2; kill -INT $pid; wait $pid; }",
                        false);
   Expect(s, 1, {"interrupted by signal 2", "last complete row"});
   const std::string o = Slurp(P("o.csv"));
