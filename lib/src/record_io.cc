@@ -109,7 +109,8 @@ std::string NameProblem(const std::string& name) {
   if (name.empty()) return "is empty";
   for (char ch : name) {
     const auto u = static_cast<unsigned char>(ch);
-    if (ch == '"' || ch == ',' || u < 0x20 || u == 0x7f) return "'" + Escaped(name) + "' contains a quote, a comma or a control character";
+    if (ch == '"' || u < 0x20 || u == 0x7f) return "'" + Escaped(name) + "' contains a quote or a control character";
+    if (ch == ',') return "'" + Escaped(name) + "' contains a comma (the CSV separator)";
   }
   if (!ValidUtf8(name)) return "'" + Escaped(name) + "' is not valid UTF-8";
   return {};
@@ -279,7 +280,7 @@ class CsvReader final : public RecordReader {
         }
         buf_.resize(std::min(buf_.size() * 2, options_.max_line_bytes));
       }
-      VGYRO_ASSIGN_OR_RETURN(size_t got, in_->Read(buf_.data() + end_, buf_.size() - end_));
+      VGYRO_ASSIGN_OR_RETURN(size_t got, in_->ReadSome(buf_.data() + end_, buf_.size() - end_));
       if (got == 0) eof_ = true;
       end_ += got;
     }
