@@ -1,6 +1,6 @@
 # pytest suites of the Python module, registered with ctest (label `python`; never in the ASan build, where
 # the module is not built). One ctest entry per file so that `ctest -j` runs them in parallel.
-set(_py_tests test_allan test_errors test_roundtrip test_demo)
+set(_py_tests test_allan test_errors test_roundtrip test_demo test_threads)
 set(_env "PYTHONPATH=${VGYRO_PYTHON_BUILD_DIR}" "PYTHONDONTWRITEBYTECODE=1")
 if(TARGET vgyro)
   list(APPEND _env "VGYRO_EXE=$<TARGET_FILE:vgyro>")
