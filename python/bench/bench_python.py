@@ -4,8 +4,10 @@
   - vgyro.Fuser.update_batch (OLC, the 6-gyro array): >= 100 M gyro-samples/s.
 The C++ side is python/bench/cpp_timing.cc (target vgyro_python_bench_cpp), which makes the same library
 calls on the same simulated data (same model, seed, length). Python and C++ blocks of REPS repetitions
-alternate ROUNDS times; the minimum of each side is reported (the least disturbed run on a shared machine),
-with the median, and the machine load from `uptime` before and after.
+alternate ROUNDS times. Reported per side: the minimum and median of the wall time and of the calling
+thread's CPU time (time.thread_time / CLOCK_THREAD_CPUTIME_ID: on a shared, overloaded machine the wall time
+mostly measures waiting for a core), and the machine load from `uptime` before and after. The overhead and
+throughput verdicts use the CPU-time minima.
 
     PYTHONPATH=build/release/python /usr/bin/python3 python/bench/bench_python.py \
         --cpp build/release/python/bench/vgyro_python_bench_cpp
@@ -29,13 +31,14 @@ def uptime():
 
 
 def timed(body, reps):
-    t = []
+    t, c = [], []
     check = None
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         check = body()
+        c.append(time.thread_time() - c0)
         t.append(time.perf_counter() - t0)
-    return t, check
+    return t, c, check
 
 
 def main():
@@ -72,35 +75,40 @@ def main():
     py_cases = {"allan_overlapping": lambda: allan("overlapping"),
                 "allan_nonoverlapping": lambda: allan("nonoverlapping"),
                 "olc_batch_whole": olc_whole, "olc_batch_blocks": olc_blocks}
-    py_t = {k: [] for k in py_cases}
-    cpp_t = {k: [] for k in py_cases}
+    py = {k: {"wall": [], "cpu": []} for k in py_cases}
+    cpp = {k: {"wall": [], "cpu": [], "wall_med": [], "cpu_med": []} for k in py_cases}
     checks = {}
     for _ in range(a.rounds):
         for k, body in py_cases.items():
-            t, c = timed(body, a.reps)
-            py_t[k] += t
-            checks.setdefault(k, {})["py"] = c
+            t, c, chk = timed(body, a.reps)
+            py[k]["wall"] += t
+            py[k]["cpu"] += c
+            checks.setdefault(k, {})["py"] = chk
         res = subprocess.run([a.cpp, str(a.n_allan), str(a.n_fuse), str(a.reps)], capture_output=True, text=True,
                              check=True)
         for line in res.stdout.splitlines():
-            name, tmin, tmed, check = line.split()
-            cpp_t[name] += [float(tmin)] * 1  # the minimum of the block
-            cpp_t[name + "/median"] = cpp_t.get(name + "/median", []) + [float(tmed)]
-            checks[name]["cpp"] = float(check)
+            name, wmin, wmed, cmin, cmed, chk = line.split()
+            cpp[name]["wall"].append(float(wmin))
+            cpp[name]["wall_med"].append(float(wmed))
+            cpp[name]["cpu"].append(float(cmin))
+            cpp[name]["cpu_med"].append(float(cmed))
+            checks[name]["cpp"] = float(chk)
     print("load after: ", uptime())
 
-    print(f"\n{'case':22s} {'python min':>12s} {'C++ min':>12s} {'ratio':>8s} {'py median':>12s} {'C++ median':>12s}"
-          "   throughput (python / C++)")
+    print(f"\n{'case':21s} {'CPU min py / C++ [ms]':>24s} {'ratio':>6s} {'CPU median py / C++':>22s}"
+          f" {'wall min py / C++':>20s} {'wall median py / C++':>22s}   CPU-time throughput py / C++")
     ok = True
     for k in py_cases:
-        pmin, cmin = min(py_t[k]), min(cpp_t[k])
-        pmed, cmed = statistics.median(py_t[k]), statistics.median(cpp_t[k + "/median"])
+        pc, cc = min(py[k]["cpu"]), min(cpp[k]["cpu"])
+        pcm, ccm = statistics.median(py[k]["cpu"]), statistics.median(cpp[k]["cpu_med"])
+        pw, cw = min(py[k]["wall"]), min(cpp[k]["wall"])
+        pwm, cwm = statistics.median(py[k]["wall"]), statistics.median(cpp[k]["wall_med"])
         extra = ""
         if k.startswith("olc"):
             samples = 6 * (a.n_fuse if k == "olc_batch_whole" else (a.n_fuse // block) * block)
-            extra = f"   {samples / pmin / 1e6:.0f} / {samples / cmin / 1e6:.0f} M gyro-samples/s"
-        print(f"{k:22s} {pmin * 1e3:10.2f}ms {cmin * 1e3:10.2f}ms {pmin / cmin:8.3f} {pmed * 1e3:10.2f}ms "
-              f"{cmed * 1e3:10.2f}ms{extra}")
+            extra = f"   {samples / pc / 1e6:.0f} / {samples / cc / 1e6:.0f} M gyro-samples/s"
+        print(f"{k:21s} {pc * 1e3:11.2f} / {cc * 1e3:9.2f} {pc / cc:6.3f} {pcm * 1e3:10.2f} / {ccm * 1e3:9.2f}"
+              f" {pw * 1e3:9.2f} / {cw * 1e3:8.2f} {pwm * 1e3:10.2f} / {cwm * 1e3:9.2f}{extra}")
         if k.startswith("allan"):
             c = checks[k]
             if abs(c["py"] - c["cpp"]) > 1e-9 * abs(c["cpp"]):

@@ -1,13 +1,16 @@
 // python/bench/cpp_timing.cc: the C++ baseline of python/bench/bench_python.py. Times exactly the library
 // calls that vgyro.allan and vgyro.Fuser.update_batch make, on the same simulated data (same model, seed
 // and length as the Python script), and prints one line per case:
-//   <case> <min_s> <median_s> <checksum>
+//   <case> <min_wall_s> <median_wall_s> <min_cpu_s> <median_cpu_s> <checksum>
+// (cpu: this thread's CPU time, CLOCK_THREAD_CPUTIME_ID: on a shared, overloaded machine the wall time
+// mostly measures waiting for a core).
 // Usage: vgyro_python_bench_cpp N_ALLAN N_FUSE REPS
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <functional>
 #include <string>
 #include <vector>
@@ -21,6 +24,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 Eigen::MatrixXd Simulate(const vgyro::ArrayNoiseModel& model, Eigen::Index n, std::uint64_t seed) {
   vgyro::SimulatorOptions so;
   so.seed = seed;
@@ -32,15 +41,19 @@ Eigen::MatrixXd Simulate(const vgyro::ArrayNoiseModel& model, Eigen::Index n, st
 }
 
 void Time(const char* name, int reps, const std::function<double()>& body) {
-  std::vector<double> t;
+  std::vector<double> t, c;
   double checksum = 0.0;
   for (int r = 0; r < reps; ++r) {
     const auto t0 = Clock::now();
+    const double c0 = ThreadCpuSeconds();
     checksum = body();
+    c.push_back(ThreadCpuSeconds() - c0);
     t.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
   }
   std::sort(t.begin(), t.end());
-  std::printf("%s %.6e %.6e %.17g\n", name, t.front(), t[t.size() / 2], checksum);
+  std::sort(c.begin(), c.end());
+  std::printf("%s %.6e %.6e %.6e %.6e %.17g\n", name, t.front(), t[t.size() / 2], c.front(), c[c.size() / 2],
+              checksum);
   std::fflush(stdout);
 }
 
