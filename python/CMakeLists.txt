@@ -75,7 +75,7 @@ pybind11_add_module(vgyro_python MODULE NO_EXTRAS  # no LTO: the vgyro libraries
   ${PROJECT_SOURCE_DIR}/tools/text_table.cc)
 vgyro_target_defaults(vgyro_python)
 target_include_directories(vgyro_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools)
-target_link_libraries(vgyro_python PRIVATE vgyro::calib vgyro::filters vgyro::models vgyro::core)
+target_link_libraries(vgyro_python PRIVATE vgyro::calib vgyro::allan vgyro::filters vgyro::models vgyro::io vgyro::core)
 set_target_properties(vgyro_python PROPERTIES OUTPUT_NAME _vgyro LIBRARY_OUTPUT_DIRECTORY ${_pkg_dir})
 
 set(_py_sources vgyro/__init__.py)

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/filters/fuser.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"

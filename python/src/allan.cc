@@ -3,8 +3,8 @@
 #include <memory>
 
 #include "common.h"
-#include "vgyro/calib/allan.h"
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/allan_types.h"
 
 namespace vgyro::python {
 namespace {

@@ -24,6 +24,9 @@ py::dict TimingDict(const TimingReport& t) {
   d["rate_mismatch_rel"] = t.rate_mismatch_rel;
   d["compressed"] = t.compressed;
   d["missing_samples"] = t.missing_samples;
+  d["rate_changes"] = t.rate_changes;
+  d["first_rate_change_line"] = t.first_rate_change_line;
+  d["rate_change_mean_dt_s"] = t.rate_change_mean_dt_s;
   d["summary"] = t.Summary();
   return d;
 }
