@@ -73,6 +73,11 @@ int RunCalibrate(const CalibrateArgs& a) {
   if (!a.quiet) std::cerr << "vgyro calibrate: " << a.input << ": " << timing.Summary() << "\n";
   auto cal = CalibrateRecord(*rec, opt);
   if (!cal.ok()) return ReportError(cal.status());
+  // A misfit is a warning even with --quiet: the model file carries it (fit.adequacy), and fuse,
+  // compare and --kalibr refuse such a model unless --allow-misfit is given.
+  if (cal->adequacy && !cal->adequacy->adequate) {
+    std::cerr << "vgyro calibrate: warning: " << cal->adequacy->Summary(cal->acov.gyro_names) << "\n";
+  }
   Status s = SaveModel(cal->model, a.out);
   if (!s.ok()) return ReportError(s);
   if (!a.kalibr.empty()) {

@@ -61,7 +61,54 @@ StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const Cali
     Progress(options, os.str());
   }
   VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeAllanCovariance(record, estimator, m, true));
-  return CalibrateAllanSet(set, options);
+  const bool screen = options.screen_scales.value_or(options.method == CalibrationMethod::kJoint);
+  if (!screen) return CalibrateAllanSet(set, options);
+  Progress(options, "scale screen (spectral lines, short-tau coloured noise)");
+  VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(record, set, options.screen));
+  const size_t kept = set.num_scales() - static_cast<size_t>(sc.num_excluded());
+  const size_t min_kept = options.joint.extra_terms ? 6 : 4;
+  std::vector<std::string> screen_notes;
+  std::vector<double> ex_tau;
+  std::vector<std::string> ex_why;
+  AllanCovarianceSet used = set;
+  if (sc.num_excluded() > 0 && kept >= min_kept) {
+    used = DropScales(set, sc.excluded);
+    for (size_t k = 0; k < set.num_scales(); ++k) {
+      if (!sc.excluded[k]) continue;
+      ex_tau.push_back(set.tau_s(k));
+      ex_why.push_back(sc.reasons[k]);
+    }
+    std::ostringstream os;
+    os.precision(4);
+    os << "left out " << ex_tau.size() << " of " << set.num_scales() << " scales (tau = " << ex_tau.front() << " .. "
+       << ex_tau.back() << " s) biased by: " << sc.reasons[static_cast<size_t>(
+              std::find(sc.excluded.begin(), sc.excluded.end(), true) - sc.excluded.begin())];
+    screen_notes.push_back(os.str());
+  } else if (sc.num_excluded() > 0) {
+    std::ostringstream os;
+    os << sc.num_excluded() << " of " << set.num_scales()
+       << " scales are biased by lines or coloured noise, but too few would remain: all kept (" << sc.reasons[0] << ")";
+    screen_notes.push_back(os.str());
+  }
+  for (const SpectralLine& l : sc.lines) {
+    std::ostringstream os;
+    os.precision(4);
+    os << "spectral line on " << (l.gyro < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[l.gyro] : "g" + std::to_string(l.gyro))
+       << " at " << l.frequency_hz << " Hz, " << l.peak_ratio << "x the broadband level, amplitude "
+       << std::sqrt(2.0 * l.power_rad2_per_s2) << " rad/s";
+    screen_notes.push_back(os.str());
+  }
+  VGYRO_ASSIGN_OR_RETURN(CalibrationResult out, CalibrateAllanSet(used, options));
+  out.screen = std::move(sc);
+  out.excluded_tau_s = ex_tau;
+  out.excluded_reasons = ex_why;
+  out.notes.insert(out.notes.begin(), screen_notes.begin(), screen_notes.end());
+  ModelFitInfo fi = out.model.fit_info();
+  fi.adequacy.excluded_tau_s = ex_tau;
+  fi.adequacy.excluded_reasons = ex_why;
+  fi.notes.insert(fi.notes.begin(), screen_notes.begin(), screen_notes.end());
+  out.model.set_fit_info(std::move(fi));
+  return out;
 }
 
 StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, const CalibrationOptions& options) {
@@ -114,6 +161,51 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     Progress(options, out.summary.BriefReport());
   }
 
+  // Model adequacy (adequacy.h): the mean the fit produced (joint: the cone point with its extra terms),
+  // tested against the exact estimator covariance at that model.
+  {
+    const bool joint = out.joint.has_value();
+    const Eigen::MatrixXd mean_q = joint ? out.joint->q_d_fit : q_d;
+    const std::vector<ExtraNoiseTerms> no_terms;
+    auto ad = AssessAdequacy(set, r_d, mean_q, joint ? out.joint->terms : no_terms, out.summary.num_parameters,
+                             options.adequacy);
+    if (ad.ok()) {
+      out.adequacy = std::move(*ad);
+      const AdequacyResult& a = *out.adequacy;
+      const double f = a.se_inflation;
+      if (f > 1.0) {
+        r_se *= f;
+        q_se *= f;
+        std::ostringstream os;
+        os.precision(4);
+        os << "the model does not fit the Allan covariances (" << a.Summary(set.gyro_names)
+           << "): every standard error is multiplied by sqrt(chi2/dof) = " << f;
+        out.notes.push_back(os.str());
+      }
+      for (int i = 0; i < g; ++i) {
+        const double qi = q_d(i, i), se = q_se(i, i);
+        if (identified[i] && f > 1.0 && !(qi > 2.0 * se)) {
+          identified[i] = false;
+          q_upper[i] = std::max(q_upper[i], std::max(qi, 0.0) + 2.0 * se);
+        }
+        if (a.rrw_exceeds_bound[static_cast<size_t>(i)]) {
+          identified[i] = false;
+          q_upper[i] = a.q_d_longest_tau_bound[static_cast<size_t>(i)];
+          std::ostringstream os;
+          os.precision(4);
+          os << GyroName(set, i) << ": the fitted RRW "
+             << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(qi, 0.0), T))
+             << " deg/h/sqrt(h) is above what the Allan variances at and beyond their minimum allow ("
+             << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(q_upper[i], T))
+             << " at 2 sigma): RRW not identified, the bound is reported instead";
+          out.notes.push_back(os.str());
+        }
+      }
+    } else {
+      out.notes.push_back("model adequacy not assessed: " + ad.status().message());
+    }
+  }
+
   bool any_identified = false;
   for (int i = 0; i < g; ++i) any_identified = any_identified || identified[i];
   if (options.require_identified_q && !any_identified) {
@@ -143,7 +235,10 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     out.olc_available = true;
     out.olc_weights = *c;
     out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
-    if (out.joint) out.olc_drift_stderr_rad2_per_s3 = out.joint->olc_drift_d_stderr / T;
+    if (out.joint) {
+      out.olc_drift_stderr_rad2_per_s3 =
+          out.joint->olc_drift_d_stderr / T * (out.adequacy ? out.adequacy->se_inflation : 1.0);
+    }
     if (!(out.olc_drift_rad2_per_s3 > 0.0)) {
       std::ostringstream os;
       os.precision(4);
@@ -167,6 +262,13 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f);
     gc.q_identified = identified[i];
     gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[i], 0.0) / T);
+    if (!gc.q_identified) {
+      if (out.adequacy && out.adequacy->rrw_exceeds_bound[static_cast<size_t>(i)]) {
+        gc.rrw_reason = "fitted RRW above the bound from the Allan variances at and beyond their minimum";
+      } else {
+        gc.rrw_reason = "the Allan variance does not turn upward or Q is not above 2 standard errors";
+      }
+    }
     out.gyros.push_back(gc);
   }
 
@@ -188,12 +290,50 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   if (out.olc_drift_stderr_rad2_per_s3 > 0.0) {
     fi.stderr_by_param["olc_drift_Q_rad2_per_s3"] = out.olc_drift_stderr_rad2_per_s3;
   }
+  const double inflation = out.adequacy ? out.adequacy->se_inflation : 1.0;
   if (out.joint) {
     for (int i = 0; i < static_cast<int>(out.joint->terms_stderr.size()); ++i) {
       const std::string p = "terms[" + std::to_string(i) + "].";
-      fi.stderr_by_param[p + "quantization_rad"] = out.joint->terms_stderr[i].quantization_rad;
-      fi.stderr_by_param[p + "bias_instability_rad_s"] = out.joint->terms_stderr[i].bias_instability_rad_s;
+      fi.stderr_by_param[p + "quantization_rad"] = out.joint->terms_stderr[i].quantization_rad * inflation;
+      fi.stderr_by_param[p + "bias_instability_rad_s"] = out.joint->terms_stderr[i].bias_instability_rad_s * inflation;
     }
+  }
+  if (out.adequacy) {
+    const AdequacyResult& a = *out.adequacy;
+    ModelAdequacyInfo& ad = fi.adequacy;
+    ad.computed = true;
+    ad.verdict = a.verdict();
+    ad.test = "chi-square of the Allan-covariance residuals (every pair and scale) against the estimator covariance";
+    ad.covariance = a.covariance;
+    ad.chi2 = a.chi2;
+    ad.dof = a.dof;
+    ad.num_entries = a.num_entries;
+    ad.num_parameters = a.num_parameters;
+    ad.p_value = a.p_value;
+    ad.significance = a.significance;
+    ad.se_inflation = a.se_inflation;
+    for (int i : a.worst_gyros) ad.worst_gyros.push_back(GyroName(set, i));
+    for (int k : a.worst_scales) ad.worst_tau_s.push_back(a.tau_s[static_cast<size_t>(k)]);
+    ad.residual_tau_s = a.tau_s;
+    for (size_t p = 0; p < a.pairs.size(); ++p) {
+      ad.residual_pairs.push_back({a.pairs[p].first, a.pairs[p].second});
+      std::vector<double> zrow(static_cast<size_t>(a.z.cols()));
+      for (Eigen::Index k = 0; k < a.z.cols(); ++k) zrow[static_cast<size_t>(k)] = a.z(static_cast<Eigen::Index>(p), k);
+      ad.residual_z.push_back(std::move(zrow));
+    }
+  }
+  for (int i = 0; i < g; ++i) {
+    GyroIdentification gi;
+    gi.gyro = GyroName(set, i);
+    gi.arw = r_d(i, i) > 2.0 * r_se(i, i);
+    gi.rrw = out.gyros[static_cast<size_t>(i)].q_identified;
+    gi.rrw_upper_bound_deg_per_h_sqrt_h = out.gyros[static_cast<size_t>(i)].rrw_upper_bound_deg_per_h_sqrt_h;
+    gi.rrw_reason = out.gyros[static_cast<size_t>(i)].rrw_reason;
+    if (out.joint && static_cast<int>(out.joint->term_support.size()) == g) {
+      gi.terms["quantization"] = out.joint->term_support[i].quantization_supported;
+      gi.terms["bias_instability"] = out.joint->term_support[i].bias_instability_supported;
+    }
+    fi.identified.push_back(std::move(gi));
   }
   if (!out.summary.q_is_psd) fi.notes.push_back("Q is NOT positive semidefinite (paper Algorithm 2, returned as is)");
   for (const auto& n : out.notes) fi.notes.push_back(n);
@@ -205,6 +345,9 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
   std::ostringstream os;
   os.precision(4);
   os << r.summary.BriefReport() << "\n";
+  if (r.adequacy) {
+    os << (r.adequacy->adequate ? "" : "WARNING: ") << r.adequacy->Summary(r.acov.gyro_names) << "\n";
+  }
   os << "gyro        ARW [deg/sqrt(h)]          RRW [deg/h/sqrt(h)]\n";
   for (const auto& g : r.gyros) {
     os << "  " << g.name << "  " << g.arw_deg_per_sqrt_h;

@@ -115,6 +115,50 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       fit.chi2_per_dof = f.value("chi2_per_dof", 0.0);
       if (f.contains("stderr")) fit.stderr_by_param = f.at("stderr").get<std::map<std::string, double>>();
       if (f.contains("notes")) fit.notes = f.at("notes").get<std::vector<std::string>>();
+      if (f.contains("adequacy") && f.at("adequacy").is_object()) {
+        const json& a = f.at("adequacy");
+        ModelAdequacyInfo& ad = fit.adequacy;
+        ad.computed = true;
+        ad.verdict = a.value("verdict", std::string());
+        if (ad.verdict != "adequate" && ad.verdict != "misfit") {
+          return InvalidArgumentError(source + ": \"fit.adequacy.verdict\" must be \"adequate\" or \"misfit\"");
+        }
+        ad.test = a.value("test", std::string());
+        ad.covariance = a.value("covariance", std::string());
+        ad.chi2 = a.value("chi2", 0.0);
+        ad.dof = a.value("dof", 0);
+        ad.num_entries = a.value("num_entries", 0);
+        ad.num_parameters = a.value("num_parameters", 0);
+        ad.p_value = a.value("p_value", 1.0);
+        ad.significance = a.value("significance", 0.01);
+        ad.se_inflation = a.value("se_inflation", 1.0);
+        if (a.contains("worst_gyros")) ad.worst_gyros = a.at("worst_gyros").get<std::vector<std::string>>();
+        if (a.contains("worst_tau_s")) ad.worst_tau_s = a.at("worst_tau_s").get<std::vector<double>>();
+        if (a.contains("standardized_residuals") && a.at("standardized_residuals").is_object()) {
+          const json& z = a.at("standardized_residuals");
+          if (z.contains("tau_s")) ad.residual_tau_s = z.at("tau_s").get<std::vector<double>>();
+          if (z.contains("pairs")) ad.residual_pairs = z.at("pairs").get<std::vector<std::vector<int>>>();
+          if (z.contains("z")) ad.residual_z = z.at("z").get<std::vector<std::vector<double>>>();
+        }
+        if (a.contains("excluded_scales") && a.at("excluded_scales").is_array()) {
+          for (const json& e : a.at("excluded_scales")) {
+            ad.excluded_tau_s.push_back(e.value("tau_s", 0.0));
+            ad.excluded_reasons.push_back(e.value("reason", std::string()));
+          }
+        }
+      }
+      if (f.contains("identified") && f.at("identified").is_array()) {
+        for (const json& e : f.at("identified")) {
+          GyroIdentification gi;
+          gi.gyro = e.value("gyro", std::string());
+          gi.arw = e.value("arw", true);
+          gi.rrw = e.value("rrw", true);
+          gi.rrw_upper_bound_deg_per_h_sqrt_h = e.value("rrw_upper_bound_deg_per_h_sqrt_h", 0.0);
+          gi.rrw_reason = e.value("rrw_reason", std::string());
+          if (e.contains("terms")) gi.terms = e.at("terms").get<std::map<std::string, bool>>();
+          fit.identified.push_back(std::move(gi));
+        }
+      }
       model.set_fit_info(std::move(fit));
     }
     return model;
@@ -159,6 +203,42 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
     j["fit"] = {{"method", f.method},     {"estimator", f.estimator},     {"scales_m", f.scales_m},
                 {"iterations", f.iterations}, {"termination", f.termination}, {"cost", f.cost},
                 {"chi2_per_dof", f.chi2_per_dof}, {"stderr", f.stderr_by_param}, {"notes", f.notes}};
+    const ModelAdequacyInfo& ad = f.adequacy;
+    if (ad.computed) {
+      json excluded = json::array();
+      for (size_t k = 0; k < ad.excluded_tau_s.size(); ++k) {
+        excluded.push_back({{"tau_s", ad.excluded_tau_s[k]},
+                            {"reason", k < ad.excluded_reasons.size() ? ad.excluded_reasons[k] : std::string()}});
+      }
+      j["fit"]["adequacy"] = {{"verdict", ad.verdict},
+                              {"test", ad.test},
+                              {"covariance", ad.covariance},
+                              {"chi2", ad.chi2},
+                              {"dof", ad.dof},
+                              {"num_entries", ad.num_entries},
+                              {"num_parameters", ad.num_parameters},
+                              {"p_value", ad.p_value},
+                              {"significance", ad.significance},
+                              {"se_inflation", ad.se_inflation},
+                              {"worst_gyros", ad.worst_gyros},
+                              {"worst_tau_s", ad.worst_tau_s},
+                              {"standardized_residuals",
+                               {{"tau_s", ad.residual_tau_s}, {"pairs", ad.residual_pairs}, {"z", ad.residual_z}}},
+                              {"excluded_scales", excluded}};
+    }
+    if (!f.identified.empty()) {
+      json ids = json::array();
+      for (const auto& gi : f.identified) {
+        json e = {{"gyro", gi.gyro}, {"arw", gi.arw}, {"rrw", gi.rrw}};
+        if (!gi.rrw) {
+          e["rrw_upper_bound_deg_per_h_sqrt_h"] = gi.rrw_upper_bound_deg_per_h_sqrt_h;
+          e["rrw_reason"] = gi.rrw_reason;
+        }
+        if (!gi.terms.empty()) e["terms"] = gi.terms;
+        ids.push_back(e);
+      }
+      j["fit"]["identified"] = ids;
+    }
   }
   return j.dump(2) + "\n";
 }

@@ -20,9 +20,11 @@
 #include <string>
 #include <vector>
 
+#include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/allan_types.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
+#include "vgyro/calib/scale_screen.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
@@ -42,6 +44,14 @@ struct CalibrationOptions {
   PaperOptions paper;              // paper mode, and the joint fit's initialization
   // When no gyro's rate random walk is identified the result is refused (kOutOfRange, exit 4).
   bool require_identified_q = true;
+  // Leave out the scales that spectral lines or short-tau coloured noise bias (scale_screen.h;
+  // CalibrateRecord only, it needs the samples). Unset: on for the joint fit, off for the paper mode
+  // (which reproduces the paper's algorithm exactly).
+  std::optional<bool> screen_scales;
+  ScaleScreenOptions screen;
+  // The goodness-of-fit test run after every fit (adequacy.h): significance and how many worst gyros
+  // and scales are named. A misfit inflates every reported standard error by sqrt(chi2/dof).
+  AdequacyOptions adequacy;
   // Progress messages (one line each, no newline), e.g. for the tool's standard error. May be empty.
   std::function<void(const std::string&)> progress;
   Status Validate() const;
@@ -54,6 +64,7 @@ struct GyroCalibration {
   double rrw_deg_per_h_sqrt_h = 0.0, rrw_stderr_deg_per_h_sqrt_h = 0.0;
   bool q_identified = true;
   double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // 2 sigma bound when not identified
+  std::string rrw_reason;  // why RRW is not identified (empty when it is)
 };
 
 struct CalibrationResult {
@@ -62,7 +73,16 @@ struct CalibrationResult {
   FitSummary summary;
   PaperFitResult paper;                   // paper mode result (also the joint fit's start)
   std::optional<JointFitResult> joint;    // joint mode only
-  std::vector<GyroCalibration> gyros;
+  std::vector<GyroCalibration> gyros;     // standard errors inflated by adequacy->se_inflation
+  // The goodness-of-fit test of the fit (empty when it could not be computed; a note says why).
+  // JointFitResult (joint) keeps the uninflated standard errors; everything else here and in the
+  // model file is inflated.
+  std::optional<AdequacyResult> adequacy;
+  // The scale screen (CalibrateRecord with screening): what was found and which scales were left out.
+  // acov holds only the scales the fit used.
+  std::optional<ScaleScreen> screen;
+  std::vector<double> excluded_tau_s;
+  std::vector<std::string> excluded_reasons;
   // OLC drift 1/(1'Q^-1 1) [rad^2/s^3] and its standard error (0 when unknown: paper mode, singular Q).
   bool olc_available = false;
   double olc_drift_rad2_per_s3 = 0.0, olc_drift_stderr_rad2_per_s3 = 0.0;

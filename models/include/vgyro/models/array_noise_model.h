@@ -33,6 +33,41 @@ struct ExtraNoiseTerms {
   }
 };
 
+// The goodness-of-fit test of a fitted model (calib/adequacy.h; the model file's "fit.adequacy" block).
+struct ModelAdequacyInfo {
+  bool computed = false;
+  std::string verdict;               // "adequate" | "misfit"
+  std::string test;                  // what the statistic is
+  std::string covariance;            // which covariance whitens the residuals
+  double chi2 = 0.0;
+  int dof = 0;
+  int num_entries = 0;               // independent Allan entries used
+  int num_parameters = 0;
+  double p_value = 1.0;
+  double significance = 0.01;
+  double se_inflation = 1.0;         // factor applied to every standard error (1 when adequate)
+  std::vector<std::string> worst_gyros;
+  std::vector<double> worst_tau_s;
+  // Standardized residuals z[p][k] of pair pairs[p] = {i, j} at residual_tau_s[k].
+  std::vector<double> residual_tau_s;
+  std::vector<std::vector<int>> residual_pairs;
+  std::vector<std::vector<double>> residual_z;
+  // Scales left out of the fit (tau and the reason), e.g. a spectral line or short-tau coloured noise.
+  std::vector<double> excluded_tau_s;
+  std::vector<std::string> excluded_reasons;
+  bool misfit() const { return computed && verdict == "misfit"; }
+};
+
+// Whether each quantity of one gyro is identified by the record (the model file's "fit.identified").
+struct GyroIdentification {
+  std::string gyro;
+  bool arw = true;
+  bool rrw = true;
+  double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // when rrw is false
+  std::string rrw_reason;                          // why not (empty when identified)
+  std::map<std::string, bool> terms;               // extra terms: "quantization", "bias_instability"
+};
+
 // How a model was obtained (written into the model file's "fit" block). Filled by the calib layer.
 struct ModelFitInfo {
   std::string method;                      // "paper" | "joint" | "" (not fitted)
@@ -46,6 +81,16 @@ struct ModelFitInfo {
   std::map<std::string, double> stderr_by_param;
   // Free-form findings for the user (identifiability, PSD flags, ...).
   std::vector<std::string> notes;
+  ModelAdequacyInfo adequacy;                 // the goodness-of-fit test (computed = false: not run)
+  std::vector<GyroIdentification> identified;  // per gyro (empty: not recorded)
+  // True when the model is a misfit or some gyro's RRW is not identified (fuse/compare refuse it by default).
+  bool NeedsOverride() const {
+    if (adequacy.misfit()) return true;
+    for (const auto& g : identified) {
+      if (!g.rrw) return true;
+    }
+    return false;
+  }
   bool empty() const { return method.empty(); }
 };
 

@@ -1,0 +1,100 @@
+// vgyro/calib/adequacy.h: does a fitted array noise model explain the record's Allan covariances?
+// (docs/calibration.md §7; issue 12 item 1.)
+//
+// The test. Residuals e = AC_ij(m) - E[AC_ij(m)] over every pair i <= j and scale m of the set,
+// E[.] the fitted model's mean (R_d/m + Q_d m/3, plus the fitted extra terms). Their covariance W is
+// the exact estimator covariance (Isserlis/Wishart, MATH.md §3, kernels c_R, c_Q, c_X of the set's
+// estimator) evaluated AT THE FITTED MODEL (R_d, Q_d; Q_d clipped to the PSD cone for the covariance).
+// That is the covariance the estimates would have if the model were true, which is the hypothesis
+// being tested; it is also the covariance the joint fit's last reweighting whitens with, so for the
+// joint fit chi2 is (up to one reweighting step) the fit's own whitened residual sum of squares.
+//   chi2 = e' W^+ e   computed exactly and cheaply in the basis G (G R_d G' = I, G Q_d G' = Lambda),
+// where W is block diagonal: one K x K block per pair (docs/calibration.md §2).
+// Degrees of freedom: dof = (number of independent Allan entries) - (number of fitted parameters),
+// where the independent entries are the numerical rank of W (sum of the blocks' ranks, eigenvalues above
+// 1e-10 of the block's largest: equal to P K for both estimators on the usual grids). Under the model, a
+// GLS fit leaves chi2 ~ chi-square(dof) asymptotically (Gaussian estimates, linear mean in the parameters).
+// The paper's fit does not minimize this chi2 (it uses its own weights), so its chi2 is stochastically
+// larger and the test errs toward "misfit" there.
+// Verdict: "misfit" when p = P(chi2_dof > chi2) < significance (default 0.01; the false-alarm rate
+// measured on simulated records is in docs/calibration.md §7: the estimates at the longest scales are
+// skewed, so the nominal level is kept below the 5 % target).
+// Standardized residuals: z_ij(m) = e_ij(m) / sqrt(W_(ij,m),(ij,m)), marginal (not decorrelated),
+// so that each one reads as "this many standard deviations off" at its pair and scale.
+// Worst gyros: mean z^2 over the scales of each gyro's Allan variance (diagonal entries); worst scales:
+// mean z^2 over all pairs at that scale; both ranked, the top few named.
+// Standard-error inflation (quasi-likelihood / Birge-ratio rule): when misfit, every standard error of
+// the fit is multiplied by sqrt(chi2/dof) (> 1); when adequate it is left as is (factor 1).
+// RRW bound from the longest scales: Q_d,ii m/3 cannot exceed AV_ii(m) + 2 sd(AV_ii(m)) at any scale m
+// at or beyond the gyro's Allan minimum (sd from W); q_d_longest_tau_bound is the smallest such
+// 3 (AV + 2 sd)/m, and rrw_exceeds_bound says the fitted Q_d,ii is above it.
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(vgyro::AdequacyResult a,
+//                          vgyro::AssessAdequacy(set, fit.r_d, fit.q_d_fit, fit.terms, fit.summary.num_parameters));
+//   if (!a.adequate) std::cerr << a.Summary(set.gyro_names) << "\n";
+#ifndef VGYRO_CALIB_ADEQUACY_H_
+#define VGYRO_CALIB_ADEQUACY_H_
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "vgyro/calib/allan_types.h"
+#include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/theory.h"  // ExtraTermsAllanVariance
+
+namespace vgyro {
+
+struct AdequacyOptions {
+  double significance = 0.01;  // misfit when p < significance
+  int worst_count = 3;         // how many gyros and scales are named
+  Status Validate() const;
+};
+
+struct AdequacyResult {
+  double chi2 = 0.0;
+  int num_entries = 0;          // independent Allan entries (rank of W)
+  int num_parameters = 0;
+  int dof = 0;                  // num_entries - num_parameters (>= 1)
+  double p_value = 1.0;         // upper tail of chi-square(dof) at chi2
+  double significance = 0.01;
+  bool adequate = true;
+  double se_inflation = 1.0;    // sqrt(chi2/dof) when misfit, else 1
+  std::vector<double> tau_s;                 // K scales
+  std::vector<std::pair<int, int>> pairs;    // P pairs (i <= j), row order
+  Eigen::MatrixXd z;                         // P x K standardized residuals
+  Eigen::VectorXd gyro_mean_z2;              // g: mean z^2 of each gyro's Allan variance over the scales
+  Eigen::VectorXd scale_mean_z2;             // K: mean z^2 over all pairs at each scale
+  std::vector<int> worst_gyros;              // indices, worst first (at most worst_count)
+  std::vector<int> worst_scales;             // scale indices, worst first
+  // Per gyro, the RRW bound from the scales at and beyond the Allan minimum (per-sample units) and
+  // whether the fitted Q_d,ii exceeds it.
+  std::vector<double> q_d_longest_tau_bound;
+  std::vector<bool> rrw_exceeds_bound;
+  std::string covariance;                    // what W is (for the model file)
+
+  const char* verdict() const { return adequate ? "adequate" : "misfit"; }
+  // One line: verdict, chi2, dof, p, the worst gyros and scales.
+  std::string Summary(const std::vector<std::string>& gyro_names) const;
+};
+
+// mean_q_d: the fitted Q_d whose mean is tested (the joint fit's cone point q_d_fit, or the paper's Q).
+// terms: the fitted extra terms (SI, as JointFitResult::terms; empty for none), added to the mean of the
+// Allan variances. num_parameters: the fitted parameters (subtracted from the dof).
+// kInvalidArgument for an inconsistent set or model sizes; kFailedPrecondition when R_d is not positive
+// definite (no whitening basis); never a crash.
+StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eigen::MatrixXd& r_d,
+                                        const Eigen::MatrixXd& mean_q_d, const std::vector<ExtraNoiseTerms>& terms,
+                                        int num_parameters, const AdequacyOptions& options = {});
+
+// Upper tail P(X > x) of the chi-square distribution with nu > 0 degrees of freedom (regularized
+// incomplete gamma Q(nu/2, x/2); series below a + 1, continued fraction above).
+double ChiSquareSurvival(double x, double nu);
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CALIB_ADEQUACY_H_

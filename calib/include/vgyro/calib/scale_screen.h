@@ -1,0 +1,85 @@
+// vgyro/calib/scale_screen.h: find the Allan scales that spectral lines and short-tau coloured noise
+// bias, so that the fit can leave them out (docs/calibration.md §8; issue 12 item 3).
+//
+// The fitted family (white + random walk) says two things about short scales that real MEMS records
+// often break: the rate has no spectral lines, and its first differences d_k = y_k - y_{k-1} have lag
+// autocorrelations rho_d(1) = -R_d/(2 R_d + Q_d) (= -1/2 to 1e-6 here) and rho_d(l) = 0 for l >= 2.
+//
+// Coloured noise (anti-aliasing filters, short correlations). Bartlett's formula for an MA(1) with
+// rho_1 = -1/2 gives sd(rho_d(1)) = sqrt(0.5/N) and sd(rho_d(l)) = sqrt(1.5/N), l >= 2. A lag is significant
+// at |z| > z_threshold (default 4.5: about 7e-6 per lag, Bonferroni-safe over max_lag lags and the gyros).
+// With L the largest significant lag and gamma_d the autocovariances of d up to L, a stationary short-memory
+// rate with autocovariance gamma(l) (gamma = 0 beyond L) has (exact identities of the second difference
+// gamma_d(l) = 2 gamma(l) - gamma(l-1) - gamma(l+1)):
+//   R_eff = gamma(0) + 2 sum_l gamma(l) = -sum_{l>=1} l^2 gamma_d(l)          (the low-frequency level)
+//   sum_l l gamma(l) = -sum_{l>=1} (l^3 - l) gamma_d(l) / 6
+// and, for m > L, E[AV(m)] = R_eff/m - 3 sum_l l gamma(l) / m^2: a relative bias kappa/m against the
+// white-noise line R_eff/m, kappa = -3 sum_l l gamma(l) / R_eff.
+// Spectral lines. Welch periodogram of each gyro's rate (Hann window, 50 % overlap, segment_length
+// samples): a bin is a line when its power exceeds the running median of the neighbouring bins
+// (the broadband level) by the chi-square quantile of 2S degrees of freedom (S segments) at
+// line_false_alarm / (bins x gyros). A line of power A^2/2 (summed excess of the line's bins) at
+// frequency f adds at most A^2 / (pi f tau)^2 to AV(tau) (the envelope of A^2 sin^4(pi f tau)/(pi f tau)^2).
+// Exclusion rule: a scale m is left out when either bias exceeds bias_fraction (default 0.5) of the
+// white-noise standard deviation of the estimate, sd_rel(m) = m sqrt(c_R(m, m)) (the exact kernel of the
+// set's estimator), or m <= 2 L. So an excluded scale is one where the fitted family's mean is off by more
+// than half a standard error; scales beyond keep their information.
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(vgyro::ScaleScreen sc, vgyro::ScreenScales(record, set, {}));
+//   for (size_t k = 0; k < sc.excluded.size(); ++k) if (sc.excluded[k]) std::cout << sc.reasons[k] << "\n";
+#ifndef VGYRO_CALIB_SCALE_SCREEN_H_
+#define VGYRO_CALIB_SCALE_SCREEN_H_
+
+#include <string>
+#include <vector>
+
+#include "vgyro/calib/allan_types.h"
+#include "vgyro/core/gyro_record.h"
+#include "vgyro/core/status.h"
+
+namespace vgyro {
+
+struct ScaleScreenOptions {
+  int max_lag = 32;                 // lags of the first differences examined
+  double z_threshold = 4.5;         // significance of a lag autocorrelation
+  int segment_length = 4096;        // Welch segment (power of two)
+  int median_half_width = 16;       // running median over 2 w + 1 bins
+  double line_false_alarm = 1e-3;   // over all bins and gyros
+  double bias_fraction = 0.5;       // of the white-noise standard deviation of AV(m)
+  Status Validate() const;
+};
+
+struct SpectralLine {
+  int gyro = 0;
+  double frequency_hz = 0.0;
+  double power_rad2_per_s2 = 0.0;   // A^2/2 (excess over the broadband level, summed over the line's bins)
+  double peak_ratio = 0.0;          // peak bin / broadband level
+};
+
+struct GyroColour {
+  int largest_lag = 0;              // 0: no significant lag (white at short tau)
+  double max_abs_z = 0.0;
+  double kappa = 0.0;               // relative bias of AV(m) is kappa / m
+  std::vector<double> rho_d;        // lag autocorrelations of the first differences, lags 1..max_lag
+};
+
+struct ScaleScreen {
+  std::vector<bool> excluded;        // per scale of the set
+  std::vector<std::string> reasons;  // per scale ("" when kept)
+  std::vector<SpectralLine> lines;
+  std::vector<GyroColour> colour;    // per gyro
+  int num_excluded() const;
+};
+
+// record: the rate record the set was computed from (angle records are differenced to rates).
+// kInvalidArgument for mismatched sizes; a record too short for a periodogram segment skips the line test.
+StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
+                                   const ScaleScreenOptions& options = {});
+
+// The set without the excluded scales (same estimator, N and gyros).
+AllanCovarianceSet DropScales(const AllanCovarianceSet& set, const std::vector<bool>& excluded);
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CALIB_SCALE_SCREEN_H_

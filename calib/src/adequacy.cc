@@ -1,0 +1,217 @@
+#include "vgyro/calib/adequacy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+
+#include "fit_internal.h"
+#include "vgyro/calib/allan.h"
+#include "vgyro/models/theory.h"
+
+namespace vgyro {
+namespace {
+
+// Regularized lower incomplete gamma P(a, x) by its series (x < a + 1).
+double GammaPSeries(double a, double x) {
+  double sum = 1.0 / a, term = sum, ap = a;
+  for (int n = 0; n < 100000; ++n) {
+    ap += 1.0;
+    term *= x / ap;
+    sum += term;
+    if (std::fabs(term) < std::fabs(sum) * 1e-15) break;
+  }
+  return sum * std::exp(-x + a * std::log(x) - std::lgamma(a));
+}
+
+// Regularized upper incomplete gamma Q(a, x) by its continued fraction (modified Lentz; x >= a + 1).
+double GammaQContinuedFraction(double a, double x) {
+  const double tiny = 1e-300;
+  double b = x + 1.0 - a, c = 1.0 / tiny, d = 1.0 / b, h = d;
+  for (int i = 1; i < 100000; ++i) {
+    const double an = -i * (i - a);
+    b += 2.0;
+    d = an * d + b;
+    if (std::fabs(d) < tiny) d = tiny;
+    c = b + an / c;
+    if (std::fabs(c) < tiny) c = tiny;
+    d = 1.0 / d;
+    const double del = d * c;
+    h *= del;
+    if (std::fabs(del - 1.0) < 1e-15) break;
+  }
+  return std::exp(-x + a * std::log(x) - std::lgamma(a)) * h;
+}
+
+std::string Name(const std::vector<std::string>& names, int i) {
+  return i < static_cast<int>(names.size()) ? names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+}
+
+std::vector<int> TopIndices(const Eigen::VectorXd& v, int count) {
+  std::vector<int> idx(static_cast<size_t>(v.size()));
+  std::iota(idx.begin(), idx.end(), 0);
+  std::stable_sort(idx.begin(), idx.end(), [&](int a, int b) { return v(a) > v(b); });
+  if (static_cast<int>(idx.size()) > count) idx.resize(static_cast<size_t>(std::max(count, 0)));
+  return idx;
+}
+
+}  // namespace
+
+Status AdequacyOptions::Validate() const {
+  if (!(significance > 0.0 && significance < 1.0)) {
+    return InvalidArgumentError("adequacy: significance must be in (0, 1)");
+  }
+  if (worst_count < 0) return InvalidArgumentError("adequacy: worst_count must be >= 0");
+  return OkStatus();
+}
+
+double ChiSquareSurvival(double x, double nu) {
+  if (!(nu > 0.0) || std::isnan(x)) return std::numeric_limits<double>::quiet_NaN();
+  if (x <= 0.0) return 1.0;
+  if (std::isinf(x)) return 0.0;
+  const double a = 0.5 * nu, y = 0.5 * x;
+  if (y < a + 1.0) return std::clamp(1.0 - GammaPSeries(a, y), 0.0, 1.0);
+  return std::clamp(GammaQContinuedFraction(a, y), 0.0, 1.0);
+}
+
+std::string AdequacyResult::Summary(const std::vector<std::string>& gyro_names) const {
+  std::ostringstream os;
+  os.precision(4);
+  os << "model adequacy: " << verdict() << " (chi2 = " << chi2 << " for " << dof << " dof, chi2/dof = "
+     << (dof > 0 ? chi2 / dof : 0.0) << ", p = " << p_value << ", misfit below p = " << significance << ")";
+  if (!adequate) {
+    os << "; worst gyros:";
+    for (int i : worst_gyros) os << " " << Name(gyro_names, i) << " (mean z^2 " << gyro_mean_z2(i) << ")";
+    os << "; worst scales:";
+    for (int k : worst_scales) os << " tau = " << tau_s[static_cast<size_t>(k)] << " s (mean z^2 " << scale_mean_z2(k) << ")";
+    os << "; standard errors inflated by sqrt(chi2/dof) = " << se_inflation;
+  }
+  return os.str();
+}
+
+StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eigen::MatrixXd& r_d,
+                                        const Eigen::MatrixXd& mean_q_d, const std::vector<ExtraNoiseTerms>& terms,
+                                        int num_parameters, const AdequacyOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  VGYRO_RETURN_IF_ERROR(calib_internal::CheckSet(set, 1));
+  const int g = set.num_gyros();
+  const Eigen::Index K = static_cast<Eigen::Index>(set.num_scales());
+  if (r_d.rows() != g || r_d.cols() != g || mean_q_d.rows() != g || mean_q_d.cols() != g) {
+    return InvalidArgumentError("adequacy: the model's matrices do not match the set's " + std::to_string(g) + " gyros");
+  }
+  if (!terms.empty() && static_cast<int>(terms.size()) != g) {
+    return InvalidArgumentError("adequacy: extra terms for " + std::to_string(terms.size()) + " gyros, the set has " +
+                                std::to_string(g));
+  }
+  if (!r_d.allFinite() || !mean_q_d.allFinite()) return InvalidArgumentError("adequacy: non-finite model");
+  const double T = set.sample_period_s;
+  const calib_internal::KernelMatrices km =
+      calib_internal::MakeKernelMatrices(set.estimator, set.num_samples, set.m, /*paper_closed_form=*/false);
+
+  // Whitening basis: V' R V = I, V' Q V = diag(lambda); the covariance uses lambda clipped at 0.
+  const Eigen::MatrixXd R = 0.5 * (r_d + r_d.transpose());
+  const Eigen::MatrixXd Qm = 0.5 * (mean_q_d + mean_q_d.transpose());
+  {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(R, Eigen::EigenvaluesOnly);
+    if (es.info() != Eigen::Success || !(es.eigenvalues()(0) > 1e-12 * es.eigenvalues()(g - 1))) {
+      return FailedPreconditionError("adequacy: the white-noise matrix R is not positive definite");
+    }
+  }
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(Qm, R);
+  if (ges.info() != Eigen::Success) return FailedPreconditionError("adequacy: generalized eigenproblem failed");
+  const Eigen::MatrixXd V = ges.eigenvectors();
+  const Eigen::VectorXd lambda = ges.eigenvalues().cwiseMax(0.0);
+  const Eigen::MatrixXd Qc = (R * V) * lambda.asDiagonal() * (R * V).transpose();  // PSD projection of Q
+
+  AdequacyResult out;
+  out.significance = options.significance;
+  out.num_parameters = num_parameters;
+  out.covariance =
+      "exact estimator covariance (Isserlis/Wishart kernels c_R, c_Q, c_X of the " +
+      std::string(AllanEstimatorName(set.estimator)) +
+      " estimator) at the fitted R and Q (Q clipped to the PSD cone), across all pairs and scales";
+  for (Eigen::Index k = 0; k < K; ++k) out.tau_s.push_back(set.tau_s(static_cast<size_t>(k)));
+
+  // Residuals in the original and the whitening basis.
+  std::vector<Eigen::MatrixXd> resid(static_cast<size_t>(K));
+  for (Eigen::Index k = 0; k < K; ++k) {
+    const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
+    Eigen::MatrixXd mean = R / md + Qm * (md / 3.0);
+    for (int i = 0; i < static_cast<int>(terms.size()); ++i) mean(i, i) += ExtraTermsAllanVariance(terms[i], md * T);
+    resid[static_cast<size_t>(k)] = set.ac[static_cast<size_t>(k)] - mean;
+  }
+  for (int i = 0; i < g; ++i) {
+    for (int j = i; j < g; ++j) out.pairs.emplace_back(i, j);
+  }
+  const int P = static_cast<int>(out.pairs.size());
+  out.z.resize(P, K);
+  double chi2 = 0.0;
+  int rank = 0;
+  Eigen::VectorXd y(K);
+  for (int p = 0; p < P; ++p) {
+    const int i = out.pairs[p].first, j = out.pairs[p].second;
+    const double alpha = i == j ? 1.0 : 0.5;
+    const double beta = i == j ? lambda(i) * lambda(i) : 0.5 * lambda(i) * lambda(j);
+    const double gamma = i == j ? lambda(i) : 0.25 * (lambda(i) + lambda(j));
+    const Eigen::MatrixXd sigma = alpha * km.c_r + beta * km.c_q + gamma * km.c_x;
+    for (Eigen::Index k = 0; k < K; ++k) y(k) = (V.transpose() * resid[static_cast<size_t>(k)] * V)(i, j);
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(sigma);
+    if (es.info() != Eigen::Success) return FailedPreconditionError("adequacy: eigen-decomposition failed");
+    const double top = es.eigenvalues().maxCoeff();
+    const Eigen::VectorXd proj = es.eigenvectors().transpose() * y;
+    for (Eigen::Index k = 0; k < K; ++k) {
+      const double ev = es.eigenvalues()(k);
+      if (ev > 1e-10 * top && ev > 0.0) {
+        chi2 += proj(k) * proj(k) / ev;
+        ++rank;
+      }
+    }
+    // Marginal standardization in the original basis.
+    for (Eigen::Index k = 0; k < K; ++k) {
+      const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
+      const double var = AllanCovarianceCovariance(kern, R, Qc, i, j, i, j);
+      out.z(p, k) = var > 0.0 ? resid[static_cast<size_t>(k)](i, j) / std::sqrt(var) : 0.0;
+    }
+  }
+  out.chi2 = chi2;
+  out.num_entries = rank;
+  out.dof = std::max(1, rank - num_parameters);
+  out.p_value = ChiSquareSurvival(chi2, out.dof);
+  out.adequate = !(out.p_value < options.significance);
+  out.se_inflation = out.adequate ? 1.0 : std::max(1.0, std::sqrt(chi2 / out.dof));
+
+  out.gyro_mean_z2 = Eigen::VectorXd::Zero(g);
+  out.scale_mean_z2 = Eigen::VectorXd::Zero(K);
+  for (int p = 0; p < P; ++p) {
+    const int i = out.pairs[p].first, j = out.pairs[p].second;
+    if (i == j) out.gyro_mean_z2(i) = out.z.row(p).squaredNorm() / static_cast<double>(K);
+    out.scale_mean_z2 += out.z.row(p).transpose().cwiseAbs2() / static_cast<double>(P);
+  }
+  out.worst_gyros = TopIndices(out.gyro_mean_z2, options.worst_count);
+  out.worst_scales = TopIndices(out.scale_mean_z2, options.worst_count);
+
+  // RRW bound from the scales at and beyond each gyro's Allan minimum.
+  out.q_d_longest_tau_bound.assign(static_cast<size_t>(g), 0.0);
+  out.rrw_exceeds_bound.assign(static_cast<size_t>(g), false);
+  for (int i = 0; i < g; ++i) {
+    Eigen::Index kmin = 0;
+    for (Eigen::Index k = 1; k < K; ++k) {
+      if (set.ac[static_cast<size_t>(k)](i, i) < set.ac[static_cast<size_t>(kmin)](i, i)) kmin = k;
+    }
+    double bound = std::numeric_limits<double>::infinity();
+    for (Eigen::Index k = kmin; k < K; ++k) {
+      const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
+      const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
+      const double sd = std::sqrt(std::max(AllanCovarianceCovariance(kern, R, Qc, i, i, i, i), 0.0));
+      bound = std::min(bound, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + 2.0 * sd) / md);
+    }
+    out.q_d_longest_tau_bound[static_cast<size_t>(i)] = bound;
+    out.rrw_exceeds_bound[static_cast<size_t>(i)] = Qm(i, i) > bound;
+  }
+  return out;
+}
+
+}  // namespace vgyro

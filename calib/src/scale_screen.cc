@@ -1,0 +1,244 @@
+#include "vgyro/calib/scale_screen.h"
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <sstream>
+
+#include "fit_internal.h"
+#include "vgyro/calib/allan.h"
+
+namespace vgyro {
+namespace {
+
+// In-place iterative radix-2 FFT (n a power of two).
+void Fft(std::vector<std::complex<double>>& a) {
+  const size_t n = a.size();
+  for (size_t i = 1, j = 0; i < n; ++i) {
+    size_t bit = n >> 1;
+    for (; j & bit; bit >>= 1) j ^= bit;
+    j ^= bit;
+    if (i < j) std::swap(a[i], a[j]);
+  }
+  for (size_t len = 2; len <= n; len <<= 1) {
+    const double ang = -2.0 * M_PI / static_cast<double>(len);
+    const std::complex<double> wl(std::cos(ang), std::sin(ang));
+    for (size_t i = 0; i < n; i += len) {
+      std::complex<double> w(1.0, 0.0);
+      for (size_t k = 0; k < len / 2; ++k) {
+        const std::complex<double> u = a[i + k], v = a[i + k + len / 2] * w;
+        a[i + k] = u + v;
+        a[i + k + len / 2] = u - v;
+        w *= wl;
+      }
+    }
+  }
+}
+
+// One-sided Welch PSD ((unit)^2/Hz) of x (n samples at fs), Hann window, 50 % overlap, segment L.
+std::vector<double> WelchPsd(const double* x, std::int64_t n, std::int64_t stride, double fs, int L, int* segments) {
+  std::vector<double> w(static_cast<size_t>(L)), psd(static_cast<size_t>(L / 2 + 1), 0.0);
+  double w2 = 0.0;
+  for (int i = 0; i < L; ++i) {
+    w[static_cast<size_t>(i)] = 0.5 - 0.5 * std::cos(2.0 * M_PI * i / L);
+    w2 += w[static_cast<size_t>(i)] * w[static_cast<size_t>(i)];
+  }
+  std::vector<std::complex<double>> buf(static_cast<size_t>(L));
+  int s = 0;
+  for (std::int64_t start = 0; start + L <= n; start += L / 2, ++s) {
+    double mean = 0.0;
+    for (int i = 0; i < L; ++i) mean += x[(start + i) * stride];
+    mean /= L;
+    for (int i = 0; i < L; ++i) buf[static_cast<size_t>(i)] = (x[(start + i) * stride] - mean) * w[static_cast<size_t>(i)];
+    Fft(buf);
+    for (int k = 0; k <= L / 2; ++k) psd[static_cast<size_t>(k)] += std::norm(buf[static_cast<size_t>(k)]);
+  }
+  *segments = s;
+  if (s == 0) return {};
+  const double scale = 2.0 / (fs * w2 * s);
+  for (auto& p : psd) p *= scale;
+  return psd;
+}
+
+// Upper bound of the AV of a tone A sin(2 pi f t) over tau >= the given one: A^2 sin^4(x)/x^2 with
+// x = pi f tau, bounded by its value at x <= pi/2 (increasing there) and by 1/x^2 beyond.
+double ToneAvBound(double a2, double f, double tau) {
+  const double x = M_PI * f * tau;
+  if (x <= M_PI / 2) {
+    const double s = std::sin(x);
+    return a2 * s * s * s * s / (x * x);
+  }
+  return a2 / (x * x);
+}
+
+}  // namespace
+
+Status ScaleScreenOptions::Validate() const {
+  if (max_lag < 2) return InvalidArgumentError("scale screen: max_lag must be >= 2");
+  if (!(z_threshold > 0)) return InvalidArgumentError("scale screen: z_threshold must be > 0");
+  if (segment_length < 64 || (segment_length & (segment_length - 1)) != 0) {
+    return InvalidArgumentError("scale screen: segment_length must be a power of two >= 64");
+  }
+  if (median_half_width < 2) return InvalidArgumentError("scale screen: median_half_width must be >= 2");
+  if (!(line_false_alarm > 0 && line_false_alarm < 1)) {
+    return InvalidArgumentError("scale screen: line_false_alarm must be in (0, 1)");
+  }
+  if (!(bias_fraction > 0)) return InvalidArgumentError("scale screen: bias_fraction must be > 0");
+  return OkStatus();
+}
+
+int ScaleScreen::num_excluded() const {
+  return static_cast<int>(std::count(excluded.begin(), excluded.end(), true));
+}
+
+AllanCovarianceSet DropScales(const AllanCovarianceSet& set, const std::vector<bool>& excluded) {
+  AllanCovarianceSet out = set;
+  out.m.clear();
+  out.ac.clear();
+  out.count.clear();
+  for (size_t k = 0; k < set.m.size(); ++k) {
+    if (k < excluded.size() && excluded[k]) continue;
+    out.m.push_back(set.m[k]);
+    out.ac.push_back(set.ac[k]);
+    if (k < set.count.size()) out.count.push_back(set.count[k]);
+  }
+  return out;
+}
+
+StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
+                                   const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  const int g = record.num_gyros();
+  if (g != set.num_gyros()) return InvalidArgumentError("scale screen: the record and the set differ in gyros");
+  const double T = record.sample_period_s, fs = 1.0 / T;
+  // Rate samples (angle records differenced).
+  Eigen::MatrixXd rate;
+  if (record.kind == InputKind::kAngle) {
+    if (record.num_epochs() < 2) return InvalidArgumentError("scale screen: record too short");
+    rate = (record.samples.rightCols(record.num_epochs() - 1) - record.samples.leftCols(record.num_epochs() - 1)) / T;
+  } else {
+    rate = record.samples;
+  }
+  const std::int64_t n = rate.cols();
+  const size_t K = set.num_scales();
+  ScaleScreen out;
+  out.excluded.assign(K, false);
+  out.reasons.assign(K, "");
+  const calib_internal::KernelMatrices km =
+      calib_internal::MakeKernelMatrices(set.estimator, set.num_samples, set.m, false);
+  std::vector<double> sd_rel(K);
+  for (size_t k = 0; k < K; ++k) sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(km.c_r(k, k), 0.0));
+  auto exclude = [&](size_t k, const std::string& why) {
+    if (!out.excluded[k]) {
+      out.excluded[k] = true;
+      out.reasons[k] = why;
+    } else if (out.reasons[k].find(why) == std::string::npos) {
+      out.reasons[k] += "; " + why;
+    }
+  };
+  auto name = [&](int i) {
+    return i < static_cast<int>(record.gyro_names.size()) ? record.gyro_names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+  };
+
+  // Coloured noise: lag autocorrelations of the first differences.
+  const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
+  for (int i = 0; i < g; ++i) {
+    GyroColour c;
+    if (n > 4 * L + 2) {
+      Eigen::VectorXd d = (rate.row(i).tail(n - 1) - rate.row(i).head(n - 1)).transpose();
+      d.array() -= d.mean();
+      const Eigen::Index nd = d.size();
+      std::vector<double> gam(static_cast<size_t>(L + 1));
+      for (int l = 0; l <= L; ++l) gam[static_cast<size_t>(l)] = d.head(nd - l).dot(d.tail(nd - l)) / static_cast<double>(nd);
+      const double sqn = std::sqrt(static_cast<double>(nd));
+      if (gam[0] > 0.0) {
+        for (int l = 1; l <= L; ++l) {
+          const double rho = gam[static_cast<size_t>(l)] / gam[0];
+          c.rho_d.push_back(rho);
+          const double z = l == 1 ? (rho + 0.5) * sqn / std::sqrt(0.5) : rho * sqn / std::sqrt(1.5);
+          c.max_abs_z = std::max(c.max_abs_z, std::fabs(z));
+          if (std::fabs(z) > options.z_threshold) c.largest_lag = l;
+        }
+        if (c.largest_lag > 0) {
+          double s2 = 0.0, s3 = 0.0;
+          for (int l = 1; l <= c.largest_lag + 1 && l <= L; ++l) {
+            const double gl = gam[static_cast<size_t>(l)], dl = l;
+            s2 += dl * dl * gl;
+            s3 += (dl * dl * dl - dl) * gl;
+          }
+          const double r_eff = -s2;                 // R_eff = -sum l^2 gamma_d(l)
+          const double sum_lgam = -s3 / 6.0;        // sum l gamma(l)
+          c.kappa = r_eff > 0.0 ? -3.0 * sum_lgam / r_eff : 0.0;
+          for (size_t k = 0; k < K; ++k) {
+            const double m = static_cast<double>(set.m[k]);
+            const bool short_m = m <= 2.0 * c.largest_lag;
+            if (short_m || std::fabs(c.kappa) / m > options.bias_fraction * sd_rel[k]) {
+              std::ostringstream os;
+              os.precision(3);
+              os << "short-tau coloured noise on " << name(i) << " (first-difference autocorrelation significant up to lag "
+                 << c.largest_lag << ", relative AV bias " << c.kappa / m << ")";
+              exclude(k, os.str());
+            }
+          }
+        }
+      }
+    }
+    out.colour.push_back(std::move(c));
+  }
+
+  // Spectral lines: Welch periodogram against its running median.
+  const int seg = options.segment_length;
+  for (int i = 0; i < g && n >= 2 * seg; ++i) {
+    int S = 0;
+    const std::vector<double> psd = WelchPsd(rate.data() + i, n, rate.rows(), fs, seg, &S);
+    if (psd.empty() || S < 4) continue;
+    const int nb = static_cast<int>(psd.size()), w = options.median_half_width;
+    const int first = std::max(w, 20);  // below ~20 bins the random walk's slope defeats a running median
+    const double nbins = static_cast<double>(nb - first - 1) * g;
+    // Welch with a Hann window and 50 % overlap: about 1.89 S equivalent degrees of freedom per bin
+    // (2 S / (1 + 2 c^2), c = 0.167 the window's overlap correlation); the false-alarm budget is spread
+    // over all bins and gyros (Bonferroni).
+    const double nu = 1.89 * S;
+    const double thr = ChiSquareQuantile(1.0 - options.line_false_alarm / nbins, nu) / nu;
+    const double df = fs / seg;
+    std::vector<double> med(static_cast<size_t>(nb), 0.0), win;
+    for (int k = first; k < nb - 1; ++k) {
+      win.clear();
+      for (int j = std::max(1, k - w); j <= std::min(nb - 1, k + w); ++j) {
+        if (j != k) win.push_back(psd[static_cast<size_t>(j)]);
+      }
+      std::nth_element(win.begin(), win.begin() + static_cast<long>(win.size() / 2), win.end());
+      med[static_cast<size_t>(k)] = win[win.size() / 2];
+    }
+    for (int k = first; k < nb - 1; ++k) {
+      const double p = psd[static_cast<size_t>(k)], m0 = med[static_cast<size_t>(k)];
+      if (!(m0 > 0.0) || p <= thr * m0) continue;
+      // A local maximum of a run of detected bins.
+      if (psd[static_cast<size_t>(k - 1)] > p || psd[static_cast<size_t>(k + 1)] > p) continue;
+      SpectralLine line;
+      line.gyro = i;
+      line.frequency_hz = k * df;
+      line.peak_ratio = p / m0;
+      for (int j = std::max(first, k - 3); j <= std::min(nb - 2, k + 3); ++j) {
+        line.power_rad2_per_s2 += std::max(psd[static_cast<size_t>(j)] - m0, 0.0) * df;
+      }
+      out.lines.push_back(line);
+      const double a2 = 2.0 * line.power_rad2_per_s2;
+      for (size_t kk = 0; kk < K; ++kk) {
+        const double tau = set.tau_s(kk);
+        const double av = std::max(set.ac[kk](i, i), 0.0);
+        if (!(av > 0.0)) continue;
+        if (ToneAvBound(a2, line.frequency_hz, tau) / av > options.bias_fraction * sd_rel[kk]) {
+          std::ostringstream os;
+          os.precision(4);
+          os << "spectral line on " << name(i) << " at " << line.frequency_hz << " Hz (" << line.peak_ratio
+             << "x the broadband level)";
+          exclude(kk, os.str());
+        }
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace vgyro

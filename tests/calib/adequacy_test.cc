@@ -1,0 +1,125 @@
+// Model adequacy (calib/adequacy.h): the chi-square goodness-of-fit test run after every calibration.
+// The Monte-Carlo tests use a 2-gyro array at N = 2^20 (tests/adequacy_sim.h) with fixed seeds.
+#include <cmath>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "adequacy_sim.h"
+#include "vgyro/calib/adequacy.h"
+#include "vgyro/calib/allan.h"
+#include "vgyro/calib/calibrate.h"
+#include "vgyro/models/model_io.h"
+
+namespace vgyro {
+namespace {
+
+using testing::OutsideTerm;
+using testing::OutsideTermSpec;
+
+TEST(ChiSquareSurvival, MatchesKnownValues) {
+  // chi2(2): P(X > x) = exp(-x/2) exactly.
+  EXPECT_NEAR(ChiSquareSurvival(3.0, 2.0), std::exp(-1.5), 1e-13);
+  // chi2(1): P(X > 3.841458820694124) = 0.05 (the 95 % quantile); chi2(10) at 23.20925 = 0.01.
+  EXPECT_NEAR(ChiSquareSurvival(3.841458820694124, 1.0), 0.05, 1e-12);
+  EXPECT_NEAR(ChiSquareSurvival(23.209251158954356, 10.0), 0.01, 1e-12);
+  // Large dof, both branches (series below a + 1, continued fraction above): inverse of the library's
+  // quantile function (allan.h).
+  for (double p : {0.01, 0.5, 0.99}) EXPECT_NEAR(ChiSquareSurvival(ChiSquareQuantile(p, 200.0), 200.0), 1.0 - p, 1e-6);
+  EXPECT_EQ(ChiSquareSurvival(0.0, 5.0), 1.0);
+  EXPECT_TRUE(std::isnan(ChiSquareSurvival(1.0, 0.0)));
+}
+
+TEST(ExtraTermsAllanVariance, GaussMarkovLimits) {
+  ExtraNoiseTerms t;
+  t.gauss_markov_sigma_rad_s = 2.0;
+  t.gauss_markov_tau_s = 10.0;
+  // tau << Tc: a random walk of PSD 2 s^2/Tc, AV = (2 s^2/Tc) tau/3; tau >> Tc: white noise of PSD 2 s^2 Tc.
+  EXPECT_NEAR(ExtraTermsAllanVariance(t, 0.01) / (2 * 4.0 / 10.0 * 0.01 / 3), 1.0, 1e-3);
+  EXPECT_NEAR(ExtraTermsAllanVariance(t, 1e5) / (2 * 4.0 * 10.0 / 1e5), 1.0, 1e-3);
+}
+
+// Records simulated from the fitted family (white + random walk, correlated drift): the test must not
+// cry wolf. 100 seeds at the nominal level 0.01. Tolerance: the target is a false-alarm rate <= 5 %;
+// if the test held its nominal 1 %, 6 or more alarms in 100 would have probability 5.9e-4 (binomial
+// tail), so more than 5 means the null distribution is not the chi-square the test assumes.
+TEST(ModelAdequacy, FalseAlarmRateOnTheFittedFamily) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  const std::int64_t n = std::int64_t{1} << 20;
+  int alarms = 0, runs = 0;
+  double chi2_per_dof = 0.0;
+  for (std::uint64_t seed = 5000; seed < 5100; ++seed) {
+    const GyroRecord rec = testing::SimulateWithOutsideTerm(model, n, seed, OutsideTermSpec{});
+    CalibrationOptions opt;
+    opt.require_identified_q = false;
+    auto cal = CalibrateRecord(rec, opt);
+    ASSERT_TRUE(cal.ok()) << cal.status().message();
+    ASSERT_TRUE(cal->adequacy.has_value());
+    ++runs;
+    alarms += cal->adequacy->adequate ? 0 : 1;
+    chi2_per_dof += cal->adequacy->chi2 / cal->adequacy->dof;
+  }
+  EXPECT_LE(alarms, 5) << "false alarms in " << runs << " records";
+  // The mean of chi2/dof over 100 records: E = 1 with sd sqrt(2/dof)/10 per mean (dof = 3 K - 5 ~ 52,
+  // sd ~ 0.02); the skew of the long-scale estimates widens it, 0.15 is several of those sds.
+  EXPECT_NEAR(chi2_per_dof / runs, 1.0, 0.15);
+}
+
+// A first-order Gauss-Markov process on gyro 0 (correlation time 100 s, near the Allan minimum), sized to
+// raise gyro 0's Allan variance by 20 % at its most affected octave scale: flagged in >= 95 of 100
+// records. Tolerance: measured 100/100 with the bench program (docs/calibration.md §7); if the true
+// power were 0.99, fewer than 95 detections would have probability 3e-3.
+TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  const std::int64_t n = std::int64_t{1} << 20;
+  OutsideTermSpec spec;
+  spec.kind = OutsideTerm::kGaussMarkov;
+  spec.relative_change = 0.2;
+  int detected = 0;
+  for (std::uint64_t seed = 5000; seed < 5100; ++seed) {
+    const GyroRecord rec = testing::SimulateWithOutsideTerm(model, n, seed, spec);
+    CalibrationOptions opt;
+    opt.require_identified_q = false;
+    auto cal = CalibrateRecord(rec, opt);
+    ASSERT_TRUE(cal.ok()) << cal.status().message();
+    ASSERT_TRUE(cal->adequacy.has_value());
+    if (!cal->adequacy->adequate) {
+      ++detected;
+      // The misfit names gyro 0 as the worst and inflates the standard errors.
+      EXPECT_EQ(cal->adequacy->worst_gyros.front(), 0);
+      EXPECT_GT(cal->adequacy->se_inflation, 1.0);
+    }
+  }
+  EXPECT_GE(detected, 95);
+}
+
+// The verdict and the residuals reach the model file and come back.
+TEST(ModelAdequacy, WrittenToTheModelFile) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  OutsideTermSpec spec;
+  spec.kind = OutsideTerm::kTone;
+  spec.relative_change = 1.0;
+  const GyroRecord rec = testing::SimulateWithOutsideTerm(model, std::int64_t{1} << 18, 7, spec);
+  CalibrationOptions opt;
+  opt.require_identified_q = false;
+  auto cal = CalibrateRecord(rec, opt);
+  ASSERT_TRUE(cal.ok()) << cal.status().message();
+  ASSERT_TRUE(cal->adequacy.has_value());
+  EXPECT_FALSE(cal->adequacy->adequate);
+  const std::string json = ModelToJson(cal->model);
+  auto back = ModelFromJson(json, "test");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  const ModelAdequacyInfo& ad = back->fit_info().adequacy;
+  EXPECT_TRUE(ad.computed);
+  EXPECT_EQ(ad.verdict, "misfit");
+  EXPECT_TRUE(back->fit_info().NeedsOverride());
+  EXPECT_NEAR(ad.chi2, cal->adequacy->chi2, 1e-9 * cal->adequacy->chi2);
+  EXPECT_EQ(ad.residual_pairs.size(), 3u);
+  EXPECT_EQ(ad.residual_z.size(), 3u);
+  EXPECT_EQ(ad.residual_z[0].size(), ad.residual_tau_s.size());
+  EXPECT_EQ(back->fit_info().identified.size(), 2u);
+  EXPECT_NE(FormatCalibrationSummary(*cal).find("WARNING: model adequacy: misfit"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace vgyro
