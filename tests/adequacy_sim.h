@@ -33,7 +33,7 @@ inline const char* OutsideTermName(OutsideTerm t) {
   return "?";
 }
 
-// g gyros at 100 Hz: ARW about 0.3 deg/sqrt(h) (gyro-dependent), tau0 = sqrt(3R/Q) = 300 s, drift
+// g gyros at 100 Hz: ARW about 0.3 deg/sqrt(h) (gyro-dependent), tau0 = sqrt(3R/Q) = 30 s, drift
 // correlation 0.5 between neighbours, white noise independent.
 inline ArrayNoiseModel AdequacyTestModel(int g) {
   const double T = 0.01;
@@ -42,7 +42,7 @@ inline ArrayNoiseModel AdequacyTestModel(int g) {
   for (int i = 0; i < g; ++i) {
     const double arw_rad_sqrt_s = (0.3 + 0.05 * i) * M_PI / 180.0 / 60.0;
     r(i) = arw_rad_sqrt_s * arw_rad_sqrt_s;
-    q(i) = 3.0 * r(i) / (300.0 * 300.0);
+    q(i) = 3.0 * r(i) / (30.0 * 30.0);
     R(i, i) = r(i);
   }
   for (int i = 0; i < g; ++i) {
@@ -77,8 +77,8 @@ inline double UnitTermAllanVariance(OutsideTerm t, double tau_s, double tc_s, do
 struct OutsideTermSpec {
   OutsideTerm kind = OutsideTerm::kNone;
   double relative_change = 0.0;  // max over the octave scales of AV_term / AV_model (gyro 0)
-  double tc_s = 100.0;           // Gauss-Markov correlation time
-  double freq_hz = 0.02;         // tone frequency
+  double tc_s = 1.0;             // Gauss-Markov correlation time
+  double freq_hz = 1.0;          // tone frequency
 };
 
 // The size parameter (sigma, B or amplitude, rad/s) that makes max_k AV_term(tau_k)/AV_model,0(tau_k) equal

@@ -140,60 +140,17 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
     return i < static_cast<int>(record.gyro_names.size()) ? record.gyro_names[static_cast<size_t>(i)] : "g" + std::to_string(i);
   };
 
-  // Coloured noise: lag autocorrelations of the first differences.
-  const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
-  for (int i = 0; i < g; ++i) {
-    GyroColour c;
-    if (n > 4 * L + 2) {
-      Eigen::VectorXd d = (rate.row(i).tail(n - 1) - rate.row(i).head(n - 1)).transpose();
-      d.array() -= d.mean();
-      const Eigen::Index nd = d.size();
-      std::vector<double> gam(static_cast<size_t>(L + 1));
-      for (int l = 0; l <= L; ++l) gam[static_cast<size_t>(l)] = d.head(nd - l).dot(d.tail(nd - l)) / static_cast<double>(nd);
-      const double sqn = std::sqrt(static_cast<double>(nd));
-      if (gam[0] > 0.0) {
-        for (int l = 1; l <= L; ++l) {
-          const double rho = gam[static_cast<size_t>(l)] / gam[0];
-          c.rho_d.push_back(rho);
-          const double z = l == 1 ? (rho + 0.5) * sqn / std::sqrt(0.5) : rho * sqn / std::sqrt(1.5);
-          c.max_abs_z = std::max(c.max_abs_z, std::fabs(z));
-          if (std::fabs(z) > options.z_threshold) c.largest_lag = l;
-        }
-        if (c.largest_lag > 0) {
-          double s2 = 0.0, s3 = 0.0;
-          for (int l = 1; l <= c.largest_lag + 1 && l <= L; ++l) {
-            const double gl = gam[static_cast<size_t>(l)], dl = l;
-            s2 += dl * dl * gl;
-            s3 += (dl * dl * dl - dl) * gl;
-          }
-          const double r_eff = -s2;                 // R_eff = -sum l^2 gamma_d(l)
-          const double sum_lgam = -s3 / 6.0;        // sum l gamma(l)
-          c.kappa = r_eff > 0.0 ? -3.0 * sum_lgam / r_eff : 0.0;
-          for (size_t k = 0; k < K; ++k) {
-            const double m = static_cast<double>(set.m[k]);
-            const bool short_m = m <= 2.0 * c.largest_lag;
-            if (short_m || std::fabs(c.kappa) / m > options.bias_fraction * sd_rel[k]) {
-              std::ostringstream os;
-              os.precision(3);
-              os << "short-tau coloured noise on " << name(i) << " (first-difference autocorrelation significant up to lag "
-                 << c.largest_lag << ", relative AV bias " << c.kappa / m << ")";
-              exclude(k, os.str());
-            }
-          }
-        }
-      }
-    }
-    out.colour.push_back(std::move(c));
-  }
-
   // Spectral lines: Welch periodogram against its running median.
   const int seg = options.segment_length;
+  // Per gyro: the Welch PSD with its line bins replaced by the broadband level (empty: no PSD).
+  std::vector<std::vector<double>> cleaned(static_cast<size_t>(g));
   for (int i = 0; i < g && n >= 2 * seg; ++i) {
     int S = 0;
     const std::vector<double> psd = WelchPsd(rate.data() + i, n, rate.rows(), fs, seg, &S);
     if (psd.empty() || S < 4) continue;
     const int nb = static_cast<int>(psd.size()), w = options.median_half_width;
     const int first = std::max(w, 20);  // below ~20 bins the random walk's slope defeats a running median
+    cleaned[static_cast<size_t>(i)] = psd;
     const double nbins = static_cast<double>(nb - first - 1) * g;
     // Welch with a Hann window and 50 % overlap: about 1.89 S equivalent degrees of freedom per bin
     // (2 S / (1 + 2 c^2), c = 0.167 the window's overlap correlation); the false-alarm budget is spread
@@ -223,6 +180,9 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
         line.power_rad2_per_s2 += std::max(psd[static_cast<size_t>(j)] - m0, 0.0) * df;
       }
       out.lines.push_back(line);
+      for (int j = std::max(first, k - 3); j <= std::min(nb - 2, k + 3); ++j) {
+        cleaned[static_cast<size_t>(i)][static_cast<size_t>(j)] = std::min(psd[static_cast<size_t>(j)], m0);
+      }
       const double a2 = 2.0 * line.power_rad2_per_s2;
       for (size_t kk = 0; kk < K; ++kk) {
         const double tau = set.tau_s(kk);
@@ -238,6 +198,70 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
       }
     }
   }
+  // Coloured noise: lag autocorrelations of the first differences.
+  const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
+  for (int i = 0; i < g; ++i) {
+    GyroColour c;
+    if (n > 4 * L + 2) {
+      Eigen::VectorXd d = (rate.row(i).tail(n - 1) - rate.row(i).head(n - 1)).transpose();
+      d.array() -= d.mean();
+      const Eigen::Index nd = d.size();
+      std::vector<double> gam(static_cast<size_t>(L + 1));
+      for (int l = 0; l <= L; ++l) gam[static_cast<size_t>(l)] = d.head(nd - l).dot(d.tail(nd - l)) / static_cast<double>(nd);
+      // With a periodogram: the autocovariance of the differences from the line-cleaned PSD instead,
+      // gamma_d(l) = int 4 sin^2(pi f T) P(f) cos(2 pi f l T) df (one-sided P, lines replaced by the
+      // broadband level). A line is periodic in the lag: left in, it shows up as "coloured noise" at every
+      // lag (on the MIMU4444 record the common 17.5 Hz line is ~30 % of the differences' variance).
+      const std::vector<double>& pc = cleaned[static_cast<size_t>(i)];
+      if (!pc.empty()) {
+        const double df = fs / seg;
+        const size_t nb = pc.size();
+        for (int l = 0; l <= L; ++l) {
+          double acc = 0.0;
+          for (size_t k = 0; k < nb; ++k) {
+            const double f = static_cast<double>(k) * df, sf = std::sin(M_PI * f * T);
+            const double wk = (k == 0 || k + 1 == nb) ? 0.5 : 1.0;
+            acc += wk * pc[k] * 4.0 * sf * sf * std::cos(2.0 * M_PI * f * l * T);
+          }
+          gam[static_cast<size_t>(l)] = acc * df;
+        }
+      }
+      const double sqn = std::sqrt(static_cast<double>(nd));
+      if (gam[0] > 0.0) {
+        for (int l = 1; l <= L; ++l) {
+          const double rho = gam[static_cast<size_t>(l)] / gam[0];
+          c.rho_d.push_back(rho);
+          const double z = l == 1 ? (rho + 0.5) * sqn / std::sqrt(0.5) : rho * sqn / std::sqrt(1.5);
+          c.max_abs_z = std::max(c.max_abs_z, std::fabs(z));
+          if (std::fabs(z) > options.z_threshold) c.largest_lag = l;
+        }
+        if (c.largest_lag > 0) {
+          double s2 = 0.0, s3 = 0.0;
+          for (int l = 1; l <= c.largest_lag + 1 && l <= L; ++l) {
+            const double gl = gam[static_cast<size_t>(l)], dl = l;
+            s2 += dl * dl * gl;
+            s3 += (dl * dl * dl - dl) * gl;
+          }
+          const double r_eff = -s2;                 // R_eff = -sum l^2 gamma_d(l)
+          const double sum_lgam = -s3 / 6.0;        // sum l gamma(l)
+          c.kappa = r_eff > 0.0 ? -3.0 * sum_lgam / r_eff : 0.0;
+          for (size_t k = 0; k < K; ++k) {
+            const double m = static_cast<double>(set.m[k]);
+            const bool short_m = m <= c.largest_lag;
+            if (short_m || std::fabs(c.kappa) / m > options.bias_fraction * sd_rel[k]) {
+              std::ostringstream os;
+              os.precision(3);
+              os << "short-tau coloured noise on " << name(i) << " (first-difference autocorrelation significant up to lag "
+                 << c.largest_lag << ", relative AV bias " << c.kappa / m << ")";
+              exclude(k, os.str());
+            }
+          }
+        }
+      }
+    }
+    out.colour.push_back(std::move(c));
+  }
+
   return out;
 }
 

@@ -22,7 +22,7 @@
 // frequency f adds at most A^2 / (pi f tau)^2 to AV(tau) (the envelope of A^2 sin^4(pi f tau)/(pi f tau)^2).
 // Exclusion rule: a scale m is left out when either bias exceeds bias_fraction (default 0.5) of the
 // white-noise standard deviation of the estimate, sd_rel(m) = m sqrt(c_R(m, m)) (the exact kernel of the
-// set's estimator), or m <= 2 L. So an excluded scale is one where the fitted family's mean is off by more
+// set's estimator), or m <= L. So an excluded scale is one where the fitted family's mean is off by more
 // than half a standard error; scales beyond keep their information.
 //
 // Example:
@@ -46,7 +46,7 @@ struct ScaleScreenOptions {
   int segment_length = 4096;        // Welch segment (power of two)
   int median_half_width = 16;       // running median over 2 w + 1 bins
   double line_false_alarm = 1e-3;   // over all bins and gyros
-  double bias_fraction = 0.5;       // of the white-noise standard deviation of AV(m)
+  double bias_fraction = 1.0;       // of the white-noise standard deviation of AV(m)
   Status Validate() const;
 };
 
