@@ -1,29 +1,97 @@
 #include "calibration_report.h"
 
+#include <filesystem>
+#include <sstream>
+
 #include "kalibr_export.h"
+#include "residual_plot.h"
+#include "text_table.h"
+#include "model_guard.h"
 #include "report.h"
 #include "vgyro/filters/fuser.h"
 
 namespace vgyro::tools {
 
+namespace {
+
+// The adequacy section: verdict, statistic, worst gyros and scales, scales left out, the residual plot.
+std::string AdequacyMarkdown(const CalibrationResult& cal, bool have_plot) {
+  std::ostringstream os;
+  os.precision(4);
+  os << "## Model adequacy\n\n";
+  if (!cal.adequacy) {
+    os << "Not assessed (see the notes).\n\n";
+    return os.str();
+  }
+  const AdequacyResult& a = *cal.adequacy;
+  os << "**" << (a.adequate ? "adequate" : "MISFIT") << "**: chi² = " << a.chi2 << " for " << a.dof
+     << " degrees of freedom (" << a.num_entries << " independent Allan entries - " << a.num_parameters
+     << " parameters), chi²/dof = " << a.chi2 / a.dof << ", p = " << a.p_value << " (misfit below " << a.significance
+     << "). Residuals whitened with the " << a.covariance << ".";
+  if (!a.adequate) {
+    os << " Every standard error above is inflated by sqrt(chi²/dof) = " << a.se_inflation << ".";
+  }
+  os << "\n\n";
+  std::vector<std::vector<std::string>> rows;
+  for (int i : a.worst_gyros) {
+    rows.push_back({"gyro " + (i < static_cast<int>(cal.acov.gyro_names.size()) ? cal.acov.gyro_names[static_cast<size_t>(i)]
+                                                                               : "g" + std::to_string(i)),
+                    FormatNumber("%.3f", a.gyro_mean_z2(i))});
+  }
+  for (int k : a.worst_scales) {
+    rows.push_back({"tau = " + FormatNumber("%.4g", a.tau_s[static_cast<size_t>(k)]) + " s", FormatNumber("%.3f", a.scale_mean_z2(k))});
+  }
+  os << "Worst gyros (mean z² of their Allan variance over the scales) and scales (mean z² over all pairs); "
+        "1 is what a correct model gives on average:\n\n"
+     << MarkdownTable({"where", "mean z²"}, rows) << "\n";
+  if (!cal.excluded_tau_s.empty()) {
+    std::vector<std::vector<std::string>> ex;
+    for (size_t k = 0; k < cal.excluded_tau_s.size(); ++k) {
+      ex.push_back({FormatNumber("%.4g", cal.excluded_tau_s[k]), cal.excluded_reasons[k]});
+    }
+    os << "Scales left out of the fit (their bias from spectral lines or short-tau coloured noise exceeds one "
+          "standard error):\n\n"
+       << MarkdownTable({"tau [s]", "reason"}, ex) << "\n";
+  }
+  if (have_plot) {
+    os << "![standardized residuals](residuals.png)\n\nStandardized residuals z = (estimate - model) / sd per pair "
+          "and scale: [residuals.svg](residuals.svg), [residuals.png](residuals.png).\n\n";
+  }
+  return os.str();
+}
+
+}  // namespace
+
 Status WriteCalibrationReport(const CalibrationResult& cal, const std::string& dir, const std::string& source) {
+  VGYRO_RETURN_IF_ERROR(EnsureDirectory(dir));
+  bool have_plot = false;
+  std::vector<std::string> extra;
+  if (cal.model.fit_info().adequacy.computed) {
+    const std::filesystem::path d(dir);
+    VGYRO_RETURN_IF_ERROR(WriteResidualPlot(cal.model.fit_info().adequacy, cal.model.gyro_names(), (d / "residuals.svg").string()));
+    VGYRO_RETURN_IF_ERROR(WriteResidualPlot(cal.model.fit_info().adequacy, cal.model.gyro_names(), (d / "residuals.png").string()));
+    have_plot = true;
+    extra = {"residuals.svg", "residuals.png"};
+  }
   std::string body = "Record `" + source + "`: " + std::to_string(cal.acov.num_samples) + " samples, " +
                      std::to_string(cal.model.num_gyros()) + " gyros.\n\n## Summary\n\n```\n" +
-                     FormatCalibrationSummary(cal) + "```\n\n" + ModelMarkdown(cal.model);
+                     FormatCalibrationSummary(cal) + "```\n\n" + AdequacyMarkdown(cal, have_plot) + ModelMarkdown(cal.model);
   if (!cal.notes.empty()) {
     body += "\n## Notes\n\n";
     for (const auto& n : cal.notes) body += "- " + n + "\n";
   }
   const std::string method = cal.model.fit_info().method.empty() ? "model" : cal.model.fit_info().method + " fit";
   return WriteReport(dir, "vgyro calibrate: " + source, body,
-                     CalibrationPlot(cal.acov, cal.model, "Allan deviation and fitted model (" + method + ")"));
+                     CalibrationPlot(cal.acov, cal.model, "Allan deviation and fitted model (" + method + ")"), extra);
 }
 
 Status WriteCalibrationKalibr(const ArrayNoiseModel& model, const std::string& fuser, const std::string& path,
-                              const std::string& source) {
+                              const std::string& source, bool allow_misfit) {
+  VGYRO_RETURN_IF_ERROR(CheckModelForFusion(model, source + " (fitted model)", allow_misfit, "vgyro calibrate --kalibr"));
   FuserOptions fo;
   VGYRO_ASSIGN_OR_RETURN(fo.kind, ParseFuserKind(fuser));
-  VGYRO_ASSIGN_OR_RETURN(const KalibrGyro k, KalibrForFuser(model, fo, source));
+  VGYRO_ASSIGN_OR_RETURN(KalibrGyro k, KalibrForFuser(model, fo, source));
+  k.model_override = ModelOverrideFlag(model);
   return WriteKalibrYaml(k, path);
 }
 

@@ -22,8 +22,9 @@ namespace vgyro::tools {
 Status WriteCalibrationReport(const CalibrationResult& cal, const std::string& dir, const std::string& source);
 
 // Kalibr imu.yaml ("-" = stdout) of the virtual gyro `fuser` ("olc", "kalman", ...) designed on the model.
+// Refuses (kOutOfRange, exit 4) a misfit or unidentified model unless allow_misfit (model_guard.h).
 Status WriteCalibrationKalibr(const ArrayNoiseModel& model, const std::string& fuser, const std::string& path,
-                              const std::string& source);
+                              const std::string& source, bool allow_misfit = false);
 
 }  // namespace vgyro::tools
 

@@ -31,6 +31,7 @@ struct CalibrateArgs {
   bool full_r = false;
   bool extra_terms = false;
   bool allow_unidentified = false;
+  bool allow_misfit = false;
   bool quiet = false;
 };
 
@@ -82,7 +83,9 @@ int RunCalibrate(const CalibrateArgs& a) {
   if (!s.ok()) return ReportError(s);
   if (!a.kalibr.empty()) {
     // The OLC virtual gyro designed on the fitted model (tools/calibration_report.h, also used by compare).
-    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input);
+    // --allow-unidentified covers an unidentified RRW (the user asked for such a model), not a misfit.
+    const bool allow = a.allow_misfit || (a.allow_unidentified && !cal->model.fit_info().adequacy.misfit());
+    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input, allow);
     if (!s.ok()) return ReportError(s);
   }
   const std::string summary = FormatCalibrationSummary(*cal);
@@ -133,6 +136,9 @@ void RegisterCalibrate(CLI::App& app, int* result) {
                 "also fit quantization and bias instability per gyro and report which the data supports (joint)");
   cmd->add_flag("--allow-unidentified", args->allow_unidentified,
                 "write a model even when no gyro's rate random walk is identified (default: exit 4)");
+  cmd->add_flag("--allow-misfit", args->allow_misfit,
+                "write --kalibr even when the fit is a misfit or RRW is not identified (default: exit 4; the yaml "
+                "then carries the flag)");
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
   cmd->callback([args, result]() { *result = RunCalibrate(*args); });
 }

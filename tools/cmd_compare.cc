@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "model_guard.h"
 #include "compare.h"
 #include "input_options.h"
 #include "kalibr_export.h"
@@ -32,6 +33,7 @@ struct CompareArgs {
   double regularization = 1e-3;
   double kalman_qw = 0.0;
   bool quiet = false;
+  bool allow_misfit = false;
 };
 
 Status RunCompare(const CompareArgs& a) {
@@ -39,6 +41,7 @@ Status RunCompare(const CompareArgs& a) {
   ModelReadOptions mro;
   mro.allow_non_psd = true;  // fusers that need a PSD model are skipped with a note
   VGYRO_ASSIGN_OR_RETURN(const ArrayNoiseModel model, LoadModel(a.model, mro));
+  VGYRO_RETURN_IF_ERROR(CheckModelForFusion(model, a.model, a.allow_misfit, "vgyro compare"));
   std::optional<ArrayNoiseModel> truth;
   if (!a.truth.empty()) {
     VGYRO_ASSIGN_OR_RETURN(truth, LoadModel(a.truth));
@@ -58,7 +61,8 @@ Status RunCompare(const CompareArgs& a) {
   }
   VGYRO_RETURN_IF_ERROR(opt.fuser.Validate());
   VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, a.in, progress));
-  VGYRO_ASSIGN_OR_RETURN(const ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
+  VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
+  rep.model_override = ModelOverrideFlag(model);
 
   // The table goes to stdout unless the JSON does.
   std::ostream& table_out = a.json == "-" ? std::cerr : std::cout;
@@ -70,7 +74,8 @@ Status RunCompare(const CompareArgs& a) {
   if (!a.kalibr.empty()) {
     FuserOptions fo = opt.fuser;
     VGYRO_ASSIGN_OR_RETURN(fo.kind, ParseFuserKind(a.kalibr_fuser));
-    VGYRO_ASSIGN_OR_RETURN(const KalibrGyro k, KalibrForFuser(model, fo, a.model));
+    VGYRO_ASSIGN_OR_RETURN(KalibrGyro k, KalibrForFuser(model, fo, a.model));
+    k.model_override = rep.model_override;
     VGYRO_RETURN_IF_ERROR(WriteKalibrYaml(k, a.kalibr));
   }
   if (!a.report.empty()) {
@@ -116,6 +121,8 @@ void RegisterCompare(CLI::App& app, int* result) {
   sub->add_option("--kalman-qw", args->kalman_qw, "kalman: true-rate random-walk PSD, rad^2/s^3 (0 = default)")
       ->check(CLI::NonNegativeNumber);
   AddInputOptions(sub, &args->in);
+  sub->add_flag("--allow-misfit", args->allow_misfit,
+                "use a model whose fit is a misfit or whose rate random walk is not identified (default: exit 4)");
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
     const Status s = RunCompare(*args);

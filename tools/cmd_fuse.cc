@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 
 #include "commands.h"
+#include "model_guard.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/filters/fuser.h"
 #include "vgyro/models/model_io.h"
@@ -41,6 +42,7 @@ struct FuseArgs {
   int precision = 17;
   bool quiet = false;
   bool allow_missing = false;
+  bool allow_misfit = false;
 };
 
 int RunFuse(const FuseArgs& a) {
@@ -58,6 +60,11 @@ int RunFuse(const FuseArgs& a) {
   mo.allow_non_psd = true;   // e.g. a paper-method fit: OLC may still work, the Kalman filter says why not
   auto model = LoadModel(a.model_path, mo);
   if (!model.ok()) return ReportError(model.status());
+  {
+    const Status guard = CheckModelForFusion(*model, a.model_path, a.allow_misfit, "vgyro fuse");
+    if (!guard.ok()) return ReportError(guard);
+  }
+  const std::string model_flag = ModelOverrideFlag(*model);
 
   ReadOptions ro;
   ro.sample_rate_hz = a.sample_rate_hz;
@@ -175,6 +182,7 @@ int RunFuse(const FuseArgs& a) {
       std::cerr << "; weights";
       for (Eigen::Index i = 0; i < f.weights().size(); ++i) std::cerr << ' ' << f.weights()(i);
     }
+    if (!model_flag.empty()) std::cerr << "\nvgyro fuse: model_override = " << model_flag << " (--allow-misfit)";
     std::cerr << "\nvgyro fuse: epochs with a subset of gyros " << subset_epochs << ", fallback " << fallback_epochs
               << ", with no gyro " << f.epochs_without_gyros() << "\n";
     if (a.allow_missing) {
@@ -228,6 +236,8 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_flag("--allow-missing", args->allow_missing,
                  "read NaN (or empty) gyro cells as missing samples: each epoch is fused from the gyros present "
                  "(status subset / fallback / none; rate input only; counts in the summary)");
+  cmd->add_flag("--allow-misfit", args->allow_misfit,
+                "use a model whose fit is a misfit or whose rate random walk is not identified (default: exit 4)");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
   cmd->callback([args, result]() { *result = RunFuse(*args); });
 }

@@ -326,6 +326,7 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
   j["sample_period_s"] = rep.sample_period_s;
   j["num_samples"] = rep.num_samples;
   j["gyros"] = rep.gyro_names;
+  if (!rep.model_override.empty()) j["model_override"] = rep.model_override;
   nlohmann::json fusers = nlohmann::json::array();
   const int avg = rep.Find("average");
   for (const auto& c : rep.fusers) {

@@ -59,6 +59,7 @@ struct FuserComparison {
 };
 
 struct ComparisonReport {
+  std::string model_override;  // "" or the findings the model was used despite (model_guard.h; JSON "model_override")
   std::vector<std::string> gyro_names;
   double sample_period_s = 0.0;
   std::int64_t num_samples = 0;

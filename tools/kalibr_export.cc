@@ -34,6 +34,10 @@ StatusOr<std::string> KalibrYaml(const KalibrGyro& g) {
   std::ostringstream os;
   os << "# Kalibr / OpenVINS IMU noise model of the vgyro virtual gyro (fuser: " << g.fuser << ")\n";
   if (!g.source.empty()) os << "# from: " << g.source << "\n";
+  if (!g.model_override.empty()) {
+    os << "# WARNING: model_override = " << g.model_override
+       << " (--allow-misfit): the model's fit does not support these numbers\n";
+  }
   os << "# Continuous-time densities (Kalibr convention), from the fuser's predicted PSDs R_v, Q_v:\n"
      << "#   gyroscope_noise_density = sqrt(R_v) [rad/s/sqrt(Hz)]   R_v = " << Num(g.r_rad2_per_s) << " rad^2/s\n"
      << "#   gyroscope_random_walk   = sqrt(Q_v) [rad/s^2/sqrt(Hz)] Q_v = " << Num(g.q_rad2_per_s3) << " rad^2/s^3\n"

@@ -31,6 +31,7 @@ struct KalibrGyro {
   double sample_period_s = 0.0;    // T of the fused output
   std::string rostopic = "/imu0";
   std::string source;              // where the numbers come from (model file), for the header comment
+  std::string model_override;      // "" or the findings the model was used despite (model_guard.h)
 };
 
 // The virtual gyro of `options.kind` built on `model` (MakeFuser): its Predicted() noise and the model's T.

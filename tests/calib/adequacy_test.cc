@@ -65,7 +65,7 @@ TEST(ModelAdequacy, FalseAlarmRateOnTheFittedFamily) {
   EXPECT_NEAR(chi2_per_dof / runs, 1.0, 0.15);
 }
 
-// A first-order Gauss-Markov process on gyro 0 (correlation time 100 s, near the Allan minimum), sized to
+// A first-order Gauss-Markov process on gyro 0 (correlation time 1 s), sized to
 // raise gyro 0's Allan variance by 20 % at its most affected octave scale: flagged in >= 95 of 100
 // records. Tolerance: measured 100/100 with the bench program (docs/calibration.md §7); if the true
 // power were 0.99, fewer than 95 detections would have probability 3e-3.
@@ -80,6 +80,7 @@ TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
     const GyroRecord rec = testing::SimulateWithOutsideTerm(model, n, seed, spec);
     CalibrationOptions opt;
     opt.require_identified_q = false;
+    opt.screen_scales = false;  // the screen would leave the biased short scales out (tested separately)
     auto cal = CalibrateRecord(rec, opt);
     ASSERT_TRUE(cal.ok()) << cal.status().message();
     ASSERT_TRUE(cal->adequacy.has_value());
