@@ -103,6 +103,7 @@ TEST(ModelAdequacy, WrittenToTheModelFile) {
   const GyroRecord rec = testing::SimulateWithOutsideTerm(model, std::int64_t{1} << 18, 7, spec);
   CalibrationOptions opt;
   opt.require_identified_q = false;
+  opt.screen_scales = false;
   auto cal = CalibrateRecord(rec, opt);
   ASSERT_TRUE(cal.ok()) << cal.status().message();
   ASSERT_TRUE(cal->adequacy.has_value());
@@ -120,6 +121,45 @@ TEST(ModelAdequacy, WrittenToTheModelFile) {
   EXPECT_EQ(ad.residual_z[0].size(), ad.residual_tau_s.size());
   EXPECT_EQ(back->fit_info().identified.size(), 2u);
   EXPECT_NE(FormatCalibrationSummary(*cal).find("WARNING: model adequacy: misfit"), std::string::npos);
+}
+
+// With the scale screen (the default for the joint fit) the same 1 Hz tone is found as a spectral line and
+// the short scales it biases are left out: the fit is then adequate and the model file lists the scales.
+// A tone that doubles the Allan variance at its scale is a periodogram peak far above the threshold.
+TEST(ScaleScreen, LeavesOutTheScalesAToneBiases) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  OutsideTermSpec spec;
+  spec.kind = OutsideTerm::kTone;
+  spec.relative_change = 1.0;
+  const GyroRecord rec = testing::SimulateWithOutsideTerm(model, std::int64_t{1} << 18, 7, spec);
+  CalibrationOptions opt;
+  opt.require_identified_q = false;
+  auto cal = CalibrateRecord(rec, opt);
+  ASSERT_TRUE(cal.ok()) << cal.status().message();
+  ASSERT_TRUE(cal->screen.has_value());
+  bool found = false;
+  for (const SpectralLine& l : cal->screen->lines) found = found || (l.gyro == 0 && std::fabs(l.frequency_hz - 1.0) < 0.05);
+  EXPECT_TRUE(found);
+  for (const SpectralLine& l : cal->screen->lines) EXPECT_EQ(l.gyro, 0) << "line at " << l.frequency_hz << " Hz";
+  EXPECT_FALSE(cal->excluded_tau_s.empty());
+  const auto back = ModelFromJson(ModelToJson(cal->model), "test");
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->fit_info().adequacy.excluded_tau_s.size(), cal->excluded_tau_s.size());
+  ASSERT_TRUE(cal->adequacy.has_value());
+  EXPECT_TRUE(cal->adequacy->adequate) << cal->adequacy->Summary(rec.gyro_names);
+}
+
+// White noise + random walk only: no line, no coloured scale on either gyro (one record, 2^20 samples).
+TEST(ScaleScreen, KeepsEveryScaleOfTheFittedFamily) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  const GyroRecord rec = testing::SimulateWithOutsideTerm(model, std::int64_t{1} << 20, 11, OutsideTermSpec{});
+  CalibrationOptions opt;
+  opt.require_identified_q = false;
+  auto cal = CalibrateRecord(rec, opt);
+  ASSERT_TRUE(cal.ok()) << cal.status().message();
+  ASSERT_TRUE(cal->screen.has_value());
+  EXPECT_TRUE(cal->screen->lines.empty());
+  EXPECT_TRUE(cal->excluded_tau_s.empty());
 }
 
 }  // namespace
