@@ -14,7 +14,7 @@
 #include <Eigen/Core>
 
 #include "vgyro/calib/adequacy.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"

@@ -5,6 +5,7 @@
 // rate - true rate), gyros_used (count), gyros_used_mask (bit i = model gyro i), status
 // (all | subset | fallback | none). With --allow-missing, NaN gyro cells are missing samples (the
 // fusers' dropout handling, docs/fusion.md); without it they are an error, as for every other command.
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -16,8 +17,11 @@
 
 #include <Eigen/Core>
 
+#include "cmd_imu.h"
 #include "commands.h"
 #include "model_guard.h"
+#include "safety.h"
+#include "vgyro/core/output_file.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/filters/fuser.h"
 #include "vgyro/models/model_io.h"
@@ -43,12 +47,83 @@ struct FuseArgs {
   bool quiet = false;
   bool allow_missing = false;
   bool allow_misfit = false;
+  std::string array_path;   // --array: the virtual IMU (cmd_imu.cc)
+  std::string kalibr;
+  bool fdi = false, fdi_exclude = false;
+  double fdi_false_alarm = 1e-6;
+  int fdi_window = 16;
+};
+
+// One output row, formatted with std::to_chars: %.{precision}g for the doubles (the format of the
+// iostream this replaced, so the text is unchanged) and plain integers.
+class RowFormatter {
+ public:
+  explicit RowFormatter(int precision) : precision_(precision) {}
+  void Row(double t, double rate, double var, int used, std::uint64_t mask, const char* status, std::string* out) {
+    char line[256];
+    char* p = line;
+    char* const end = line + sizeof(line) - 2;
+    p = Num(p, end, t);
+    *p++ = ',';
+    p = Num(p, end, rate);
+    *p++ = ',';
+    p = Num(p, end, var);
+    *p++ = ',';
+    p = std::to_chars(p, end, used).ptr;
+    *p++ = ',';
+    p = std::to_chars(p, end, mask).ptr;
+    *p++ = ',';
+    out->append(line, p);
+    out->append(status);
+    out->push_back('\n');
+  }
+
+ private:
+  char* Num(char* p, char* end, double v) const {
+    return std::to_chars(p, end, v, std::chars_format::general, precision_).ptr;
+  }
+  int precision_;
 };
 
 int RunFuse(const FuseArgs& a) {
+  if (Status s = CheckDistinctPaths({{"input", a.input}, {"--model", a.model_path}}, {{"-o", a.out}}); !s.ok()) {
+    std::cerr << "vgyro fuse: error: " << s.message() << "\n";
+    return kExitUsage;
+  }
   auto kind = ParseFuserKind(a.fuser);
   if (!kind.ok()) {
     std::cerr << "vgyro fuse: --fuser: " << kind.status().message() << "\n";
+    return kExitUsage;
+  }
+  if (!a.array_path.empty()) {   // the virtual IMU: 3-axis output
+    if (a.input_kind != "rate" || !a.columns.empty()) {
+      std::cerr << "vgyro fuse: --array takes rate input and selects the columns itself (no --input angle, --columns)\n";
+      return kExitUsage;
+    }
+    ImuFuseArgs ia;
+    ia.input = a.input;
+    ia.model_path = a.model_path;
+    ia.array_path = a.array_path;
+    ia.out = a.out;
+    ia.kalibr = a.kalibr;
+    ia.fuser.kind = *kind;
+    ia.fuser.kalman_q_w_rad2_per_s3 = a.q_w;
+    ia.fuser.kalman_steady_state = a.steady_state;
+    ia.fuser.regularization = a.regularization;
+    ia.sample_rate_hz = a.sample_rate_hz;
+    ia.rate_unit = a.rate_unit;
+    ia.chunk = a.chunk;
+    ia.precision = a.precision;
+    ia.quiet = a.quiet;
+    ia.allow_missing = a.allow_missing;
+    ia.fdi = a.fdi || a.fdi_exclude;
+    ia.fdi_exclude = a.fdi_exclude;
+    ia.fdi_false_alarm = a.fdi_false_alarm;
+    ia.fdi_window = a.fdi_window;
+    return RunFuseImu(ia);
+  }
+  if (!a.kalibr.empty() || a.fdi || a.fdi_exclude) {
+    std::cerr << "vgyro fuse: --kalibr and --fdi need --array (the virtual IMU)\n";
     return kExitUsage;
   }
   auto unit = ParseRateUnit(a.rate_unit);
@@ -76,6 +151,10 @@ int RunFuse(const FuseArgs& a) {
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
   const int g = model->num_gyros();
+  if (Status c = CheckChunkMemory("--chunk", a.chunk, g); !c.ok()) {
+    std::cerr << "vgyro fuse: error: " << c.message() << "\n";
+    return kExitUsage;
+  }
   if (rd.num_gyros() != g) {
     return ReportError(InvalidArgumentError(a.input + ": the record has " + std::to_string(rd.num_gyros()) +
                                             " gyro columns, the model " + a.model_path + " has " +
@@ -108,15 +187,13 @@ int RunFuse(const FuseArgs& a) {
   }
   Fuser& f = **fuser;
 
-  std::ofstream file;
-  std::ostream* os = &std::cout;
-  if (a.out != "-") {
-    file.open(a.out);
-    if (!file) return ReportError(InvalidArgumentError(a.out + ": cannot open for writing"));
-    os = &file;
-  }
-  os->precision(a.precision);
-  *os << "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+  // The output: a file is written to a temporary file and renamed into place when complete (an error or
+  // an interruption leaves no torn file under its name); stdout is written progressively, whole rows only.
+  auto out_file = OutputFile::Open(a.out, {});
+  if (!out_file.ok()) return ReportError(out_file.status());
+  OutputFile& of = **out_file;
+  of.buffer() += "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
+  InstallInterruptHandler();
 
   const auto start = std::chrono::steady_clock::now();
   Eigen::MatrixXd chunk, rates;
@@ -126,7 +203,17 @@ int RunFuse(const FuseArgs& a) {
   std::vector<std::int64_t> missing(static_cast<size_t>(g), 0);  // per gyro (--allow-missing)
   Eigen::VectorXd last_angle;   // angle input: the previous epoch, to difference across chunks
   bool have_last = false;
+  RowFormatter fmt(a.precision);
   while (true) {
+    if (const int sig = InterruptSignal(); sig != 0) {
+      (void)of.Flush();
+      std::cerr << "vgyro fuse: interrupted by signal " << sig << " after " << k_rate << " epochs; "
+                << (a.out == "-" ? std::string("standard output ends with the last complete row")
+                                 : a.out + " not written (the previous file, if any, is unchanged)")
+                << "\n";
+      of.Abandon();
+      return kExitInterrupted;
+    }
     auto n = rd.Next(&chunk, static_cast<Eigen::Index>(a.chunk), &times);
     if (!n.ok()) return ReportError(n.status());
     if (*n == 0) break;
@@ -163,15 +250,20 @@ int RunFuse(const FuseArgs& a) {
       const FuseResult r = out.At(k);
       if (r.status == FuseStatus::kSubset) ++subset_epochs;
       if (r.status == FuseStatus::kFallback) ++fallback_epochs;
-      *os << t_rate(k) << ',' << r.rate_rad_s << ',' << r.variance_rad2_per_s2 << ',' << r.gyros_used << ','
-          << r.gyros_used_mask << ',' << FuseStatusName(r.status) << '\n';
+      fmt.Row(t_rate(k), r.rate_rad_s, r.variance_rad2_per_s2, r.gyros_used, r.gyros_used_mask,
+              FuseStatusName(r.status), &of.buffer());
+      if (of.buffer().size() >= OutputFile::kFlushBytes) {
+        if (Status w = of.Flush(); !w.ok()) return ReportError(w);
+      }
     }
-    if (!*os) return ReportError(InvalidArgumentError(a.out + ": write failed"));
     k_rate += m;
   }
-  os->flush();
-  if (!*os) return ReportError(InvalidArgumentError(a.out + ": write failed"));
   if (k_rate == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
+  if (Status w = of.Commit(); !w.ok()) return ReportError(w);
+  if (rd.timing().gaps > 0 || rd.timing().rate_changes > 0) {
+    // Never silent, not even with -q: gaps and rate changes change what the output means.
+    if (a.quiet) std::cerr << "vgyro fuse: warning: " << a.input << ": " << rd.timing().Summary() << "\n";
+  }
   if (!a.quiet) {
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const PredictedNoise p = f.Predicted();
@@ -209,7 +301,7 @@ void RegisterFuse(CLI::App& app, int* result) {
       ->check(CLI::IsMember({"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"}))
       ->capture_default_str();
   cmd->add_option("-o,--output", args->out, "output CSV ('-' = stdout)")->required();
-  cmd->add_option("--sample-rate", args->sample_rate_hz, "sample rate, Hz (required without a time column)");
+  cmd->add_option("--sample-rate", args->sample_rate_hz, "sample rate, Hz (required without a time column)")->check(FinitePositive);
   cmd->add_option("--rate-unit", args->rate_unit, "unit of the gyro columns: rad/s, deg/s, deg/h")
       ->capture_default_str();
   cmd->add_option("--input", args->input_kind, "rate or angle (integrated rate)")
@@ -219,14 +311,14 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_option("--q-w", args->q_w,
                   "kalman: PSD of the true rate's random walk, rad^2/s^3 (0 = default 1e4 min R_ii / T^2; larger "
                   "tracks faster, smaller smooths more; see docs/fusion.md)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(FiniteNonNegative)
       ->capture_default_str();
   cmd->add_flag("--steady-state", args->steady_state, "kalman: constant steady-state gain after the warm-up");
   cmd->add_option("--pinv-drop", args->pinv_drop, "olc-pinv: number of smallest singular values of Q dropped")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
-      ->check(CLI::NonNegativeNumber)
+      ->check(FiniteNonNegative)
       ->capture_default_str();
   cmd->add_option("--chunk", args->chunk, "epochs read and fused per step")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24))
@@ -239,6 +331,19 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_flag("--allow-misfit", args->allow_misfit,
                 "use a model whose fit is a misfit or whose rate random walk is not identified (default: exit 4)");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
+  cmd->add_option("--array", args->array_path,
+                  "vgyro-array JSON (docs/array_description.md): fuse to a 3-axis virtual IMU (columns t_s, "
+                  "omega_x/y/z_rad_s, var_x/y/z_rad2_per_s2, gyros_used, gyros_used_mask, status)");
+  cmd->add_option("--kalibr", args->kalibr, "--array: also write a Kalibr / OpenVINS imu.yaml of the virtual IMU");
+  cmd->add_flag("--fdi", args->fdi, "--array: parity-space fault detection columns (fdi_statistic, fdi_threshold, "
+                "fdi_alarm, fdi_isolated)");
+  cmd->add_flag("--fdi-exclude", args->fdi_exclude, "--array: exclude an isolated gyro from then on (implies --fdi)");
+  cmd->add_option("--fdi-false-alarm", args->fdi_false_alarm, "--fdi: false-alarm probability per epoch")
+      ->check(CLI::Range(1e-15, 0.5))
+      ->capture_default_str();
+  cmd->add_option("--fdi-window", args->fdi_window, "--fdi: epochs summed by the test")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
   cmd->callback([args, result]() { *result = RunFuse(*args); });
 }
 

@@ -9,7 +9,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "fit_internal.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/models/theory.h"
 
 namespace vgyro {

@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "fit_internal.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 
 namespace vgyro {
 namespace {

@@ -7,7 +7,7 @@
 
 #include "adequacy_sim.h"
 #include "vgyro/calib/adequacy.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/models/model_io.h"
 

@@ -42,7 +42,7 @@
 
 #include <Eigen/Core>
 
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/theory.h"  // ExtraTermsAllanVariance

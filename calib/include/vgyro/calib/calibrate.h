@@ -20,8 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/calib/adequacy.h"
-#include "vgyro/calib/allan_types.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
 #include "vgyro/calib/scale_screen.h"

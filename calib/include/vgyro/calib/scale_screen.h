@@ -34,7 +34,7 @@
 #include <string>
 #include <vector>
 
-#include "vgyro/calib/allan_types.h"
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 
