@@ -109,7 +109,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   if (!r_d.allFinite() || !mean_q_d.allFinite()) return InvalidArgumentError("adequacy: non-finite model");
   const double T = set.sample_period_s;
   const calib_internal::KernelMatrices km =
-      calib_internal::MakeKernelMatrices(set.estimator, set.num_samples, set.m, /*paper_closed_form=*/false);
+      calib_internal::MakeKernelMatrices(set, /*paper_closed_form=*/false);
 
   // Whitening basis: V' R V = I, V' Q V = diag(lambda); the covariance uses lambda clipped at 0.
   const Eigen::MatrixXd R = 0.5 * (r_d + r_d.transpose());

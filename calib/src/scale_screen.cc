@@ -125,7 +125,7 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
   out.excluded.assign(K, false);
   out.reasons.assign(K, "");
   const calib_internal::KernelMatrices km =
-      calib_internal::MakeKernelMatrices(set.estimator, set.num_samples, set.m, false);
+      calib_internal::MakeKernelMatrices(set, false);
   std::vector<double> sd_rel(K);
   for (size_t k = 0; k < K; ++k) sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(km.c_r(k, k), 0.0));
   auto exclude = [&](size_t k, const std::string& why) {
