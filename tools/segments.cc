@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <iomanip>
 #include <limits>
@@ -191,6 +192,8 @@ void AddRealRecordOptions(CLI::App* app, RealRecordArgs* args, bool with_segment
   app->add_option("--segments", args->segments,
                   "auto (static segments detected from the rates) or FILE (intervals 'begin_s,end_s' per line): "
                   "Allan statistics pooled over the segments, none straddling a boundary; gaps split segments");
+  app->add_option("--segments-out", args->segments_out,
+                  "write the segments used to this file (the --segments FILE format)");
   app->add_option("--accel-columns", args->accel_columns,
                   "accelerometer columns that also decide static or moving (--segments auto)")
       ->delimiter(',');
@@ -423,6 +426,22 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   return f;
 }
 
+Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const Eigen::VectorXd& t,
+                        double T) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << "# segments: epochs t with begin_s <= t < end_s (vgyro --segments FILE)\nbegin_s,end_s\n";
+    f << std::setprecision(12);
+    for (const auto& s : segments) {
+      f << EpochTime(t, T, s.begin) << "," << EpochTime(t, T, s.end - 1) + 0.5 * T << "\n";
+    }
+    if (!f) return InvalidArgumentError(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) return InvalidArgumentError(path + ": cannot rename " + tmp);
+  return OkStatus();
+}
+
 std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& t, double T, size_t max) {
   std::ostringstream os;
   for (size_t i = 0; i < v.size() && i < max; ++i) {
@@ -504,6 +523,7 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
                      f.segments[0].end == prep.gyro.num_epochs();
   if (whole) return CalibrateRecord(prep.gyro, options);
   if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
+  if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
   GyroRecord clean = std::move(prep.gyro);
   for (Eigen::Index k = 0; k < clean.num_epochs(); ++k) {
     if (!clean.samples.col(k).allFinite()) clean.samples.col(k).setZero();  // excluded from every segment
@@ -516,6 +536,9 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
      << (args.segments == "auto" ? "static, detected" : args.segments.empty() ? "split at gaps/saturation" : "given")
      << "; " << n << " epochs, " << Fixed(static_cast<double>(n) * T, 1) << " s): no cluster straddles a boundary";
   cal.notes.push_back(os.str());
+  ModelFitInfo fi = cal.model.fit_info();  // the model file says so too
+  fi.notes.push_back(os.str());
+  cal.model.set_fit_info(std::move(fi));
   return cal;
 }
 

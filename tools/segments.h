@@ -44,6 +44,7 @@ struct RealRecordArgs {
   double scale = 1.0;
   std::vector<double> full_scale;
   std::string segments;  // "", "auto" or a file
+  std::string segments_out;  // write the segments used (the --segments FILE format)
   std::vector<std::string> accel_columns;
   double min_segment_s = 10.0;
   double window_s = 0.5;
@@ -97,6 +98,10 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& rec, const RealRecor
 // The "not static" check for a calibration: kOutOfRange (exit 4) naming the intervals when the segments
 // used contain rotation, or when nothing static is left.
 Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const RealRecordArgs& args);
+
+// Writes the segments in the --segments FILE format (header begin_s,end_s; end = time of the last epoch + T).
+Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const Eigen::VectorXd& time_s,
+                        double sample_period_s);
 
 // Intervals as "a-b s" text (at most `max` listed).
 std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& time_s, double T,
