@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "column_match.h"
 #include "commands.h"
 #include "compare.h"
 #include "input_options.h"
@@ -32,6 +33,8 @@ struct CompareArgs {
   double regularization = 1e-3;
   double kalman_qw = 0.0;
   bool quiet = false;
+  std::string match = "name";  // tools/column_match.h
+  bool skip_noise_check = false;
 };
 
 Status RunCompare(const CompareArgs& a) {
@@ -57,7 +60,14 @@ Status RunCompare(const CompareArgs& a) {
     }
   }
   VGYRO_RETURN_IF_ERROR(opt.fuser.Validate());
-  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, a.in, progress));
+  InputArgs in = a.in;
+  {
+    VGYRO_ASSIGN_OR_RETURN(ReadOptions ro, ToReadOptions(a.in));
+    VGYRO_RETURN_IF_ERROR(MatchColumnsToModel(a.input, model, a.match, &ro));
+    in.columns = ro.columns;
+  }
+  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, in, progress));
+  if (!a.skip_noise_check) VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(record.samples, model, a.input));
   VGYRO_ASSIGN_OR_RETURN(const ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
 
   // The table goes to stdout unless the JSON does.
@@ -116,6 +126,12 @@ void RegisterCompare(CLI::App& app, int* result) {
   sub->add_option("--kalman-qw", args->kalman_qw, "kalman: true-rate random-walk PSD, rad^2/s^3 (0 = default)")
       ->check(CLI::NonNegativeNumber);
   AddInputOptions(sub, &args->in);
+  sub->add_option("--match", args->match,
+                  "how record columns map to the model's gyros: name (default) or position")
+      ->check(CLI::IsMember({"name", "position"}))
+      ->capture_default_str();
+  sub->add_flag("--skip-noise-check", args->skip_noise_check,
+                "do not compare the record's white-noise level with the model's (> 10x off is an error)");
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
     const Status s = RunCompare(*args);

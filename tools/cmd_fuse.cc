@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "column_match.h"
 #include "commands.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/filters/fuser.h"
@@ -41,6 +42,8 @@ struct FuseArgs {
   int precision = 17;
   bool quiet = false;
   bool allow_missing = false;
+  std::string match = "name";     // tools/column_match.h
+  bool skip_noise_check = false;
 };
 
 int RunFuse(const FuseArgs& a) {
@@ -65,6 +68,16 @@ int RunFuse(const FuseArgs& a) {
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
   ro.allow_missing = a.allow_missing;
+  if (Status ms = MatchColumnsToModel(a.input, *model, a.match, &ro); !ms.ok()) return ReportError(ms);
+  if (!a.skip_noise_check && a.input != "-" && ro.input == InputKind::kRate) {
+    // The record's white-noise level against the model's, on the first epochs (before any output is written).
+    auto probe = RecordReader::Open(a.input, ro);
+    if (!probe.ok()) return ReportError(probe.status());
+    Eigen::MatrixXd head;
+    auto n = (*probe)->Next(&head, 65536);
+    if (!n.ok()) return ReportError(n.status());
+    if (Status ns = CheckNoiseLevel(head.leftCols(*n), *model, a.input); !ns.ok()) return ReportError(ns);
+  }
   auto reader = RecordReader::Open(a.input, ro);
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
@@ -228,6 +241,13 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_flag("--allow-missing", args->allow_missing,
                  "read NaN (or empty) gyro cells as missing samples: each epoch is fused from the gyros present "
                  "(status subset / fallback / none; rate input only; counts in the summary)");
+  cmd->add_option("--match", args->match,
+                  "how record columns map to the model's gyros: name (default: the columns named like the model's "
+                  "gyros, in its order) or position (the selected columns in their order)")
+      ->check(CLI::IsMember({"name", "position"}))
+      ->capture_default_str();
+  cmd->add_flag("--skip-noise-check", args->skip_noise_check,
+                "do not compare the record's white-noise level with the model's (a unit check: > 10x off is an error)");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
   cmd->callback([args, result]() { *result = RunFuse(*args); });
 }

@@ -174,12 +174,17 @@ std::vector<Case> Cases() {
       // ---- fuse / compare ----
       {"FuseUnknownFuser", {{"r.csv", GoodCsv()}, {"m.json", kGoodModel}},
        "fuse r.csv --model m.json --fuser bogus -o f.csv", 2, {"--fuser", "bogus"}},
+      // Columns are matched by name (tools/column_match.h): the record's g0, g1 are not the model's a, b, c.
+      {"FuseGyroNamesMissing", {{"r.csv", GoodCsv()}, {"m3.json", kThreeGyroModel}},
+       "fuse r.csv --model m3.json -o f.csv", 3, {"r.csv", "no columns a, b, c of the model's gyros", "--match position"}},
+      {"CompareGyroNamesMissing", {{"r.csv", GoodCsv()}, {"m3.json", kThreeGyroModel}},
+       "compare r.csv --model m3.json --json c.json", 3, {"no columns a, b, c of the model's gyros", "--match position"}},
       {"FuseGyroCountMismatch", {{"r.csv", GoodCsv()}, {"m3.json", kThreeGyroModel}},
-       "fuse r.csv --model m3.json -o f.csv", 3, {"r.csv", "2 gyro columns", "m3.json has 3"}},
+       "fuse r.csv --model m3.json --match position -o f.csv", 3, {"r.csv", "2 gyro columns", "m3.json has 3"}},
       {"CompareGyroCountMismatch", {{"r.csv", GoodCsv()}, {"m3.json", kThreeGyroModel}},
-       "compare r.csv --model m3.json --json c.json", 3, {"the record has 2 gyros but the model has 3"}},
+       "compare r.csv --model m3.json --match position --json c.json", 3, {"the record has 2 gyros but the model has 3"}},
       {"FuseSingularQWithOlc", {{"r.csv", GoodCsv()}, {"m.json", Model(kR, "[[1e-10,1e-10],[1e-10,1e-10]]")}},
-       "fuse r.csv --model m.json --fuser olc -o f.csv", 4, {"Q is singular", "olc-pinv or olc-reg"}},
+       "fuse r.csv --model m.json --match position --skip-noise-check --fuser olc -o f.csv", 4, {"Q is singular", "olc-pinv or olc-reg"}},
   };
   return c;
 }
