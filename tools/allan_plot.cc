@@ -44,6 +44,27 @@ Rgb Lighten(Rgb c, double f) {
           static_cast<int>(c.b + (255 - c.b) * f)};
 }
 
+// Colour i of a series: the palette, then (beyond it) hues spaced by the golden angle, so that any number of
+// series gets distinct colours.
+Rgb SeriesColour(const Rgb* palette, int size, int i) {
+  if (i < size) return palette[i];
+  const double h = std::fmod(0.13 + 0.6180339887498949 * static_cast<double>(i - size), 1.0) * 6.0;
+  const double s = 0.75, v = 0.78;
+  const int sector = static_cast<int>(h) % 6;
+  const double f = h - std::floor(h);
+  const double p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
+  double r = v, g = t, b = p;
+  switch (sector) {
+    case 0: r = v; g = t; b = p; break;
+    case 1: r = q; g = v; b = p; break;
+    case 2: r = p; g = v; b = t; break;
+    case 3: r = p; g = q; b = v; break;
+    case 4: r = t; g = p; b = v; break;
+    default: r = v; g = p; b = q; break;
+  }
+  return {static_cast<int>(r * 255.0 + 0.5), static_cast<int>(g * 255.0 + 0.5), static_cast<int>(b * 255.0 + 0.5)};
+}
+
 double ToDegPerH(double v_rad_s) { return RadPerSToDegPerH(v_rad_s); }
 
 bool DriverAvailable(const char* name) {
@@ -199,6 +220,8 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   plsdev(device);
   plsfnam(path.c_str());
   plspage(0.0, 0.0, options.width_px, options.height_px, 0, 0);
+  // cmap0 holds 16 colours by default: make room for every series (8 gyros and 6 fusers need 18 slots).
+  plscmap0n(std::max(16, first_virtual + nvirt));
   plscolbg(255, 255, 255);
   plinit();
   plscol0(kBackground, 255, 255, 255);
@@ -207,12 +230,12 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   plscol0(kGyroGrey, 170, 170, 170);
   if (!grey_gyros) {
     for (int i = 0; i < ngyro; ++i) {
-      const Rgb c = Lighten(kGyroPalette[i % kGyroPaletteSize], kLighten);
+      const Rgb c = Lighten(SeriesColour(kGyroPalette, kGyroPaletteSize, i), kLighten);
       plscol0(kFirstGyro + i, c.r, c.g, c.b);
     }
   }
   for (int i = 0; i < nvirt; ++i) {
-    const Rgb c = kVirtualPalette[i % kVirtualPaletteSize];
+    const Rgb c = SeriesColour(kVirtualPalette, kVirtualPaletteSize, i);
     plscol0(first_virtual + i, c.r, c.g, c.b);
   }
   plfont(1);

@@ -482,7 +482,12 @@ std::string ComparisonMarkdown(const ComparisonReport& rep) {
   for (const auto& o : others) os << "\n" << o << "\n";
   if (!rep.notes.empty()) {
     os << "\nNotes:\n\n";
-    for (const auto& n : rep.notes) os << "- " << n << "\n";
+    std::vector<std::string> seen;  // each note once
+    for (const auto& n : rep.notes) {
+      if (std::find(seen.begin(), seen.end(), n) != seen.end()) continue;
+      seen.push_back(n);
+      os << "- " << n << "\n";
+    }
   }
   return os.str();
 }
