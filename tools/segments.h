@@ -9,7 +9,7 @@
 //   --scale FACTOR             the columns hold raw counts: value [--rate-unit] = count * FACTOR
 //   --full-scale VALUE[,V2..]  |value| >= VALUE (in --rate-unit, after --scale; one value, or one per gyro) is
 //                              saturated: that epoch is missing; it ends a segment
-//   --segments auto|FILE       calibrate / analyse only static segments, pooled (vgyro/calib/segmented_allan.h)
+//   --segments auto|FILE       calibrate / analyse only static segments, pooled (vgyro/allan/segmented_allan.h)
 //   --accel-columns a,b,c      accelerometer columns that also decide static / moving (variance only)
 //   --min-segment S            shortest segment kept, seconds (default 10)
 //   --static-window S, --static-guard S, --static-variance-factor F, --static-level-sigma K: detector knobs
@@ -32,7 +32,7 @@
 #include <Eigen/Core>
 
 #include "vgyro/calib/calibrate.h"
-#include "vgyro/calib/segmented_allan.h"
+#include "vgyro/allan/segmented_allan.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/status.h"

@@ -6,8 +6,8 @@
 
 #include <Eigen/Cholesky>
 
-#include "vgyro/calib/allan.h"
-#include "vgyro/calib/segmented_allan.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/segmented_allan.h"
 
 namespace vgyro::calib_internal {
 
