@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "column_match.h"
 #include "commands.h"
 #include "model_guard.h"
 #include "safety.h"
@@ -36,6 +37,8 @@ struct CompareArgs {
   double kalman_qw = 0.0;
   bool quiet = false;
   bool allow_misfit = false;
+  std::string match = "name";  // tools/column_match.h
+  bool skip_noise_check = false;
 };
 
 Status RunCompare(const CompareArgs& a) {
@@ -62,7 +65,14 @@ Status RunCompare(const CompareArgs& a) {
     }
   }
   VGYRO_RETURN_IF_ERROR(opt.fuser.Validate());
-  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, a.in, progress));
+  InputArgs in = a.in;
+  {
+    VGYRO_ASSIGN_OR_RETURN(ReadOptions ro, ToReadOptions(a.in));
+    VGYRO_RETURN_IF_ERROR(MatchColumnsToModel(a.input, model, a.match, &ro));
+    in.columns = ro.columns;
+  }
+  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, in, progress));
+  if (!a.skip_noise_check) VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(record.samples, model, a.input));
   VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
   rep.model_override = ModelOverrideFlag(model);
 
@@ -125,6 +135,12 @@ void RegisterCompare(CLI::App& app, int* result) {
   AddInputOptions(sub, &args->in);
   sub->add_flag("--allow-misfit", args->allow_misfit,
                 "use a model whose fit is a misfit or whose rate random walk is not identified (default: exit 4)");
+  sub->add_option("--match", args->match,
+                  "how record columns map to the model's gyros: name (default) or position")
+      ->check(CLI::IsMember({"name", "position"}))
+      ->capture_default_str();
+  sub->add_flag("--skip-noise-check", args->skip_noise_check,
+                "do not compare the record's white-noise level with the model's (> 10x off is an error)");
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
     std::vector<NamedPath> outs = {{"--json", args->json}, {"--kalibr", args->kalibr}};

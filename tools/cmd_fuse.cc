@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 
 #include "cmd_imu.h"
+#include "column_match.h"
 #include "commands.h"
 #include "model_guard.h"
 #include "safety.h"
@@ -47,6 +48,8 @@ struct FuseArgs {
   bool quiet = false;
   bool allow_missing = false;
   bool allow_misfit = false;
+  std::string match = "name";     // tools/column_match.h
+  bool skip_noise_check = false;
   std::string array_path;   // --array: the virtual IMU (cmd_imu.cc)
   std::string kalibr;
   bool fdi = false, fdi_exclude = false;
@@ -153,6 +156,16 @@ int RunFuse(const FuseArgs& a) {
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
   ro.allow_missing = a.allow_missing;
+  if (Status ms = MatchColumnsToModel(a.input, *model, a.match, &ro); !ms.ok()) return ReportError(ms);
+  if (!a.skip_noise_check && a.input != "-" && ro.input == InputKind::kRate) {
+    // The record's white-noise level against the model's, on the first epochs (before any output is written).
+    auto probe = RecordReader::Open(a.input, ro);
+    if (!probe.ok()) return ReportError(probe.status());
+    Eigen::MatrixXd head;
+    auto n = (*probe)->Next(&head, 65536);
+    if (!n.ok()) return ReportError(n.status());
+    if (Status ns = CheckNoiseLevel(head.leftCols(*n), *model, a.input); !ns.ok()) return ReportError(ns);
+  }
   auto reader = RecordReader::Open(a.input, ro);
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
@@ -364,6 +377,13 @@ void RegisterFuse(CLI::App& app, int* result) {
                  "(status subset / fallback / none; rate input only; counts in the summary)");
   cmd->add_flag("--allow-misfit", args->allow_misfit,
                 "use a model whose fit is a misfit or whose rate random walk is not identified (default: exit 4)");
+  cmd->add_option("--match", args->match,
+                  "how record columns map to the model's gyros: name (default: the columns named like the model's "
+                  "gyros, in its order) or position (the selected columns in their order)")
+      ->check(CLI::IsMember({"name", "position"}))
+      ->capture_default_str();
+  cmd->add_flag("--skip-noise-check", args->skip_noise_check,
+                "do not compare the record's white-noise level with the model's (a unit check: > 10x off is an error)");
   cmd->add_flag("-q,--quiet", args->quiet, "no summary on standard error");
   cmd->add_option("--array", args->array_path,
                   "vgyro-array JSON (docs/array_description.md): fuse to a 3-axis virtual IMU (columns t_s, "
