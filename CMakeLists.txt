@@ -20,6 +20,8 @@ find_package(ZLIB REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 if(VGYRO_BUILD_CALIB)
   find_package(Ceres 2.0 REQUIRED)
+  find_package(FFTW3 REQUIRED)  # cmake/FindFFTW3.cmake; the spectral (Whittle) fit's FFTs
+  find_package(Threads REQUIRED)
 endif()
 
 # Where the shared reference data lives (tests read it, never copy it).

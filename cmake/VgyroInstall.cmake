@@ -28,4 +28,5 @@ configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/vgyroConfig.cmake.in
   ${PROJECT_BINARY_DIR}/vgyroConfig.cmake INSTALL_DESTINATION ${VGYRO_CMAKE_DIR})
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/vgyroConfigVersion.cmake COMPATIBILITY SameMajorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/vgyroConfig.cmake ${PROJECT_BINARY_DIR}/vgyroConfigVersion.cmake
+  ${PROJECT_SOURCE_DIR}/cmake/FindFFTW3.cmake
   DESTINATION ${VGYRO_CMAKE_DIR})

@@ -30,6 +30,9 @@ struct CalibrateArgs {
   std::vector<std::string> columns;
   bool full_r = false;
   bool extra_terms = false;
+  std::string q_structure = "auto";  // whittle: full | factor | auto
+  int factor_rank = -1;              // whittle, factor: fixed rank (< 0: by BIC)
+  double taper_fraction = 0.03;      // whittle
   bool allow_unidentified = false;
   bool quiet = false;
 };
@@ -64,6 +67,21 @@ int RunCalibrate(const CalibrateArgs& a) {
   opt.taus = a.taus;
   opt.joint.full_r = a.full_r;
   opt.joint.extra_terms = a.extra_terms;
+  opt.whittle.full_r = a.full_r;
+  opt.whittle.factor_rank = a.factor_rank;
+  opt.whittle.taper_fraction = a.taper_fraction;
+  {
+    auto qs = ParseQStructure(a.q_structure);
+    if (!qs.ok()) {
+      std::cerr << "vgyro calibrate: --q-structure: " << qs.status().message() << "\n";
+      return kExitUsage;
+    }
+    opt.whittle.q_structure = *qs;
+  }
+  if (opt.method == CalibrationMethod::kWhittle && a.extra_terms) {
+    std::cerr << "vgyro calibrate: --extra-terms is not available with --method whittle\n";
+    return kExitUsage;
+  }
   opt.require_identified_q = !a.allow_unidentified;
   if (!a.quiet) opt.progress = [](const std::string& s) { std::cerr << "vgyro calibrate: " << s << "\n"; };
 
@@ -107,8 +125,10 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       "Algorithms 1-2 (--method paper) or the joint whitened fit (--method joint, default). Writes the "
       "vgyro-model JSON with its fit block.");
   cmd->add_option("input", args->input, "record (CSV or binary, optionally .gz; '-' = stdin)")->required();
-  cmd->add_option("--method", args->method, "paper | joint")
-      ->check(CLI::IsMember({"paper", "joint"}))
+  cmd->add_option("--method", args->method,
+                  "paper | joint | whittle (spectral maximum likelihood of the differenced record, "
+                  "docs/calibration.md section 7)")
+      ->check(CLI::IsMember({"paper", "joint", "whittle"}))
       ->capture_default_str();
   cmd->add_option("--estimator", args->estimator,
                   "overlapping | nonoverlapping (default: overlapping for joint, nonoverlapping for paper)")
@@ -123,7 +143,17 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       ->check(CLI::IsMember({"rate", "angle"}))
       ->capture_default_str();
   cmd->add_option("--columns", args->columns, "gyro columns to use, by name")->delimiter(',');
-  cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint only)");
+  cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint, whittle)");
+  cmd->add_option("--q-structure", args->q_structure,
+                  "whittle: Q unstructured (full), a factor model F F' + D with its rank chosen by BIC (factor), "
+                  "or the better of the two by BIC (auto)")
+      ->check(CLI::IsMember({"full", "factor", "auto"}))
+      ->capture_default_str();
+  cmd->add_option("--factor-rank", args->factor_rank, "whittle, --q-structure factor: this rank instead of BIC")
+      ->check(CLI::Range(0, 64));
+  cmd->add_option("--taper-fraction", args->taper_fraction, "whittle: Tukey taper fraction")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_flag("--extra-terms", args->extra_terms,
                 "also fit quantization and bias instability per gyro and report which the data supports (joint)");
   cmd->add_flag("--allow-unidentified", args->allow_unidentified,

@@ -23,6 +23,7 @@ void RegisterCompare(CLI::App& app, int* result);
 void RegisterAllan(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
 void RegisterFuse(CLI::App& app, int* result);
+void RegisterPlan(CLI::App& app, int* result);
 
 
 }  // namespace vgyro::tools

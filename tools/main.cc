@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   vgyro::tools::RegisterAllan(app, &result);
   vgyro::tools::RegisterCalibrate(app, &result);
   vgyro::tools::RegisterFuse(app, &result);
+  vgyro::tools::RegisterPlan(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

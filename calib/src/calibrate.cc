@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "vgyro/calib/allan.h"
+#include "calibrate_internal.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro {
@@ -32,22 +33,25 @@ double SqrtStderr(double x, double se, double factor) {
 StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text) {
   if (text == "paper") return CalibrationMethod::kPaper;
   if (text == "joint") return CalibrationMethod::kJoint;
-  return InvalidArgumentError("unknown calibration method '" + text + "' (expected paper or joint)");
+  if (text == "whittle") return CalibrationMethod::kWhittle;
+  return InvalidArgumentError("unknown calibration method '" + text + "' (expected paper, joint or whittle)");
 }
 
 const char* CalibrationMethodName(CalibrationMethod method) {
-  return method == CalibrationMethod::kPaper ? "paper" : "joint";
+  return method == CalibrationMethod::kPaper ? "paper" : method == CalibrationMethod::kWhittle ? "whittle" : "joint";
 }
 
 Status CalibrationOptions::Validate() const {
   if (taus.empty()) return InvalidArgumentError("calibration: empty scale spec (taus)");
   VGYRO_RETURN_IF_ERROR(paper.Validate());
+  VGYRO_RETURN_IF_ERROR(whittle.Validate());
   return joint.Validate();
 }
 
 StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   VGYRO_RETURN_IF_ERROR(record.Validate());
+  if (options.method == CalibrationMethod::kWhittle) return calib_internal::CalibrateRecordWhittle(record, options);
   const AllanEstimator estimator =
       options.estimator.value_or(options.method == CalibrationMethod::kPaper ? AllanEstimator::kNonOverlapping
                                                                               : AllanEstimator::kOverlapping);
@@ -66,6 +70,9 @@ StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const Cali
 
 StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, const CalibrationOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
+  if (options.method == CalibrationMethod::kWhittle) {
+    return InvalidArgumentError("calibration method whittle needs the record, not Allan statistics");
+  }
   if (set.diagonal_only) {
     return InvalidArgumentError("calibration needs the full Allan covariance matrices, the set has variances only");
   }
@@ -143,7 +150,11 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     out.olc_available = true;
     out.olc_weights = *c;
     out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
-    if (out.joint) out.olc_drift_stderr_rad2_per_s3 = out.joint->olc_drift_d_stderr / T;
+    if (out.joint) {
+      out.olc_drift_stderr_rad2_per_s3 = out.joint->olc_drift_d_stderr / T;
+      out.predicted_efficiency = out.joint->predicted_efficiency;
+      out.record_duration_s = static_cast<double>(set.num_samples) * T;
+    }
     if (!(out.olc_drift_rad2_per_s3 > 0.0)) {
       std::ostringstream os;
       os.precision(4);
@@ -195,6 +206,9 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
       fi.stderr_by_param[p + "bias_instability_rad_s"] = out.joint->terms_stderr[i].bias_instability_rad_s;
     }
   }
+  fi.predicted_efficiency = out.predicted_efficiency;
+  fi.record_duration_s = out.record_duration_s;
+  if (out.joint) fi.q_structure = "full";
   if (!out.summary.q_is_psd) fi.notes.push_back("Q is NOT positive semidefinite (paper Algorithm 2, returned as is)");
   for (const auto& n : out.notes) fi.notes.push_back(n);
   out.model.set_fit_info(std::move(fi));
@@ -225,6 +239,11 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
     os << "OLC weights:";
     for (Eigen::Index i = 0; i < r.olc_weights.size(); ++i) os << " " << r.olc_weights(i);
     os << "\n";
+  }
+  if (r.predicted_efficiency > 0.0) {
+    os << "predicted efficiency of the OLC weights E[eff] = " << r.predicted_efficiency << " (record "
+       << r.record_duration_s << " s); E[eff] = 0.95 needs about "
+       << RecordDurationForEfficiency(r.record_duration_s, r.predicted_efficiency, 0.95) << " s\n";
   }
   for (const auto& n : r.notes) os << "note: " << n << "\n";
   return os.str();

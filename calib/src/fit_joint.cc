@@ -847,6 +847,17 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
       }
       out.olc_drift_d_stderr =
           std::sqrt(std::max(0.0, grad.dot(cov_phi.block(lay.off_q(), lay.off_q(), P, P) * grad)));
+      // GLS covariance of Q in vech order, and the expected efficiency of the weights from it.
+      out.q_d_cov.resize(P, P);
+      for (int p1 = 0; p1 < P; ++p1) {
+        for (int p2 = 0; p2 < P; ++p2) {
+          out.q_d_cov(VechIndex(lay.pairs[p1].first, lay.pairs[p1].second, g),
+                      VechIndex(lay.pairs[p2].first, lay.pairs[p2].second, g)) =
+              cov_phi(lay.off_q() + p1, lay.off_q() + p2);
+        }
+      }
+      auto pe = PredictedDriftEfficiency(out.q_d, out.q_d_cov);
+      if (pe.ok()) out.predicted_efficiency = *pe;
     }
   } else {
     out.notes.push_back("the fitted Q is singular: some combination of the gyros shows no drift within the record");

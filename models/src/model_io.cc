@@ -115,6 +115,20 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       fit.chi2_per_dof = f.value("chi2_per_dof", 0.0);
       if (f.contains("stderr")) fit.stderr_by_param = f.at("stderr").get<std::map<std::string, double>>();
       if (f.contains("notes")) fit.notes = f.at("notes").get<std::vector<std::string>>();
+      fit.predicted_efficiency = f.value("predicted_efficiency", 0.0);
+      fit.record_duration_s = f.value("record_duration_s", 0.0);
+      fit.q_structure = f.value("q_structure", std::string());
+      if (f.contains("q_factors_rad_per_s1_5") && f.contains("q_specific_rad2_per_s3")) {
+        const auto rows = f.at("q_factors_rad_per_s1_5").get<std::vector<std::vector<double>>>();
+        const auto spec = f.at("q_specific_rad2_per_s3").get<std::vector<double>>();
+        const size_t r = rows.empty() ? 0 : rows[0].size();
+        fit.q_factors.resize(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(r));
+        for (size_t i = 0; i < rows.size(); ++i) {
+          if (rows[i].size() != r) return InvalidArgumentError(source + ": \"q_factors_rad_per_s1_5\" rows differ in length");
+          for (size_t k = 0; k < r; ++k) fit.q_factors(i, k) = rows[i][k];
+        }
+        fit.q_specific = Eigen::Map<const Eigen::VectorXd>(spec.data(), static_cast<Eigen::Index>(spec.size()));
+      }
       model.set_fit_info(std::move(fit));
     }
     return model;
@@ -159,6 +173,21 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
     j["fit"] = {{"method", f.method},     {"estimator", f.estimator},     {"scales_m", f.scales_m},
                 {"iterations", f.iterations}, {"termination", f.termination}, {"cost", f.cost},
                 {"chi2_per_dof", f.chi2_per_dof}, {"stderr", f.stderr_by_param}, {"notes", f.notes}};
+    if (f.predicted_efficiency > 0.0) {
+      j["fit"]["predicted_efficiency"] = f.predicted_efficiency;
+      j["fit"]["record_duration_s"] = f.record_duration_s;
+    }
+    if (!f.q_structure.empty()) j["fit"]["q_structure"] = f.q_structure;
+    if (f.q_specific.size() > 0) {
+      json rows = json::array();
+      for (Eigen::Index i = 0; i < f.q_factors.rows(); ++i) {
+        json row = json::array();
+        for (Eigen::Index k = 0; k < f.q_factors.cols(); ++k) row.push_back(f.q_factors(i, k));
+        rows.push_back(row);
+      }
+      j["fit"]["q_factors_rad_per_s1_5"] = rows;
+      j["fit"]["q_specific_rad2_per_s3"] = std::vector<double>(f.q_specific.data(), f.q_specific.data() + f.q_specific.size());
+    }
   }
   return j.dump(2) + "\n";
 }

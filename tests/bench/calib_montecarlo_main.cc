@@ -26,6 +26,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <sys/resource.h>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,7 @@
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
+#include "vgyro/calib/whittle.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 
@@ -142,6 +144,55 @@ vgyro::GyroRecord SimulateFactorArray(int g, std::int64_t n, std::uint64_t seed)
     a0 += sf * rng.Normal();
     a1 += sf * rng.Normal();
     rec.samples.col(k) = a0 * f0 + a1 * f1 + e + sr.cwiseProduct(v);
+  }
+  return rec;
+}
+
+
+// The designed 28-gyro array (docs/calibration.md §7): two common drift factors dominating the
+// individual drifts, ARW 0.7-1.7 deg/sqrt(h), white noise correlated through one common term
+// (20 % of each gyro's white-noise variance); T = 0.01 s.
+vgyro::ArrayNoiseModel DesignedArray(int g) {
+  vgyro::NormalRng rng(2026);
+  const double T = 0.01, deg = M_PI / 180.0;
+  Eigen::VectorXd arw(g), rrw_f0(g), rrw_f1(g), rrw_ind(g);
+  for (int i = 0; i < g; ++i) {
+    arw(i) = 0.7 + 1.0 * rng.Uniform();                       // deg/sqrt(h)
+    rrw_f0(i) = (8.0 + 4.0 * rng.Uniform());                   // deg/h/sqrt(h), common factor 1
+    rrw_f1(i) = 4.0 * rng.Normal();                            // common factor 2 (signed)
+    rrw_ind(i) = 1.0 + 1.0 * rng.Uniform();                    // individual
+  }
+  const double arw_to_psd = std::pow(deg / 60.0, 2);           // (deg/sqrt(h))^2 -> rad^2/s
+  const double rrw_to_psd = std::pow(deg / std::pow(3600.0, 1.5), 2);  // -> rad^2/s^3
+  Eigen::VectorXd rdiag = arw.array().square() * arw_to_psd;
+  Eigen::MatrixXd R = Eigen::MatrixXd(0.8 * rdiag.asDiagonal());
+  const Eigen::VectorXd b = (0.2 * rdiag).cwiseSqrt();
+  R += b * b.transpose();
+  Eigen::MatrixXd F(g, 2);
+  F.col(0) = rrw_f0 * std::sqrt(rrw_to_psd);
+  F.col(1) = rrw_f1 * std::sqrt(rrw_to_psd);
+  Eigen::MatrixXd Q = F * F.transpose();
+  Q.diagonal() += rrw_ind.array().square().matrix() * rrw_to_psd;
+  auto m = vgyro::ArrayNoiseModel::Create(T, R, Q);
+  if (!m.ok()) std::abort();
+  return *m;
+}
+
+// Any model with a factor-structured Q, sampled in O(N g^2) through Cholesky factors of R and Q.
+vgyro::GyroRecord SimulateDesignedArray(const vgyro::ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed) {
+  vgyro::NormalRng rng(seed);
+  const int g = model.num_gyros();
+  const Eigen::MatrixXd lr = model.R_per_sample().llt().matrixL(), lq = model.Q_per_sample().llt().matrixL();
+  vgyro::GyroRecord rec;
+  rec.samples.resize(g, n);
+  rec.sample_period_s = model.sample_period_s();
+  for (int i = 0; i < g; ++i) rec.gyro_names.push_back("g" + std::to_string(i));
+  Eigen::VectorXd bias = Eigen::VectorXd::Zero(g), z(g), v(g);
+  for (std::int64_t k = 0; k < n; ++k) {
+    rng.FillNormal(z.data(), g);
+    rng.FillNormal(v.data(), g);
+    bias += lq * z;
+    rec.samples.col(k) = bias + lr * v;
   }
   return rec;
 }
@@ -269,6 +320,145 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
   return 0;
 }
 
+
+// Whittle (spectral ML) against the joint fit on the same records: efficiency, predicted E[eff], time.
+// ARRAY: "six" (MATH.md 8), "factor" (tests/factor_array.h), "design" (DesignedArray below).
+int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds, bool with_joint) {
+  const vgyro::ArrayNoiseModel model =
+      array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
+  g = model.num_gyros();
+  const Eigen::MatrixXd Q = model.Q_per_sample();
+  std::vector<double> ew, ej, pw, tw, tj, spec_t;
+  std::vector<int> ranks;
+  for (int s = 0; s < seeds; ++s) {
+    const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
+    const vgyro::GyroRecord rec = array == "six" ? Simulate(model, n, seed)
+                                  : array == "design" ? SimulateDesignedArray(model, n, seed)
+                                                      : SimulateFactorArray(g, n, seed);
+    auto t0 = std::chrono::steady_clock::now();
+    vgyro::CalibrationOptions opt;
+    opt.method = vgyro::CalibrationMethod::kWhittle;
+    opt.require_identified_q = false;
+    if (const char* qs = std::getenv("QSTRUCT")) opt.whittle.q_structure = *vgyro::ParseQStructure(qs);
+    if (std::getenv("FULLR")) opt.whittle.full_r = std::atoi(std::getenv("FULLR")) != 0;
+    if (std::getenv("TAPER")) opt.whittle.taper_fraction = std::atof(std::getenv("TAPER"));
+    double t_spec = 0.0;
+    opt.progress = [&](const std::string& m) {
+      if (m.rfind("whittle fit", 0) == 0) t_spec = Seconds(t0);
+    };
+    auto cal = vgyro::CalibrateRecord(rec, opt);
+    const double tw1 = Seconds(t0);
+    if (!cal.ok() || !cal->whittle) {
+      std::printf("seed %llu whittle failed: %s\n", static_cast<unsigned long long>(seed),
+                  cal.ok() ? "no result" : cal.status().message().c_str());
+      continue;
+    }
+    auto e = vgyro::DriftEfficiency(cal->whittle->q_d, Q);
+    if (!e.ok()) std::printf("efficiency: %s\n", e.status().message().c_str());
+    ew.push_back(e.ok() ? *e : 0.0);
+    pw.push_back(cal->whittle->predicted_efficiency);
+    tw.push_back(tw1);
+    spec_t.push_back(t_spec);
+    ranks.push_back(cal->whittle->q_structure == "full" ? -1 : cal->whittle->factor_rank);
+    std::printf("seed %llu whittle eff %.4f predicted %.4f (%s r=%d, chi2/dof %.3f) %.2f s (spectrum %.2f s)",
+                static_cast<unsigned long long>(seed), ew.back(), pw.back(), cal->whittle->q_structure.c_str(),
+                cal->whittle->factor_rank, cal->summary.chi2_per_dof, tw1, t_spec);
+    if (std::getenv("VERBOSE")) {
+      for (const auto& c : cal->whittle->candidates) {
+        std::printf("\n   %s r=%d nll %.3f p %d bic %.2f aic %.2f it %d conv %d pd %d", c.structure.c_str(), c.rank,
+                    c.nll, c.num_parameters, c.bic, c.aic, c.iterations, c.converged ? 1 : 0,
+                    c.q_positive_definite ? 1 : 0);
+      }
+      std::printf("\n  ");
+    }
+    if (with_joint) {
+      t0 = std::chrono::steady_clock::now();
+      vgyro::CalibrationOptions jo;
+      jo.require_identified_q = false;
+      auto cj = vgyro::CalibrateRecord(rec, jo);
+      tj.push_back(Seconds(t0));
+      auto e2 = cj.ok() ? vgyro::DriftEfficiency(cj->model.Q_per_sample(), Q) : vgyro::StatusOr<double>(0.0);
+      ej.push_back(e2.ok() ? *e2 : 0.0);
+      std::printf("  joint eff %.4f %.2f s", ej.back(), tj.back());
+    }
+    std::printf("\n");
+    std::fflush(stdout);
+  }
+  auto summary = [](const char* name, const std::vector<double>& v) {
+    if (v.empty()) return;
+    double m = 0, ss = 0;
+    for (double x : v) m += x;
+    m /= static_cast<double>(v.size());
+    for (double x : v) ss += (x - m) * (x - m);
+    const double se = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1) / v.size()) : 0.0;
+    std::printf("  %-22s mean %.4f (se %.4f)  min %.4f  max %.4f\n", name, m, se, *std::min_element(v.begin(), v.end()),
+                *std::max_element(v.begin(), v.end()));
+  };
+  std::printf("array %s g = %d, N = %lld, %d seeds\n", array.c_str(), g, static_cast<long long>(n), seeds);
+  summary("whittle efficiency", ew);
+  summary("whittle predicted", pw);
+  summary("whittle time s", tw);
+  summary("  of which spectrum s", spec_t);
+  summary("joint efficiency", ej);
+  summary("joint time s", tj);
+  return 0;
+}
+
+long MaxRssMb() {
+  struct rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024;
+}
+
+// Time the whittle calibration (spectrum, fit, whole CalibrateRecord) and its peak memory above the
+// record; ARRAY six | factor | design. "joint" also times the default joint calibration (baseline).
+int SpeedWhittle(const std::string& array, int g, std::int64_t n, bool with_joint) {
+  const vgyro::ArrayNoiseModel model =
+      array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
+  g = model.num_gyros();
+  const vgyro::GyroRecord rec = array == "six" ? Simulate(model, n, 1)
+                                : array == "design" ? SimulateDesignedArray(model, n, 1)
+                                                    : SimulateFactorArray(g, n, 1);
+  const long rss_record = MaxRssMb();
+  for (int rep = 0; rep < (g > 6 ? 1 : 3); ++rep) {
+    auto t0 = std::chrono::steady_clock::now();
+    std::clock_t c0 = std::clock();
+    auto sp = vgyro::ComputeWhittleSpectrum(rec);
+    const double t_sp = Seconds(t0), c_sp = double(std::clock() - c0) / CLOCKS_PER_SEC;
+    if (!sp.ok()) return 1;
+    t0 = std::chrono::steady_clock::now();
+    c0 = std::clock();
+    auto fit = vgyro::FitWhittle(*sp);
+    const double t_fit = Seconds(t0), c_fit = double(std::clock() - c0) / CLOCKS_PER_SEC;
+    if (!fit.ok()) return 1;
+    t0 = std::chrono::steady_clock::now();
+    c0 = std::clock();
+    vgyro::CalibrationOptions opt;
+    opt.method = vgyro::CalibrationMethod::kWhittle;
+    auto cal = vgyro::CalibrateRecord(rec, opt);
+    const double t_cal = Seconds(t0), c_cal = double(std::clock() - c0) / CLOCKS_PER_SEC;
+    if (!cal.ok()) return 1;
+    auto eff = vgyro::DriftEfficiency(cal->model.Q_per_sample(), model.Q_per_sample());
+    std::printf("whittle g = %d N = %lld: spectrum %.3f s (CPU %.3f), fit %.3f s (CPU %.3f), calibrate (all, with the "
+                "report's Allan variances) %.3f s (CPU %.3f); efficiency %.4f predicted %.4f; Q %s r=%d; peak RSS "
+                "%ld MB, of which record %ld MB\n",
+                g, static_cast<long long>(n), t_sp, c_sp, t_fit, c_fit, t_cal, c_cal, eff.ok() ? *eff : -1.0,
+                cal->predicted_efficiency, cal->whittle->q_structure.c_str(), cal->whittle->factor_rank, MaxRssMb(),
+                rss_record);
+  }
+  if (with_joint) {
+    auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
+    vgyro::CalibrationOptions opt;
+    auto cal = vgyro::CalibrateRecord(rec, opt);
+    if (!cal.ok()) return 1;
+    auto eff = vgyro::DriftEfficiency(cal->model.Q_per_sample(), model.Q_per_sample());
+    std::printf("joint (baseline) g = %d: %.3f s (CPU %.3f), efficiency %.4f predicted %.4f\n", g, Seconds(t0),
+                double(std::clock() - c0) / CLOCKS_PER_SEC, eff.ok() ? *eff : -1.0, cal->predicted_efficiency);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -281,6 +471,18 @@ int main(int argc, char** argv) {
     return FactorMonteCarlo(argc > 2 ? std::atoi(argv[2]) : 12,
                             argc > 3 ? static_cast<std::int64_t>(std::atof(argv[3])) : 1000000,
                             argc > 4 ? std::atoi(argv[4]) : 16);
+  }
+  if (argc >= 2 && std::string(argv[1]) == "--speed-whittle") {
+    // --speed-whittle ARRAY G N [joint]
+    return SpeedWhittle(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 28,
+                        argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 10000000,
+                        argc > 5 && std::string(argv[5]) == "joint");
+  }
+  if (argc >= 2 && std::string(argv[1]) == "--whittle-mc") {
+    // --whittle-mc ARRAY G N SEEDS [joint]
+    return WhittleMonteCarlo(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 28,
+                             argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 1000000,
+                             argc > 5 ? std::atoi(argv[5]) : 4, argc > 6 && std::string(argv[6]) == "joint");
   }
   if (argc >= 2 && std::string(argv[1]) == "--diagnose") {
     const int g = argc > 2 ? std::atoi(argv[2]) : 28;

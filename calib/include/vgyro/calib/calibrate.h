@@ -23,14 +23,16 @@
 #include "vgyro/calib/allan_types.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
+#include "vgyro/calib/whittle.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
 
 namespace vgyro {
 
-enum class CalibrationMethod { kPaper, kJoint };
-StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text);  // "paper" | "joint"
+enum class CalibrationMethod { kPaper, kJoint, kWhittle };
+// "paper" | "joint" | "whittle" (spectral maximum likelihood, vgyro/calib/whittle.h; needs the record)
+StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text);
 const char* CalibrationMethodName(CalibrationMethod method);
 
 struct CalibrationOptions {
@@ -40,6 +42,7 @@ struct CalibrationOptions {
   std::string taus = "octave";     // scale spec for MakeScales ("octave", "decade", "K/decade", "m1,m2,...")
   JointFitOptions joint;           // joint mode (full_r, extra_terms, ...)
   PaperOptions paper;              // paper mode, and the joint fit's initialization
+  WhittleOptions whittle;          // whittle mode
   // When no gyro's rate random walk is identified the result is refused (kOutOfRange, exit 4).
   bool require_identified_q = true;
   // Progress messages (one line each, no newline), e.g. for the tool's standard error. May be empty.
@@ -62,6 +65,11 @@ struct CalibrationResult {
   FitSummary summary;
   PaperFitResult paper;                   // paper mode result (also the joint fit's start)
   std::optional<JointFitResult> joint;    // joint mode only
+  std::optional<WhittleFitResult> whittle;  // whittle mode only
+  // Expected RRW efficiency of the OLC weights (PredictedDriftEfficiency; 0 when unknown) and the
+  // record duration it refers to.
+  double predicted_efficiency = 0.0;
+  double record_duration_s = 0.0;
   std::vector<GyroCalibration> gyros;
   // OLC drift 1/(1'Q^-1 1) [rad^2/s^3] and its standard error (0 when unknown: paper mode, singular Q).
   bool olc_available = false;

@@ -119,6 +119,8 @@ struct JointFitResult {
   int extra_terms_dof = 0;                       // number of extra parameters (2 g)
   double olc_drift_d = 0.0;                      // 1/(1'Q_d^-1 1), (rad/s)^2 per sample
   double olc_drift_d_stderr = 0.0;
+  Eigen::MatrixXd q_d_cov;                       // covariance of vech(Q_d) (GLS, empty without SEs)
+  double predicted_efficiency = 0.0;             // E[eff] of the OLC weights from q_d_cov (0: unknown)
   bool standard_errors_available = false;
   std::vector<bool> q_identified;                // per gyro: Q_ii > 2 standard errors and the AV turns up
   std::vector<double> q_d_upper_bound;           // per gyro: Q_ii + 2 SE (or the paper bound)
@@ -138,6 +140,18 @@ StatusOr<double> DriftEfficiency(const Eigen::MatrixXd& q_hat, const Eigen::Matr
 // allow_indefinite: also for an indefinite Q (the paper's Algorithm 2 can give one; the formula is
 // then a stationary point, not a minimum, of c'Qc), failing only when 1'Q^-1 1 is 0 or not finite.
 StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow_indefinite = false);
+
+// Index of entry (i, j) of a symmetric g x g matrix in vech order (column-wise lower triangle).
+int VechIndex(int i, int j, int g);
+
+// Expected RRW efficiency of the OLC weights of an estimate Q_hat with covariance vech_cov of
+// vech(Q_hat) (first order): E[eff] ~ 1 - s tr(M Cov(dQ c)), s = 1'Q^-1 1, M = Q^-1 - Q^-1 1 1'Q^-1 / s,
+// c = Q^-1 1 / s, evaluated at q (docs/calibration.md §8). Derivation: c_hat - c = -M dQ c, and
+// c_hat' Q c_hat = 1/s + (dQ c)' M (dQ c) (M Q M = M), so eff = 1 / (1 + s (dQ c)' M (dQ c)).
+StatusOr<double> PredictedDriftEfficiency(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov);
+// The loss 1 - E[eff] falls as 1/duration: the record duration that reaches target_efficiency,
+// from a record of duration_s whose predicted efficiency is predicted_efficiency.
+double RecordDurationForEfficiency(double duration_s, double predicted_efficiency, double target_efficiency);
 
 }  // namespace vgyro
 

@@ -46,6 +46,15 @@ struct ModelFitInfo {
   std::map<std::string, double> stderr_by_param;
   // Free-form findings for the user (identifiability, PSD flags, ...).
   std::vector<std::string> notes;
+  // Expected RRW efficiency of the OLC weights from the fit's covariance (0: unknown), for a record of
+  // record_duration_s; the loss 1 - E[eff] scales as 1/duration (`vgyro plan`).
+  double predicted_efficiency = 0.0;
+  double record_duration_s = 0.0;
+  // Structure of the fitted Q ("" unknown, "full", "factor"); factor: Q = F F' + diag(D) in SI units,
+  // q_factors g x r [rad/s^1.5], q_specific g [rad^2/s^3]. The full Q is always the model's Q.
+  std::string q_structure;
+  Eigen::MatrixXd q_factors;
+  Eigen::VectorXd q_specific;
   bool empty() const { return method.empty(); }
 };
 

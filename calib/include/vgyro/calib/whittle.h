@@ -1,0 +1,121 @@
+// vgyro/calib/whittle.h: spectral maximum-likelihood (Whittle) fit of the array noise model
+// (docs/calibration.md §7).
+//
+// Data: the first-differenced rate record z_t = y_t - y_{t-1} (per-sample units), a stationary MA(1)
+// process with autocovariances gamma(0) = Q_d + 2 R_d, gamma(+-1) = -R_d. Under a taper h (Tukey,
+// fraction taper_fraction) the expected periodogram is exactly
+//   E[I(w)] = Q_d + a(w) R_d,   a(w) = 2 (1 - rho1) + 4 rho1 sin^2(w/2),
+// rho1 = sum h_t h_{t+1} / sum h_t^2, 1 - rho1 = sum (h_{t+1} - h_t)^2 / (2 sum h_t^2) (cancellation
+// free). The Fourier frequencies 0 < w < pi are averaged in log-spaced bins (frequency_bins); the
+// negative log-likelihood is sum_b n_b [log det S_b + tr(S_b^-1 I_b)], S_b = Q_d + a_b R_d.
+// Q_d is full (vech) or a factor model F F' + diag(D) (F lower triangular, g x r, D > 0); R_d is
+// diagonal (positive) or full. Fisher scoring with step halving; every iteration works in the basis
+// G with G R_d G' = I, G Q_d G' = diag(lambda), where each S_b is diagonal. The factor rank (and with
+// QStructure::kAuto, factor against unstructured) is chosen by AIC = 2 NLL / kappa + 2 p; BIC and a
+// likelihood-ratio test against the unstructured Q are reported with each candidate (the evidence;
+// docs/calibration.md section 7 says why AIC decides). Standard errors from the Fisher
+// information times the taper's variance
+// inflation N sum h^4 / (sum h^2)^2.
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(vgyro::WhittleSpectrum sp, vgyro::ComputeWhittleSpectrum(record, {}));
+//   VGYRO_ASSIGN_OR_RETURN(vgyro::WhittleFitResult fit, vgyro::FitWhittle(sp, {}));
+//   Eigen::MatrixXd Q = fit.q_d / record.sample_period_s;   // rad^2/s^3
+#ifndef VGYRO_CALIB_WHITTLE_H_
+#define VGYRO_CALIB_WHITTLE_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "vgyro/calib/fit.h"
+#include "vgyro/core/gyro_record.h"
+#include "vgyro/core/status.h"
+
+namespace vgyro {
+
+// Structure of Q: unstructured (vech), a factor model of a given or selected rank, or the better of
+// the two by BIC.
+enum class QStructure { kFull, kFactor, kAuto };
+StatusOr<QStructure> ParseQStructure(const std::string& text);  // "full" | "factor" | "auto"
+const char* QStructureName(QStructure s);
+
+struct WhittleOptions {
+  double taper_fraction = 0.03;  // Tukey (split cosine bell): this fraction of the record is tapered
+  int frequency_bins = 300;      // log-spaced bins of the Fourier frequencies (fewer at the low end)
+  int threads = 2;               // FFTs and cross-periodograms (std::thread)
+  QStructure q_structure = QStructure::kAuto;
+  int factor_rank = -1;          // kFactor: this rank; < 0: selected by BIC over 0..max_factor_rank
+  int max_factor_rank = 6;       // also capped by the Ledermann bound (g - r)^2 >= g + r
+  double lrt_alpha = 0.01;       // level of the reported likelihood-ratio tests
+  bool full_r = false;           // full white-noise matrix instead of a diagonal one
+  int max_iterations = 200;      // Fisher-scoring iterations per fit
+  double tolerance = 1e-6;       // stop when the Newton decrement (expected NLL decrease) is below this
+  bool compute_standard_errors = true;
+  Status Validate() const;
+};
+
+// Binned cross-periodograms of the differenced record, per-sample units ((rad/s)^2).
+struct WhittleSpectrum {
+  double sample_period_s = 0.0;
+  std::int64_t num_samples = 0;        // rate samples used (the differenced length is one less)
+  std::int64_t num_frequencies = 0;    // Fourier frequencies in all bins
+  double taper_fraction = 0.0;
+  double variance_inflation = 1.0;     // N sum h^4 / (sum h^2)^2 of the taper
+  std::vector<double> count;           // n_b, Fourier frequencies in bin b
+  std::vector<double> a;               // mean of a(w) over the bin
+  std::vector<double> omega;           // mean frequency of the bin, rad/sample
+  std::vector<Eigen::MatrixXd> periodogram;  // mean Re I(w) over the bin, g x g
+  std::vector<std::string> gyro_names;
+  int num_gyros() const { return periodogram.empty() ? 0 : static_cast<int>(periodogram[0].rows()); }
+  double duration_s() const { return static_cast<double>(num_samples) * sample_period_s; }
+};
+
+// FFT (FFTW3) of each gyro's tapered differenced record, std::thread over gyros; spectra kept in single
+// precision (cross products summed in double per chunk). Angle input is differenced to rate first.
+// The length used is the largest 2^a 3^b 5^c 7^d not above N - 1 (at most a few per mille dropped at
+// the end; FFTW is fastest there). kOutOfRange for fewer than 64 samples.
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options = {});
+
+// One candidate structure in the model selection.
+struct WhittleCandidate {
+  std::string structure;   // "full" | "factor"
+  int rank = 0;            // factor rank (full: g)
+  double nll = 0.0;        // negative Whittle log-likelihood at the fit
+  int num_parameters = 0;
+  double bic = 0.0;        // 2 nll + num_parameters log(num_frequencies)
+  double aic = 0.0;        // 2 nll / kappa + 2 num_parameters: the selection criterion
+  // Factor candidates, with the unstructured fit as reference: 2 (nll - nll_full) / kappa, its chi^2
+  // critical value at WhittleOptions::lrt_alpha and the degrees of freedom p_full - p.
+  double lrt_statistic = 0.0, lrt_critical = 0.0;
+  int lrt_dof = 0;
+  int iterations = 0;
+  bool converged = false;
+  bool q_positive_definite = false;  // only these are eligible (an unstructured ML fit can be indefinite)
+};
+
+struct WhittleFitResult {
+  Eigen::MatrixXd r_d, q_d;                 // per sample, (rad/s)^2
+  Eigen::MatrixXd r_d_stderr, q_d_stderr;   // entry standard errors (0 when not computed)
+  Eigen::MatrixXd q_d_cov;                  // covariance of vech(Q_d) (column-wise lower triangle)
+  std::string q_structure;                  // chosen: "full" | "factor"
+  int factor_rank = 0;                      // factor: r
+  Eigen::MatrixXd factor_loadings_d;        // g x r, F (lower triangular), Q_d = F F' + diag(D)
+  Eigen::VectorXd specific_d;               // D (g)
+  std::vector<WhittleCandidate> candidates; // the evidence of the selection (every fitted candidate)
+  double olc_drift_d = 0.0, olc_drift_d_stderr = 0.0;
+  double predicted_efficiency = 0.0;        // E[eff] ~ 1 - s tr(M Cov(Q c)) (0 when unavailable)
+  bool standard_errors_available = false;
+  std::vector<bool> q_identified;
+  std::vector<double> q_d_upper_bound;
+  FitSummary summary;
+  std::vector<std::string> notes;
+};
+
+StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& spectrum, const WhittleOptions& options = {});
+
+}  // namespace vgyro
+
+#endif  // VGYRO_CALIB_WHITTLE_H_

@@ -1,0 +1,145 @@
+// CalibrateRecord with method whittle: spectrum -> Whittle fit -> model (vgyro/calib/calibrate.h).
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "calibrate_internal.h"
+#include "vgyro/calib/allan.h"
+#include "vgyro/core/units.h"
+
+namespace vgyro::calib_internal {
+namespace {
+
+std::string Name(const GyroRecord& rec, int i) {
+  return i < static_cast<int>(rec.gyro_names.size()) ? rec.gyro_names[i] : "g" + std::to_string(i);
+}
+
+std::string Entry(const char* matrix, int i, int j) {
+  return std::string(matrix) + "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
+}
+
+double SqrtStderr(double x, double se, double factor) {
+  return x > 0.0 ? factor * se / (2.0 * std::sqrt(x)) : 0.0;
+}
+
+}  // namespace
+
+StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, const CalibrationOptions& options) {
+  auto progress = [&](const std::string& s) {
+    if (options.progress) options.progress(s);
+  };
+  const int g = record.num_gyros();
+  {
+    std::ostringstream os;
+    os << "whittle spectrum: " << g << " gyros, " << record.num_epochs() << " epochs, taper "
+       << options.whittle.taper_fraction << ", " << options.whittle.frequency_bins << " bins";
+    progress(os.str());
+  }
+  VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, ComputeWhittleSpectrum(record, options.whittle));
+  progress("whittle fit (Fisher scoring, Q structure " + std::string(QStructureName(options.whittle.q_structure)) +
+           ")");
+  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf, FitWhittle(sp, options.whittle));
+  const double T = record.sample_period_s;
+  CalibrationResult out;
+  // Allan variances (diagonal, non-overlapping octaves: O(N g)) for the report's plot only.
+  {
+    const std::int64_t n_rate =
+        static_cast<std::int64_t>(record.num_epochs()) - (record.kind == InputKind::kAngle ? 1 : 0);
+    auto m = MakeScales("octave", n_rate, AllanEstimator::kNonOverlapping);
+    if (m.ok() && !m->empty()) {
+      auto set = ComputeAllanCovariance(record, AllanEstimator::kNonOverlapping, *m, /*full_matrix=*/false);
+      if (set.ok()) out.acov = std::move(*set);
+    }
+    if (out.acov.num_samples == 0) {
+      out.acov.num_samples = n_rate;
+      out.acov.sample_period_s = T;
+      out.acov.gyro_names = record.gyro_names;
+      out.acov.diagonal_only = true;
+    }
+  }
+  out.summary = wf.summary;
+  out.notes = wf.notes;
+  progress(out.summary.BriefReport());
+
+  bool any_identified = false;
+  for (int i = 0; i < g; ++i) any_identified = any_identified || wf.q_identified[i];
+  if (options.require_identified_q && !any_identified) {
+    std::ostringstream os;
+    os.precision(3);
+    os << "the record is too short to identify rate random walk for any gyro (N = " << sp.num_samples
+       << " samples): no fitted Q_ii exceeds 2 standard errors";
+    for (int i = 0; i < g; ++i) {
+      os << (i == 0 ? "; RRW upper bounds [deg/h/sqrt(h)]: " : ", ") << Name(record, i) << " <= "
+         << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(wf.q_d_upper_bound[i], 0.0), T));
+    }
+    return OutOfRangeError(os.str());
+  }
+  for (int i = 0; i < g; ++i) {
+    if (!wf.q_identified[i]) {
+      std::ostringstream os;
+      os.precision(4);
+      os << "gyro " << Name(record, i) << ": rate random walk not identified; Q_d <= " << wf.q_d_upper_bound[i]
+         << " per sample (2 sigma), fitted " << wf.q_d(i, i);
+      out.notes.push_back(os.str());
+    }
+  }
+
+  const Eigen::MatrixXd R = wf.r_d * T, Q = wf.q_d / T;
+  auto model = ArrayNoiseModel::Create(T, R, Q, record.gyro_names);
+  if (!model.ok()) return model.status().WithPrefix("calibration result: ");
+  out.model = std::move(*model);
+
+  auto c = OlcWeights(wf.q_d);
+  if (c.ok()) {
+    out.olc_available = true;
+    out.olc_weights = *c;
+    out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
+    out.olc_drift_stderr_rad2_per_s3 = wf.olc_drift_d_stderr / T;
+  }
+  out.predicted_efficiency = wf.predicted_efficiency;
+  out.record_duration_s = sp.duration_s();
+
+  for (int i = 0; i < g; ++i) {
+    GyroCalibration gc;
+    gc.name = Name(record, i);
+    const double arw_f = kRadToDeg * 60.0, rrw_f = kRadToDeg * std::pow(kSecondsPerHour, 1.5);
+    gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(R(i, i), 0.0));
+    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(R(i, i), wf.r_d_stderr(i, i) * T, arw_f);
+    gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Q(i, i), 0.0));
+    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Q(i, i), wf.q_d_stderr(i, i) / T, rrw_f);
+    gc.q_identified = wf.q_identified[i];
+    gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(wf.q_d_upper_bound[i], 0.0) / T);
+    out.gyros.push_back(gc);
+  }
+
+  ModelFitInfo fi;
+  fi.method = "whittle";
+  fi.estimator = "periodogram";
+  fi.iterations = out.summary.reweightings;
+  fi.termination = FitTerminationName(out.summary.termination);
+  fi.cost = out.summary.final_cost;
+  fi.chi2_per_dof = out.summary.chi2_per_dof;
+  for (int i = 0; i < g; ++i) {
+    for (int j = i; j < g; ++j) {
+      if (wf.r_d_stderr(i, j) > 0.0) fi.stderr_by_param[Entry("R_rad2_per_s", i, j)] = wf.r_d_stderr(i, j) * T;
+      if (wf.q_d_stderr(i, j) > 0.0) fi.stderr_by_param[Entry("Q_rad2_per_s3", i, j)] = wf.q_d_stderr(i, j) / T;
+    }
+  }
+  if (out.olc_drift_stderr_rad2_per_s3 > 0.0) {
+    fi.stderr_by_param["olc_drift_Q_rad2_per_s3"] = out.olc_drift_stderr_rad2_per_s3;
+  }
+  fi.predicted_efficiency = out.predicted_efficiency;
+  fi.record_duration_s = out.record_duration_s;
+  fi.q_structure = wf.q_structure;
+  if (wf.q_structure == "factor") {
+    // Q = Q_d / T: F scales by 1/sqrt(T), D by 1/T.
+    fi.q_factors = wf.factor_loadings_d / std::sqrt(T);
+    fi.q_specific = wf.specific_d / T;
+  }
+  for (const auto& n : out.notes) fi.notes.push_back(n);
+  out.model.set_fit_info(std::move(fi));
+  out.whittle = std::move(wf);
+  return out;
+}
+
+}  // namespace vgyro::calib_internal

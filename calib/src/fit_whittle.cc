@@ -1,0 +1,691 @@
+// Whittle maximum-likelihood fit by Fisher scoring (vgyro/calib/whittle.h, docs/calibration.md §7).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+
+#include "vgyro/calib/whittle.h"
+
+namespace vgyro {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Parameter layout: [Q parameters][R parameters].
+//   Q full:    vech(Q_d)
+//   Q factor:  F (g x r lower trapezoid, column by column, rows k..g-1 of column k), then log D (g)
+//   R diagonal: log r (g);  R full: vech(R_d)
+struct Structure {
+  int g = 0;
+  bool factor = false;
+  int rank = 0;
+  bool full_r = false;
+  int nq() const { return factor ? g * rank - rank * (rank - 1) / 2 + g : g * (g + 1) / 2; }
+  int nr() const { return full_r ? g * (g + 1) / 2 : g; }
+  int n() const { return nq() + nr(); }
+};
+
+struct Unpacked {
+  Eigen::MatrixXd q, r, f;  // f: factor loadings (factor only)
+  Eigen::VectorXd d;        // specific variances (factor only)
+};
+
+Unpacked Unpack(const Structure& st, const Eigen::VectorXd& th) {
+  const int g = st.g;
+  Unpacked u;
+  int p = 0;
+  if (st.factor) {
+    u.f = Eigen::MatrixXd::Zero(g, st.rank);
+    for (int k = 0; k < st.rank; ++k) {
+      for (int i = k; i < g; ++i) u.f(i, k) = th(p++);
+    }
+    u.d = th.segment(p, g).array().exp();
+    p += g;
+    u.q = u.f * u.f.transpose();
+    u.q.diagonal() += u.d;
+  } else {
+    u.q.resize(g, g);
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) u.q(i, j) = u.q(j, i) = th(p++);
+    }
+  }
+  u.r = Eigen::MatrixXd::Zero(g, g);
+  if (st.full_r) {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) u.r(i, j) = u.r(j, i) = th(p++);
+    }
+  } else {
+    for (int i = 0; i < g; ++i) u.r(i, i) = std::exp(th(p++));
+  }
+  return u;
+}
+
+// Derivatives of Q (rows 0..nq-1) or R (rows nq..) with respect to each parameter, each transformed by
+// X -> U X U' (U = V', the basis where S_b is diagonal) and flattened column-major into a row.
+void TransformedDerivatives(const Structure& st, const Eigen::VectorXd& th, const Unpacked& u,
+                            const Eigen::MatrixXd& U, Eigen::MatrixXd* xq, Eigen::MatrixXd* yr) {
+  const int g = st.g;
+  xq->resize(st.nq(), g * g);
+  yr->resize(st.nr(), g * g);
+  auto sym_outer = [&](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double scale, bool same, double* out) {
+    Eigen::Map<Eigen::MatrixXd> m(out, g, g);
+    if (same) {
+      m.noalias() = scale * a * a.transpose();
+    } else {
+      m.noalias() = scale * (a * b.transpose() + b * a.transpose());
+    }
+  };
+  Eigen::VectorXd row(g * g);
+  int p = 0;
+  auto put = [&](Eigen::MatrixXd* dst, int r) { dst->row(r) = row.transpose(); };
+  if (st.factor) {
+    const Eigen::MatrixXd w = U * u.f;  // transformed factor columns
+    for (int k = 0; k < st.rank; ++k) {
+      for (int i = k; i < g; ++i) {
+        sym_outer(U.col(i), w.col(k), 1.0, false, row.data());
+        put(xq, p++);
+      }
+    }
+    for (int i = 0; i < g; ++i) {
+      sym_outer(U.col(i), U.col(i), u.d(i), true, row.data());
+      put(xq, p++);
+    }
+  } else {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) {
+        sym_outer(U.col(i), U.col(j), 1.0, i == j, row.data());
+        put(xq, p++);
+      }
+    }
+  }
+  int q = 0;
+  if (st.full_r) {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) {
+        sym_outer(U.col(i), U.col(j), 1.0, i == j, row.data());
+        put(yr, q++);
+      }
+    }
+  } else {
+    for (int i = 0; i < g; ++i) {
+      sym_outer(U.col(i), U.col(i), std::exp(th(st.nq() + i)), true, row.data());
+      put(yr, q++);
+    }
+  }
+}
+
+// Jacobian of vech(Q) (P x nq) and vech(R) (P x nr) in the original coordinates.
+void VechJacobians(const Structure& st, const Eigen::VectorXd& th, const Unpacked& u, Eigen::MatrixXd* jq,
+                   Eigen::MatrixXd* jr) {
+  const int g = st.g, P = g * (g + 1) / 2;
+  *jq = Eigen::MatrixXd::Zero(P, st.nq());
+  *jr = Eigen::MatrixXd::Zero(P, st.nr());
+  int p = 0;
+  if (st.factor) {
+    for (int k = 0; k < st.rank; ++k) {
+      for (int i = k; i < g; ++i) {
+        // d(F F')/dF_ik = e_i f_k' + f_k e_i'
+        for (int l = 0; l < g; ++l) (*jq)(VechIndex(i, l, g), p) += (l == i ? 2.0 : 1.0) * u.f(l, k);
+        ++p;
+      }
+    }
+    for (int i = 0; i < g; ++i) (*jq)(VechIndex(i, i, g), p++) = u.d(i);
+  } else {
+    for (int v = 0; v < P; ++v) (*jq)(v, v) = 1.0;
+  }
+  if (st.full_r) {
+    for (int v = 0; v < P; ++v) (*jr)(v, v) = 1.0;
+  } else {
+    for (int i = 0; i < g; ++i) (*jr)(VechIndex(i, i, g), i) = std::exp(th(st.nq() + i));
+  }
+}
+
+// The data in a reference basis: with L0_b = chol(S0_b) at the initial model, I0_b = L0^-1 I_b L0^-T.
+// NLL relative to the reference, sum_b n_b [log det(L0^-1 S_b L0^-T) + tr(S_b^-1 I_b) - g], keeps the
+// sums small (the absolute NLL is ~1e9 at N = 1e7, too large for 1e-6 comparisons in double).
+struct Data {
+  const WhittleSpectrum* sp = nullptr;
+  int g = 0, nb = 0;
+  std::vector<Eigen::MatrixXd> l0;  // lower Cholesky factors of S0_b
+  std::vector<Eigen::MatrixXd> i0;  // L0^-1 I_b L0^-T
+};
+
+double Nll(const Data& data, const Unpacked& u) {
+  const int g = data.g;
+  // Q must be positive definite: with single-ordinate bins (rank-2 periodograms) and g > 2 the Whittle
+  // likelihood of an indefinite Q is unbounded below (S_1 = Q + a_1 R can approach singularity in a
+  // direction the lowest bin does not see while every other S_b stays positive definite).
+  Eigen::LLT<Eigen::MatrixXd> qllt(u.q);
+  if (qllt.info() != Eigen::Success) return kInf;
+  double total = 0.0;
+  Eigen::MatrixXd s(g, g);
+  for (int b = 0; b < data.nb; ++b) {
+    s = u.q + data.sp->a[b] * u.r;
+    const auto l0 = data.l0[b].triangularView<Eigen::Lower>();
+    Eigen::MatrixXd m = l0.solve(s);
+    m = l0.solve(m.transpose()).eval();  // L0^-1 S L0^-T
+    Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (m + m.transpose()));
+    if (llt.info() != Eigen::Success) return kInf;
+    double logdet = 0.0;
+    const Eigen::MatrixXd& lm = llt.matrixLLT();
+    for (int i = 0; i < g; ++i) {
+      if (!(lm(i, i) > 0.0)) return kInf;
+      logdet += 2.0 * std::log(lm(i, i));
+    }
+    const double tr = llt.solve(data.i0[b]).trace();
+    total += data.sp->count[b] * (logdet + tr - g);
+  }
+  return std::isfinite(total) ? total : kInf;
+}
+
+struct ScoringWork {
+  Eigen::VectorXd grad;
+  Eigen::MatrixXd fisher;
+};
+
+// Gradient and Fisher information of the NLL at th, in the basis that diagonalizes R and Q together.
+bool GradientAndFisher(const Data& data, const Structure& st, const Eigen::VectorXd& th, ScoringWork* w) {
+  const int g = st.g;
+  const Unpacked u = Unpack(st, th);
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(u.q, u.r);  // Q v = lambda R v, V'RV = I
+  if (ges.info() != Eigen::Success) return false;
+  const Eigen::VectorXd lam = ges.eigenvalues();
+  const Eigen::MatrixXd V = ges.eigenvectors();
+  const Eigen::MatrixXd U = V.transpose();
+  Eigen::ArrayXXd c0 = Eigen::ArrayXXd::Zero(g, g), c1 = c0, c2 = c0, e0 = c0, e1 = c0;
+  Eigen::ArrayXd s(g);
+  for (int b = 0; b < data.nb; ++b) {
+    const double a = data.sp->a[b], n = data.sp->count[b];
+    s = lam.array() + a;
+    if ((s <= 0.0).any()) return false;
+    const Eigen::ArrayXXd wgt = n * (s.inverse().matrix() * s.inverse().matrix().transpose()).array();
+    Eigen::ArrayXXd resid = -(V.transpose() * data.sp->periodogram[b] * V).array();  // S~ - J, S~ = diag(s)
+    resid.matrix().diagonal() += s.matrix();
+    c0 += wgt;
+    c1 += a * wgt;
+    c2 += a * a * wgt;
+    e0 += wgt * resid;
+    e1 += a * wgt * resid;
+  }
+  Eigen::MatrixXd xq, yr;
+  TransformedDerivatives(st, th, u, U, &xq, &yr);
+  const Eigen::Map<const Eigen::VectorXd> c0v(c0.data(), g * g), c1v(c1.data(), g * g), c2v(c2.data(), g * g),
+      e0v(e0.data(), g * g), e1v(e1.data(), g * g);
+  const int nq = st.nq(), nr = st.nr();
+  w->grad.resize(nq + nr);
+  w->grad.head(nq) = xq * e0v;
+  w->grad.tail(nr) = yr * e1v;
+  w->fisher.resize(nq + nr, nq + nr);
+  const Eigen::MatrixXd xq0 = xq * c0v.asDiagonal();
+  w->fisher.topLeftCorner(nq, nq).noalias() = xq0 * xq.transpose();
+  w->fisher.topRightCorner(nq, nr).noalias() = xq * c1v.asDiagonal() * yr.transpose();
+  w->fisher.bottomLeftCorner(nr, nq) = w->fisher.topRightCorner(nq, nr).transpose();
+  w->fisher.bottomRightCorner(nr, nr).noalias() = yr * c2v.asDiagonal() * yr.transpose();
+  return w->grad.allFinite() && w->fisher.allFinite();
+}
+
+// Solves F x = v with Jacobi scaling and a tiny ridge (a factor model can make F singular).
+Eigen::VectorXd SolveFisher(const Eigen::MatrixXd& f, const Eigen::VectorXd& v) {
+  const Eigen::VectorXd d = f.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  Eigen::MatrixXd fs = d.asDiagonal() * f * d.asDiagonal();
+  fs.diagonal().array() += 1e-10;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(fs);
+  return d.asDiagonal() * ldlt.solve(d.asDiagonal() * v);
+}
+
+// Pseudo-inverse of the Fisher information (Jacobi scaled; eigenvalues below 1e-10 of the largest dropped).
+Eigen::MatrixXd InverseFisher(const Eigen::MatrixXd& f) {
+  const Eigen::VectorXd d = f.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd fs = d.asDiagonal() * f * d.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (fs + fs.transpose()));
+  const double top = es.eigenvalues().maxCoeff();
+  Eigen::VectorXd inv = es.eigenvalues();
+  for (Eigen::Index i = 0; i < inv.size(); ++i) inv(i) = inv(i) > 1e-10 * top ? 1.0 / inv(i) : 0.0;
+  return d.asDiagonal() * es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose() * d.asDiagonal();
+}
+
+struct FitOutcome {
+  Structure st;
+  Eigen::VectorXd th;
+  double nll = kInf;
+  int iterations = 0;
+  bool converged = false;
+  double decrement = 0.0;
+};
+
+FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, const WhittleOptions& opt) {
+  FitOutcome out;
+  out.st = st;
+  double nll = Nll(data, Unpack(st, th));
+  ScoringWork w;
+  for (int it = 0; it < opt.max_iterations && std::isfinite(nll); ++it) {
+    out.iterations = it + 1;
+    if (!GradientAndFisher(data, st, th, &w)) break;
+    const Eigen::VectorXd step = -SolveFisher(w.fisher, w.grad);
+    const double dec = -0.5 * w.grad.dot(step);  // expected NLL decrease of the full step
+    out.decrement = dec;
+    if (!std::isfinite(dec)) break;
+    if (dec < opt.tolerance) {
+      out.converged = true;
+      break;
+    }
+    double t = 1.0;
+    bool accepted = false;
+    for (int h = 0; h < 40; ++h, t *= 0.5) {
+      const Eigen::VectorXd cand = th + t * step;
+      const double v = Nll(data, Unpack(st, cand));
+      if (v <= nll) {
+        th = cand;
+        nll = v;
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted) {
+      // No decrease along the scoring direction: at the optimum to rounding (or stuck on a boundary).
+      out.converged = dec < 1e3 * opt.tolerance;
+      break;
+    }
+  }
+  out.th = th;
+  out.nll = nll;
+  return out;
+}
+
+// Start: per entry, weighted least squares of I_b,ij on [1, a_b] (IRLS on the diagonal).
+Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, Eigen::MatrixXd* r0) {
+  const int g = sp.num_gyros(), nb = static_cast<int>(sp.count.size());
+  Eigen::VectorXd q(g), r(g);
+  for (int i = 0; i < g; ++i) {
+    double num = 0.0, den = 0.0;
+    for (int b = 0; b < nb; ++b) {
+      if (sp.omega[b] > 0.5) {
+        num += sp.count[b] * sp.periodogram[b](i, i);
+        den += sp.count[b] * sp.a[b];
+      }
+    }
+    r(i) = den > 0.0 ? num / den : 0.0;
+    if (!(r(i) > 0.0) || !std::isfinite(r(i))) {
+      const std::string name = i < static_cast<int>(sp.gyro_names.size()) ? sp.gyro_names[i] : "g" + std::to_string(i);
+      return FailedPreconditionError("whittle: gyro " + name + " has no white noise (constant or degenerate record)");
+    }
+    double sl = 0.0, nl = 0.0;
+    for (int b = 0; b < std::max(1, nb / 10); ++b) {
+      sl += sp.count[b] * (sp.periodogram[b](i, i) - sp.a[b] * r(i));
+      nl += sp.count[b];
+    }
+    const double tiny = 1e-12 * r(i);
+    q(i) = std::max(sl / nl, tiny);
+    for (int it = 0; it < 10; ++it) {
+      double s00 = 0, s01 = 0, s11 = 0, t0 = 0, t1 = 0;
+      for (int b = 0; b < nb; ++b) {
+        const double m = q(i) + sp.a[b] * r(i);
+        const double w = sp.count[b] / (m * m), a = sp.a[b], y = sp.periodogram[b](i, i);
+        s00 += w;
+        s01 += w * a;
+        s11 += w * a * a;
+        t0 += w * y;
+        t1 += w * a * y;
+      }
+      const double det = s00 * s11 - s01 * s01;
+      if (!(det > 0.0)) break;
+      const double qn = (s11 * t0 - s01 * t1) / det, rn = (s00 * t1 - s01 * t0) / det;
+      q(i) = std::max(qn, tiny);
+      if (rn > 0.0) r(i) = rn;
+    }
+  }
+  *q0 = q.asDiagonal();
+  *r0 = r.asDiagonal();
+  for (int i = 0; i < g; ++i) {
+    for (int j = i + 1; j < g; ++j) {
+      double s00 = 0, s01 = 0, s11 = 0, t0 = 0, t1 = 0;
+      for (int b = 0; b < nb; ++b) {
+        const double a = sp.a[b];
+        const double w = sp.count[b] / ((q(i) + a * r(i)) * (q(j) + a * r(j))), y = sp.periodogram[b](i, j);
+        s00 += w;
+        s01 += w * a;
+        s11 += w * a * a;
+        t0 += w * y;
+        t1 += w * a * y;
+      }
+      const double det = s00 * s11 - s01 * s01;
+      if (!(det > 0.0)) continue;
+      (*q0)(i, j) = (*q0)(j, i) = (s11 * t0 - s01 * t1) / det;
+      if (full_r) (*r0)(i, j) = (*r0)(j, i) = (s00 * t1 - s01 * t0) / det;
+    }
+  }
+  // Positive definite: eigenvalues of R^-1/2 Q R^-1/2 (and of R) clipped at small floors.
+  auto clip = [](const Eigen::MatrixXd& m, double floor_frac) {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m);
+    const double floor = floor_frac * m.diagonal().mean();
+    return Eigen::MatrixXd(es.eigenvectors() * es.eigenvalues().cwiseMax(floor).asDiagonal() *
+                           es.eigenvectors().transpose());
+  };
+  if (full_r) *r0 = clip(*r0, 1e-3);
+  const Eigen::VectorXd rs = r0->diagonal().cwiseSqrt();
+  const Eigen::MatrixXd qn = rs.cwiseInverse().asDiagonal() * *q0 * rs.cwiseInverse().asDiagonal();
+  *q0 = rs.asDiagonal() * clip(qn, 1e-3) * rs.asDiagonal();
+  return OkStatus();
+}
+
+Eigen::VectorXd PackFull(const Structure& st, const Eigen::MatrixXd& q, const Eigen::MatrixXd& r) {
+  const int g = st.g;
+  Eigen::VectorXd th(st.n());
+  int p = 0;
+  for (int j = 0; j < g; ++j) {
+    for (int i = j; i < g; ++i) th(p++) = q(i, j);
+  }
+  if (st.full_r) {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) th(p++) = r(i, j);
+    }
+  } else {
+    for (int i = 0; i < g; ++i) th(p++) = std::log(r(i, i));
+  }
+  return th;
+}
+
+// Factor start from a full Q: principal-factor iterations, then F rotated to lower-trapezoidal form.
+Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, const Eigen::MatrixXd& r) {
+  const int g = st.g, k = st.rank;
+  const Eigen::VectorXd dq = qfull.diagonal().cwiseMax(1e-300);
+  Eigen::VectorXd d = 0.5 * dq;
+  Eigen::MatrixXd f = Eigen::MatrixXd::Zero(g, k);
+  for (int it = 0; it < (k > 0 ? 30 : 0); ++it) {
+    Eigen::MatrixXd m = qfull;
+    m.diagonal() -= d;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m);
+    for (int c = 0; c < k; ++c) {
+      const double l = std::max(es.eigenvalues()(g - 1 - c), 0.0);
+      f.col(c) = es.eigenvectors().col(g - 1 - c) * std::sqrt(l);
+    }
+    d = (dq - f.rowwise().squaredNorm()).cwiseMax(1e-2 * dq);
+  }
+  if (k == 0) d = dq;
+  if (k > 0) {
+    // F' = Qr Rr  =>  F Qr = Rr' (lower trapezoidal), the same F F'.
+    Eigen::HouseholderQR<Eigen::MatrixXd> qr(f.transpose());
+    const Eigen::MatrixXd rr = qr.matrixQR().triangularView<Eigen::Upper>();
+    f = rr.transpose().leftCols(k);
+  }
+  Eigen::VectorXd th(st.n());
+  int p = 0;
+  for (int c = 0; c < k; ++c) {
+    for (int i = c; i < g; ++i) th(p++) = f(i, c);
+  }
+  for (int i = 0; i < g; ++i) th(p++) = std::log(d(i));
+  if (st.full_r) {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) th(p++) = r(i, j);
+    }
+  } else {
+    for (int i = 0; i < g; ++i) th(p++) = std::log(r(i, i));
+  }
+  return th;
+}
+
+// Upper-tail quantile of chi^2_k at level alpha (Wilson-Hilferty; relative error < 1 % for k >= 3).
+double ChiSquareQuantileUpper(int k, double alpha) {
+  // z: standard normal upper quantile by bisection on erfc.
+  double lo = 0.0, hi = 10.0;
+  for (int it = 0; it < 100; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (0.5 * std::erfc(mid / std::sqrt(2.0)) > alpha) lo = mid; else hi = mid;
+  }
+  const double z = 0.5 * (lo + hi), v = 2.0 / (9.0 * k);
+  return k * std::pow(1.0 - v + z * std::sqrt(v), 3.0);
+}
+
+int LedermannBound(int g) {
+  int r = 0;
+  while ((g - (r + 1)) * (g - (r + 1)) >= g + (r + 1)) ++r;
+  return r;
+}
+
+}  // namespace
+
+StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  const auto t_start = std::chrono::steady_clock::now();
+  const int g = sp.num_gyros(), nb = static_cast<int>(sp.count.size());
+  if (g < 1 || nb < 8) return InvalidArgumentError("whittle: the spectrum is empty or has fewer than 8 bins");
+  for (const auto& m : sp.periodogram) {
+    if (m.rows() != g || m.cols() != g || !m.allFinite()) {
+      return InvalidArgumentError("whittle: the binned periodograms are not all finite g x g matrices");
+    }
+  }
+  // A duplicated channel: |correlation| > 1 - 1e-6 in every bin.
+  for (int i = 0; i < g; ++i) {
+    for (int j = i + 1; j < g; ++j) {
+      bool dup = true;
+      for (int b = 0; b < nb && dup; ++b) {
+        const auto& m = sp.periodogram[b];
+        dup = std::abs(m(i, j)) > (1.0 - 1e-6) * std::sqrt(m(i, i) * m(j, j));
+      }
+      if (dup) {
+        return FailedPreconditionError("whittle: gyros " + std::to_string(i) + " and " + std::to_string(j) +
+                                       " are perfectly correlated at every frequency (a duplicated channel?)");
+      }
+    }
+  }
+  Eigen::MatrixXd q0, r0;
+  VGYRO_RETURN_IF_ERROR(Initialize(sp, options.full_r, &q0, &r0));
+
+  Data data;
+  data.sp = &sp;
+  data.g = g;
+  data.nb = nb;
+  for (int b = 0; b < nb; ++b) {
+    Eigen::LLT<Eigen::MatrixXd> llt(q0 + sp.a[b] * r0);
+    if (llt.info() != Eigen::Success) return InternalError("whittle: the initial model is not positive definite");
+    const Eigen::MatrixXd l = llt.matrixL();
+    data.l0.push_back(l);
+    Eigen::MatrixXd t = l.triangularView<Eigen::Lower>().solve(sp.periodogram[b]);
+    data.i0.push_back(l.triangularView<Eigen::Lower>().solve(t.transpose()));
+  }
+
+  const double log_n = std::log(static_cast<double>(std::max<std::int64_t>(sp.num_frequencies, 2)));
+  WhittleFitResult res;
+  std::vector<FitOutcome> fits;
+  auto add_candidate = [&](const FitOutcome& fo) {
+    WhittleCandidate c;
+    c.structure = fo.st.factor ? "factor" : "full";
+    c.rank = fo.st.factor ? fo.st.rank : g;
+    c.nll = fo.nll;
+    c.num_parameters = fo.st.n() - (fo.st.factor ? 0 : 0);
+    c.bic = 2.0 * fo.nll + c.num_parameters * log_n;
+    c.aic = 2.0 * fo.nll / sp.variance_inflation + 2.0 * c.num_parameters;
+    c.iterations = fo.iterations;
+    c.converged = fo.converged;
+    if (std::isfinite(fo.nll)) {
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Unpack(fo.st, fo.th).q, Eigen::EigenvaluesOnly);
+      c.q_positive_definite = es.eigenvalues().minCoeff() > 0.0;
+    }
+    res.candidates.push_back(c);
+    fits.push_back(fo);
+  };
+  Structure full_st{g, false, 0, options.full_r};
+  Eigen::MatrixXd q_base = q0, r_base = r0;
+  const bool want_full = options.q_structure != QStructure::kFactor || options.factor_rank < 0;
+  if (want_full) {
+    FitOutcome fo = Score(data, full_st, PackFull(full_st, q0, r0), options);
+    add_candidate(fo);
+  }
+  if (options.q_structure != QStructure::kFull) {
+    const int rmax = std::min(options.max_factor_rank, LedermannBound(g));
+    int r_lo = 0, r_hi = rmax;
+    if (options.q_structure == QStructure::kFactor && options.factor_rank >= 0) {
+      if (options.factor_rank > LedermannBound(g)) {
+        return InvalidArgumentError("whittle: factor rank " + std::to_string(options.factor_rank) +
+                                    " is not identifiable for " + std::to_string(g) + " gyros (at most " +
+                                    std::to_string(LedermannBound(g)) + ")");
+      }
+      r_lo = r_hi = options.factor_rank;
+    }
+    double best_bic = kInf;
+    int worse = 0;
+    for (int r = r_lo; r <= r_hi; ++r) {
+      Structure st{g, true, r, options.full_r};
+      FitOutcome fo = Score(data, st, PackFactor(st, q_base, r_base), options);
+      add_candidate(fo);
+      const double bic = res.candidates.back().aic;
+      if (bic < best_bic) {
+        best_bic = bic;
+        worse = 0;
+      } else if (++worse >= 2) {
+        break;  // AIC rose twice in a row: larger ranks are not supported
+      }
+    }
+  }
+  // Selection: the smallest AIC = 2 NLL / kappa + 2 p (kappa the taper's variance inflation). BIC and
+  // the likelihood-ratio test against the unstructured Q are reported as evidence. Measured on the
+  // 6-gyro array (docs/calibration.md section 7): BIC's ln(K) = 13 per parameter picks rank 1 over the
+  // (true) unstructured Q and costs a quarter of the efficiency, and the test at level 0.01 accepts a
+  // rank-2 model on some records (efficiency 0.91 against 0.94); AIC, which targets the prediction
+  // loss, is strict where the test has few degrees of freedom and lenient where it has many (g = 28:
+  // 323), which is what the OLC weights need.
+  int best = -1;
+  int full_idx = -1;
+  for (size_t k = 0; k < fits.size(); ++k) {
+    if (!fits[k].st.factor && std::isfinite(res.candidates[k].nll)) full_idx = static_cast<int>(k);
+  }
+  if (full_idx >= 0) {
+    const double nll_full = res.candidates[full_idx].nll;
+    for (size_t k = 0; k < fits.size(); ++k) {
+      WhittleCandidate& c = res.candidates[k];
+      if (!fits[k].st.factor || !std::isfinite(c.nll)) continue;
+      c.lrt_dof = res.candidates[full_idx].num_parameters - c.num_parameters;
+      c.lrt_statistic = std::max(0.0, 2.0 * (c.nll - nll_full) / sp.variance_inflation);
+      c.lrt_critical = c.lrt_dof > 0 ? ChiSquareQuantileUpper(c.lrt_dof, options.lrt_alpha) : 0.0;
+    }
+  }
+  for (size_t k = 0; k < fits.size(); ++k) {
+    const WhittleCandidate& c = res.candidates[k];
+    if (!std::isfinite(c.aic) || !c.q_positive_definite) continue;
+    if (options.q_structure == QStructure::kFactor && c.structure != "factor") continue;
+    if (best < 0 || c.aic < res.candidates[best].aic) best = static_cast<int>(k);
+  }
+  if (best < 0) return InternalError("whittle: no candidate model could be fitted");
+  const FitOutcome& fo = fits[best];
+  const Structure& st = fo.st;
+  const Unpacked u = Unpack(st, fo.th);
+  res.r_d = u.r;
+  res.q_d = u.q;
+  res.q_structure = st.factor ? "factor" : "full";
+  res.factor_rank = st.factor ? st.rank : 0;
+  if (st.factor) {
+    res.factor_loadings_d = u.f;
+    res.specific_d = u.d;
+  }
+  {
+    std::ostringstream os;
+    os.precision(6);
+    os << "Q structure " << res.q_structure;
+    if (st.factor) os << " rank " << st.rank;
+    os << " selected by AIC (2 NLL/kappa + 2 p); per candidate dAIC, dBIC (2 NLL + p ln " << sp.num_frequencies
+       << ") relative to the selected one, and the likelihood-ratio statistic against the unstructured Q / its chi^2 "
+          "critical value at level "
+       << options.lrt_alpha << " (dof):";
+    for (const auto& c : res.candidates) {
+      os << " " << (c.structure == "full" ? std::string("full") : "r" + std::to_string(c.rank));
+      os << " dAIC " << (c.aic - res.candidates[best].aic) << " dBIC " << (c.bic - res.candidates[best].bic);
+      if (c.structure == "factor" && c.lrt_dof > 0) {
+        os << " LR " << c.lrt_statistic << "/" << c.lrt_critical << " (" << c.lrt_dof << ")";
+      }
+      os << ";";
+      if (!c.converged) os << " (not converged)";
+      if (!c.q_positive_definite) os << " (Q not positive definite: not eligible)";
+    }
+    res.notes.push_back(os.str());
+  }
+
+  // Goodness of fit: whitened periodograms A_b = L^-1 I_b L^-T (L = chol S_b) have E A = I,
+  // Var A_ii = 1/n_b, Var A_ij = 1/(2 n_b) under the model (complex Gaussian ordinates), times the
+  // taper's variance inflation.
+  double chi2 = 0.0;
+  for (int b = 0; b < nb; ++b) {
+    Eigen::LLT<Eigen::MatrixXd> llt(u.q + sp.a[b] * u.r);
+    const Eigen::MatrixXd l = llt.matrixL();
+    Eigen::MatrixXd t = l.triangularView<Eigen::Lower>().solve(sp.periodogram[b]);
+    Eigen::MatrixXd a = l.triangularView<Eigen::Lower>().solve(t.transpose());
+    a.diagonal().array() -= 1.0;
+    // squaredNorm = sum_i (A_ii - 1)^2 + 2 sum_{i<j} A_ij^2: each term over its variance / n_b.
+    chi2 += sp.count[b] * a.squaredNorm() / sp.variance_inflation;
+  }
+  res.summary.method = "whittle";
+  res.summary.termination = fo.converged ? FitTermination::kConverged : FitTermination::kMaxReweightings;
+  res.summary.reweightings = fo.iterations;
+  res.summary.solver_iterations = 0;
+  for (const auto& c : res.candidates) res.summary.solver_iterations += c.iterations;
+  res.summary.initial_cost = 0.0;
+  res.summary.final_cost = fo.nll;
+  res.summary.chi2 = chi2;
+  res.summary.num_residuals = nb * g * (g + 1) / 2;
+  res.summary.num_parameters = st.n();
+  res.summary.chi2_per_dof = chi2 / std::max(1, res.summary.num_residuals - res.summary.num_parameters);
+  res.summary.last_relative_change = fo.decrement;
+  if (!fo.converged) {
+    res.summary.message = "Fisher scoring stopped before converging (expected decrease " +
+                          std::to_string(fo.decrement) + ")";
+    res.notes.push_back("whittle: " + res.summary.message);
+  }
+
+  const int P = g * (g + 1) / 2;
+  res.r_d_stderr = Eigen::MatrixXd::Zero(g, g);
+  res.q_d_stderr = Eigen::MatrixXd::Zero(g, g);
+  res.q_d_cov = Eigen::MatrixXd::Zero(P, P);
+  res.q_identified.assign(g, true);
+  res.q_d_upper_bound.assign(g, 0.0);
+  if (options.compute_standard_errors) {
+    ScoringWork w;
+    if (GradientAndFisher(data, st, fo.th, &w)) {
+      const Eigen::MatrixXd cov = sp.variance_inflation * InverseFisher(w.fisher);
+      Eigen::MatrixXd jq, jr;
+      VechJacobians(st, fo.th, u, &jq, &jr);
+      const int nq = st.nq(), nr = st.nr();
+      res.q_d_cov = jq * cov.topLeftCorner(nq, nq) * jq.transpose();
+      const Eigen::MatrixXd cov_r = jr * cov.bottomRightCorner(nr, nr) * jr.transpose();
+      for (int j = 0; j < g; ++j) {
+        for (int i = j; i < g; ++i) {
+          const int v = VechIndex(i, j, g);
+          res.q_d_stderr(i, j) = res.q_d_stderr(j, i) = std::sqrt(std::max(res.q_d_cov(v, v), 0.0));
+          res.r_d_stderr(i, j) = res.r_d_stderr(j, i) = std::sqrt(std::max(cov_r(v, v), 0.0));
+        }
+      }
+      res.standard_errors_available = true;
+    } else {
+      res.notes.push_back("whittle: the Fisher information could not be evaluated at the fit; no standard errors");
+    }
+  }
+  for (int i = 0; i < g; ++i) {
+    const double se = res.q_d_stderr(i, i);
+    res.q_identified[i] = !res.standard_errors_available || res.q_d(i, i) > 2.0 * se;
+    res.q_d_upper_bound[i] = res.q_d(i, i) + 2.0 * se;
+  }
+  auto c = OlcWeights(res.q_d);
+  if (c.ok()) {
+    res.olc_drift_d = 1.0 / (Eigen::VectorXd::Ones(g).dot(res.q_d.ldlt().solve(Eigen::VectorXd::Ones(g))));
+    if (res.standard_errors_available) {
+      // d d / d Q_kl = c_k c_l (d = 1/(1'Q^-1 1)); vech entries k != l count twice.
+      Eigen::VectorXd grad(P);
+      for (int j = 0; j < g; ++j) {
+        for (int i = j; i < g; ++i) grad(VechIndex(i, j, g)) = (i == j ? 1.0 : 2.0) * (*c)(i) * (*c)(j);
+      }
+      res.olc_drift_d_stderr = std::sqrt(std::max(grad.dot(res.q_d_cov * grad), 0.0));
+      auto pe = PredictedDriftEfficiency(res.q_d, res.q_d_cov);
+      if (pe.ok()) res.predicted_efficiency = *pe;
+    }
+  } else {
+    res.notes.push_back("no OLC weights: " + c.status().message());
+  }
+  res.summary.fit_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return res;
+}
+
+}  // namespace vgyro

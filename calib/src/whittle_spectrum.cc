@@ -1,0 +1,226 @@
+// Binned cross-periodograms of the differenced, tapered record (vgyro/calib/whittle.h).
+#include <fftw3.h>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include "vgyro/calib/whittle.h"
+
+namespace vgyro {
+namespace {
+
+// FFTW's planner is not thread-safe (it keeps process-wide wisdom); plans are made under this lock.
+// Execution with fftw_execute_dft_r2c on other arrays of the same alignment is thread-safe.
+std::mutex& FftwPlannerMutex() {
+  static std::mutex m;
+  return m;
+}
+
+bool IsSevenSmooth(std::int64_t n) {
+  for (int p : {2, 3, 5, 7}) {
+    while (n % p == 0) n /= p;
+  }
+  return n == 1;
+}
+
+// Largest 2^a 3^b 5^c 7^d <= n (n >= 1).
+std::int64_t LargestSmoothAtMost(std::int64_t n) {
+  while (n > 1 && !IsSevenSmooth(n)) --n;
+  return n;
+}
+
+struct FftwBuffer {
+  double* p = nullptr;
+  explicit FftwBuffer(size_t n) : p(static_cast<double*>(fftw_malloc(sizeof(double) * n))) {}
+  ~FftwBuffer() {
+    if (p != nullptr) fftw_free(p);
+  }
+  FftwBuffer(const FftwBuffer&) = delete;
+  FftwBuffer& operator=(const FftwBuffer&) = delete;
+};
+
+}  // namespace
+
+StatusOr<QStructure> ParseQStructure(const std::string& text) {
+  if (text == "full") return QStructure::kFull;
+  if (text == "factor") return QStructure::kFactor;
+  if (text == "auto") return QStructure::kAuto;
+  return InvalidArgumentError("unknown Q structure '" + text + "' (expected full, factor or auto)");
+}
+
+const char* QStructureName(QStructure s) {
+  switch (s) {
+    case QStructure::kFull: return "full";
+    case QStructure::kFactor: return "factor";
+    case QStructure::kAuto: return "auto";
+  }
+  return "?";
+}
+
+Status WhittleOptions::Validate() const {
+  if (!(taper_fraction >= 0.0 && taper_fraction <= 1.0)) {
+    return InvalidArgumentError("whittle: taper fraction must be in [0, 1]");
+  }
+  if (frequency_bins < 8) return InvalidArgumentError("whittle: at least 8 frequency bins are needed");
+  if (threads < 1) return InvalidArgumentError("whittle: threads must be >= 1");
+  if (max_factor_rank < 0) return InvalidArgumentError("whittle: max_factor_rank must be >= 0");
+  if (max_iterations < 1) return InvalidArgumentError("whittle: max_iterations must be >= 1");
+  if (!(tolerance > 0.0)) return InvalidArgumentError("whittle: tolerance must be > 0");
+  return OkStatus();
+}
+
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  VGYRO_RETURN_IF_ERROR(record.Validate());
+  const int g = record.num_gyros();
+  const bool angle = record.kind == InputKind::kAngle;
+  const std::int64_t n_rate = static_cast<std::int64_t>(record.num_epochs()) - (angle ? 1 : 0);
+  if (n_rate < 64) {
+    return OutOfRangeError("whittle: the record has " + std::to_string(n_rate) +
+                           " rate samples; at least 64 are needed");
+  }
+  const std::int64_t L = LargestSmoothAtMost(n_rate - 1);  // differenced samples used
+  const std::int64_t K = (L - 1) / 2;                       // frequencies 1..K (no 0, no Nyquist)
+  const double T = record.sample_period_s;
+
+  // Tukey taper: cosine ramps over w samples at each end.
+  std::vector<double> h(static_cast<size_t>(L), 1.0);
+  const std::int64_t w = static_cast<std::int64_t>(std::floor(options.taper_fraction * static_cast<double>(L) / 2.0));
+  for (std::int64_t t = 0; t < w; ++t) {
+    const double s = std::sin(M_PI * (static_cast<double>(t) + 0.5) / (2.0 * static_cast<double>(w)));
+    h[t] = h[L - 1 - t] = s * s;  // 0.5 (1 - cos(pi (t + 0.5) / w))
+  }
+  double s2 = 0.0, s4 = 0.0, d2 = h[0] * h[0] + h[L - 1] * h[L - 1];
+  for (std::int64_t t = 0; t < L; ++t) {
+    s2 += h[t] * h[t];
+    s4 += h[t] * h[t] * h[t] * h[t];
+    if (t + 1 < L) d2 += (h[t + 1] - h[t]) * (h[t + 1] - h[t]);
+  }
+  // 1 - rho1 without cancellation: sum (h_{t+1} - h_t)^2 / (2 sum h^2), h = 0 outside the record.
+  const double one_minus_rho1 = d2 / (2.0 * s2);
+  const double rho1 = 1.0 - one_minus_rho1;
+  const double norm = 1.0 / std::sqrt(s2);
+
+  WhittleSpectrum sp;
+  sp.sample_period_s = T;
+  sp.num_samples = L + 1;
+  sp.taper_fraction = options.taper_fraction;
+  sp.variance_inflation = static_cast<double>(L) * s4 / (s2 * s2);
+  sp.gyro_names = record.gyro_names;
+
+  // Spectra: rows 2(k-1), 2(k-1)+1 = Re, Im of Z_k / sqrt(sum h^2), one column per gyro.
+  Eigen::MatrixXf spec(2 * K, g);
+  const size_t buf_len = 2 * (static_cast<size_t>(L) / 2 + 1);
+  const int nthreads = std::max(1, std::min(options.threads, g));
+  std::vector<std::unique_ptr<FftwBuffer>> bufs;
+  for (int t = 0; t < nthreads; ++t) bufs.push_back(std::make_unique<FftwBuffer>(buf_len));
+  for (const auto& b : bufs) {
+    if (b->p == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
+  }
+  fftw_plan plan;
+  {
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
+    plan = fftw_plan_dft_r2c_1d(static_cast<int>(L), bufs[0]->p, reinterpret_cast<fftw_complex*>(bufs[0]->p),
+                                FFTW_ESTIMATE);
+  }
+  if (plan == nullptr) return InternalError("whittle: FFTW could not make a plan of length " + std::to_string(L));
+  const double* x = record.samples.data();
+  const Eigen::Index stride = g;
+  auto work = [&](int tid) {
+    double* in = bufs[tid]->p;
+    for (int i = tid; i < g; i += nthreads) {
+      const double* xi = x + i;
+      if (!angle) {
+        for (std::int64_t t = 0; t < L; ++t) in[t] = h[t] * (xi[(t + 1) * stride] - xi[t * stride]);
+      } else {
+        // rate_t = (theta_{t+1} - theta_t) / T; z_t = rate_{t+1} - rate_t.
+        for (std::int64_t t = 0; t < L; ++t) {
+          in[t] = h[t] * ((xi[(t + 2) * stride] - xi[(t + 1) * stride]) - (xi[(t + 1) * stride] - xi[t * stride])) / T;
+        }
+      }
+      fftw_execute_dft_r2c(plan, in, reinterpret_cast<fftw_complex*>(in));
+      float* col = spec.col(i).data();
+      for (std::int64_t k = 1; k <= K; ++k) {
+        col[2 * (k - 1)] = static_cast<float>(in[2 * k] * norm);
+        col[2 * (k - 1) + 1] = static_cast<float>(in[2 * k + 1] * norm);
+      }
+    }
+  };
+  {
+    std::vector<std::thread> th;
+    for (int t = 1; t < nthreads; ++t) th.emplace_back(work, t);
+    work(0);
+    for (auto& t : th) t.join();
+  }
+  {
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
+    fftw_destroy_plan(plan);
+  }
+  bufs.clear();
+
+  // Log-spaced bin edges over k = 1..K: [e_j, e_{j+1}).
+  std::vector<std::int64_t> edges{1};
+  const double lk = std::log(static_cast<double>(K) + 1.0);
+  for (int j = 1; j <= options.frequency_bins; ++j) {
+    const auto e = static_cast<std::int64_t>(std::llround(std::exp(lk * j / options.frequency_bins)));
+    if (e > edges.back()) edges.push_back(std::min<std::int64_t>(e, K + 1));
+  }
+  if (edges.back() != K + 1) edges.push_back(K + 1);
+  const int nb = static_cast<int>(edges.size()) - 1;
+  sp.count.assign(nb, 0.0);
+  sp.a.assign(nb, 0.0);
+  sp.omega.assign(nb, 0.0);
+  sp.periodogram.assign(nb, Eigen::MatrixXd::Zero(g, g));
+  for (int b = 0; b < nb; ++b) {
+    double sa = 0.0, so = 0.0;
+    for (std::int64_t k = edges[b]; k < edges[b + 1]; ++k) {
+      const double sk = std::sin(M_PI * static_cast<double>(k) / static_cast<double>(L));  // sin(w/2)
+      sa += 2.0 * one_minus_rho1 + 4.0 * rho1 * sk * sk;
+      so += 2.0 * M_PI * static_cast<double>(k) / static_cast<double>(L);
+    }
+    const double n = static_cast<double>(edges[b + 1] - edges[b]);
+    sp.count[b] = n;
+    sp.a[b] = sa / n;
+    sp.omega[b] = so / n;
+  }
+  sp.num_frequencies = K;
+  // Cross-periodograms: sums of Re(Z_i conj Z_j) = Re_i Re_j + Im_i Im_j, in chunks of at most 4096
+  // frequencies (single-precision products, double accumulation), bins split between the threads.
+  auto cross = [&](int b0, int b1) {
+    constexpr std::int64_t kChunk = 4096;
+    for (int b = b0; b < b1; ++b) {
+      Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(g, g);
+      for (std::int64_t k0 = edges[b]; k0 < edges[b + 1]; k0 += kChunk) {
+        const std::int64_t k1 = std::min(edges[b + 1], k0 + kChunk);
+        const auto blk = spec.middleRows(2 * (k0 - 1), 2 * (k1 - k0));
+        Eigen::MatrixXf p = blk.transpose() * blk;
+        acc += p.cast<double>();
+      }
+      sp.periodogram[b] = acc / sp.count[b];
+    }
+  };
+  {
+    // Split so that each thread gets about half of the frequencies.
+    int split = nb;
+    if (nthreads > 1) {
+      std::int64_t half = K / 2, seen = 0;
+      for (int b = 0; b < nb; ++b) {
+        seen += edges[b + 1] - edges[b];
+        if (seen >= half) {
+          split = b + 1;
+          break;
+        }
+      }
+      std::thread t1(cross, split, nb);
+      cross(0, split);
+      t1.join();
+    } else {
+      cross(0, nb);
+    }
+  }
+  return sp;
+}
+
+}  // namespace vgyro

@@ -1,0 +1,191 @@
+// Whittle (spectral maximum-likelihood) fit: expected periodogram, fit accuracy against its own
+// standard errors, factor-rank selection, predicted efficiency, bad input (vgyro/calib/whittle.h).
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "factor_array.h"
+#include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/fit.h"
+#include "vgyro/calib/whittle.h"
+#include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/simulator.h"
+
+namespace vgyro {
+namespace {
+
+GyroRecord SimulateModel(const ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed) {
+  SimulatorOptions so;
+  so.seed = seed;
+  auto sim = ArraySimulator::Create(model, so);
+  EXPECT_TRUE(sim.ok());
+  GyroRecord rec;
+  rec.samples.resize(model.num_gyros(), n);
+  rec.sample_period_s = model.sample_period_s();
+  rec.gyro_names = model.gyro_names();
+  sim->Generate(rec.samples);
+  return rec;
+}
+
+// White noise only: E[I_b] = a_b sigma^2 exactly (the taper's lag-1 term included). The bin means over
+// the K = 2^17 - 1 frequencies, pooled with weights n_b, have relative standard error
+// sqrt(kappa / K) ~ 0.0028 (kappa ~ 1.02 the taper's variance inflation); 4 sigma = 0.012.
+TEST(Whittle, ExpectedPeriodogramOfWhiteNoiseIsExact) {
+  NormalRng rng(5);
+  GyroRecord rec;
+  rec.sample_period_s = 0.01;
+  rec.gyro_names = {"a"};
+  const std::int64_t n = (std::int64_t{1} << 18) + 2;
+  rec.samples.resize(1, n);
+  const double sigma = 0.3;
+  for (std::int64_t k = 0; k < n; ++k) rec.samples(0, k) = sigma * rng.Normal();
+  WhittleOptions o;
+  o.taper_fraction = 0.05;
+  auto sp = ComputeWhittleSpectrum(rec, o);
+  ASSERT_TRUE(sp.ok()) << sp.status().message();
+  double num = 0, den = 0, lowest_a = 1e300;
+  for (size_t b = 0; b < sp->count.size(); ++b) {
+    num += sp->count[b] * sp->periodogram[b](0, 0);
+    den += sp->count[b] * sp->a[b] * sigma * sigma;
+    lowest_a = std::min(lowest_a, sp->a[b]);
+  }
+  EXPECT_NEAR(num / den, 1.0, 0.012);
+  EXPECT_GT(lowest_a, 0.0);  // a(w) stays positive at the lowest frequency (cancellation-free form)
+  EXPECT_GT(sp->variance_inflation, 1.0);
+  EXPECT_LT(sp->variance_inflation, 1.1);
+}
+
+// Angle input gives the same spectrum as its rate (the second difference / T is the differenced rate).
+TEST(Whittle, AngleInputMatchesRateInput) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  GyroRecord rate = SimulateModel(model, 1 << 14, 3);
+  GyroRecord angle = rate;
+  angle.kind = InputKind::kAngle;
+  angle.samples.resize(6, rate.num_epochs() + 1);
+  angle.samples.col(0).setZero();
+  for (Eigen::Index k = 0; k < rate.num_epochs(); ++k) {
+    angle.samples.col(k + 1) = angle.samples.col(k) + rate.samples.col(k) * rate.sample_period_s;
+  }
+  auto a = ComputeWhittleSpectrum(rate), b = ComputeWhittleSpectrum(angle);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->count.size(), b->count.size());
+  for (size_t k = 0; k < a->count.size(); ++k) {
+    EXPECT_LT((a->periodogram[k] - b->periodogram[k]).norm(), 1e-5 * a->periodogram[k].norm()) << "bin " << k;
+  }
+}
+
+// 6-gyro array, N = 2^18: every fitted Q_ii and R_ii lies within 4 of its own standard errors of the
+// truth (24 comparisons; at 4 sigma a false alarm has probability ~1.5e-3), and the predicted
+// efficiency is a number in (0, 1).
+TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  const GyroRecord rec = SimulateModel(model, 1 << 18, 11);
+  for (QStructure qs : {QStructure::kFull, QStructure::kAuto}) {
+    WhittleOptions o;
+    o.q_structure = qs;
+    auto sp = ComputeWhittleSpectrum(rec, o);
+    ASSERT_TRUE(sp.ok());
+    auto fit = FitWhittle(*sp, o);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    ASSERT_TRUE(fit->standard_errors_available);
+    const Eigen::MatrixXd Q = model.Q_per_sample(), R = model.R_per_sample();
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_LT(std::abs(fit->q_d(i, i) - Q(i, i)), 4.0 * fit->q_d_stderr(i, i)) << "Q gyro " << i;
+      EXPECT_LT(std::abs(fit->r_d(i, i) - R(i, i)), 4.0 * fit->r_d_stderr(i, i)) << "R gyro " << i;
+    }
+    EXPECT_GT(fit->predicted_efficiency, 0.5);
+    EXPECT_LT(fit->predicted_efficiency, 1.0);
+    EXPECT_EQ(fit->summary.termination, FitTermination::kConverged) << fit->summary.message;
+    // chi^2/dof ~ 1 for a correct model; the bins' within-bin spread and the single-ordinate bins'
+    // heavy tails make it approximate: a generous +-0.3.
+    EXPECT_NEAR(fit->summary.chi2_per_dof, 1.0, 0.3);
+  }
+}
+
+// Two-factor 10-gyro array: BIC picks rank 2, and the factor model's weights beat the unstructured ones.
+TEST(Whittle, SelectsTheFactorRankOfATwoFactorArray) {
+  const TwoFactorArray fa(10);
+  const ArrayNoiseModel model = fa.Model();
+  const GyroRecord rec = SimulateModel(model, 1 << 19, 21);
+  WhittleOptions o;
+  o.q_structure = QStructure::kAuto;
+  auto sp = ComputeWhittleSpectrum(rec, o);
+  ASSERT_TRUE(sp.ok());
+  auto fit = FitWhittle(*sp, o);
+  ASSERT_TRUE(fit.ok()) << fit.status().message();
+  EXPECT_EQ(fit->q_structure, "factor");
+  EXPECT_EQ(fit->factor_rank, 2);
+  ASSERT_GE(fit->candidates.size(), 3u);
+  EXPECT_EQ(fit->factor_loadings_d.cols(), 2);
+  // Lower-triangular loadings (rotation fixed).
+  EXPECT_EQ(fit->factor_loadings_d(0, 1), 0.0);
+  const Eigen::MatrixXd qf = fit->factor_loadings_d * fit->factor_loadings_d.transpose() +
+                             Eigen::MatrixXd(fit->specific_d.asDiagonal());
+  EXPECT_LT((qf - fit->q_d).norm(), 1e-12 * fit->q_d.norm());
+}
+
+// PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C):
+// 4000 draws; the mean efficiency has standard error < 0.001 here, and the first-order formula's
+// neglected terms are O(loss^2) ~ 1e-4 at a loss of ~0.01; tolerance 0.004.
+TEST(Whittle, PredictedEfficiencyMatchesMonteCarloOfTheCovariance) {
+  const int g = 4, P = g * (g + 1) / 2;
+  Eigen::MatrixXd Q(g, g);
+  Q << 4, 1, 0.5, 0, 1, 3, 0.2, 0.1, 0.5, 0.2, 2, 0.3, 0, 0.1, 0.3, 1;
+  NormalRng rng(9);
+  Eigen::MatrixXd A(P, P);
+  for (int i = 0; i < P; ++i) {
+    for (int j = 0; j < P; ++j) A(i, j) = 0.01 * rng.Normal();
+  }
+  const Eigen::MatrixXd C = A * A.transpose() + 1e-4 * Eigen::MatrixXd::Identity(P, P);
+  auto pred = PredictedDriftEfficiency(Q, C);
+  ASSERT_TRUE(pred.ok());
+  const Eigen::MatrixXd L = C.llt().matrixL();
+  double sum = 0;
+  const int draws = 4000;
+  Eigen::VectorXd z(P);
+  for (int d = 0; d < draws; ++d) {
+    for (int k = 0; k < P; ++k) z(k) = rng.Normal();
+    const Eigen::VectorXd v = L * z;
+    Eigen::MatrixXd qh = Q;
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) qh(i, j) = qh(j, i) = Q(i, j) + v(VechIndex(i, j, g));
+    }
+    auto e = DriftEfficiency(qh, Q);
+    ASSERT_TRUE(e.ok());
+    sum += *e;
+  }
+  EXPECT_LT(1.0 - *pred, 0.05);
+  EXPECT_GT(1.0 - *pred, 0.001);
+  EXPECT_NEAR(sum / draws, *pred, 0.004);
+  // The loss halves when the record doubles.
+  EXPECT_NEAR(RecordDurationForEfficiency(100.0, 0.9, 0.95), 200.0, 1e-9);
+}
+
+TEST(Whittle, BadInputIsAnErrorNotACrash) {
+  GyroRecord rec;
+  rec.sample_period_s = 0.01;
+  rec.gyro_names = {"a", "b"};
+  rec.samples = Eigen::MatrixXd::Zero(2, 40);
+  EXPECT_EQ(ComputeWhittleSpectrum(rec).status().code(), StatusCode::kOutOfRange);
+  rec.samples = Eigen::MatrixXd::Zero(2, 1 << 12);
+  NormalRng rng(1);
+  for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) rec.samples(1, k) = rng.Normal();
+  auto sp = ComputeWhittleSpectrum(rec);
+  ASSERT_TRUE(sp.ok());
+  auto fit = FitWhittle(*sp);
+  EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);  // gyro a is constant
+  for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) rec.samples(0, k) = rec.samples(1, k);
+  sp = ComputeWhittleSpectrum(rec);
+  ASSERT_TRUE(sp.ok());
+  EXPECT_EQ(FitWhittle(*sp).status().code(), StatusCode::kFailedPrecondition);  // duplicated channel
+  WhittleOptions o;
+  o.taper_fraction = 2.0;
+  EXPECT_EQ(ComputeWhittleSpectrum(rec, o).status().code(), StatusCode::kInvalidArgument);
+  CalibrationOptions co;
+  co.method = CalibrationMethod::kWhittle;
+  AllanCovarianceSet set;
+  EXPECT_EQ(CalibrateAllanSet(set, co).status().code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace vgyro
