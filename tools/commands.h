@@ -23,7 +23,8 @@ void RegisterCompare(CLI::App& app, int* result);
 void RegisterAllan(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
 void RegisterFuse(CLI::App& app, int* result);
-void RegisterPlan(CLI::App& app, int* result);
+void RegisterAlign(CLI::App& app, int* result);   // cmd_imu.cc
+void RegisterPlan(CLI::App& app, int* result);    // cmd_plan.cc
 
 
 }  // namespace vgyro::tools
