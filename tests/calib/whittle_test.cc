@@ -2,6 +2,7 @@
 // standard errors, factor-rank selection, predicted efficiency, bad input (vgyro/calib/whittle.h).
 #include <cmath>
 
+#include <Eigen/Cholesky>
 #include <gtest/gtest.h>
 
 #include "factor_array.h"
