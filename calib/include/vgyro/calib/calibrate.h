@@ -25,14 +25,16 @@
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
 #include "vgyro/calib/scale_screen.h"
+#include "vgyro/calib/whittle.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
 
 namespace vgyro {
 
-enum class CalibrationMethod { kPaper, kJoint };
-StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text);  // "paper" | "joint"
+enum class CalibrationMethod { kPaper, kJoint, kWhittle };
+// "paper" | "joint" | "whittle" (spectral maximum likelihood, vgyro/calib/whittle.h; needs the record)
+StatusOr<CalibrationMethod> ParseCalibrationMethod(const std::string& text);
 const char* CalibrationMethodName(CalibrationMethod method);
 
 struct CalibrationOptions {
@@ -42,6 +44,7 @@ struct CalibrationOptions {
   std::string taus = "octave";     // scale spec for MakeScales ("octave", "decade", "K/decade", "m1,m2,...")
   JointFitOptions joint;           // joint mode (full_r, extra_terms, ...)
   PaperOptions paper;              // paper mode, and the joint fit's initialization
+  WhittleOptions whittle;          // whittle mode
   // When no gyro's rate random walk is identified the result is refused (kOutOfRange, exit 4).
   bool require_identified_q = true;
   // Leave out the scales that spectral lines or short-tau coloured noise bias (scale_screen.h;
@@ -83,6 +86,11 @@ struct CalibrationResult {
   std::optional<ScaleScreen> screen;
   std::vector<double> excluded_tau_s;
   std::vector<std::string> excluded_reasons;
+  std::optional<WhittleFitResult> whittle;  // whittle mode only
+  // Expected RRW efficiency of the OLC weights (PredictedDriftEfficiency; 0 when unknown) and the
+  // record duration it refers to.
+  double predicted_efficiency = 0.0;
+  double record_duration_s = 0.0;
   // OLC drift 1/(1'Q^-1 1) [rad^2/s^3] and its standard error (0 when unknown: paper mode, singular Q).
   bool olc_available = false;
   double olc_drift_rad2_per_s3 = 0.0, olc_drift_stderr_rad2_per_s3 = 0.0;
