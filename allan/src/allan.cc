@@ -339,8 +339,9 @@ Status CheckScales(const std::vector<std::int64_t>& m, std::int64_t n) {
   for (std::int64_t mm : m) {
     if (mm < 1) return InvalidArgumentError("cluster size must be >= 1, got " + Num(mm));
     if (mm > n / 2) {  // n < 2 m without forming 2 m (which overflows for m > 2^62)
-      return OutOfRangeError("cluster size m = " + Num(mm) + " needs at least 2 clusters, i.e. 2 m rate samples; "
-                             "the record has " + Num(n));
+      const std::string need = mm <= INT64_MAX / 2 ? Num(2 * mm) : std::string("more than 2^63");
+      return OutOfRangeError("cluster size m = " + Num(mm) + " needs at least 2 clusters, i.e. " + need +
+                             " rate samples; the record has " + Num(n));
     }
   }
   return OkStatus();
