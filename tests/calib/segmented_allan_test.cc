@@ -218,7 +218,7 @@ TEST(SegmentedAllan, CutRecordMatchesTruthAndNaiveJoinsDoNot) {
   // each). On the naive join with offsets the RRW is off by more than 10 SE for some gyro.
   CalibrationOptions opt;
   auto fit = CalibrateAllanSet(*seg, opt);
-  ASSERT_TRUE(fit.ok()) << fit.status().ToString();
+  ASSERT_TRUE(fit.ok()) << fit.status().message();
   auto direct = CalibrateSegmentedRecord(c.full, c.segments, opt);
   ASSERT_TRUE(direct.ok()) << direct.status().ToString();
   const Eigen::MatrixXd R = model.R_rad2_per_s(), Q = model.Q_rad2_per_s3();

@@ -133,8 +133,8 @@ TEST_F(Attack, C1_NonFiniteFloatOptions) {
   Write("base.csv", Csv(2000));
   Write("m.json", kModel2);
   for (const char* v : {"nan", "inf", "-1", "1e999", "0x"}) {
-    Expect(Sh(std::string("$VG fuse base.csv --model m.json -o f.csv --sample-rate ") + v), 2, {"--sample-rate"});
-    Expect(Sh(std::string("$VG fuse base.csv --model m.json -o f.csv --fuser kalman --q-w ") + v), 2, {"--q-w"});
+    Expect(Sh(std::string("$VG fuse --skip-noise-check --match position base.csv --model m.json -o f.csv --sample-rate ") + v), 2, {"--sample-rate"});
+    Expect(Sh(std::string("$VG fuse --skip-noise-check --match position base.csv --model m.json -o f.csv --fuser kalman --q-w ") + v), 2, {"--q-w"});
   }
 }
 
@@ -189,7 +189,7 @@ TEST_F(Attack, C2_ModelWithSixtyThousandRows) {
   rows += "]";
   Write("m.json", Model2(rows, rows));
   Write("base.csv", Csv(500));
-  Expect(Sh("$VG fuse base.csv --model m.json -o f.csv"), 3, {"m.json", "max_gyros"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position base.csv --model m.json -o f.csv"), 3, {"m.json", "max_gyros"});
 }
 
 TEST_F(Attack, C2_RecordLargerThanTheMemoryLimit) {
@@ -211,10 +211,10 @@ TEST_F(Attack, C3_OutputOnTheInputIsRefused) {
   Write("s.csv", csv);
   Write("m.json", kModel2);
   fs::create_directories(P("sub"));
-  Expect(Sh("$VG fuse s.csv --model m.json -o s.csv"), 2, {"same file"});
-  Expect(Sh("$VG fuse s.csv --model m.json -o ./sub/../s.csv"), 2, {"same file"});
-  Expect(Sh("ln s.csv hard.csv && $VG fuse s.csv --model m.json -o hard.csv"), 2, {"same file"});
-  Expect(Sh("$VG fuse s.csv --model m.json -o m.json"), 2, {"same file"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -o s.csv"), 2, {"same file"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -o ./sub/../s.csv"), 2, {"same file"});
+  Expect(Sh("ln s.csv hard.csv && $VG fuse --skip-noise-check --match position s.csv --model m.json -o hard.csv"), 2, {"same file"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -o m.json"), 2, {"same file"});
   Expect(Sh("$VG allan s.csv -q -o s.csv"), 2, {"same file"});
   EXPECT_EQ(Slurp(P("s.csv")), csv);
 }
@@ -229,13 +229,13 @@ TEST_F(Attack, C3_TwoOutputsOnOnePath) {
 TEST_F(Attack, C3_WriteErrorsAreNotExitZero) {
   Write("s.csv", Csv(500));
   Write("m.json", kModel2);
-  Expect(Sh("$VG fuse s.csv --model m.json -o - >/dev/full", false), 3, {"<stdout>", "write failed"});
-  Expect(Sh("$VG fuse s.csv --model m.json -o - >&-", false), 3, {"write failed"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -o - >/dev/full", false), 3, {"<stdout>", "write failed"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -o - >&-", false), 3, {"write failed"});
   Expect(Sh("$VG allan s.csv -q -o - >/dev/full", false), 3, {"write failed"});
   Expect(Sh("$VG simulate --model m.json --samples 100 -q -o - >/dev/full", false), 3, {"write failed"});
   Write("big.csv", Csv(20000));  // 1.5 MB of output: more than a pipe holds after `head` has gone
   // vgyro's own status through the pipe (sh has no pipefail).
-  Expect(Sh("{ $VG fuse big.csv --model m.json -o -; echo $? >rc.txt; } | head -c 10 >/dev/null; exit $(cat rc.txt)",
+  Expect(Sh("{ $VG fuse --skip-noise-check --match position big.csv --model m.json -o -; echo $? >rc.txt; } | head -c 10 >/dev/null; exit $(cat rc.txt)",
             false),
          3, {"write failed"});
 }
@@ -245,7 +245,7 @@ TEST_F(Attack, C3_FileSizeLimitKeepsThePreviousOutput) {
   Write("m.json", kModel2);
   Write("f.csv", "previous good output\n");
   // 20 blocks of 512 bytes (10 kB) is less than the ~150 kB output: the write fails with EFBIG.
-  Expect(Sh("ulimit -f 20 && $VG fuse s.csv --model m.json -o f.csv"), 3, {"f.csv", "write failed"});
+  Expect(Sh("ulimit -f 20 && $VG fuse --skip-noise-check --match position s.csv --model m.json -o f.csv"), 3, {"f.csv", "write failed"});
   EXPECT_EQ(Slurp(P("f.csv")), "previous good output\n");
   for (const auto& e : fs::directory_iterator(dir_)) {
     EXPECT_EQ(e.path().filename().string().find("vgyro-tmp"), std::string::npos) << "left behind: " << e.path();
@@ -258,7 +258,7 @@ TEST_F(Attack, C3_InterruptedStreamingLeavesNoTornFile) {
   Write("f.csv", "previous good output\n");
   // The input (a FIFO) stays open for 5 s after the data; the signal arrives after 2 s (slow sanitizer
   // builds included: the handler is installed before the input is opened).
-  const Outcome r = Sh("mkfifo in1 && { $VG fuse in1 --model m.json --chunk 1000 -o f.csv & pid=$!; "
+  const Outcome r = Sh("mkfifo in1 && { $VG fuse --skip-noise-check --match position in1 --model m.json --chunk 1000 -o f.csv & pid=$!; "
                        "(cat s.csv; sleep 5) >in1 & sleep 2; kill -TERM $pid; wait $pid; }");
   Expect(r, 1, {"interrupted by signal 15", "not written"});
   EXPECT_TRUE(Slurp(P("f.csv")) == "previous good output\n") << "f.csv was replaced";
@@ -266,7 +266,7 @@ TEST_F(Attack, C3_InterruptedStreamingLeavesNoTornFile) {
     EXPECT_EQ(e.path().filename().string().find("vgyro-tmp"), std::string::npos) << "left behind: " << e.path();
   }
   // On stdout the rows written so far stay, and the last one is complete.
-  const Outcome s = Sh("mkfifo in2 && { $VG fuse in2 --model m.json --chunk 1000 -o - >o.csv & pid=$!; "
+  const Outcome s = Sh("mkfifo in2 && { $VG fuse --skip-noise-check --match position in2 --model m.json --chunk 1000 -o - >o.csv & pid=$!; "
                        "(cat s.csv; sleep 5) >in2 & sleep 2; kill -INT $pid; wait $pid; }",
                        false);
   Expect(s, 1, {"interrupted by signal 2", "last complete row"});
@@ -329,11 +329,11 @@ TEST_F(Attack, C4_ByteOrderMarkIsStripped) {
 TEST_F(Attack, C4_ModelsWithNegativeVariancesOrNonPsdR) {
   Write("s.csv", Csv(500));
   Write("neg.json", Model2("[[-1e-6,0],[0,2e-6]]", "[[1e-10,0],[0,2e-10]]"));
-  Expect(Sh("$VG fuse s.csv --model neg.json -o f.csv"), 3, {"neg.json", "negative variance"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model neg.json -o f.csv"), 3, {"neg.json", "negative variance"});
   Write("negq.json", Model2("[[1e-6,0],[0,2e-6]]", "[[1e-10,0],[0,-2e-10]]"));
   Expect(Sh("$VG compare s.csv --model negq.json -q --json c.json"), 3, {"negq.json", "negative variance"});
   Write("npsd.json", Model2("[[1e-6,3e-6],[3e-6,2e-6]]", "[[1e-10,0],[0,2e-10]]"));
-  Expect(Sh("$VG fuse s.csv --model npsd.json -o f.csv"), 3, {"npsd.json", "not positive semidefinite"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model npsd.json -o f.csv"), 3, {"npsd.json", "not positive semidefinite"});
   EXPECT_FALSE(fs::exists(P("f.csv")));
 }
 
@@ -341,7 +341,7 @@ TEST_F(Attack, C4_DuplicateJsonKeys) {
   Write("s.csv", Csv(500));
   Write("m.json", R"({"format":"vgyro-model","version":1,"sample_period_s":0.01,"sample_period_s":1,)"
                   R"("R_rad2_per_s":[[1e-6,0],[0,2e-6]],"Q_rad2_per_s3":[[1e-10,0],[0,2e-10]]})");
-  Expect(Sh("$VG fuse s.csv --model m.json -o f.csv"), 3, {"m.json", "sample_period_s", "twice"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -o f.csv"), 3, {"m.json", "sample_period_s", "twice"});
   Write("s.bin", std::string(16 * 600, '\0'));
   Write("s.bin.json", R"({"sample_period_s":0.01,"gyros":["a","b"],"gyros":["c","d"]})");
   Expect(Sh("$VG allan s.bin -q -o x.csv"), 3, {"s.bin.json", "gyros", "twice"});
@@ -362,7 +362,7 @@ TEST_F(Attack, C4_LaterRateChangeAndGapsAreReportedEvenWithQuiet) {
   Write("gap.csv", gap_csv);
   Expect(Sh("$VG allan gap.csv -q -o x.csv"), 0, {"1 gap"});
   Write("m.json", kModel2);
-  Expect(Sh("$VG fuse gap.csv --model m.json -q -o f.csv"), 0, {"1 gap"});
+  Expect(Sh("$VG fuse --skip-noise-check --match position gap.csv --model m.json -q -o f.csv"), 0, {"1 gap"});
   // calibrate may refuse so short a record (exit 4), but it says so and shows the gap first.
   const Outcome c = Sh("$VG calibrate gap.csv -q -o cal.json");
   EXPECT_EQ(c.signal, 0);
@@ -373,11 +373,11 @@ TEST_F(Attack, C4_LaterRateChangeAndGapsAreReportedEvenWithQuiet) {
 TEST_F(Attack, FuseBinaryOutputIsABinaryRecord) {
   Write("s.csv", Csv(3000));
   Write("m.json", kModel2);
-  Expect(Sh("$VG fuse s.csv --model m.json -q -o f.bin"), 0, {});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -q -o f.bin"), 0, {});
   EXPECT_EQ(fs::file_size(P("f.bin")), 3000u * 4 * 8);
   EXPECT_NE(Slurp(P("f.bin.json")).find("\"epochs\": 3000"), std::string::npos) << Slurp(P("f.bin.json"));
   // The same numbers as the CSV output (17 significant digits round-trip exactly).
-  Expect(Sh("$VG fuse s.csv --model m.json -q -o f.csv"), 0, {});
+  Expect(Sh("$VG fuse --skip-noise-check --match position s.csv --model m.json -q -o f.csv"), 0, {});
   const std::string csv = Slurp(P("f.csv"));
   const std::string bin = Slurp(P("f.bin"));
   std::istringstream in(csv);

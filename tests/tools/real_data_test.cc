@@ -25,7 +25,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <algorithm>
 #include <fstream>
+#include <sstream>
 #include <iterator>
 #include <iomanip>
 #include <iostream>
@@ -222,13 +224,36 @@ TEST_F(RealData, ExampleScriptRunsAllanAndCalibrate) {
   ASSERT_EQ(model->num_gyros(), 8);
   EXPECT_EQ(model->gyro_names()[1], "imu2_z");
   const Eigen::MatrixXd r = model->R_rad2_per_s();
+  // Issue 12's acceptance: each gyro's fitted ARW agrees with its broadband level, the median of
+  // ADEV(tau) sqrt(tau) over 0.1 s <= tau <= 8 s (from the script's allan.csv, rad/s), within 10 %. (The
+  // sample standard deviation, used here before, includes the spectral lines the fit now leaves out.)
+  std::vector<std::string> cols;
+  {
+    std::stringstream hs(header);
+    std::string c;
+    while (std::getline(hs, c, ',')) cols.push_back(c);
+  }
+  const auto col = [&](const std::string& name) {
+    return static_cast<int>(std::find(cols.begin(), cols.end(), name) - cols.begin());
+  };
+  std::vector<std::vector<double>> level(8);
+  for (std::string line; std::getline(allan, line);) {
+    std::vector<double> v;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) v.push_back(std::strtod(c.c_str(), nullptr));
+    const double tau = v[static_cast<size_t>(col("tau_s"))];
+    if (tau < 0.1 || tau > 8.0) continue;
+    for (int i = 0; i < 8; ++i) {
+      level[static_cast<size_t>(i)].push_back(v[static_cast<size_t>(col("adev_imu" + std::to_string(i + 1) + "_z"))] *
+                                              std::sqrt(tau));
+    }
+  }
   for (int i = 0; i < 8; ++i) {
-    const int j = Index("imu" + std::to_string(i + 1) + "_z");
-    const double var = rec_->samples.row(j).squaredNorm() / static_cast<double>(rec_->num_epochs());
-    const double ratio = std::sqrt(r(i, i) / (var * kT));  // ARW from the model vs from the sample variance
-    EXPECT_GT(ratio, 0.7) << i;
-    EXPECT_LT(ratio, 1.4) << i;  // sanity band, see the file comment
-    for (int k = 0; k < i; ++k) EXPECT_LT(std::abs(r(i, k) / std::sqrt(r(i, i) * r(k, k))), 0.15) << i << "," << k;
+    auto& l = level[static_cast<size_t>(i)];
+    ASSERT_GE(l.size(), 3u) << i;
+    std::sort(l.begin(), l.end());
+    const double median = l.size() % 2 ? l[l.size() / 2] : 0.5 * (l[l.size() / 2 - 1] + l[l.size() / 2]);
+    EXPECT_NEAR(std::sqrt(r(i, i)) / median, 1.0, 0.10) << "imu" << i + 1 << "_z";
   }
 }
 

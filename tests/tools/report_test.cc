@@ -85,7 +85,8 @@ TEST(Report, CalibrateReportFolder) {
   const std::string md = ReadFile(dir + "/report.md");
   EXPECT_NE(md.find("ARW [deg/"), std::string::npos) << md;
   EXPECT_NE(md.find("White-noise correlation"), std::string::npos);
-  ASSERT_TRUE(tools::WriteCalibrationKalibr(cal->model, "olc", dir + "/imu.yaml", "sim").ok());
+  // allow_misfit: this short record's RRW need not be identified; the guard itself is tested with the CLI.
+  ASSERT_TRUE(tools::WriteCalibrationKalibr(cal->model, "olc", dir + "/imu.yaml", "sim", true).ok());
   EXPECT_NE(ReadFile(dir + "/imu.yaml").find("gyroscope_random_walk:"), std::string::npos);
   EXPECT_FALSE(tools::WriteCalibrationKalibr(cal->model, "bogus", dir + "/x.yaml", "sim").ok());
 }

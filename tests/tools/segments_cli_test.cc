@@ -228,7 +228,7 @@ TEST(SegmentsCli, MapAndScaleReadRawCountsOfFlippedBoards) {
 
 TEST(SegmentsCli, RealRecordStaticSegmentsMatchTheAwkScript) {
   const std::string data = testing::SharedPath("data/mimu4444_exp1/exp_1_counts.csv.gz");
-  if (!std::filesystem::exists(data)) GTEST_SKIP() << data << " not present (a clone without ../shared)";
+  ASSERT_TRUE(std::filesystem::exists(data)) << data << " is missing from tests/data";
   const std::string dir = TempDir("mimu");
   std::string map;
   for (int k = 1; k <= 8; ++k) {
