@@ -78,7 +78,9 @@ class ParityFdi {
   std::vector<Eigen::MatrixXd> window_S_;   // their covariances (time-varying phase)
   Eigen::MatrixXd sum_S_, Pprior_;
   Eigen::VectorXd sum_, beta_;
-  Eigen::LLT<Eigen::MatrixXd> c_llt_, steady_llt_;   // steady_llt_: of L S (full window in steady state)
+  // Initialized from an empty matrix: a default-constructed LLT leaves its info field unset, and copying
+  // the detector (StatusOr) would read it (UBSan).
+  Eigen::LLT<Eigen::MatrixXd> c_llt_{Eigen::MatrixXd()}, steady_llt_{Eigen::MatrixXd()};   // steady_llt_: of L S (full window in steady state)
   Eigen::MatrixXd steady_CinvA_;                      // (L S)^-1 P
   Eigen::VectorXd steady_anorm_;                      // a_j' (L S)^-1 a_j
   std::vector<bool> window_steady_;                   // entry pushed in the steady phase
