@@ -1,7 +1,10 @@
 // libFuzzer target: the command line (tools/cli_main.h) and the option-value parsers behind it.
 // Input: arguments separated by '\n' (at most 24, each at most 200 bytes). The app is the one the
-// executable builds, with every subcommand's action replaced by a no-op, so that parsing and validation
-// run but no file is read or written. Then each argument is also given to MakeScales (--taus) and
+// executable builds (BuildApp), so that parsing and validation run as in vgyro; no subcommand runs and so no
+// file is read or written: the top-level app's pre_callback(), which CLI11 calls once all arguments are parsed,
+// converted and checked and before any subcommand callback, ends the parse. (Replacing each subcommand's
+// callback instead would free the argument structs the callbacks own, which the option bindings still point
+// to: a heap-use-after-free in the fuzzer itself.) Then each argument is also given to MakeScales (--taus) and
 // RateProfile::Parse (--rate) directly.
 // Properties: no crash, no sanitizer report, no exception other than CLI11's parse errors; an accepted
 // scale list is sorted, unique, >= 1 and fits the record (m <= N / 2); unknown first words are refused.
@@ -17,6 +20,19 @@
 #include "fuzz_util.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/models/simulator.h"
+
+namespace {
+
+struct ParsedWithoutRunning {};
+
+// The vgyro app, stopped after parsing: see the header comment.
+class DryRunApp : public CLI::App {
+ public:
+  using CLI::App::App;
+  void pre_callback() override { throw ParsedWithoutRunning{}; }
+};
+
+}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, size_t size) {
   std::vector<std::string> args = {"vgyro"};
@@ -34,15 +50,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, size_t size) {
   std::vector<const char*> argv;
   for (const auto& a : args) argv.push_back(a.c_str());
 
-  CLI::App app{"vgyro"};
+  DryRunApp app{"vgyro"};
   int result = 0;
   vgyro::tools::BuildApp(app, &result);
-  bool ran = false;
-  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) sub->callback([&ran]() { ran = true; });
   const vgyro::Status name = vgyro::tools::CheckSubcommandName(app, static_cast<int>(argv.size()), argv.data());
   if (name.ok()) {
     try {
       app.parse(static_cast<int>(argv.size()), const_cast<char**>(argv.data()));
+    } catch (const ParsedWithoutRunning&) {
+      // parsed and checked; the subcommand would run now
     } catch (const CLI::ParseError&) {
       // a usage error: fine
     } catch (const std::exception& e) {
