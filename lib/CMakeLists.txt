@@ -3,6 +3,7 @@ vgyro_add_layer(lib core SOURCES
   src/units.cc
   src/gyro_record.cc
   src/atomic_file.cc
+  src/chi_square.cc
 )
 target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 

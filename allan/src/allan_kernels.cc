@@ -11,6 +11,7 @@
 
 #include "vgyro/allan/allan.h"
 #include "vgyro/allan/segmented_allan.h"
+#include "vgyro/core/chi_square.h"
 
 namespace vgyro {
 namespace {
@@ -342,68 +343,6 @@ Eigen::MatrixXd AllanCovarianceMean(const Eigen::MatrixXd& R_d, const Eigen::Mat
 
 // ---------------------------------------------------------------------------------------------
 // Confidence bounds.
-
-namespace {
-
-// Regularized lower incomplete gamma P(a, x): power series for x < a + 1, else 1 - (continued fraction).
-double RegularizedGammaP(double a, double x) {
-  if (x <= 0.0) return 0.0;
-  const double log_prefactor = a * std::log(x) - x - std::lgamma(a);
-  if (x < a + 1.0) {
-    double term = 1.0 / a, sum = term;
-    for (int n = 1; n < 100000; ++n) {
-      term *= x / (a + n);
-      sum += term;
-      if (std::abs(term) < std::abs(sum) * 1e-16) break;
-    }
-    return sum * std::exp(log_prefactor);
-  }
-  // Modified Lentz for the continued fraction of Q(a, x).
-  const double tiny = 1e-300;
-  double b = x + 1.0 - a, c = 1.0 / tiny, d = 1.0 / b, f = d;
-  for (int i = 1; i < 100000; ++i) {
-    const double an = -i * (i - a);
-    b += 2.0;
-    d = an * d + b;
-    if (std::abs(d) < tiny) d = tiny;
-    c = b + an / c;
-    if (std::abs(c) < tiny) c = tiny;
-    d = 1.0 / d;
-    const double delta = d * c;
-    f *= delta;
-    if (std::abs(delta - 1.0) < 1e-16) break;
-  }
-  return 1.0 - std::exp(log_prefactor) * f;
-}
-
-// Inverse of the standard normal CDF (bisection on erfc; only used for starting values and large nu).
-double NormalQuantile(double p) {
-  double lo = -40.0, hi = 40.0;
-  for (int i = 0; i < 200; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    if (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p) lo = mid; else hi = mid;
-  }
-  return 0.5 * (lo + hi);
-}
-
-}  // namespace
-
-double ChiSquareQuantile(double p, double nu) {
-  if (!(nu > 0.0) || !(p > 0.0) || !(p < 1.0)) return std::numeric_limits<double>::quiet_NaN();
-  const double z = NormalQuantile(p);
-  // Wilson-Hilferty; relative error O(nu^-1.5), below 1e-9 for nu > 1e6.
-  const double c = 2.0 / (9.0 * nu);
-  const double wh = nu * std::pow(std::max(1e-12, 1.0 - c + z * std::sqrt(c)), 3.0);
-  if (nu > 1e6) return wh;
-  // Bisection on P(nu/2, x/2) = p in a bracket around the starting value.
-  double lo = 0.0, hi = std::max(wh, nu) * 2.0 + 10.0;
-  while (RegularizedGammaP(0.5 * nu, 0.5 * hi) < p) hi *= 2.0;
-  for (int i = 0; i < 200 && hi - lo > 1e-14 * hi; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    if (RegularizedGammaP(0.5 * nu, 0.5 * mid) < p) lo = mid; else hi = mid;
-  }
-  return 0.5 * (lo + hi);
-}
 
 SimpleAllanFit FitSimpleAllanModel(const AllanCovarianceSet& set) {
   const int g = set.num_gyros();

@@ -10,41 +10,11 @@
 
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
+#include "vgyro/core/chi_square.h"
 #include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
-
-// Regularized lower incomplete gamma P(a, x) by its series (x < a + 1).
-double GammaPSeries(double a, double x) {
-  double sum = 1.0 / a, term = sum, ap = a;
-  for (int n = 0; n < 100000; ++n) {
-    ap += 1.0;
-    term *= x / ap;
-    sum += term;
-    if (std::fabs(term) < std::fabs(sum) * 1e-15) break;
-  }
-  return sum * std::exp(-x + a * std::log(x) - std::lgamma(a));
-}
-
-// Regularized upper incomplete gamma Q(a, x) by its continued fraction (modified Lentz; x >= a + 1).
-double GammaQContinuedFraction(double a, double x) {
-  const double tiny = 1e-300;
-  double b = x + 1.0 - a, c = 1.0 / tiny, d = 1.0 / b, h = d;
-  for (int i = 1; i < 100000; ++i) {
-    const double an = -i * (i - a);
-    b += 2.0;
-    d = an * d + b;
-    if (std::fabs(d) < tiny) d = tiny;
-    c = b + an / c;
-    if (std::fabs(c) < tiny) c = tiny;
-    d = 1.0 / d;
-    const double del = d * c;
-    h *= del;
-    if (std::fabs(del - 1.0) < 1e-15) break;
-  }
-  return std::exp(-x + a * std::log(x) - std::lgamma(a)) * h;
-}
 
 std::string Name(const std::vector<std::string>& names, int i) {
   return i < static_cast<int>(names.size()) ? names[static_cast<size_t>(i)] : "g" + std::to_string(i);
@@ -66,15 +36,6 @@ Status AdequacyOptions::Validate() const {
   }
   if (worst_count < 0) return InvalidArgumentError("adequacy: worst_count must be >= 0");
   return OkStatus();
-}
-
-double ChiSquareSurvival(double x, double nu) {
-  if (!(nu > 0.0) || std::isnan(x)) return std::numeric_limits<double>::quiet_NaN();
-  if (x <= 0.0) return 1.0;
-  if (std::isinf(x)) return 0.0;
-  const double a = 0.5 * nu, y = 0.5 * x;
-  if (y < a + 1.0) return std::clamp(1.0 - GammaPSeries(a, y), 0.0, 1.0);
-  return std::clamp(GammaQContinuedFraction(a, y), 0.0, 1.0);
 }
 
 std::string AdequacyResult::Summary(const std::vector<std::string>& gyro_names) const {

@@ -10,6 +10,7 @@
 #include <Eigen/QR>
 
 #include "vgyro/calib/whittle.h"
+#include "vgyro/core/chi_square.h"
 
 namespace vgyro {
 namespace {
@@ -429,18 +430,6 @@ Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, co
   return th;
 }
 
-// Upper-tail quantile of chi^2_k at level alpha (Wilson-Hilferty; relative error < 1 % for k >= 3).
-double ChiSquareQuantileUpper(int k, double alpha) {
-  // z: standard normal upper quantile by bisection on erfc.
-  double lo = 0.0, hi = 10.0;
-  for (int it = 0; it < 100; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    if (0.5 * std::erfc(mid / std::sqrt(2.0)) > alpha) lo = mid; else hi = mid;
-  }
-  const double z = 0.5 * (lo + hi), v = 2.0 / (9.0 * k);
-  return k * std::pow(1.0 - v + z * std::sqrt(v), 3.0);
-}
-
 int LedermannBound(int g) {
   int r = 0;
   while ((g - (r + 1)) * (g - (r + 1)) >= g + (r + 1)) ++r;
@@ -561,7 +550,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
       if (!fits[k].st.factor || !std::isfinite(c.nll)) continue;
       c.lrt_dof = res.candidates[full_idx].num_parameters - c.num_parameters;
       c.lrt_statistic = std::max(0.0, 2.0 * (c.nll - nll_full) / sp.variance_inflation);
-      c.lrt_critical = c.lrt_dof > 0 ? ChiSquareQuantileUpper(c.lrt_dof, options.lrt_alpha) : 0.0;
+      c.lrt_critical = c.lrt_dof > 0 ? ChiSquareUpperQuantile(options.lrt_alpha, c.lrt_dof) : 0.0;
     }
   }
   for (size_t k = 0; k < fits.size(); ++k) {

@@ -7,6 +7,7 @@
 
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
+#include "vgyro/core/chi_square.h"
 
 namespace vgyro {
 namespace {
@@ -156,7 +157,7 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
     // (2 S / (1 + 2 c^2), c = 0.167 the window's overlap correlation); the false-alarm budget is spread
     // over all bins and gyros (Bonferroni).
     const double nu = 1.89 * S;
-    const double thr = ChiSquareQuantile(1.0 - options.line_false_alarm / nbins, nu) / nu;
+    const double thr = ChiSquareUpperQuantile(options.line_false_alarm / nbins, nu) / nu;
     const double df = fs / seg;
     std::vector<double> med(static_cast<size_t>(nb), 0.0), win;
     for (int k = first; k < nb - 1; ++k) {

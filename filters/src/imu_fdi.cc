@@ -8,56 +8,6 @@
 #include <Eigen/SVD>
 
 namespace vgyro {
-namespace {
-
-// Regularized lower incomplete gamma P(a, x) by its power series (x < a + 1).
-double GammaPSeries(double a, double x) {
-  double term = 1.0 / a, sum = term;
-  for (int n = 1; n < 10000; ++n) {
-    term *= x / (a + n);
-    sum += term;
-    if (std::abs(term) < std::abs(sum) * 1e-16) break;
-  }
-  return sum * std::exp(-x + a * std::log(x) - std::lgamma(a));
-}
-
-// Regularized upper incomplete gamma Q(a, x) by the Lentz continued fraction (x >= a + 1).
-double GammaQFraction(double a, double x) {
-  const double tiny = 1e-300;
-  double b = x + 1.0 - a, c = 1.0 / tiny, d = 1.0 / b, h = d;
-  for (int i = 1; i < 10000; ++i) {
-    const double an = -i * (i - a);
-    b += 2.0;
-    d = an * d + b;
-    if (std::abs(d) < tiny) d = tiny;
-    c = b + an / c;
-    if (std::abs(c) < tiny) c = tiny;
-    d = 1.0 / d;
-    const double del = d * c;
-    h *= del;
-    if (std::abs(del - 1.0) < 1e-16) break;
-  }
-  return std::exp(-x + a * std::log(x) - std::lgamma(a)) * h;
-}
-
-}  // namespace
-
-double ChiSquareSurvival(int dof, double x) {
-  if (!(x > 0)) return 1.0;
-  const double a = 0.5 * dof, z = 0.5 * x;
-  return z < a + 1.0 ? 1.0 - GammaPSeries(a, z) : GammaQFraction(a, z);
-}
-
-double ChiSquareUpperQuantile(int dof, double alpha) {
-  double lo = 0.0, hi = std::max(1.0, static_cast<double>(dof));
-  while (ChiSquareSurvival(dof, hi) > alpha) hi *= 2.0;
-  for (int it = 0; it < 200; ++it) {   // bisection on log survival
-    const double mid = 0.5 * (lo + hi);
-    if (ChiSquareSurvival(dof, mid) > alpha) lo = mid; else hi = mid;
-    if (hi - lo < 1e-12 * hi) break;
-  }
-  return 0.5 * (lo + hi);
-}
 
 Status FdiOptions::Validate() const {
   if (!(false_alarm_per_epoch > 0 && false_alarm_per_epoch < 1)) {
@@ -129,7 +79,7 @@ StatusOr<ParityFdi> ParityFdi::Create(const ArrayNoiseModel& model, const Eigen:
   f.steady_llt_.compute(static_cast<double>(options.window_epochs) * f.S_);
   f.steady_CinvA_ = f.steady_llt_.solve(f.P_);
   f.steady_anorm_ = (f.P_.array() * f.steady_CinvA_.array()).colwise().sum().transpose();
-  f.threshold_ = ChiSquareUpperQuantile(static_cast<int>(k), options.false_alarm_per_epoch);
+  f.threshold_ = ChiSquareUpperQuantile(options.false_alarm_per_epoch, static_cast<double>(k));
   f.window_ = Eigen::MatrixXd::Zero(k, options.window_epochs);
   f.window_S_.assign(static_cast<size_t>(options.window_epochs), Eigen::MatrixXd::Zero(k, k));
   f.Reset();

@@ -170,15 +170,5 @@ TEST(AllanKernels, EstimateCovarianceMatchesStackedQuadraticForms) {
   }
 }
 
-TEST(AllanKernels, ChiSquareQuantileKnownValues) {
-  // Tabulated values (e.g. NIST/SEMATECH e-Handbook, Table 1.3.6.7.4).
-  EXPECT_NEAR(ChiSquareQuantile(0.95, 1.0), 3.841458820694124, 1e-9);
-  EXPECT_NEAR(ChiSquareQuantile(0.05, 10.0), 3.940299136119972, 1e-9);
-  EXPECT_NEAR(ChiSquareQuantile(0.975, 30.0), 46.97924, 1e-4);
-  EXPECT_NEAR(ChiSquareQuantile(0.5, 2.0), 2.0 * std::log(2.0), 1e-12);  // exponential median
-  // Wilson-Hilferty branch, large nu: mean nu, sd sqrt(2 nu).
-  EXPECT_NEAR(ChiSquareQuantile(0.8413447460685429, 4e6), 4e6 + std::sqrt(8e6), 3.0);
-}
-
 }  // namespace
 }  // namespace vgyro

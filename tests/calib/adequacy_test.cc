@@ -17,19 +17,6 @@ namespace {
 using testing::OutsideTerm;
 using testing::OutsideTermSpec;
 
-TEST(ChiSquareSurvival, MatchesKnownValues) {
-  // chi2(2): P(X > x) = exp(-x/2) exactly.
-  EXPECT_NEAR(ChiSquareSurvival(3.0, 2.0), std::exp(-1.5), 1e-13);
-  // chi2(1): P(X > 3.841458820694124) = 0.05 (the 95 % quantile); chi2(10) at 23.20925 = 0.01.
-  EXPECT_NEAR(ChiSquareSurvival(3.841458820694124, 1.0), 0.05, 1e-12);
-  EXPECT_NEAR(ChiSquareSurvival(23.209251158954356, 10.0), 0.01, 1e-12);
-  // Large dof, both branches (series below a + 1, continued fraction above): inverse of the library's
-  // quantile function (allan.h).
-  for (double p : {0.01, 0.5, 0.99}) EXPECT_NEAR(ChiSquareSurvival(ChiSquareQuantile(p, 200.0), 200.0), 1.0 - p, 1e-6);
-  EXPECT_EQ(ChiSquareSurvival(0.0, 5.0), 1.0);
-  EXPECT_TRUE(std::isnan(ChiSquareSurvival(1.0, 0.0)));
-}
-
 TEST(ExtraTermsAllanVariance, GaussMarkovLimits) {
   ExtraNoiseTerms t;
   t.gauss_markov_sigma_rad_s = 2.0;

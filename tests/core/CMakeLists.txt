@@ -2,4 +2,5 @@ vgyro_add_test(core_test SOURCES
   status_units_test.cc
   record_io_test.cc
   fuzz_regression_test.cc
+  chi_square_test.cc
   LIBS vgyro::io vgyro::core ZLIB::ZLIB GTest::gmock)

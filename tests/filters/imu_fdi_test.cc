@@ -16,14 +16,6 @@ namespace {
 using testing::ImuArrayModel;
 using testing::RandomImuArrayH;
 
-TEST(ChiSquare, Quantiles) {
-  // chi^2(2) has survival exp(-x/2): the quantile is -2 ln(alpha) exactly.
-  EXPECT_NEAR(ChiSquareUpperQuantile(2, 1e-6), -2.0 * std::log(1e-6), 1e-8);
-  EXPECT_NEAR(ChiSquareUpperQuantile(1, 0.05), 3.841458820694124, 1e-8);
-  EXPECT_NEAR(ChiSquareUpperQuantile(10, 0.01), 23.20925115013733, 1e-7);
-  EXPECT_NEAR(ChiSquareSurvival(21, ChiSquareUpperQuantile(21, 1e-6)), 1e-6, 1e-12);
-}
-
 TEST(ParityFdi, ParityMatrixAnnihilatesTheRate) {
   const Eigen::MatrixXd H = RandomImuArrayH(8, 1);
   const ArrayNoiseModel model = ImuArrayModel(24, 1e-6, 1e-8, 2);

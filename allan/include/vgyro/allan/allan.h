@@ -32,6 +32,7 @@
 #include <Eigen/Core>
 
 #include "vgyro/allan/allan_types.h"
+#include "vgyro/core/chi_square.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/random_walk_sampling.h"
@@ -214,8 +215,7 @@ StatusOr<AllanDeviationBounds> AllanConfidenceBounds(const AllanCovarianceSet& s
 // The same with the model from FitSimpleAllanModel (diagonal R_d, Q_d).
 StatusOr<AllanDeviationBounds> AllanConfidenceBounds(const AllanCovarianceSet& set);
 
-// Quantile of the chi-square distribution with nu > 0 (non-integer allowed) degrees of freedom.
-double ChiSquareQuantile(double p, double nu);
+// ChiSquareQuantile(p, nu) (non-integer nu allowed), used for these bounds, is in vgyro/core/chi_square.h.
 
 }  // namespace vgyro
 

@@ -43,6 +43,7 @@
 #include <Eigen/Core>
 
 #include "vgyro/allan/allan_types.h"
+#include "vgyro/core/chi_square.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/theory.h"  // ExtraTermsAllanVariance
@@ -90,10 +91,6 @@ struct AdequacyResult {
 StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eigen::MatrixXd& r_d,
                                         const Eigen::MatrixXd& mean_q_d, const std::vector<ExtraNoiseTerms>& terms,
                                         int num_parameters, const AdequacyOptions& options = {});
-
-// Upper tail P(X > x) of the chi-square distribution with nu > 0 degrees of freedom (regularized
-// incomplete gamma Q(nu/2, x/2); series below a + 1, continued fraction above).
-double ChiSquareSurvival(double x, double nu);
 
 }  // namespace vgyro
 

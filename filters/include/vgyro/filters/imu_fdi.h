@@ -32,15 +32,14 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include "vgyro/core/chi_square.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
 
 namespace vgyro {
 
-// Upper quantile of chi^2 with dof degrees of freedom: x with P(X > x) = alpha (0 < alpha < 1).
-double ChiSquareUpperQuantile(int dof, double alpha);
-// P(X > x) for X ~ chi^2(dof).
-double ChiSquareSurvival(int dof, double x);
+// The chi-square functions the detector uses (ChiSquareUpperQuantile(alpha, nu), ChiSquareSurvival(x, nu))
+// are in vgyro/core/chi_square.h.
 
 struct FdiOptions {
   double false_alarm_per_epoch = 1e-6;
