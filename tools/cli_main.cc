@@ -56,6 +56,7 @@ void BuildApp(CLI::App& app, int* result) {
   RegisterCalibrate(app, result);
   RegisterFuse(app, result);
   RegisterAlign(app, result);
+  RegisterValidate(app, result);   // cmd_validate.cc
 }
 
 Status CheckSubcommandName(CLI::App& app, int argc, const char* const* argv) {

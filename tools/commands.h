@@ -24,6 +24,7 @@ void RegisterAllan(CLI::App& app, int* result);
 void RegisterCalibrate(CLI::App& app, int* result);
 void RegisterFuse(CLI::App& app, int* result);
 void RegisterAlign(CLI::App& app, int* result);   // cmd_imu.cc
+void RegisterValidate(CLI::App& app, int* result);  // cmd_validate.cc
 
 
 }  // namespace vgyro::tools
