@@ -33,7 +33,11 @@ struct CalibrateArgs {
   std::vector<std::string> columns;
   bool full_r = false;
   bool extra_terms = false;
+  std::string q_structure = "auto";  // whittle: full | factor | auto
+  int factor_rank = -1;              // whittle, factor: fixed rank (< 0: by BIC)
+  double taper_fraction = 0.03;      // whittle
   bool allow_unidentified = false;
+  bool allow_misfit = false;
   bool quiet = false;
   RealRecordArgs real;  // --map, --scale, --full-scale, --segments, ... (tools/segments.h)
 };
@@ -82,6 +86,21 @@ int RunCalibrate(const CalibrateArgs& a) {
   opt.taus = a.taus;
   opt.joint.full_r = a.full_r;
   opt.joint.extra_terms = a.extra_terms;
+  opt.whittle.full_r = a.full_r;
+  opt.whittle.factor_rank = a.factor_rank;
+  opt.whittle.taper_fraction = a.taper_fraction;
+  {
+    auto qs = ParseQStructure(a.q_structure);
+    if (!qs.ok()) {
+      std::cerr << "vgyro calibrate: --q-structure: " << qs.status().message() << "\n";
+      return kExitUsage;
+    }
+    opt.whittle.q_structure = *qs;
+  }
+  if (opt.method == CalibrationMethod::kWhittle && a.extra_terms) {
+    std::cerr << "vgyro calibrate: --extra-terms is not available with --method whittle\n";
+    return kExitUsage;
+  }
   opt.require_identified_q = !a.allow_unidentified;
   if (!a.quiet) opt.progress = [](const std::string& s) { std::cerr << "vgyro calibrate: " << s << "\n"; };
 
@@ -95,6 +114,11 @@ int RunCalibrate(const CalibrateArgs& a) {
   auto cal = CalibrateRealRecord(std::move(*rec), a.real, RateUnitToRadPerS(ro.rate_unit), opt,
                                  a.quiet ? nullptr : &std::cerr);
   if (!cal.ok()) return ReportError(cal.status());
+  // A misfit is a warning even with --quiet: the model file carries it (fit.adequacy), and fuse,
+  // compare and --kalibr refuse such a model unless --allow-misfit is given.
+  if (cal->adequacy && !cal->adequacy->adequate) {
+    std::cerr << "vgyro calibrate: warning: " << cal->adequacy->Summary(cal->acov.gyro_names) << "\n";
+  }
   if (timing_unusual) {
     // Also in the model file (fit.notes), where a reader of the model sees it.
     ModelFitInfo fit = cal->model.fit_info();
@@ -105,7 +129,9 @@ int RunCalibrate(const CalibrateArgs& a) {
   if (!s.ok()) return ReportError(s);
   if (!a.kalibr.empty()) {
     // The OLC virtual gyro designed on the fitted model (tools/calibration_report.h, also used by compare).
-    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input);
+    // --allow-unidentified covers an unidentified RRW (the user asked for such a model), not a misfit.
+    const bool allow = a.allow_misfit || (a.allow_unidentified && !cal->model.fit_info().adequacy.misfit());
+    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input, allow);
     if (!s.ok()) return ReportError(s);
   }
   const std::string summary = FormatCalibrationSummary(*cal);
@@ -134,8 +160,10 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       "Algorithms 1-2 (--method paper) or the joint whitened fit (--method joint, default). Writes the "
       "vgyro-model JSON with its fit block.");
   cmd->add_option("input", args->input, "record (CSV or binary, optionally .gz; '-' = stdin)")->required();
-  cmd->add_option("--method", args->method, "paper | joint")
-      ->check(CLI::IsMember({"paper", "joint"}))
+  cmd->add_option("--method", args->method,
+                  "paper | joint | whittle (spectral maximum likelihood of the differenced record, "
+                  "docs/calibration.md section 7)")
+      ->check(CLI::IsMember({"paper", "joint", "whittle"}))
       ->capture_default_str();
   cmd->add_option("--estimator", args->estimator,
                   "overlapping | nonoverlapping (default: overlapping for joint, nonoverlapping for paper)")
@@ -150,11 +178,24 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       ->check(CLI::IsMember({"rate", "angle"}))
       ->capture_default_str();
   cmd->add_option("--columns", args->columns, "gyro columns to use, by name")->delimiter(',');
-  cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint only)");
+  cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint, whittle)");
+  cmd->add_option("--q-structure", args->q_structure,
+                  "whittle: Q unstructured (full), a factor model F F' + D with its rank chosen by BIC (factor), "
+                  "or the better of the two by BIC (auto)")
+      ->check(CLI::IsMember({"full", "factor", "auto"}))
+      ->capture_default_str();
+  cmd->add_option("--factor-rank", args->factor_rank, "whittle, --q-structure factor: this rank instead of BIC")
+      ->check(CLI::Range(0, 64));
+  cmd->add_option("--taper-fraction", args->taper_fraction, "whittle: Tukey taper fraction")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_flag("--extra-terms", args->extra_terms,
                 "also fit quantization and bias instability per gyro and report which the data supports (joint)");
   cmd->add_flag("--allow-unidentified", args->allow_unidentified,
                 "write a model even when no gyro's rate random walk is identified (default: exit 4)");
+  cmd->add_flag("--allow-misfit", args->allow_misfit,
+                "write --kalibr even when the fit is a misfit or RRW is not identified (default: exit 4; the yaml "
+                "then carries the flag)");
   AddRealRecordOptions(cmd, &args->real);
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
   cmd->callback([args, result]() { *result = RunCalibrate(*args); });
