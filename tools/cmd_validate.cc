@@ -1,29 +1,50 @@
-// `vgyro validate REC`: the promised gain checked on held-out data (docs/segments.md). The first
-// (1 - holdout) of the record calibrates the model (joint fit); the rest is fused with every fuser and with
-// the empirical SVO-style baseline (weights c = AC^-1 1 / 1'AC^-1 1 minimizing the measured Allan covariance
-// AC(tau_target) of the calibration part, no model); each output's ARW and RRW are measured (Allan fit with
-// standard errors) and set against the prediction, with the realized drift gain over the plain average.
-// A fuser whose realized drift is worse than the average's (by more than 2 combined SE) is warned about.
+// `vgyro validate REC`: the promised gain checked on held-out data (docs/validate.md, issue 13 item 4).
+//
+// The first (1 - F) of the record (--holdout F, default 0.5) calibrates the model (the joint fit of
+// `vgyro calibrate`); the rest is fused with every fuser (CompareFusers, as `vgyro compare`) and with the
+// empirical SVO-style baseline (weights c = AC^-1 1 / 1'AC^-1 1 minimizing the measured Allan covariance
+// c'AC(tau*)c of the calibration part, no model). Per fuser: predicted R, Q (from the calibration, with
+// standard errors from the fit's covariance) against realized R, Q of the held-out output (Allan fit with
+// GLS standard errors from the exact estimator covariance of the held-out ADEV at the scales used), their
+// z scores, and the drift gain over the plain average, predicted and realized. A fuser whose realized drift
+// exceeds the average's by more than 2 combined standard errors is "worse than average" (warning on
+// stderr, line in the table, report.md and JSON); |z| > 3 on ARW or drift is "prediction failed".
+#include <algorithm>
 #include <cmath>
-#include <fstream>
+#include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
-#include <sstream>
 #include <string>
+#include <vector>
 
 #include <Eigen/Cholesky>
+#include <nlohmann/json.hpp>
 
+#include "column_match.h"
 #include "commands.h"
 #include "compare.h"
 #include "input_options.h"
+#include "model_guard.h"
+#include "progress.h"
+#include "report.h"
+#include "safety.h"
 #include "segments.h"
 #include "text_table.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/fit.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
 namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// |z| above this on ARW or drift: the prediction failed (two-sided normal tail 0.27 % per figure).
+constexpr double kPredictionZ = 3.0;
+// Realized drift above the average's by more than this many combined standard errors: worse than average.
+constexpr double kWorseSigma = 2.0;
+constexpr std::int64_t kMinPartEpochs = 64;
 
 struct ValidateArgs {
   std::string input;
@@ -32,52 +53,144 @@ struct ValidateArgs {
   double target_tau_s = 0.0;  // 0: the longest calibration scale
   bool full_r = false;
   bool allow_unidentified = false;
-  std::string report_md;
+  bool allow_misfit = false;
+  bool skip_noise_check = false;
+  std::string taus = "octave";
+  std::string json;
+  std::string report;
   bool quiet = false;
 };
 
-std::string Num(double v, int digits = 4) {
-  std::ostringstream os;
-  os.precision(digits);
-  os << v;
-  return os.str();
+// One row of the validation: a fuser (or the empirical baseline) on the held-out part.
+struct ValidationRow {
+  std::string name;
+  bool has_prediction = false;
+  NoisePsd predicted;            // rad^2/s, rad^2/s^3
+  NoisePsd predicted_stderr;
+  MeasuredNoise realized;
+  double z_arw = kNaN, z_drift = kNaN;            // (realized - predicted) / combined SE
+  double gain_predicted = kNaN;                   // Q_avg / Q_fuser, predicted
+  double gain_realized = kNaN, gain_realized_stderr = kNaN;
+  bool worse_than_average = false;
+  bool prediction_failed = false;
+  Eigen::VectorXd weights;
+};
+
+double Arw(double r) { return r >= 0 ? PsdToArwDegPerSqrtH(r) : kNaN; }
+double Rrw(double q) { return q >= 0 ? PsdToRrwDegPerHPerSqrtH(q) : kNaN; }
+// Standard errors of the square roots by the delta method, in datasheet units.
+double ArwSe(double r, double se) { return r > 0 ? Arw(r) * se / (2.0 * r) : kNaN; }
+double RrwSe(double q, double se) { return q > 0 ? Rrw(q) * se / (2.0 * q) : kNaN; }
+
+// Standard errors of the predicted c'Rc and c'Qc of fixed weights c from the calibration fit.
+// Q: the GLS covariance of vech(Q_d) (joint fit), var = d' Cov d with d = dvech(c'Q_d c) (c_i^2 on the
+// diagonal, 2 c_i c_j off it); for OLC this is also the delta-method SE of 1/(1'Q^-1 1) (envelope theorem).
+// R: the per-entry standard errors, taken as independent (the fit gives no covariance of R; the R estimate's
+// relative SE is ~ 1/sqrt(N) and small next to the held-out one). Both inflated by the adequacy factor.
+NoisePsd PredictionStderr(const CalibrationResult& cal, const Eigen::VectorXd& c) {
+  NoisePsd se{kNaN, kNaN};
+  if (!cal.joint || c.size() != cal.model.num_gyros()) return se;
+  const JointFitResult& j = *cal.joint;
+  const int g = static_cast<int>(c.size());
+  const double T = cal.model.sample_period_s();
+  const double infl = cal.adequacy ? cal.adequacy->se_inflation : 1.0;
+  if (j.r_d_stderr.rows() == g) {
+    double v = 0.0;
+    for (int i = 0; i < g; ++i) {
+      for (int k = 0; k < g; ++k) v += std::pow(c[i] * c[k] * j.r_d_stderr(i, k), 2);
+    }
+    se.r_rad2_per_s = infl * std::sqrt(v) * T;
+  }
+  const Eigen::Index P = static_cast<Eigen::Index>(g) * (g + 1) / 2;
+  if (j.standard_errors_available && j.q_d_cov.rows() == P) {
+    Eigen::VectorXd d(P);
+    for (int i = 0; i < g; ++i) {
+      for (int k = i; k < g; ++k) d[VechIndex(i, k, g)] = (i == k ? 1.0 : 2.0) * c[i] * c[k];
+    }
+    se.q_rad2_per_s3 = infl * std::sqrt(std::max(d.dot(j.q_d_cov * d), 0.0)) / T;
+  }
+  return se;
 }
 
+double Z(double realized, double se_realized, double predicted, double se_predicted) {
+  const double se = std::hypot(se_realized, std::isfinite(se_predicted) ? se_predicted : 0.0);
+  return se > 0 ? (realized - predicted) / se : kNaN;
+}
+
+std::string Pm(double v, double se, const char* fmt = "%.4g") {
+  return FormatNumber(fmt, v) + (std::isfinite(se) ? " ± " + FormatNumber("%.2g", se) : std::string());
+}
+
+nlohmann::json NumOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
 Status RunValidate(const ValidateArgs& a) {
-  VGYRO_ASSIGN_OR_RETURN(const GyroRecord rec, ReadInput(a.input, a.in, !a.quiet));
+  const bool progress = !a.quiet;
+  VGYRO_ASSIGN_OR_RETURN(const GyroRecord read, ReadInput(a.input, a.in, progress));
+  const GyroRecord rec = read.kind == InputKind::kRate ? read : read.AsRate();
   const std::int64_t N = rec.num_epochs();
   const std::int64_t n_cal = static_cast<std::int64_t>(std::floor((1.0 - a.holdout) * static_cast<double>(N)));
-  if (n_cal < 64 || N - n_cal < 64) {
-    return OutOfRangeError("--holdout " + Num(a.holdout) + " leaves " + std::to_string(n_cal) + " calibration and " +
-                           std::to_string(N - n_cal) + " held-out epochs; both need at least 64");
+  if (n_cal < kMinPartEpochs || N - n_cal < kMinPartEpochs) {
+    return OutOfRangeError(a.input + ": " + std::to_string(N) + " epochs; --holdout " + FormatNumber("%g", a.holdout) +
+                           " leaves " + std::to_string(n_cal) + " calibration and " + std::to_string(N - n_cal) +
+                           " held-out epochs, both need at least " + std::to_string(kMinPartEpochs) +
+                           " (and the calibration enough to identify the rate random walk)");
+  }
+  // A rotation is no basis for a promise: the not-static check of `vgyro calibrate` on the whole record.
+  {
+    PreparedRecord p;
+    p.gyro = rec;
+    const RealRecordArgs ra;
+    VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, ra));
+    VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, ra));
+    if (f.segments.size() != 1 || f.segments[0].length() != N) {
+      return OutOfRangeError(a.input + ": the record has timestamp gaps or missing samples (" +
+                             std::to_string(f.gaps) + " gaps, " + std::to_string(f.missing_epochs) +
+                             " epochs with a missing sample); vgyro validate needs one contiguous record");
+    }
   }
   GyroRecord cal_rec = rec, test_rec = rec;
   cal_rec.samples = rec.samples.leftCols(n_cal);
   test_rec.samples = rec.samples.rightCols(N - n_cal);
   cal_rec.time_s.resize(0);
   test_rec.time_s.resize(0);
-  // The not-static check on the whole record first (a rotation is no basis for a promise).
-  {
-    PreparedRecord p;
-    p.gyro = rec;
-    RealRecordArgs ra;
-    VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, ra));
-    VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, ra));
-  }
+
   CalibrationOptions opt;
   opt.joint.full_r = a.full_r;
   opt.require_identified_q = !a.allow_unidentified;
+  if (progress) opt.progress = [](const std::string& s) { std::cerr << "vgyro validate: " << s << "\n"; };
+  Progress::Stage("calibrating on the first " + std::to_string(n_cal) + " epochs", progress);
   VGYRO_ASSIGN_OR_RETURN(const CalibrationResult cal, CalibrateRecord(cal_rec, opt));
+  // The model guard of fuse/compare: a misfit (or unidentified RRW) promise is refused unless allowed.
+  const bool allow = a.allow_misfit || (a.allow_unidentified && !cal.model.fit_info().adequacy.misfit());
+  VGYRO_RETURN_IF_ERROR(
+      CheckModelForFusion(cal.model, a.input + " (calibration part)", allow, "vgyro validate"));
+  if (!a.skip_noise_check) {
+    VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(test_rec.samples, cal.model, a.input + " (held-out part)"));
+  }
 
   CompareOptions co;
-  co.progress = !a.quiet;
+  co.progress = progress;
+  co.taus = a.taus;
   VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(test_rec, cal.model, nullptr, co));
+  rep.model_override = ModelOverrideFlag(cal.model);
+
+  std::vector<ValidationRow> rows;
+  for (const FuserComparison& f : rep.fusers) {
+    ValidationRow r;
+    r.name = f.name;
+    r.has_prediction = true;
+    r.predicted = f.predicted;
+    r.weights = f.weights;
+    r.predicted_stderr = PredictionStderr(cal, f.weights);
+    r.realized = f.measured;
+    rows.push_back(std::move(r));
+  }
 
   // Empirical baseline: the measured Allan covariance of the calibration part at the target scale.
   const AllanCovarianceSet& set = cal.acov;
   size_t k_star = set.num_scales() - 1;
   if (a.target_tau_s > 0.0) {
-    double best = 1e300;
+    double best = std::numeric_limits<double>::infinity();
     for (size_t k = 0; k < set.num_scales(); ++k) {
       const double d = std::abs(std::log(set.tau_s(k) / a.target_tau_s));
       if (d < best) {
@@ -87,78 +200,188 @@ Status RunValidate(const ValidateArgs& a) {
     }
   }
   const int g = rec.num_gyros();
-  const Eigen::MatrixXd ac = 0.5 * (set.ac[k_star] + set.ac[k_star].transpose());
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(ac);
-  Eigen::VectorXd c = ldlt.solve(Eigen::VectorXd::Ones(g));
-  std::string svo_note;
-  bool svo_ok = ldlt.info() == Eigen::Success && c.allFinite() && std::abs(c.sum()) > 0.0;
-  MeasuredNoise svo;
-  if (svo_ok) {
-    c /= c.sum();
-    const Eigen::VectorXd fused = test_rec.samples.transpose() * c;
-    VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
-                           MakeScales(co.taus, test_rec.num_epochs(), AllanEstimator::kOverlapping));
-    const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, test_rec.num_epochs(), m);
-    auto meas = MeasureNoise(fused, rec.sample_period_s, m, table, nullptr);
-    svo_ok = meas.ok();
-    if (meas.ok()) svo = *meas;
+  std::vector<std::string> notes = rep.notes;
+  {
+    const Eigen::MatrixXd ac = 0.5 * (set.ac[k_star] + set.ac[k_star].transpose());
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(ac);
+    Eigen::VectorXd c = ldlt.solve(Eigen::VectorXd::Ones(g));
+    bool ok = ldlt.info() == Eigen::Success && ldlt.isPositive() && c.allFinite() && c.sum() > 0.0;
+    if (ok) {
+      c /= c.sum();
+      const Eigen::VectorXd fused = test_rec.samples.transpose() * c;
+      VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
+                             MakeScales(a.taus, test_rec.num_epochs(), AllanEstimator::kOverlapping));
+      const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, test_rec.num_epochs(), m);
+      auto meas = MeasureNoise(fused, rec.sample_period_s, m, table, nullptr);
+      if (meas.ok()) {
+        ValidationRow r;
+        r.name = "svo";
+        r.weights = c;
+        r.realized = *meas;
+        rows.push_back(std::move(r));
+        notes.push_back("svo: empirical baseline, weights minimizing the calibration part's measured Allan covariance at "
+                        "tau " + FormatNumber("%.4g", set.tau_s(k_star)) + " s (no model, so no prediction)");
+      } else {
+        ok = false;
+      }
+    }
+    if (!ok) notes.push_back("svo: no empirical baseline (the measured Allan covariance at the target scale is not positive definite)");
   }
 
+  // Gains, z scores, flags.
   const int ia = rep.Find("average");
-  const double q_avg = ia >= 0 ? rep.fusers[static_cast<size_t>(ia)].measured.q_rad2_per_s3 : 0.0;
-  const double q_avg_se = ia >= 0 ? rep.fusers[static_cast<size_t>(ia)].measured.q_stderr : 0.0;
-  std::vector<TableRow> rows;
+  const ValidationRow* avg = ia >= 0 ? &rows[static_cast<size_t>(ia)] : nullptr;
   std::vector<std::string> warnings;
-  auto row = [&](const std::string& name, const NoisePsd* pred, const MeasuredNoise& m, const std::string& w) {
-    const double arw = PsdToArwDegPerSqrtH(m.r_rad2_per_s);
-    const double arw_se = m.r_rad2_per_s > 0 ? arw * 0.5 * m.r_stderr / m.r_rad2_per_s : 0.0;
-    const double rrw = PsdToRrwDegPerHPerSqrtH(std::max(m.q_rad2_per_s3, 0.0));
-    const double rrw_se = m.q_rad2_per_s3 > 0 ? rrw * 0.5 * m.q_stderr / m.q_rad2_per_s3 : 0.0;
-    const double gain = m.q_rad2_per_s3 > 0 && q_avg > 0 ? q_avg / m.q_rad2_per_s3 : std::nan("");
-    rows.push_back({name, pred ? Num(PsdToArwDegPerSqrtH(pred->r_rad2_per_s)) : "n/a", Num(arw) + " ± " + Num(arw_se, 2),
-                    pred ? Num(PsdToRrwDegPerHPerSqrtH(pred->q_rad2_per_s3)) : "n/a",
-                    m.q_identified ? Num(rrw) + " ± " + Num(rrw_se, 2) : "not identified",
-                    pred && pred->q_rad2_per_s3 > 0 && q_avg > 0 && ia >= 0
-                        ? Num(rep.fusers[static_cast<size_t>(ia)].predicted.q_rad2_per_s3 / pred->q_rad2_per_s3, 3)
-                        : "n/a",
-                    std::isfinite(gain) ? Num(gain, 3) : "n/a", w});
-    if (name != "average" && m.q_identified && q_avg > 0 &&
-        m.q_rad2_per_s3 - q_avg > 2.0 * std::hypot(m.q_stderr, q_avg_se)) {
-      warnings.push_back(name + " drifts more than the plain average on the held-out part (RRW " + Num(rrw) +
-                         " vs " + Num(PsdToRrwDegPerHPerSqrtH(q_avg)) + " deg/h/sqrt(h), beyond 2 combined SE)");
+  for (ValidationRow& r : rows) {
+    const MeasuredNoise& m = r.realized;
+    if (r.has_prediction) {
+      r.z_arw = Z(m.r_rad2_per_s, m.r_stderr, r.predicted.r_rad2_per_s, r.predicted_stderr.r_rad2_per_s);
+      if (m.q_identified) {
+        r.z_drift = Z(m.q_rad2_per_s3, m.q_stderr, r.predicted.q_rad2_per_s3, r.predicted_stderr.q_rad2_per_s3);
+      }
+      r.prediction_failed = (std::isfinite(r.z_arw) && std::abs(r.z_arw) > kPredictionZ) ||
+                            (std::isfinite(r.z_drift) && std::abs(r.z_drift) > kPredictionZ);
+      if (avg != nullptr && r.predicted.q_rad2_per_s3 > 0) {
+        r.gain_predicted = avg->predicted.q_rad2_per_s3 / r.predicted.q_rad2_per_s3;
+      }
     }
-  };
-  for (const auto& f : rep.fusers) row(f.name, &f.predicted, f.measured, "");
-  if (svo_ok) {
-    row("svo (empirical, tau " + Num(set.tau_s(k_star), 3) + " s)", nullptr, svo, "");
-  } else {
-    warnings.push_back("no empirical baseline: the measured Allan covariance at the target scale is singular");
+    if (avg == nullptr || !avg->realized.q_identified || !(avg->realized.q_rad2_per_s3 > 0)) continue;
+    const double qa = avg->realized.q_rad2_per_s3, sa = avg->realized.q_stderr;
+    if (m.q_identified && m.q_rad2_per_s3 > 0) {
+      r.gain_realized = qa / m.q_rad2_per_s3;
+      // Delta method, the two estimates taken as independent. They come from the same held-out samples and
+      // are positively correlated, so this overstates the SE of the ratio (conservative).
+      r.gain_realized_stderr = r.gain_realized * std::hypot(sa / qa, m.q_stderr / m.q_rad2_per_s3);
+    }
+    if (&r != avg && m.q_identified && m.q_rad2_per_s3 - qa > kWorseSigma * std::hypot(m.q_stderr, sa)) {
+      r.worse_than_average = true;
+      warnings.push_back("fuser '" + r.name + "' drifts more than the plain average on the held-out part: RRW " +
+                         Pm(Rrw(m.q_rad2_per_s3), RrwSe(m.q_rad2_per_s3, m.q_stderr)) + " vs " +
+                         Pm(Rrw(qa), RrwSe(qa, sa)) + " deg/h/sqrt(h), beyond " + FormatNumber("%g", kWorseSigma) +
+                         " combined standard errors" +
+                         (std::isfinite(r.gain_predicted)
+                              ? std::string(r.gain_predicted < 1.0 ? " (as predicted: drift gain " : " (predicted drift gain ") +
+                                    FormatNumber("%.3g", r.gain_predicted) + ")"
+                              : std::string()));
+    }
   }
-  std::ostringstream os;
-  os << "vgyro validate: calibrated on the first " << n_cal << " epochs, held out " << N - n_cal << " ("
-     << Num(a.holdout, 3) << ")\n";
-  const TableRow header = {"fuser", "ARW pred", "ARW held-out ± se", "RRW pred", "RRW held-out ± se",
-                           "drift gain pred", "drift gain held-out", ""};
-  os << AlignTable(header, rows);
-  for (const auto& n : rep.notes) os << "note: " << n << "\n";
-  for (const auto& w : warnings) os << "warning: " << w << "\n";
-  std::cout << os.str();
-  if (!a.report_md.empty()) {
-    std::ostringstream md;
-    md << "# vgyro validate: " << a.input << "\n\nCalibrated on the first " << n_cal << " epochs, fused on the held-out "
-       << N - n_cal << ". ARW in deg/√h, RRW in deg/h/√h; gains are drift PSD ratios over the plain average.\n\n"
-       << MarkdownTable(header, rows);
+  for (const ValidationRow& r : rows) {
+    if (r.prediction_failed) {
+      warnings.push_back("fuser '" + r.name + "': prediction failed on the held-out part (z ARW " +
+                         FormatNumber("%.2f", r.z_arw) + ", z drift " + FormatNumber("%.2f", r.z_drift) + ", |z| > " +
+                         FormatNumber("%g", kPredictionZ) + ")");
+    }
+  }
+  if (!rep.model_override.empty()) {
+    warnings.push_back("the calibration-part model is used despite: " + rep.model_override + " (" +
+                       ModelOverrideReason(cal.model) + ")");
+  }
+
+  // Table.
+  const TableRow header = {"fuser",      "ARW pred",        "ARW held-out",     "z",
+                           "RRW pred",   "RRW held-out",    "z",                "drift gain pred",
+                           "drift gain held-out", "flags"};
+  std::vector<TableRow> table;
+  for (const ValidationRow& r : rows) {
+    const MeasuredNoise& m = r.realized;
+    std::string flags;
+    if (r.worse_than_average) flags += "worse-than-average";
+    if (r.prediction_failed) flags += std::string(flags.empty() ? "" : ",") + "prediction-failed";
+    table.push_back({r.name,
+                     r.has_prediction ? Pm(Arw(r.predicted.r_rad2_per_s),
+                                           ArwSe(r.predicted.r_rad2_per_s, r.predicted_stderr.r_rad2_per_s))
+                                      : "n/a",
+                     Pm(Arw(m.r_rad2_per_s), ArwSe(m.r_rad2_per_s, m.r_stderr)), FormatNumber("%.2f", r.z_arw),
+                     r.has_prediction ? Pm(Rrw(r.predicted.q_rad2_per_s3),
+                                           RrwSe(r.predicted.q_rad2_per_s3, r.predicted_stderr.q_rad2_per_s3))
+                                      : "n/a",
+                     m.q_identified ? Pm(Rrw(m.q_rad2_per_s3), RrwSe(m.q_rad2_per_s3, m.q_stderr))
+                                    : "< " + FormatNumber("%.3g", Rrw(m.q_upper_bound)) + " (not identified)",
+                     FormatNumber("%.2f", r.z_drift), FormatNumber("%.3g", r.gain_predicted),
+                     Pm(r.gain_realized, r.gain_realized_stderr, "%.3g"), flags.empty() ? "ok" : flags});
+  }
+  const std::string head = "vgyro validate: " + a.input + ": calibrated on the first " + std::to_string(n_cal) +
+                           " epochs, fused the held-out last " + std::to_string(N - n_cal) + " (--holdout " +
+                           FormatNumber("%g", a.holdout) + "), " + std::to_string(g) + " gyros at " +
+                           FormatNumber("%g", 1.0 / rec.sample_period_s) + " Hz";
+  const std::string units =
+      "ARW in deg/sqrt(h), RRW in deg/h/sqrt(h), ± one standard error; z = (held-out - predicted) / combined SE; "
+      "drift gain = Q_average / Q_fuser";
+  std::ostream& out = a.json == "-" ? std::cerr : std::cout;
+  out << head << "\n" << units << "\n\n" << AlignTable(header, table);
+  for (const auto& n : notes) out << "note: " << n << "\n";
+  for (const auto& w : warnings) std::cerr << "vgyro validate: warning: " << w << "\n";
+
+  if (!a.json.empty()) {
+    nlohmann::json j;
+    j["format"] = "vgyro-validation";
+    j["input"] = a.input;
+    j["holdout_fraction"] = a.holdout;
+    j["calibration_epochs"] = n_cal;
+    j["held_out_epochs"] = N - n_cal;
+    j["sample_period_s"] = rec.sample_period_s;
+    j["gyro_names"] = rec.gyro_names;
+    j["model_override"] = rep.model_override;
+    j["adequacy_verdict"] = cal.adequacy ? cal.adequacy->verdict() : "not assessed";
+    j["prediction_z_threshold"] = kPredictionZ;
+    j["worse_than_average_sigma"] = kWorseSigma;
+    nlohmann::json fs = nlohmann::json::array();
+    for (const ValidationRow& r : rows) {
+      const MeasuredNoise& m = r.realized;
+      nlohmann::json f;
+      f["name"] = r.name;
+      f["weights"] = std::vector<double>(r.weights.data(), r.weights.data() + r.weights.size());
+      if (r.has_prediction) {
+        f["predicted"] = {{"R_rad2_per_s", r.predicted.r_rad2_per_s},
+                          {"R_stderr_rad2_per_s", NumOrNull(r.predicted_stderr.r_rad2_per_s)},
+                          {"Q_rad2_per_s3", r.predicted.q_rad2_per_s3},
+                          {"Q_stderr_rad2_per_s3", NumOrNull(r.predicted_stderr.q_rad2_per_s3)},
+                          {"arw_deg_per_sqrt_h", NumOrNull(Arw(r.predicted.r_rad2_per_s))},
+                          {"rrw_deg_per_h_per_sqrt_h", NumOrNull(Rrw(r.predicted.q_rad2_per_s3))}};
+      } else {
+        f["predicted"] = nullptr;
+      }
+      f["realized"] = {{"R_rad2_per_s", m.r_rad2_per_s},
+                       {"R_stderr_rad2_per_s", m.r_stderr},
+                       {"Q_rad2_per_s3", m.q_rad2_per_s3},
+                       {"Q_stderr_rad2_per_s3", m.q_stderr},
+                       {"q_identified", m.q_identified},
+                       {"Q_upper_bound_rad2_per_s3", NumOrNull(m.q_identified ? kNaN : m.q_upper_bound)},
+                       {"arw_deg_per_sqrt_h", NumOrNull(Arw(m.r_rad2_per_s))},
+                       {"arw_stderr_deg_per_sqrt_h", NumOrNull(ArwSe(m.r_rad2_per_s, m.r_stderr))},
+                       {"rrw_deg_per_h_per_sqrt_h", NumOrNull(m.q_identified ? Rrw(m.q_rad2_per_s3) : kNaN)},
+                       {"rrw_stderr_deg_per_h_per_sqrt_h",
+                        NumOrNull(m.q_identified ? RrwSe(m.q_rad2_per_s3, m.q_stderr) : kNaN)}};
+      f["z_arw"] = NumOrNull(r.z_arw);
+      f["z_drift"] = NumOrNull(r.z_drift);
+      f["drift_gain_predicted"] = NumOrNull(r.gain_predicted);
+      f["drift_gain_realized"] = NumOrNull(r.gain_realized);
+      f["drift_gain_realized_stderr"] = NumOrNull(r.gain_realized_stderr);
+      f["worse_than_average"] = r.worse_than_average;
+      f["prediction_failed"] = r.prediction_failed;
+      fs.push_back(std::move(f));
+    }
+    j["fusers"] = std::move(fs);
+    j["notes"] = notes;
+    j["warnings"] = warnings;
+    VGYRO_RETURN_IF_ERROR(WriteTextFile(a.json, j.dump(2) + "\n"));
+  }
+  if (!a.report.empty()) {
+    std::string body = head.substr(std::string("vgyro validate: ").size()) + ".\n\n" + units + ".\n\n" +
+                       MarkdownTable(header, table);
+    if (!notes.empty()) {
+      body += "\n## Notes\n\n";
+      for (const auto& n : notes) body += "- " + n + "\n";
+    }
     if (!warnings.empty()) {
-      md << "\n## Warnings\n\n";
-      for (const auto& w : warnings) md << "- " << w << "\n";
+      body += "\n## Warnings\n\n";
+      for (const auto& w : warnings) body += "- " + w + "\n";
     }
-    const std::string tmp = a.report_md + ".tmp";
-    {
-      std::ofstream f(tmp);
-      f << md.str();
-      if (!f) return InvalidArgumentError(a.report_md + ": write failed");
-    }
-    if (std::rename(tmp.c_str(), a.report_md.c_str()) != 0) return InvalidArgumentError(a.report_md + ": rename failed");
+    body += "\n## Model calibrated on the first part\n\n" + ModelMarkdown(cal.model);
+    VGYRO_RETURN_IF_ERROR(WriteReport(a.report, "vgyro validate", body,
+                                      ComparisonPlot(rep, cal.model,
+                                                     "Held-out part: measured ADEV vs the calibration's prediction")));
+    Progress::Stage("report written to " + a.report + "/report.md", progress);
   }
   return OkStatus();
 }
@@ -171,19 +394,39 @@ void RegisterValidate(CLI::App& app, int* result) {
       "validate",
       "Check the promised gain on held-out data: calibrate on the first part of the record, fuse the rest with every "
       "fuser and an empirical (Allan-covariance-minimizing) baseline, report realized ARW/RRW against predicted");
-  sub->add_option("input", args->input, "record (static, contiguous)")->required();
-  sub->add_option("--holdout", args->holdout, "fraction of the record held out (at its end)")
+  sub->add_option("input", args->input, "record (static, contiguous; CSV, binary with .json sidecar, .gz; - = stdin)")
+      ->required();
+  sub->add_option("--holdout", args->holdout, "fraction of the record held out, at its end")
       ->check(CLI::Range(0.05, 0.95))
       ->capture_default_str();
   sub->add_option("--target-tau", args->target_tau_s,
                   "scale of the empirical baseline's Allan covariance, s (default: the longest calibration scale)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(FinitePositive);
+  sub->add_option("--taus", args->taus, "Allan scales of the analysis of the held-out fused outputs")
+      ->capture_default_str();
+  sub->add_option("--json", args->json, "write the validation JSON here (- = stdout; the table then goes to stderr)");
+  sub->add_option("--report", args->report, "write a report (report.md, Allan plot SVG + PNG) into this directory");
   sub->add_flag("--full-r", args->full_r, "fit a full white-noise matrix");
-  sub->add_flag("--allow-unidentified", args->allow_unidentified, "go on when RRW is not identified");
-  sub->add_option("--report", args->report_md, "also write the table and warnings as Markdown to this file");
+  sub->add_flag("--allow-unidentified", args->allow_unidentified,
+                "go on when the calibration part does not identify the rate random walk (default: exit 4)");
+  sub->add_flag("--allow-misfit", args->allow_misfit,
+                "go on when the calibration part's fit is a misfit (default: exit 4; the outputs carry the flag)");
+  sub->add_flag("--skip-noise-check", args->skip_noise_check,
+                "do not compare the held-out part's white-noise level with the calibration's (> 10x off is an error)");
   AddInputOptions(sub, &args->in);
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
+    std::vector<NamedPath> outs = {{"--json", args->json}};
+    if (!args->report.empty()) {
+      for (const char* f : {"report.md", "allan.svg", "allan.png"}) {
+        outs.push_back({"--report", (std::filesystem::path(args->report) / f).string()});
+      }
+    }
+    if (Status c = CheckDistinctPaths({{"input", args->input}}, outs); !c.ok()) {
+      std::cerr << "vgyro validate: error: " << c.message() << "\n";
+      *result = kExitUsage;
+      return;
+    }
     const Status s = RunValidate(*args);
     *result = s.ok() ? kExitOk : ReportError(s);
   });
