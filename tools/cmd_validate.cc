@@ -1,7 +1,9 @@
 // `vgyro validate REC`: the promised gain checked on held-out data (docs/validate.md, issue 13 item 4).
 //
 // The first (1 - F) of the record (--holdout F, default 0.5) calibrates the model (the joint fit of
-// `vgyro calibrate`); the rest is fused with every fuser (CompareFusers, as `vgyro compare`) and with the
+// `vgyro calibrate`); with several segments (--segments auto|FILE, or pieces between gaps) the leading segments
+// up to (1 - F) of the static epochs calibrate (pooled) and the others are held out (analysed pooled, no
+// Kalman). The held-out part is fused with every fuser (CompareFusers, as `vgyro compare`) and with the
 // empirical SVO-style baseline (weights c = AC^-1 1 / 1'AC^-1 1 minimizing the measured Allan covariance
 // c'AC(tau*)c of the calibration part, no model). Per fuser: predicted R, Q (from the calibration, with
 // standard errors from the fit's covariance) against realized R, Q of the held-out output (Allan fit with
@@ -34,6 +36,7 @@
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
+#include "vgyro/calib/segmented_calibrate.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
@@ -59,6 +62,7 @@ struct ValidateArgs {
   std::string json;
   std::string report;
   bool quiet = false;
+  RealRecordArgs real;  // --map, --scale, --full-scale, --segments, ... (tools/segments.h)
 };
 
 // One row of the validation: a fuser (or the empirical baseline) on the held-out part.
@@ -123,55 +127,180 @@ std::string Pm(double v, double se, const char* fmt = "%.4g") {
 
 nlohmann::json NumOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
+GyroRecord SubRecord(const GyroRecord& rec, const SampleSegment& s) {
+  GyroRecord r;
+  r.sample_period_s = rec.sample_period_s;
+  r.gyro_names = rec.gyro_names;
+  r.kind = InputKind::kRate;
+  r.samples = rec.samples.middleCols(s.begin, s.length());
+  return r;
+}
+
+std::int64_t TotalLength(const std::vector<SampleSegment>& segs) {
+  std::int64_t n = 0;
+  for (const auto& s : segs) n += s.length();
+  return n;
+}
+
+// Overlapping Allan variance of one signal pooled over segments (no cluster straddles a boundary), fitted
+// like MeasureNoise with the pooled exact estimator covariance (allan/segmented_allan.h).
+StatusOr<MeasuredNoise> MeasurePooled(const Eigen::VectorXd& rate, double T, const std::vector<SampleSegment>& segs,
+                                      const std::string& taus, AdevSeries* adev) {
+  GyroRecord one;
+  one.sample_period_s = T;
+  one.gyro_names = {"fused"};
+  one.samples = rate.transpose();
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
+                         MakeSegmentScales(taus, SegmentLengths(segs), AllanEstimator::kOverlapping));
+  VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set,
+                         ComputeSegmentedAllanCovariance(one, segs, AllanEstimator::kOverlapping, m, false));
+  const AllanKernelTable table = KernelTableForSet(set);
+  VGYRO_ASSIGN_OR_RETURN(const MeasuredNoise out, FitWhiteAndRandomWalk(set, table));
+  if (adev != nullptr) {
+    for (size_t k = 0; k < set.num_scales(); ++k) {
+      adev->tau_s.push_back(set.tau_s(k));
+      adev->adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](0, 0), 0.0)));
+    }
+  }
+  return out;
+}
+
+// The held-out part made of several segments: the static fusers (their weights), each output analysed pooled
+// over the segments. The Kalman filter is left out (its state would run across the segments; a note says so).
+StatusOr<ComparisonReport> CompareFusersPooled(const GyroRecord& rec, const std::vector<SampleSegment>& segs,
+                                               const ArrayNoiseModel& model, const CompareOptions& co) {
+  ComparisonReport rep;
+  rep.gyro_names = rec.gyro_names;
+  rep.sample_period_s = rec.sample_period_s;
+  rep.num_samples = TotalLength(segs);
+  auto rb = model.ArwBound();
+  auto qb = model.DriftBound();
+  rep.bounds = {rb.ok() ? *rb : kNaN, qb.ok() ? *qb : kNaN};
+  for (int i = 0; i < rec.num_gyros(); ++i) {
+    AdevSeries s;
+    s.label = rec.gyro_names[static_cast<size_t>(i)];
+    auto m = MeasurePooled(rec.samples.row(i).transpose(), rec.sample_period_s, segs, co.taus, &s);
+    if (m.ok()) rep.gyro_adev.push_back(std::move(s));
+  }
+  for (FuserKind kind : co.kinds) {
+    if (kind == FuserKind::kKalman) {
+      rep.notes.push_back("kalman: not run on a held-out part of several segments (its state would carry across them)");
+      continue;
+    }
+    FuserOptions fo = co.fuser;
+    fo.kind = kind;
+    auto fuser = MakeFuser(fo, model);
+    if (!fuser.ok()) {
+      rep.notes.push_back(std::string(FuserKindName(kind)) + " skipped: " + fuser.status().message());
+      continue;
+    }
+    const Fuser& f = **fuser;
+    FuserComparison c;
+    c.name = f.name();
+    c.description = f.Describe();
+    c.weights = f.weights();
+    c.predicted = {f.Predicted().arw_psd_rad2_per_s, f.Predicted().rrw_psd_rad2_per_s3};
+    c.adev.label = c.name;
+    const Eigen::VectorXd fused = rec.samples.transpose() * c.weights;
+    VGYRO_ASSIGN_OR_RETURN(c.measured, MeasurePooled(fused, rec.sample_period_s, segs, co.taus, &c.adev));
+    if (!c.measured.q_identified) {
+      rep.notes.push_back(c.name + ": the held-out segments are too short to identify its rate random walk");
+    }
+    rep.fusers.push_back(std::move(c));
+  }
+  if (rep.fusers.empty()) return FailedPreconditionError("no fuser could be built from the model");
+  return rep;
+}
+
+nlohmann::json SegmentsJson(const std::vector<SampleSegment>& segs) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& s : segs) j.push_back({s.begin, s.end});
+  return j;
+}
+
 Status RunValidate(const ValidateArgs& a) {
   const bool progress = !a.quiet;
-  VGYRO_ASSIGN_OR_RETURN(const GyroRecord read, ReadInput(a.input, a.in, progress));
-  const GyroRecord rec = read.kind == InputKind::kRate ? read : read.AsRate();
-  const std::int64_t N = rec.num_epochs();
-  const std::int64_t n_cal = static_cast<std::int64_t>(std::floor((1.0 - a.holdout) * static_cast<double>(N)));
-  if (n_cal < kMinPartEpochs || N - n_cal < kMinPartEpochs) {
-    return OutOfRangeError(a.input + ": " + std::to_string(N) + " epochs; --holdout " + FormatNumber("%g", a.holdout) +
-                           " leaves " + std::to_string(n_cal) + " calibration and " + std::to_string(N - n_cal) +
+  VGYRO_ASSIGN_OR_RETURN(ReadOptions ro, ToReadOptions(a.in));
+  VGYRO_RETURN_IF_ERROR(AdjustReadOptions(a.real, &ro));
+  Progress::Stage("reading " + (a.input == "-" ? std::string("<stdin>") : a.input), progress);
+  TimingReport timing;
+  VGYRO_ASSIGN_OR_RETURN(GyroRecord read, ReadRecord(a.input, ro, &timing));
+  if (progress || timing.gaps > 0 || timing.rate_changes > 0) {
+    std::cerr << "vgyro validate: " << (progress ? "" : "warning: ") << a.input << ": " << timing.Summary() << "\n";
+  }
+  VGYRO_RETURN_IF_ERROR(read.Validate());
+  if (read.kind == InputKind::kAngle) read = read.AsRate();
+  // The step after reading of `vgyro calibrate` (mapping, scaling, saturation), the segments (the whole record
+  // split at gaps and saturated epochs without --segments) and its not-static check (exit 4).
+  VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(read), a.real, RateUnitToRadPerS(ro.rate_unit)));
+  VGYRO_ASSIGN_OR_RETURN(const SegmentFinding found, FindSegments(prep, a.real));
+  VGYRO_RETURN_IF_ERROR(CheckStatic(found, prep, a.real));
+  GyroRecord rec = std::move(prep.gyro);
+  for (Eigen::Index k = 0; k < rec.num_epochs(); ++k) {
+    if (!rec.samples.col(k).allFinite()) rec.samples.col(k).setZero();  // saturated: in no segment
+  }
+  const Eigen::VectorXd times = EpochTimes(rec);
+  rec.time_s.resize(0);
+  if (!a.real.segments_out.empty()) {
+    VGYRO_RETURN_IF_ERROR(WriteSegmentFile(a.real.segments_out, found.segments, times, rec.sample_period_s));
+  }
+  // The split. One segment (a contiguous record): its first (1 - F) calibrates, the rest is held out. Several
+  // segments: the leading segments up to (1 - F) of the static epochs calibrate (at least one), the others are
+  // held out (at least one).
+  std::vector<SampleSegment> cal_segs, held_segs;
+  const std::vector<SampleSegment>& segs = found.segments;
+  const bool by_segments = segs.size() >= 2;
+  if (!by_segments) {
+    const SampleSegment whole = segs.front();
+    const std::int64_t n_first =
+        static_cast<std::int64_t>(std::floor((1.0 - a.holdout) * static_cast<double>(whole.length())));
+    cal_segs.push_back({whole.begin, whole.begin + n_first});
+    held_segs.push_back({whole.begin + n_first, whole.end});
+  } else {
+    const double want = (1.0 - a.holdout) * static_cast<double>(TotalLength(segs));
+    std::int64_t cum = 0;
+    size_t k = 0;
+    while (k + 1 < segs.size() && (k == 0 || static_cast<double>(cum) < want)) cum += segs[k++].length();
+    cal_segs.assign(segs.begin(), segs.begin() + static_cast<std::ptrdiff_t>(k));
+    held_segs.assign(segs.begin() + static_cast<std::ptrdiff_t>(k), segs.end());
+  }
+  const std::int64_t n_cal = TotalLength(cal_segs), n_held = TotalLength(held_segs);
+  const std::int64_t N = n_cal + n_held;
+  if (n_cal < kMinPartEpochs || n_held < kMinPartEpochs) {
+    return OutOfRangeError(a.input + ": " + std::to_string(N) + " static epochs; --holdout " + FormatNumber("%g", a.holdout) +
+                           " leaves " + std::to_string(n_cal) + " calibration and " + std::to_string(n_held) +
                            " held-out epochs, both need at least " + std::to_string(kMinPartEpochs) +
                            " (and the calibration enough to identify the rate random walk)");
   }
-  // A rotation is no basis for a promise: the not-static check of `vgyro calibrate` on the whole record.
-  {
-    PreparedRecord p;
-    p.gyro = rec;
-    const RealRecordArgs ra;
-    VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, ra));
-    VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, ra));
-    if (f.segments.size() != 1 || f.segments[0].length() != N) {
-      return OutOfRangeError(a.input + ": the record has timestamp gaps or missing samples (" +
-                             std::to_string(f.gaps) + " gaps, " + std::to_string(f.missing_epochs) +
-                             " epochs with a missing sample); vgyro validate needs one contiguous record");
-    }
-  }
-  GyroRecord cal_rec = rec, test_rec = rec;
-  cal_rec.samples = rec.samples.leftCols(n_cal);
-  test_rec.samples = rec.samples.rightCols(N - n_cal);
-  cal_rec.time_s.resize(0);
-  test_rec.time_s.resize(0);
-
   CalibrationOptions opt;
   opt.joint.full_r = a.full_r;
   opt.require_identified_q = !a.allow_unidentified;
   if (progress) opt.progress = [](const std::string& s) { std::cerr << "vgyro validate: " << s << "\n"; };
-  Progress::Stage("calibrating on the first " + std::to_string(n_cal) + " epochs", progress);
-  VGYRO_ASSIGN_OR_RETURN(const CalibrationResult cal, CalibrateRecord(cal_rec, opt));
+  Progress::Stage("calibrating on " + std::to_string(n_cal) + " epochs in " + std::to_string(cal_segs.size()) +
+                      " segment(s)", progress);
+  VGYRO_ASSIGN_OR_RETURN(const CalibrationResult cal, cal_segs.size() == 1
+                                                          ? CalibrateRecord(SubRecord(rec, cal_segs[0]), opt)
+                                                          : CalibrateSegmentedRecord(rec, cal_segs, opt));
   // The model guard of fuse/compare: a misfit (or unidentified RRW) promise is refused unless allowed.
   const bool allow = a.allow_misfit || (a.allow_unidentified && !cal.model.fit_info().adequacy.misfit());
   VGYRO_RETURN_IF_ERROR(
       CheckModelForFusion(cal.model, a.input + " (calibration part)", allow, "vgyro validate"));
   if (!a.skip_noise_check) {
-    VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(test_rec.samples, cal.model, a.input + " (held-out part)"));
+    Eigen::MatrixXd held(rec.num_gyros(), n_held);
+    Eigen::Index at = 0;
+    for (const auto& sg : held_segs) {
+      held.middleCols(at, sg.length()) = rec.samples.middleCols(sg.begin, sg.length());
+      at += sg.length();
+    }
+    VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(held, cal.model, a.input + " (held-out part)"));
   }
 
   CompareOptions co;
   co.progress = progress;
   co.taus = a.taus;
-  VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(test_rec, cal.model, nullptr, co));
+  VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, held_segs.size() == 1
+                                                    ? CompareFusers(SubRecord(rec, held_segs[0]), cal.model, nullptr, co)
+                                                    : CompareFusersPooled(rec, held_segs, cal.model, co));
   rep.model_override = ModelOverrideFlag(cal.model);
 
   std::vector<ValidationRow> rows;
@@ -208,11 +337,17 @@ Status RunValidate(const ValidateArgs& a) {
     bool ok = ldlt.info() == Eigen::Success && ldlt.isPositive() && c.allFinite() && c.sum() > 0.0;
     if (ok) {
       c /= c.sum();
-      const Eigen::VectorXd fused = test_rec.samples.transpose() * c;
-      VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
-                             MakeScales(a.taus, test_rec.num_epochs(), AllanEstimator::kOverlapping));
-      const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, test_rec.num_epochs(), m);
-      auto meas = MeasureNoise(fused, rec.sample_period_s, m, table, nullptr);
+      const Eigen::VectorXd fused = rec.samples.transpose() * c;
+      StatusOr<MeasuredNoise> meas = MeasuredNoise{};
+      if (held_segs.size() == 1) {
+        const SampleSegment& h = held_segs[0];
+        VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
+                               MakeScales(a.taus, h.length(), AllanEstimator::kOverlapping));
+        const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, h.length(), m);
+        meas = MeasureNoise(fused.segment(h.begin, h.length()), rec.sample_period_s, m, table, nullptr);
+      } else {
+        meas = MeasurePooled(fused, rec.sample_period_s, held_segs, a.taus, nullptr);
+      }
       if (meas.ok()) {
         ValidationRow r;
         r.name = "svo";
@@ -300,10 +435,15 @@ Status RunValidate(const ValidateArgs& a) {
                      FormatNumber("%.2f", r.z_drift), FormatNumber("%.3g", r.gain_predicted),
                      Pm(r.gain_realized, r.gain_realized_stderr, "%.3g"), flags.empty() ? "ok" : flags});
   }
-  const std::string head = "vgyro validate: " + a.input + ": calibrated on the first " + std::to_string(n_cal) +
-                           " epochs, fused the held-out last " + std::to_string(N - n_cal) + " (--holdout " +
-                           FormatNumber("%g", a.holdout) + "), " + std::to_string(g) + " gyros at " +
-                           FormatNumber("%g", 1.0 / rec.sample_period_s) + " Hz";
+  const std::string split =
+      by_segments ? "calibrated on the first " + std::to_string(cal_segs.size()) + " of " + std::to_string(segs.size()) +
+                        " segments (" + std::to_string(n_cal) + " epochs), fused the other " +
+                        std::to_string(held_segs.size()) + " (" + std::to_string(n_held) + " epochs, analysed pooled)"
+                  : "calibrated on the first " + std::to_string(n_cal) + " epochs, fused the held-out last " +
+                        std::to_string(n_held);
+  const std::string head = "vgyro validate: " + a.input + ": " + split + " (--holdout " + FormatNumber("%g", a.holdout) +
+                           "), " + std::to_string(g) + " gyros at " + FormatNumber("%g", 1.0 / rec.sample_period_s) +
+                           " Hz";
   const std::string units =
       "ARW in deg/sqrt(h), RRW in deg/h/sqrt(h), ± one standard error; z = (held-out - predicted) / combined SE; "
       "drift gain = Q_average / Q_fuser";
@@ -318,7 +458,10 @@ Status RunValidate(const ValidateArgs& a) {
     j["input"] = a.input;
     j["holdout_fraction"] = a.holdout;
     j["calibration_epochs"] = n_cal;
-    j["held_out_epochs"] = N - n_cal;
+    j["held_out_epochs"] = n_held;
+    j["split"] = by_segments ? "segments" : "fraction";
+    j["calibration_segments"] = SegmentsJson(cal_segs);  // [begin, end) epochs
+    j["held_out_segments"] = SegmentsJson(held_segs);
     j["sample_period_s"] = rec.sample_period_s;
     j["gyro_names"] = rec.gyro_names;
     j["model_override"] = rep.model_override;
@@ -396,7 +539,8 @@ void RegisterValidate(CLI::App& app, int* result) {
       "fuser and an empirical (Allan-covariance-minimizing) baseline, report realized ARW/RRW against predicted");
   sub->add_option("input", args->input, "record (static, contiguous; CSV, binary with .json sidecar, .gz; - = stdin)")
       ->required();
-  sub->add_option("--holdout", args->holdout, "fraction of the record held out, at its end")
+  sub->add_option("--holdout", args->holdout,
+                  "fraction held out: the end of a contiguous record, or the last segments (whole) with --segments")
       ->check(CLI::Range(0.05, 0.95))
       ->capture_default_str();
   sub->add_option("--target-tau", args->target_tau_s,
@@ -414,18 +558,31 @@ void RegisterValidate(CLI::App& app, int* result) {
   sub->add_flag("--skip-noise-check", args->skip_noise_check,
                 "do not compare the held-out part's white-noise level with the calibration's (> 10x off is an error)");
   AddInputOptions(sub, &args->in);
+  AddRealRecordOptions(sub, &args->real);
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
-    std::vector<NamedPath> outs = {{"--json", args->json}};
+    std::vector<NamedPath> outs = {{"--json", args->json}, {"--segments-out", args->real.segments_out}};
     if (!args->report.empty()) {
       for (const char* f : {"report.md", "allan.svg", "allan.png"}) {
         outs.push_back({"--report", (std::filesystem::path(args->report) / f).string()});
       }
     }
-    if (Status c = CheckDistinctPaths({{"input", args->input}}, outs); !c.ok()) {
+    std::vector<NamedPath> ins = {{"input", args->input}};
+    if (args->real.segments != "auto") ins.push_back({"--segments", args->real.segments});
+    if (Status c = CheckDistinctPaths(ins, outs); !c.ok()) {
       std::cerr << "vgyro validate: error: " << c.message() << "\n";
       *result = kExitUsage;
       return;
+    }
+    {
+      // Malformed --map, --map with --columns, an unknown --rate-unit: usage errors (exit 2), as in calibrate.
+      auto ro = ToReadOptions(args->in);
+      const Status adj = ro.ok() ? AdjustReadOptions(args->real, &*ro) : ro.status();
+      if (!adj.ok()) {
+        std::cerr << "vgyro validate: error: " << adj.message() << "\n";
+        *result = kExitUsage;
+        return;
+      }
     }
     const Status s = RunValidate(*args);
     *result = s.ok() ? kExitOk : ReportError(s);

@@ -165,6 +165,68 @@ TEST(ValidateCli, WarnsWhenAFuserDriftsMoreThanTheAverageOnHeldOutData) {
   EXPECT_NE(md.find("fuser 'olc' drifts more than the plain average"), std::string::npos) << md;
 }
 
+// A calibration experiment: 4 static poses of 500 s with rotations (20 s, 0.5 rad/s) and a turn-on offset per pose
+// between them. Without --segments the record is not static (exit 4). With the poses given (--segments FILE) the
+// first two calibrate (pooled) and the last two are held out; each fused output is analysed pooled over them,
+// so neither the rotations nor the offsets enter. The realized R, Q of the static fusers estimate the true
+// c'R c, c'Q c within k = 4 SE (same derivation as above: two-sided Gaussian tail 6.3e-5 per check; 6 checks).
+TEST(ValidateCli, SplitsBySegmentsWhenGiven) {
+  const std::string dir = TempDir("segs");
+  Eigen::Matrix3d qd;
+  qd << 1.0, -0.6, 0.0, -0.6, 2.0, 0.0, 0.0, 0.0, 4.0;
+  qd *= 1e-10;
+  const ArrayNoiseModel truth = MakeModel(Rd(), qd);
+  const std::int64_t pose = 50000, turn = 2000;
+  Eigen::MatrixXd y = Simulate(truth, 4 * pose + 3 * turn, 11);
+  std::ofstream segs(dir + "/segs.csv");
+  segs.precision(12);
+  segs << "begin_s,end_s\n";
+  for (int p = 0; p < 4; ++p) {
+    const std::int64_t b = p * (pose + turn);
+    y.middleCols(b, pose).colwise() += Eigen::Vector3d(0.01 * p, -0.02 * p, 0.005 * p);
+    // Half a sample before the first and after the last epoch: no rounding of k T can move an epoch across.
+    segs << (b == 0 ? 0.0 : (static_cast<double>(b) - 0.5) * kT) << "," << (static_cast<double>(b + pose) - 0.5) * kT << "\n";
+    if (p < 3) {
+      for (std::int64_t k = b + pose; k < b + pose + turn; ++k) {
+        y.col(k).array() += 0.5 * std::sin(3.14159265358979 * static_cast<double>(k - b - pose) / turn);
+      }
+    }
+  }
+  segs.close();
+  const std::string rec = Write(dir, y);
+  auto r = RunVgyro("validate " + rec + " -q", dir);
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("not static"), std::string::npos) << r.err;
+
+  r = RunVgyro("validate " + rec + " -q --segments " + dir + "/segs.csv --json " + dir + "/v.json", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const nlohmann::json j = nlohmann::json::parse(ReadFile(dir + "/v.json"));
+  EXPECT_EQ(j["split"], "segments");
+  ASSERT_EQ(j["calibration_segments"].size(), 2u);
+  ASSERT_EQ(j["held_out_segments"].size(), 2u);
+  EXPECT_EQ(j["held_out_segments"][0][0], 2 * (pose + turn));
+  EXPECT_EQ(j["calibration_epochs"], 2 * pose);
+  EXPECT_EQ(j["held_out_epochs"], 2 * pose);
+  EXPECT_EQ(FindFuser(j, "kalman"), nullptr);  // not run across segments (a note says so)
+  const double k = 4.0;
+  for (const char* name : {"average", "diagonal", "olc"}) {
+    SCOPED_TRACE(name);
+    const nlohmann::json* f = FindFuser(j, name);
+    ASSERT_NE(f, nullptr);
+    const auto w = (*f)["weights"].get<std::vector<double>>();
+    ASSERT_EQ(w.size(), 3u);
+    const Eigen::Vector3d c(w[0], w[1], w[2]);
+    const auto& re = (*f)["realized"];
+    ASSERT_TRUE(re["q_identified"].get<bool>());
+    EXPECT_LE(std::abs(re["R_rad2_per_s"].get<double>() - c.dot(truth.R_rad2_per_s() * c)),
+              k * re["R_stderr_rad2_per_s"].get<double>());
+    EXPECT_LE(std::abs(re["Q_rad2_per_s3"].get<double>() - c.dot(truth.Q_rad2_per_s3() * c)),
+              k * re["Q_stderr_rad2_per_s3"].get<double>());
+    EXPECT_FALSE((*f)["worse_than_average"].get<bool>());
+    EXPECT_FALSE((*f)["prediction_failed"].get<bool>());
+  }
+}
+
 // Bad input: usage errors exit 2, unreadable data 3, data that cannot support a validation 4, each with a
 // message naming the problem; no output file is left behind.
 TEST(ValidateCli, BadInputExitCodes) {
