@@ -537,7 +537,7 @@ void RegisterValidate(CLI::App& app, int* result) {
       "validate",
       "Check the promised gain on held-out data: calibrate on the first part of the record, fuse the rest with every "
       "fuser and an empirical (Allan-covariance-minimizing) baseline, report realized ARW/RRW against predicted");
-  sub->add_option("input", args->input, "record (static, contiguous; CSV, binary with .json sidecar, .gz; - = stdin)")
+  sub->add_option("input", args->input, "record (static, or static segments with --segments; CSV, binary with .json sidecar, .gz; - = stdin)")
       ->required();
   sub->add_option("--holdout", args->holdout,
                   "fraction held out: the end of a contiguous record, or the last segments (whole) with --segments")

@@ -34,6 +34,7 @@ printf 'fuse\nx.csv\n--model\nm.json\n--chunk\n16777216\n--sample-rate\nnan\n-o\
 printf 'simulate\n--model\nm.json\n--samples\n99999999999999999999\n--rate\nsin:1:2\n-o\nx.bin' >"$work/seeds/cli/sim"
 printf 'NOSUCH\n--help' >"$work/seeds/cli/unknown"
 printf 'allan\nx\n--taus\n3/decade\n--estimator\nnonoverlapping\n-o\n-' >"$work/seeds/cli/decade"
+printf 'validate\nx.csv\n--holdout\n0.999\n--target-tau\ninf\n--segments\nauto\n--json\n-' >"$work/seeds/cli/validate"
 seed="${VGYRO_FUZZ_SEED:-1}"
 say "libFuzzer -seed=$seed (set VGYRO_FUZZ_SEED to change it; the same seed and corpus repeat a run)"
 
