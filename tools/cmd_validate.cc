@@ -249,6 +249,7 @@ Status RunValidate(const ValidateArgs& a) {
   // held out (at least one).
   std::vector<SampleSegment> cal_segs, held_segs;
   const std::vector<SampleSegment>& segs = found.segments;
+  if (segs.empty()) return OutOfRangeError(a.input + ": no static segment to calibrate on or hold out");
   const bool by_segments = segs.size() >= 2;
   if (!by_segments) {
     const SampleSegment whole = segs.front();
