@@ -57,6 +57,7 @@ void BuildApp(CLI::App& app, int* result) {
   RegisterFuse(app, result);
   RegisterAlign(app, result);
   RegisterPlan(app, result);
+  RegisterValidate(app, result);   // cmd_validate.cc
 }
 
 Status CheckSubcommandName(CLI::App& app, int argc, const char* const* argv) {
@@ -67,7 +68,7 @@ Status CheckSubcommandName(CLI::App& app, int argc, const char* const* argv) {
       if (sub->check_name(w)) return OkStatus();
     }
     return InvalidArgumentError("unknown subcommand '" + w +
-                                "' (subcommands: simulate, demo, compare, allan, calibrate, fuse; see vgyro --help)");
+                                "' (subcommands: simulate, demo, compare, allan, calibrate, fuse, align, plan, validate; see vgyro --help)");
   }
   return OkStatus();
 }

@@ -25,6 +25,7 @@ void RegisterCalibrate(CLI::App& app, int* result);
 void RegisterFuse(CLI::App& app, int* result);
 void RegisterAlign(CLI::App& app, int* result);   // cmd_imu.cc
 void RegisterPlan(CLI::App& app, int* result);    // cmd_plan.cc
+void RegisterValidate(CLI::App& app, int* result);  // cmd_validate.cc
 
 
 }  // namespace vgyro::tools
