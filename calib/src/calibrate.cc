@@ -169,20 +169,14 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   }
 
   // Model adequacy (adequacy.h): the mean the fit produced (joint: the cone point with its extra terms),
-  // tested against the exact estimator covariance at that model.
+  // tested against the exact estimator covariance at that model. Segment-pooled sets too: the covariance is then
+  // the pooled one (KernelTableForSet), checked against a Monte Carlo in tests/calib/segmented_adequacy_test.cc.
   {
     const bool joint = out.joint.has_value();
     const Eigen::MatrixXd mean_q = joint ? out.joint->q_d_fit : q_d;
     const std::vector<ExtraNoiseTerms> no_terms;
-    // Segmented (pooled) sets: the test is not assessed yet. On a simulated record cut into 25 segments it
-    // reported chi2/dof = 134 (worst at the shortest scales) for the true model family, so its pooled
-    // covariance is not validated; a note says so instead of a verdict that cannot be trusted.
-    StatusOr<AdequacyResult> ad =
-        set.segment_lengths.empty()
-            ? AssessAdequacy(set, r_d, mean_q, joint ? out.joint->terms : no_terms, out.summary.num_parameters,
-                             options.adequacy)
-            : StatusOr<AdequacyResult>(FailedPreconditionError(
-                  "not yet validated for records pooled over segments (the goodness-of-fit test is skipped)"));
+    auto ad = AssessAdequacy(set, r_d, mean_q, joint ? out.joint->terms : no_terms, out.summary.num_parameters,
+                             options.adequacy);
     if (ad.ok()) {
       out.adequacy = std::move(*ad);
       const AdequacyResult& a = *out.adequacy;

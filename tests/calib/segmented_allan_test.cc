@@ -216,9 +216,15 @@ TEST(SegmentedAllan, CutRecordMatchesTruthAndNaiveJoinsDoNot) {
   // The fit: the joint fit on the pooled statistics recovers every gyro's ARW and RRW within 3.5 of its
   // standard errors (the fit's SEs, from the pooled estimator covariance; 6 figures, two-sided p = 4.7e-4
   // each). On the naive join with offsets the RRW is off by more than 10 SE for some gyro.
+  // The model's white noise is correlated across gyros, so the true family is the full-R joint fit; the
+  // default diagonal R is a misfit here (chi2/dof 134, tests/calib/segmented_adequacy_test.cc) and would
+  // inflate every standard error.
   CalibrationOptions opt;
+  opt.joint.full_r = true;
   auto fit = CalibrateAllanSet(*seg, opt);
   ASSERT_TRUE(fit.ok()) << fit.status().message();
+  ASSERT_TRUE(fit->adequacy.has_value());
+  EXPECT_TRUE(fit->adequacy->adequate) << fit->adequacy->Summary(seg->gyro_names);
   auto direct = CalibrateSegmentedRecord(c.full, c.segments, opt);
   ASSERT_TRUE(direct.ok()) << direct.status().ToString();
   const Eigen::MatrixXd R = model.R_rad2_per_s(), Q = model.Q_rad2_per_s3();

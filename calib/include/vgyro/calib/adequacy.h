@@ -10,6 +10,8 @@
 // joint fit chi2 is (up to one reweighting step) the fit's own whitened residual sum of squares.
 //   chi2 = e' W^+ e   computed exactly and cheaply in the basis G (G R_d G' = I, G Q_d G' = Lambda),
 // where W is block diagonal: one K x K block per pair (docs/calibration.md §2).
+// A segment-pooled set (set.segment_lengths non-empty) uses the kernels of the pooled estimate
+// (vgyro/allan/segmented_allan.h), so the test holds for records pooled over static segments as well.
 // Degrees of freedom: dof = (number of independent Allan entries) - (number of fitted parameters),
 // where the independent entries are the numerical rank of W (sum of the blocks' ranks, eigenvalues above
 // 1e-10 of the block's largest: equal to P K for both estimators on the usual grids). Under the model, a
