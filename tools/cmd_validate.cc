@@ -285,7 +285,8 @@ Status RunValidate(const ValidateArgs& a) {
   // The model guard of fuse/compare: a misfit (or unidentified RRW) promise is refused unless allowed.
   const bool allow = a.allow_misfit || (a.allow_unidentified && !cal.model.fit_info().adequacy.misfit());
   VGYRO_RETURN_IF_ERROR(
-      CheckModelForFusion(cal.model, a.input + " (calibration part)", allow, "vgyro validate"));
+      CheckModelForFusion(cal.model, a.input + " (calibration part)", allow, "vgyro validate",
+                          a.allow_misfit ? "--allow-misfit" : "--allow-unidentified"));
   if (!a.skip_noise_check) {
     Eigen::MatrixXd held(rec.num_gyros(), n_held);
     Eigen::Index at = 0;

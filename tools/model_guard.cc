@@ -39,12 +39,13 @@ std::string ModelOverrideReason(const ArrayNoiseModel& model) {
   return os.str();
 }
 
-Status CheckModelForFusion(const ArrayNoiseModel& model, const std::string& path, bool allow, const std::string& command) {
+Status CheckModelForFusion(const ArrayNoiseModel& model, const std::string& path, bool allow, const std::string& command,
+                           const std::string& used_option) {
   const std::string flag = ModelOverrideFlag(model);
   if (flag.empty()) return OkStatus();
   if (allow) {
     std::cerr << command << ": warning: " << path << ": " << ModelOverrideReason(model)
-              << "; used anyway (--allow-misfit), the outputs carry model_override = " << flag << "\n";
+              << "; used anyway (" << used_option << "), the outputs carry model_override = " << flag << "\n";
     return OkStatus();
   }
   return OutOfRangeError(path + ": " + ModelOverrideReason(model) +

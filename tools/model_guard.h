@@ -27,8 +27,10 @@ std::string ModelOverrideFlag(const ArrayNoiseModel& model);
 std::string ModelOverrideReason(const ArrayNoiseModel& model);
 
 // OK when ModelOverrideFlag is empty. Otherwise: with allow, a warning on standard error and OK;
-// without, kOutOfRange (exit 4) naming the file, the finding and --allow-misfit.
-Status CheckModelForFusion(const ArrayNoiseModel& model, const std::string& path, bool allow, const std::string& command);
+// without, kOutOfRange (exit 4) naming the file, the finding and --allow-misfit. `used_option` is the
+// option the warning names as the one that allowed it (validate also accepts --allow-unidentified).
+Status CheckModelForFusion(const ArrayNoiseModel& model, const std::string& path, bool allow, const std::string& command,
+                           const std::string& used_option = "--allow-misfit");
 
 }  // namespace vgyro::tools
 
