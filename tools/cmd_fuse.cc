@@ -127,6 +127,8 @@ int RunFuse(const FuseArgs& a) {
     ia.fdi_exclude = a.fdi_exclude;
     ia.fdi_false_alarm = a.fdi_false_alarm;
     ia.fdi_window = a.fdi_window;
+    ia.allow_misfit = a.allow_misfit;
+    ia.skip_noise_check = a.skip_noise_check;
     return RunFuseImu(ia);
   }
   if (!a.kalibr.empty() || a.fdi || a.fdi_exclude) {

@@ -7,6 +7,7 @@
 // The CSV is written to <output>.tmp and renamed when complete.
 #include "cmd_imu.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -17,8 +18,10 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "column_match.h"
 #include "commands.h"
 #include "kalibr_export.h"
+#include "model_guard.h"
 #include "text_table.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
@@ -105,10 +108,39 @@ int RunFuseImu(const ImuFuseArgs& a) {
   mo.allow_non_psd = true;
   auto model = LoadModel(a.model_path, mo);
   if (!model.ok()) return ReportError(model.status());
+  // The guard of plain fuse: a misfit or unidentified model is refused unless --allow-misfit.
+  if (Status guard = CheckModelForFusion(*model, a.model_path, a.allow_misfit, "vgyro fuse --array"); !guard.ok()) {
+    return ReportError(guard);
+  }
+  const std::string model_flag = ModelOverrideFlag(*model);
   if (model->num_gyros() != geo->num_gyros()) {
     return ReportError(InvalidArgumentError(a.array_path + ": describes " + std::to_string(geo->num_gyros()) +
                                             " gyros, the model " + a.model_path + " has " +
                                             std::to_string(model->num_gyros())));
+  }
+  // The model's gyros by name, in the array file's order (a calibrate run names them after the record's
+  // columns); a model without names is taken in the array's order.
+  if (!model->gyro_names().empty()) {
+    std::vector<int> order;
+    bool identity = true;
+    for (const std::string& name : geo->gyro_names()) {
+      const auto& mn = model->gyro_names();
+      const auto it = std::find(mn.begin(), mn.end(), name);
+      if (it == mn.end()) {
+        std::string have;
+        for (const auto& n : mn) have += (have.empty() ? "" : ", ") + n;
+        return ReportError(InvalidArgumentError(a.array_path + ": gyro '" + name + "' is not in the model " +
+                                                a.model_path + " (its gyros: " + have +
+                                                "): the model was calibrated on other columns"));
+      }
+      order.push_back(static_cast<int>(it - mn.begin()));
+      identity = identity && order.back() == static_cast<int>(order.size()) - 1;
+    }
+    if (!identity) {
+      auto reordered = model->Subset(order);
+      if (!reordered.ok()) return ReportError(reordered.status());
+      model = std::move(reordered);
+    }
   }
   // Every record column must be described by the array file (and the other way round); the record is read
   // in the array's order.
@@ -124,6 +156,15 @@ int RunFuseImu(const ImuFuseArgs& a) {
   }
   ReadOptions ro = probe;
   ro.columns = geo->gyro_names();
+  if (!a.skip_noise_check && a.input != "-") {
+    // The record's white-noise level against the model's, on the first epochs (before any output is written).
+    auto rd1 = RecordReader::Open(a.input, ro);
+    if (!rd1.ok()) return ReportError(rd1.status());
+    Eigen::MatrixXd head;
+    auto n = (*rd1)->Next(&head, 65536);
+    if (!n.ok()) return ReportError(n.status());
+    if (Status ns = CheckNoiseLevel(head.leftCols(*n), *model, a.input); !ns.ok()) return ReportError(ns);
+  }
   auto reader = RecordReader::Open(a.input, ro);
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
@@ -218,6 +259,7 @@ int RunFuseImu(const ImuFuseArgs& a) {
     k.q_rad2_per_s3 = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(p.rrw_psd_rad2_per_s3).eigenvalues().maxCoeff();
     k.sample_period_s = T;
     k.source = a.model_path + " + " + a.array_path;
+    k.model_override = model_flag;
     Status s = WriteKalibrYaml(k, a.kalibr);
     if (!s.ok()) return ReportError(s);
   }
@@ -227,6 +269,7 @@ int RunFuseImu(const ImuFuseArgs& a) {
               << " s\nvgyro fuse: predicted ARW PSD (rad^2/s) " << Mat3(p.arw_psd_rad2_per_s) << ", RRW PSD (rad^2/s^3) "
               << Mat3(p.rrw_psd_rad2_per_s3) << "\nvgyro fuse: rank-deficient epochs (fewer than 3 axes left) "
               << rank_deficient << "\n";
+    if (!model_flag.empty()) std::cerr << "vgyro fuse: model_override = " << model_flag << " (--allow-misfit)\n";
     if (fdi) {
       std::cerr << "vgyro fuse: fdi: " << alarms << " alarm epochs at a false-alarm rate of " << a.fdi_false_alarm
                 << " per epoch (window " << a.fdi_window << ")";

@@ -25,6 +25,8 @@ struct ImuFuseArgs {
   bool fdi_exclude = false;    // exclude an isolated gyro from then on
   double fdi_false_alarm = 1e-6;
   int fdi_window = 16;
+  bool allow_misfit = false;       // fuse from a misfit / unidentified model anyway (model_guard.h)
+  bool skip_noise_check = false;   // skip the record-vs-model white-noise level check (column_match.h)
 };
 
 // Runs the 3-axis fusion; returns the exit code.

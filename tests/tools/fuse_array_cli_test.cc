@@ -1,0 +1,167 @@
+// `vgyro fuse --array` (the virtual IMU) end to end: the checks plain `fuse` makes before any output is
+// written also hold for the 3-axis path: the model guard (misfit refused unless --allow-misfit), the model's
+// gyros matched to the array file's by name (a model saved in another gyro order gives the same output as
+// one in the array's order), and the record's noise level against the model's (a unit mistake refused).
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tool_test_util.h"
+#include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/model_io.h"
+#include "vgyro/models/simulator.h"
+
+namespace vgyro {
+namespace {
+
+using testing::ReadFile;
+using testing::RunVgyro;
+using testing::TempDir;
+
+const std::vector<std::string> kNames = {"a_x", "a_y", "a_z", "b_x", "b_y", "b_z"};
+constexpr double kT = 0.01;
+
+// Two 3-axis IMUs, the second turned over about its x axis (y -> -y, z -> -z).
+void WriteArray(const std::string& path) {
+  std::ofstream f(path);
+  f << R"({"format": "vgyro-array", "version": 1, "imus": [
+  {"name": "a", "columns": ["a_x", "a_y", "a_z"], "axes": ["x", "y", "z"]},
+  {"name": "b", "columns": ["b_x", "b_y", "b_z"], "axes": ["x", "-y", "-z"]}]})";
+}
+
+ArrayNoiseModel TrueModel() {
+  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(6, 6), Q = Eigen::MatrixXd::Zero(6, 6);
+  for (int i = 0; i < 6; ++i) {
+    R(i, i) = (1.0 + 0.4 * i) * 1e-6;
+    Q(i, i) = (1.0 + 0.2 * i) * 1e-8;
+  }
+  auto m = ArrayNoiseModel::Create(kT, R, Q, kNames);
+  EXPECT_TRUE(m.ok()) << m.status().message();
+  return *m;
+}
+
+// The record: t_s and the six gyros in rad/s, times `scale`.
+void WriteRecord(const ArrayNoiseModel& model, double scale, const std::string& path) {
+  SimulatorOptions so;
+  so.seed = 5;
+  auto sim = ArraySimulator::Create(model, so);
+  ASSERT_TRUE(sim.ok());
+  Eigen::MatrixXd y(6, 4000);
+  sim->Generate(y);
+  std::ofstream f(path);
+  f << "t_s";
+  for (const auto& n : kNames) f << "," << n;
+  f << "\n" << std::setprecision(17);
+  for (Eigen::Index k = 0; k < y.cols(); ++k) {
+    f << k * kT;
+    for (int i = 0; i < 6; ++i) f << "," << scale * y(i, k);
+    f << "\n";
+  }
+}
+
+// The model with its gyros in `order` (indices into kNames).
+void SaveReordered(const ArrayNoiseModel& model, const std::vector<int>& order, const std::string& path) {
+  auto sub = model.Subset(order);
+  ASSERT_TRUE(sub.ok()) << sub.status().message();
+  ASSERT_TRUE(SaveModel(*sub, path).ok());
+}
+
+// Every number of a CSV after its header line, row by row (non-numeric fields such as the status are 0).
+std::vector<double> Numbers(const std::string& csv) {
+  std::vector<double> v;
+  std::istringstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::istringstream row(line);
+    std::string field;
+    while (std::getline(row, field, ',')) v.push_back(std::strtod(field.c_str(), nullptr));
+  }
+  return v;
+}
+
+class FuseArrayCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = TempDir("fa");
+    WriteArray(dir_ + "/array.json");
+    WriteRecord(TrueModel(), 1.0, dir_ + "/rec.csv");
+    ASSERT_TRUE(SaveModel(TrueModel(), dir_ + "/model.json").ok());
+  }
+  std::string Fuse(const std::string& model, const std::string& extra = "") const {
+    return "fuse " + dir_ + "/rec.csv --model " + model + " --array " + dir_ + "/array.json -o " + dir_ +
+           "/out.csv --fuser olc " + extra;
+  }
+  std::string dir_;
+};
+
+TEST_F(FuseArrayCli, ModelGyrosAreMatchedByName) {
+  const auto base = RunVgyro(Fuse(dir_ + "/model.json"), dir_);
+  ASSERT_EQ(base.exit_code, 0) << base.err;
+  const std::string expected = ReadFile(dir_ + "/out.csv");
+  ASSERT_GT(expected.size(), 4000u * 10) << "the fused output is too short";
+  // The same model saved with its gyros in another order: the same fused output (the weights are computed
+  // from the same matrices, permuted back; only the summation order of the linear algebra differs, so the
+  // numbers agree to a few ulp: relative 1e-12).
+  SaveReordered(TrueModel(), {3, 0, 5, 1, 4, 2}, dir_ + "/perm.json");
+  std::filesystem::remove(dir_ + "/out.csv");
+  const auto perm = RunVgyro(Fuse(dir_ + "/perm.json"), dir_);
+  ASSERT_EQ(perm.exit_code, 0) << perm.err;
+  const std::vector<double> a = Numbers(expected), b = Numbers(ReadFile(dir_ + "/out.csv"));
+  ASSERT_EQ(a.size(), b.size());
+  size_t differ = 0;
+  for (size_t i = 0; i < a.size(); ++i) differ += std::abs(a[i] - b[i]) > 1e-12 * std::max(std::abs(a[i]), 1e-300);
+  EXPECT_EQ(differ, 0u) << "of " << a.size() << " numbers";
+  // A model calibrated on other columns: exit 3, naming the missing gyro; no output.
+  auto other = TrueModel();
+  auto renamed = ArrayNoiseModel::Create(kT, other.R_rad2_per_s(), other.Q_rad2_per_s3(), {"a_x", "a_y", "a_z", "b_x", "b_y", "c_z"});
+  ASSERT_TRUE(renamed.ok());
+  ASSERT_TRUE(SaveModel(*renamed, dir_ + "/other.json").ok());
+  std::filesystem::remove(dir_ + "/out.csv");
+  const auto bad = RunVgyro(Fuse(dir_ + "/other.json"), dir_);
+  EXPECT_EQ(bad.exit_code, 3) << bad.err;
+  EXPECT_NE(bad.err.find("gyro 'b_z' is not in the model"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(dir_ + "/out.csv"));
+}
+
+TEST_F(FuseArrayCli, MisfitModelIsRefusedUnlessAllowed) {
+  ArrayNoiseModel m = TrueModel();
+  ModelFitInfo fit;
+  fit.method = "joint";
+  fit.adequacy.computed = true;
+  fit.adequacy.verdict = "misfit";
+  fit.adequacy.chi2 = 900.0;
+  fit.adequacy.dof = 30;
+  fit.adequacy.p_value = 1e-12;
+  m.set_fit_info(fit);
+  ASSERT_TRUE(SaveModel(m, dir_ + "/misfit.json").ok());
+  const auto refused = RunVgyro(Fuse(dir_ + "/misfit.json"), dir_);
+  EXPECT_EQ(refused.exit_code, 4) << refused.err;
+  EXPECT_NE(refused.err.find("misfit"), std::string::npos) << refused.err;
+  EXPECT_FALSE(std::filesystem::exists(dir_ + "/out.csv"));
+  const auto allowed = RunVgyro(Fuse(dir_ + "/misfit.json", "--allow-misfit --kalibr " + dir_ + "/imu.yaml"), dir_);
+  ASSERT_EQ(allowed.exit_code, 0) << allowed.err;
+  EXPECT_NE(allowed.err.find("model_override = misfit"), std::string::npos) << allowed.err;
+  EXPECT_NE(ReadFile(dir_ + "/imu.yaml").find("model_override = misfit"), std::string::npos);
+}
+
+TEST_F(FuseArrayCli, RecordInTheWrongUnitIsRefused) {
+  // deg/s written where rad/s is declared: the white-noise level is 57x the model's (exit 3, no output).
+  WriteRecord(TrueModel(), 180.0 / M_PI, dir_ + "/rec.csv");
+  const auto r = RunVgyro(Fuse(dir_ + "/model.json"), dir_);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir_ + "/out.csv"));
+  const auto skipped = RunVgyro(Fuse(dir_ + "/model.json", "--skip-noise-check"), dir_);
+  EXPECT_EQ(skipped.exit_code, 0) << skipped.err;
+}
+
+}  // namespace
+}  // namespace vgyro
