@@ -1,5 +1,6 @@
 // Whittle (spectral maximum-likelihood) fit: expected periodogram, fit accuracy against its own
 // standard errors, factor-rank selection, predicted efficiency, bad input (vgyro/calib/whittle.h).
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Cholesky>
@@ -129,25 +130,31 @@ TEST(Whittle, DISABLED_SelectsTheFactorRankOfATwoFactorArray) {
   EXPECT_LT((qf - fit->q_d).norm(), 1e-12 * fit->q_d.norm());
 }
 
-// PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C):
-// 4000 draws; the mean efficiency has standard error < 0.001 here, and the first-order formula's
-// neglected terms are O(loss^2) ~ 1e-4 at a loss of ~0.01; tolerance 0.004.
-// DISABLED (known defect, lead 2026-12-17): its sanity bound (loss > 0.001) fails for the chosen covariance (loss
-// 0.00089), where the 0.004 comparison means little; the covariance must be scaled up and the tolerance re-derived.
-TEST(Whittle, DISABLED_PredictedEfficiencyMatchesMonteCarloOfTheCovariance) {
+// PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C).
+// The covariance is chosen so that the predicted loss 1 - e is ~1 % (checked: between 0.2 % and 5 %), the
+// regime of a calibration that is nearly good enough, where the prediction matters.
+// Tolerance: the efficiency loss is a smooth function of dQ that vanishes with its gradient at dQ = 0, so
+// loss(dQ) = q2(dQ) + q3(dQ) + O(|dQ|^4); PredictedDriftEfficiency is E q2. E q3 = 0 (odd moments of a
+// zero-mean Gaussian), so the prediction's error is the O(|dQ|^4) term, of order loss^2 (constant of order
+// one; we allow 10 loss^2). The Monte Carlo mean has standard error sd / sqrt(draws), measured from the
+// draws; 4 of them bound it at a two-sided 6e-5 false-failure probability.
+TEST(Whittle, PredictedEfficiencyMatchesMonteCarloOfTheCovariance) {
   const int g = 4, P = g * (g + 1) / 2;
   Eigen::MatrixXd Q(g, g);
   Q << 4, 1, 0.5, 0, 1, 3, 0.2, 0.1, 0.5, 0.2, 2, 0.3, 0, 0.1, 0.3, 1;
   NormalRng rng(9);
   Eigen::MatrixXd A(P, P);
   for (int i = 0; i < P; ++i) {
-    for (int j = 0; j < P; ++j) A(i, j) = 0.01 * rng.Normal();
+    for (int j = 0; j < P; ++j) A(i, j) = 0.03 * rng.Normal();
   }
   const Eigen::MatrixXd C = A * A.transpose() + 1e-4 * Eigen::MatrixXd::Identity(P, P);
   auto pred = PredictedDriftEfficiency(Q, C);
   ASSERT_TRUE(pred.ok());
+  const double loss = 1.0 - *pred;
+  ASSERT_LT(loss, 0.05);
+  ASSERT_GT(loss, 0.002);
   const Eigen::MatrixXd L = C.llt().matrixL();
-  double sum = 0;
+  double sum = 0, sum2 = 0;
   const int draws = 4000;
   Eigen::VectorXd z(P);
   for (int d = 0; d < draws; ++d) {
@@ -160,10 +167,12 @@ TEST(Whittle, DISABLED_PredictedEfficiencyMatchesMonteCarloOfTheCovariance) {
     auto e = DriftEfficiency(qh, Q);
     ASSERT_TRUE(e.ok());
     sum += *e;
+    sum2 += *e * *e;
   }
-  EXPECT_LT(1.0 - *pred, 0.05);
-  EXPECT_GT(1.0 - *pred, 0.001);
-  EXPECT_NEAR(sum / draws, *pred, 0.004);
+  const double mean = sum / draws;
+  const double se = std::sqrt(std::max(0.0, sum2 / draws - mean * mean) / (draws - 1));
+  EXPECT_NEAR(mean, *pred, 4.0 * se + 10.0 * loss * loss) << "predicted loss " << loss << ", MC loss " << 1.0 - mean
+                                                           << " +- " << se;
   // The loss halves when the record doubles.
   EXPECT_NEAR(RecordDurationForEfficiency(100.0, 0.9, 0.95), 200.0, 1e-9);
 }
