@@ -546,23 +546,15 @@ bool FitSummary::IsSolutionUsable() const {
   return termination != FitTermination::kSolverFailure && std::isfinite(chi2) && std::isfinite(final_cost);
 }
 
-StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow_indefinite) {
-  const Eigen::Index g = q.rows();
-  if (g == 0 || q.cols() != g || !q.allFinite()) return InvalidArgumentError("OLC: Q must be square and finite");
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(0.5 * (q + q.transpose()));
-  if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-14) {
-    return FailedPreconditionError("OLC: Q is singular");
-  }
-  const Eigen::VectorXd x = ldlt.solve(Eigen::VectorXd::Ones(g));
-  const double s = x.sum();
-  if (!x.allFinite() || !std::isfinite(s) || s == 0.0 || (!allow_indefinite && !(s > 0.0))) {
-    return FailedPreconditionError("OLC: 1'Q^-1 1 = " + std::to_string(s) + " is not positive");
-  }
-  return Eigen::VectorXd(x / s);
+StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, IndefiniteMatrix indefinite) {
+  MinimumDriftOptions options;  // the library's one rule (vgyro/models/min_drift_weights.h)
+  options.indefinite = indefinite;
+  VGYRO_ASSIGN_OR_RETURN(MinimumDrift md, MinimumDriftWeights(q, options));
+  return std::move(md.weights);
 }
 
 StatusOr<double> DriftEfficiency(const Eigen::MatrixXd& q_hat, const Eigen::MatrixXd& q_true) {
-  VGYRO_ASSIGN_OR_RETURN(Eigen::VectorXd c_hat, OlcWeights(q_hat));
+  VGYRO_ASSIGN_OR_RETURN(Eigen::VectorXd c_hat, OlcWeights(q_hat, IndefiniteMatrix::kAllow));
   VGYRO_ASSIGN_OR_RETURN(Eigen::VectorXd c_opt, OlcWeights(q_true));
   const double best = c_opt.dot(q_true * c_opt);
   const double got = c_hat.dot(q_true * c_hat);

@@ -1,12 +1,15 @@
 #include "vgyro/filters/static_fuser.h"
 
 #include <algorithm>
+#include <utility>
 #include <cmath>
 #include <numeric>
 #include <sstream>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+
+#include "vgyro/models/min_drift_weights.h"
 
 namespace vgyro {
 namespace {
@@ -18,31 +21,14 @@ std::string FormatDouble(double v) {
   return os.str();
 }
 
-// c = M^-1 1 / (1'M^-1 1) with LDLT; rejects zero or negative pivots (singular or indefinite M).
-StatusOr<Eigen::VectorXd> Eq43(const Eigen::MatrixXd& M, const char* what) {
-  const Eigen::Index g = M.rows();
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(M);
-  const Eigen::VectorXd d = ldlt.vectorD();
-  const double dmax = d.cwiseAbs().maxCoeff();
-  if (ldlt.info() != Eigen::Success || !(dmax > 0) || !(d.cwiseAbs().minCoeff() > 1e-14 * dmax)) {
-    return FailedPreconditionError(std::string(what) +
-                                   " is singular, Eq. 43 is undefined (use olc-pinv or olc-reg)");
-  }
-  if (d.minCoeff() < 0.0) {
-    // The pivots' signs are the inertia of M (Sylvester): M is indefinite. Eq. 43 would still give a
-    // stationary point of c'Mc on 1'c = 1 when 1'M^-1 1 > 0, but not its minimum, and the drift
-    // c'Mc it predicts can be negative.
-    return FailedPreconditionError(std::string(what) + " is indefinite (LDLT pivot " + FormatDouble(d.minCoeff()) +
-                                   " < 0): Eq. 43 gives no minimum-drift weights (use olc-reg or olc-pinv, "
-                                   "or a PSD-constrained fit)");
-  }
-  const Eigen::VectorXd x = ldlt.solve(Eigen::VectorXd::Ones(g));
-  const double s = x.sum();
-  if (!(s > 0) || !std::isfinite(s)) {
-    return FailedPreconditionError(std::string(what) + " gives 1'Q^-1 1 = " + FormatDouble(s) +
-                                   " <= 0 (Q is not positive definite; use olc-pinv or olc-reg)");
-  }
-  return Eigen::VectorXd(x / s);
+// c = M^-1 1 / (1'M^-1 1): the library's one implementation and singularity rule (refuses a singular or
+// indefinite M), with the fuser's remedies named in its messages.
+StatusOr<Eigen::VectorXd> MinimumDriftWeightsOrHint(const Eigen::MatrixXd& M, const char* what) {
+  MinimumDriftOptions options;
+  options.what = what;
+  options.hint = " (use olc-pinv or olc-reg, or a PSD-constrained fit)";
+  VGYRO_ASSIGN_OR_RETURN(MinimumDrift md, MinimumDriftWeights(M, options));
+  return std::move(md.weights);
 }
 
 }  // namespace
@@ -64,12 +50,12 @@ StatusOr<Eigen::VectorXd> StaticCombinerWeights(FuserKind kind, const Eigen::Mat
       return Eigen::VectorXd(w / w.sum());
     }
     case FuserKind::kOlc:
-      return Eq43(Q, "Q");
+      return MinimumDriftWeightsOrHint(Q, "Q");
     case FuserKind::kOlcRegularized: {
       const double scale = options.regularization * Q.trace() / static_cast<double>(g);
       Eigen::MatrixXd Ql = Q;
       Ql.diagonal().array() += scale;
-      return Eq43(Ql, "Q + lambda tr(Q)/g I");
+      return MinimumDriftWeightsOrHint(Ql, "Q + lambda tr(Q)/g I");
     }
     case FuserKind::kOlcPinv: {
       Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Q);

@@ -1,5 +1,8 @@
 #include "vgyro/core/status.h"
 
+#include <cstdio>
+#include <cstdlib>
+
 namespace vgyro {
 
 const char* StatusCodeName(StatusCode code) {
@@ -24,5 +27,15 @@ Status Status::WithPrefix(const std::string& prefix) const {
   if (ok()) return *this;
   return Status(code_, prefix + message_);
 }
+
+namespace internal {
+
+void DieOfBadStatusOrAccess(const Status& status) {
+  std::fprintf(stderr, "vgyro: StatusOr::value() called on an error: %s\n", status.ToString().c_str());
+  std::fflush(stderr);
+  std::abort();
+}
+
+}  // namespace internal
 
 }  // namespace vgyro

@@ -1,4 +1,5 @@
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/min_drift_weights.h"
 
 #include <cmath>
 #include <sstream>
@@ -94,19 +95,10 @@ StatusOr<ArrayNoiseModel> ArrayNoiseModel::FromPerSample(double T, const Eigen::
 }
 
 StatusOr<double> InverseOnesQuadratic(const Eigen::MatrixXd& M) {
-  if (M.rows() == 0 || M.rows() != M.cols()) return InvalidArgumentError("matrix must be square and non-empty");
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(M);
-  const Eigen::VectorXd d = ldlt.vectorD();
-  const double dmax = d.cwiseAbs().maxCoeff();
-  if (ldlt.info() != Eigen::Success || !(dmax > 0) || d.cwiseAbs().minCoeff() <= 1e-14 * dmax) {
-    return FailedPreconditionError("matrix is singular: 1' M^-1 1 is undefined");
-  }
-  const Eigen::VectorXd ones = Eigen::VectorXd::Ones(M.rows());
-  const double s = ones.dot(ldlt.solve(ones));
-  if (!(s > 0) || !std::isfinite(s)) {
-    return FailedPreconditionError("1' M^-1 1 = " + std::to_string(s) + " is not positive (matrix is not PSD)");
-  }
-  return 1.0 / s;
+  MinimumDriftOptions options;
+  options.what = "M";
+  VGYRO_ASSIGN_OR_RETURN(MinimumDrift md, MinimumDriftWeights(M, options));
+  return 1.0 / md.ones_inv_ones;
 }
 
 StatusOr<double> ArrayNoiseModel::DriftBound() const { return InverseOnesQuadratic(Q_); }

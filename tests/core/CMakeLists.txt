@@ -3,4 +3,5 @@ vgyro_add_test(core_test SOURCES
   record_io_test.cc
   fuzz_regression_test.cc
   chi_square_test.cc
+  status_value_test.cc
   LIBS vgyro::io vgyro::core ZLIB::ZLIB GTest::gmock)

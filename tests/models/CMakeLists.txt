@@ -3,6 +3,7 @@ vgyro_add_test(models_test SOURCES
   simulator_test.cc
   theory_test.cc
   fuzz_regression_test.cc
+  min_drift_weights_test.cc
   LIBS vgyro::models)
 # The virtual IMU's geometry file and alignment from data (issue 18); reads tests/data/ through vgyro::io.
 vgyro_add_test(models_imu_test SOURCES

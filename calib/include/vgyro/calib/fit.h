@@ -35,6 +35,7 @@
 #include "vgyro/calib/paper.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/min_drift_weights.h"
 
 namespace vgyro {
 
@@ -134,12 +135,18 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
                                   const PaperFitResult* init = nullptr);
 
 // RRW efficiency of weights c_hat under the true Q: [1/(1'Q^-1 1)] / (c_hat' Q c_hat), in (0, 1].
-// c_hat = OLC weights of q_hat (LDLT). kFailedPrecondition when either matrix gives no weights.
+// c_hat = Eq. 43 weights of q_hat, also when q_hat is indefinite (IndefiniteMatrix::kAllow: what the
+// paper's method would use); q_true must be positive definite. kFailedPrecondition when either gives no weights.
 StatusOr<double> DriftEfficiency(const Eigen::MatrixXd& q_hat, const Eigen::MatrixXd& q_true);
-// OLC weights Q^-1 1 / (1'Q^-1 1) (LDLT); kFailedPrecondition when singular or 1'Q^-1 1 <= 0.
-// allow_indefinite: also for an indefinite Q (the paper's Algorithm 2 can give one; the formula is
-// then a stationary point, not a minimum, of c'Qc), failing only when 1'Q^-1 1 is 0 or not finite.
-StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow_indefinite = false);
+// OLC weights Q^-1 1 / (1'Q^-1 1): MinimumDriftWeights (vgyro/models/min_drift_weights.h) and its one
+// singularity rule: kFailedPrecondition when Q is singular, indefinite (a negative LDLT pivot) or
+// 1'Q^-1 1 <= 0. IndefiniteMatrix::kAllow: also for an indefinite Q (the paper's Algorithm 2 can give one;
+// the formula is then a stationary point, not a minimum, of c'Qc), failing only when 1'Q^-1 1 is 0 or not finite.
+StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, IndefiniteMatrix indefinite = IndefiniteMatrix::kRefuse);
+// Deprecated: the positional bool of the old signature (true = IndefiniteMatrix::kAllow).
+inline StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow_indefinite) {
+  return OlcWeights(q, allow_indefinite ? IndefiniteMatrix::kAllow : IndefiniteMatrix::kRefuse);
+}
 
 // Index of entry (i, j) of a symmetric g x g matrix in vech order (column-wise lower triangle).
 int VechIndex(int i, int j, int g);

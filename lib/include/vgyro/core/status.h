@@ -61,6 +61,12 @@ inline Status NotFoundError(std::string m) { return Status(StatusCode::kNotFound
 inline Status DataLossError(std::string m) { return Status(StatusCode::kDataLoss, std::move(m)); }
 inline Status InternalError(std::string m) { return Status(StatusCode::kInternal, std::move(m)); }
 
+namespace internal {
+// Prints "vgyro: StatusOr::value() called on an error: <status>" to stderr and aborts. Reading the value of
+// a failed StatusOr is a programming error; it is caught in every build type, never undefined behaviour.
+[[noreturn]] void DieOfBadStatusOrAccess(const Status& status);
+}  // namespace internal
+
 // A value or the Status that explains why there is none.
 template <typename T>
 class [[nodiscard]] StatusOr {
@@ -73,16 +79,19 @@ class [[nodiscard]] StatusOr {
 
   bool ok() const { return status_.ok(); }
   const Status& status() const { return status_; }
-  // Preconditions: ok(). Checked in debug builds.
-  const T& value() const& { assert(ok()); return *value_; }
-  T& value() & { assert(ok()); return *value_; }
-  T&& value() && { assert(ok()); return std::move(*value_); }
+  // Precondition: ok(). Checked in every build: on an error it prints the status and aborts.
+  const T& value() const& { CheckOk(); return *value_; }
+  T& value() & { CheckOk(); return *value_; }
+  T&& value() && { CheckOk(); return std::move(*value_); }
   const T& operator*() const& { return value(); }
   T& operator*() & { return value(); }
   const T* operator->() const { return &value(); }
   T* operator->() { return &value(); }
 
  private:
+  void CheckOk() const {
+    if (!status_.ok()) internal::DieOfBadStatusOrAccess(status_);
+  }
   Status status_;
   std::optional<T> value_;
 };

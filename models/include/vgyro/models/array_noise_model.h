@@ -154,7 +154,8 @@ class ArrayNoiseModel {
   ModelFitInfo fit_;
 };
 
-// 1/(1' M^-1 1) for a symmetric M, solved with LDLT. kFailedPrecondition if singular or non-positive.
+// 1/(1' M^-1 1) for a symmetric M: MinimumDriftWeights (min_drift_weights.h) and its singularity rule
+// (singular or indefinite M: kFailedPrecondition).
 StatusOr<double> InverseOnesQuadratic(const Eigen::MatrixXd& M);
 
 // The 6-gyro reference array of MATH.md §8 (T = 1 s, R diagonal, full Q), names g0..g5.
