@@ -159,14 +159,8 @@ int RunFuse(const FuseArgs& a) {
   ro.columns = a.columns;
   ro.allow_missing = a.allow_missing;
   if (Status ms = MatchColumnsToModel(a.input, *model, a.match, &ro); !ms.ok()) return ReportError(ms);
-  if (!a.skip_noise_check && a.input != "-" && ro.input == InputKind::kRate) {
-    // The record's white-noise level against the model's, on the first epochs (before any output is written).
-    auto probe = RecordReader::Open(a.input, ro);
-    if (!probe.ok()) return ReportError(probe.status());
-    Eigen::MatrixXd head;
-    auto n = (*probe)->Next(&head, 65536);
-    if (!n.ok()) return ReportError(n.status());
-    if (Status ns = CheckNoiseLevel(head.leftCols(*n), *model, a.input); !ns.ok()) return ReportError(ns);
+  if (!a.skip_noise_check && ro.input == InputKind::kRate) {
+    if (Status ns = CheckRecordNoiseLevel(a.input, ro, *model); !ns.ok()) return ReportError(ns);
   }
   auto reader = RecordReader::Open(a.input, ro);
   if (!reader.ok()) return ReportError(reader.status());

@@ -156,14 +156,8 @@ int RunFuseImu(const ImuFuseArgs& a) {
   }
   ReadOptions ro = probe;
   ro.columns = geo->gyro_names();
-  if (!a.skip_noise_check && a.input != "-") {
-    // The record's white-noise level against the model's, on the first epochs (before any output is written).
-    auto rd1 = RecordReader::Open(a.input, ro);
-    if (!rd1.ok()) return ReportError(rd1.status());
-    Eigen::MatrixXd head;
-    auto n = (*rd1)->Next(&head, 65536);
-    if (!n.ok()) return ReportError(n.status());
-    if (Status ns = CheckNoiseLevel(head.leftCols(*n), *model, a.input); !ns.ok()) return ReportError(ns);
+  if (!a.skip_noise_check) {
+    if (Status ns = CheckRecordNoiseLevel(a.input, ro, *model); !ns.ok()) return ReportError(ns);
   }
   auto reader = RecordReader::Open(a.input, ro);
   if (!reader.ok()) return ReportError(reader.status());

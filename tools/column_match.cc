@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <sstream>
 
 namespace vgyro::tools {
@@ -108,6 +109,14 @@ Status CheckNoiseLevel(const Eigen::Ref<const Eigen::MatrixXd>& y, const ArrayNo
      << "median over " << ratio.size() << " pairs; more than 10x off): " << hint
      << " (or give --skip-noise-check to fuse anyway)";
   return InvalidArgumentError(os.str());
+}
+
+Status CheckRecordNoiseLevel(const std::string& path, const ReadOptions& options, const ArrayNoiseModel& model) {
+  if (path == "-") return OkStatus();
+  VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<RecordReader> probe, RecordReader::Open(path, options));
+  Eigen::MatrixXd head;
+  VGYRO_ASSIGN_OR_RETURN(const Eigen::Index n, probe->Next(&head, 65536));
+  return CheckNoiseLevel(head.leftCols(n), model, path);
 }
 
 }  // namespace vgyro::tools

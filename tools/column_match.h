@@ -34,6 +34,11 @@ Status MatchColumnsToModel(const std::string& path, const ArrayNoiseModel& model
 Status CheckNoiseLevel(const Eigen::Ref<const Eigen::MatrixXd>& samples, const ArrayNoiseModel& model,
                        const std::string& what);
 
+// CheckNoiseLevel on the first 65536 epochs of the record at `path` read with `options` (rate input, the
+// model's gyro order), before any output is written. OK for "-" (standard input cannot be read twice);
+// the reader's errors are returned.
+Status CheckRecordNoiseLevel(const std::string& path, const ReadOptions& options, const ArrayNoiseModel& model);
+
 }  // namespace vgyro::tools
 
 #endif  // VGYRO_TOOLS_COLUMN_MATCH_H_
