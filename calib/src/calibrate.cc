@@ -238,7 +238,8 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   if (out.joint && !out.joint->terms.empty()) out.model.set_extra_terms(out.joint->terms);
 
   // OLC drift.
-  auto c = OlcWeights(q_d, options.method == CalibrationMethod::kPaper);
+  auto c = OlcWeights(q_d, options.method == CalibrationMethod::kPaper ? IndefiniteMatrix::kAllow
+                                                                        : IndefiniteMatrix::kRefuse);
   if (c.ok()) {
     out.olc_available = true;
     out.olc_weights = *c;

@@ -92,7 +92,7 @@ void ExpectMatchesReference(const PaperFitResult& fit, const Reference& ref, dou
   EXPECT_EIGEN_NEAR(fit.q_d, ref.alg2_q, tol, tol * ref.alg2_q.cwiseAbs().maxCoeff());
   // This Q is indefinite and 1'Q^-1 1 < 0 (the README's warning); the weights still exist.
   EXPECT_FALSE(OlcWeights(fit.q_d).ok());
-  auto c = OlcWeights(fit.q_d, /*allow_indefinite=*/true);
+  auto c = OlcWeights(fit.q_d, IndefiniteMatrix::kAllow);
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_EIGEN_NEAR(*c, ref.olc_c, tol, tol);
 }
