@@ -33,6 +33,7 @@ struct CalibrateArgs {
   std::vector<std::string> columns;
   bool full_r = false;
   bool extra_terms = false;
+  std::vector<std::string> terms;    // --terms: these extra terms, each required
   std::string q_structure = "auto";  // whittle: full | factor | auto
   int factor_rank = -1;              // whittle, factor: fixed rank (< 0: by BIC)
   double taper_fraction = 0.03;      // whittle
@@ -85,7 +86,20 @@ int RunCalibrate(const CalibrateArgs& a) {
   }
   opt.taus = a.taus;
   opt.joint.full_r = a.full_r;
-  opt.joint.extra_terms = a.extra_terms;
+  opt.joint.extra_terms = a.extra_terms || !a.terms.empty();
+  if (!a.terms.empty()) {
+    // --terms: exactly these candidates, each one required (exit 4 when the data do not support it).
+    opt.joint.extra_term_candidates.clear();
+    for (const std::string& t : a.terms) {
+      auto f = ParseExtraTermFamily(t);
+      if (!f.ok()) {
+        std::cerr << "vgyro calibrate: --terms: " << f.status().message() << "\n";
+        return kExitUsage;
+      }
+      opt.joint.extra_term_candidates.push_back(*f);
+      opt.joint.required_terms.push_back(*f);
+    }
+  }
   opt.whittle.full_r = a.full_r;
   opt.whittle.factor_rank = a.factor_rank;
   opt.whittle.taper_fraction = a.taper_fraction;
@@ -97,8 +111,8 @@ int RunCalibrate(const CalibrateArgs& a) {
     }
     opt.whittle.q_structure = *qs;
   }
-  if (opt.method == CalibrationMethod::kWhittle && a.extra_terms) {
-    std::cerr << "vgyro calibrate: --extra-terms is not available with --method whittle\n";
+  if (opt.method != CalibrationMethod::kJoint && opt.joint.extra_terms) {
+    std::cerr << "vgyro calibrate: --extra-terms and --terms need --method joint\n";
     return kExitUsage;
   }
   opt.require_identified_q = !a.allow_unidentified;
@@ -190,7 +204,12 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   cmd->add_flag("--extra-terms", args->extra_terms,
-                "also fit quantization and bias instability per gyro and report which the data supports (joint)");
+                "also fit quantization, bias instability, Gauss-Markov and rate ramp per gyro, keeping the families "
+                "the data support (backward elimination, likelihood ratio at 1 %; joint)");
+  cmd->add_option("--terms", args->terms,
+                  "fit exactly these extra terms (comma-separated: quantization, bias_instability, gauss_markov, "
+                  "rate_ramp); each must be supported by the data, else exit 4 (--allow-unidentified: note only)")
+      ->delimiter(',');
   cmd->add_flag("--allow-unidentified", args->allow_unidentified,
                 "write a model even when no gyro's rate random walk is identified (default: exit 4)");
   cmd->add_flag("--allow-misfit", args->allow_misfit,

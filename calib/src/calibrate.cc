@@ -229,6 +229,29 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     return OutOfRangeError(os.str());
   }
 
+  // Extra terms the user asked for by name must be supported by the data (else exit 4, with the evidence).
+  if (out.joint && !options.joint.required_terms.empty()) {
+    for (ExtraTermFamily f : options.joint.required_terms) {
+      const auto& sel = out.joint->term_selection;
+      const int id = static_cast<int>(f);
+      if (id < static_cast<int>(sel.size()) && sel[static_cast<size_t>(id)].selected) continue;
+      std::ostringstream os;
+      os.precision(3);
+      os << "extra term " << ExtraTermFamilyName(f) << " was asked for but the data do not support it";
+      if (id < static_cast<int>(sel.size())) {
+        const ExtraTermSelection& ts = sel[static_cast<size_t>(id)];
+        if (!ts.candidate) {
+          os << ": " << ts.note;
+        } else {
+          os << " (likelihood ratio " << ts.chi2_improvement << " for " << ts.dof << " parameters, p = " << ts.p_value
+             << " > " << options.joint.term_selection_alpha << ")";
+        }
+      }
+      if (options.require_identified_q) return OutOfRangeError(os.str());
+      out.notes.push_back(os.str() + "; the model is written without it (allow_unidentified)");
+    }
+  }
+
   const Eigen::MatrixXd R = r_d * T, Q = q_d / T;
   StatusOr<ArrayNoiseModel> model = options.method == CalibrationMethod::kPaper
                                         ? ArrayNoiseModel::CreateUnchecked(T, R, Q, set.gyro_names)
@@ -307,7 +330,25 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
       const std::string p = "terms[" + std::to_string(i) + "].";
       fi.stderr_by_param[p + "quantization_rad"] = out.joint->terms_stderr[i].quantization_rad * inflation;
       fi.stderr_by_param[p + "bias_instability_rad_s"] = out.joint->terms_stderr[i].bias_instability_rad_s * inflation;
+      const ExtraNoiseTerms& se = out.joint->terms_stderr[i];
+      if (se.gauss_markov_sigma_rad_s > 0.0) {
+        fi.stderr_by_param[p + "gauss_markov_sigma_rad_s"] = se.gauss_markov_sigma_rad_s * inflation;
+        fi.stderr_by_param[p + "gauss_markov_tau_s"] = se.gauss_markov_tau_s * inflation;
+      }
+      if (se.rate_ramp_rad_s2 > 0.0) fi.stderr_by_param[p + "rate_ramp_rad_s2"] = se.rate_ramp_rad_s2 * inflation;
     }
+    for (const ExtraTermSelection& s : out.joint->term_selection) {
+      TermSelectionInfo ts;
+      ts.term = ExtraTermFamilyName(s.family);
+      ts.candidate = s.candidate;
+      ts.selected = s.selected;
+      ts.chi2_improvement = s.chi2_improvement;
+      ts.dof = s.dof;
+      ts.p_value = s.p_value;
+      ts.note = s.note;
+      fi.term_selection.push_back(std::move(ts));
+    }
+    fi.term_upper_bounds = out.joint->terms_upper_bound;
   }
   if (out.adequacy) {
     const AdequacyResult& a = *out.adequacy;
@@ -343,6 +384,8 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     if (out.joint && static_cast<int>(out.joint->term_support.size()) == g) {
       gi.terms["quantization"] = out.joint->term_support[i].quantization_supported;
       gi.terms["bias_instability"] = out.joint->term_support[i].bias_instability_supported;
+      gi.terms["gauss_markov"] = out.joint->term_support[i].gauss_markov_supported;
+      gi.terms["rate_ramp"] = out.joint->term_support[i].rate_ramp_supported;
     }
     fi.identified.push_back(std::move(gi));
   }

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <sstream>
 
@@ -18,6 +19,8 @@
 
 #include "fit_internal.h"
 #include "vgyro/calib/fit.h"
+#include "vgyro/core/chi_square.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
@@ -28,27 +31,40 @@ constexpr double kBiasInstabilityFactor = 0.44127218759708;  // 2 ln2 / pi
 struct Layout {
   int g = 0;
   bool full_r = false;
-  bool extra = false;
+  std::vector<int> fam;        // active extra-term families (ExtraTermFamily values), g parameters each
+  double gm_tc_samples = 0.0;  // the Gauss-Markov correlation time (samples) when it is active
   int n_pairs = 0;           // g(g+1)/2
   std::vector<std::pair<int, int>> pairs;  // (i, j), i <= j, row order
+  bool extra() const { return !fam.empty(); }
   int n_r() const { return full_r ? n_pairs : g; }
   int n_q() const { return n_pairs; }
-  int n_e() const { return extra ? 2 * g : 0; }
+  int n_e() const { return static_cast<int>(fam.size()) * g; }
   int n_phi() const { return n_r() + n_q() + n_e(); }
   int off_q() const { return n_r(); }
   int off_e() const { return n_r() + n_q(); }
 };
 
-Layout MakeLayout(int g, bool full_r, bool extra) {
+Layout MakeLayout(int g, bool full_r, std::vector<int> fam = {}, double gm_tc_samples = 0.0) {
   Layout l;
   l.g = g;
   l.full_r = full_r;
-  l.extra = extra;
+  l.fam = std::move(fam);
+  l.gm_tc_samples = gm_tc_samples;
   for (int i = 0; i < g; ++i) {
     for (int j = i; j < g; ++j) l.pairs.emplace_back(i, j);
   }
   l.n_pairs = static_cast<int>(l.pairs.size());
   return l;
+}
+
+// The Allan variance per unit phi of an extra-term family at cluster size m (fit.h).
+double TermKernel(int fam, double m, double gm_tc_samples) {
+  switch (fam) {
+    case 0: return 1.0 / (m * m);
+    case 1: return 1.0;
+    case 2: return GaussMarkovAllanShape(m / gm_tc_samples);
+    default: return m * m;
+  }
 }
 
 // Cholesky parameters: lower-triangular L stored by rows (a, b <= a), index a(a+1)/2 + b.
@@ -89,7 +105,7 @@ class NormalEquationCost : public ceres::CostFunction {
     set_num_residuals(lay.n_phi());
     mutable_parameter_block_sizes()->push_back(lay.n_q());
     mutable_parameter_block_sizes()->push_back(lay.n_r());
-    if (lay.extra) mutable_parameter_block_sizes()->push_back(lay.n_e());
+    if (lay.extra()) mutable_parameter_block_sizes()->push_back(lay.n_e());
   }
 
   // phin and its Jacobian (n_phi x n_theta, blocks in parameter-block order).
@@ -134,7 +150,7 @@ class NormalEquationCost : public ceres::CostFunction {
       }
       const int sizes[3] = {lay_.n_q(), lay_.n_r(), lay_.n_e()};
       int col = 0;
-      for (int b = 0; b < (lay_.extra ? 3 : 2); ++b) {
+      for (int b = 0; b < (lay_.extra() ? 3 : 2); ++b) {
         if (jacobians[b] != nullptr) {
           Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
               jacobians[b], lay_.n_phi(), sizes[b]) = J.middleCols(col, sizes[b]);
@@ -154,13 +170,17 @@ class NormalEquationCost : public ceres::CostFunction {
 // Current estimate in physical per-sample units.
 struct ModelState {
   Eigen::MatrixXd r_d, q_d;
-  Eigen::VectorXd eq, eb;  // 3 q^2/T^2 and 2ln2/pi B^2 per gyro, (rad/s)^2
+  Eigen::MatrixXd e;           // g x kNumExtraTermFamilies: phi of each family per gyro (0 = absent), (rad/s)^2
+  double gm_tc_samples = 0.0;  // the Gauss-Markov correlation time when e.col(2) is used
 };
 
 Eigen::MatrixXd ModelMean(const ModelState& s, std::int64_t m) {
   const double md = static_cast<double>(m);
   Eigen::MatrixXd M = s.r_d / md + s.q_d * (md / 3.0);
-  if (s.eq.size() > 0) M.diagonal() += s.eq / (md * md) + s.eb;
+  for (Eigen::Index f = 0; f < s.e.cols(); ++f) {
+    if (s.e.col(f).isZero(0.0)) continue;
+    M.diagonal() += s.e.col(f) * TermKernel(static_cast<int>(f), md, s.gm_tc_samples);
+  }
   return M;
 }
 
@@ -180,7 +200,8 @@ struct NormalEquations {
 
 // Scales phi = s .* phin.
 struct Scales {
-  double r = 1.0, q = 1.0, eq = 1.0, eb = 1.0;
+  double r = 1.0, q = 1.0;
+  double e[kNumExtraTermFamilies] = {1.0, 1.0, 1.0, 1.0};
 };
 
 StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, const KernelMatrices& km,
@@ -203,16 +224,14 @@ StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, co
   const Eigen::MatrixXd G = ges.eigenvectors().transpose() / std::sqrt(sc.r);
   const Eigen::VectorXd lambda = (ges.eigenvalues() * (sc.q / sc.r)).cwiseMax(0.0);
 
-  const int T = lay.extra ? 4 : 2;
+  const int nf = static_cast<int>(lay.fam.size());
+  const int T = 2 + nf;
   Eigen::MatrixXd U(K, T);
   for (Eigen::Index k = 0; k < K; ++k) {
     const double md = static_cast<double>(set.m[k]);
     U(k, 0) = 1.0 / md;
     U(k, 1) = md / 3.0;
-    if (lay.extra) {
-      U(k, 2) = 1.0 / (md * md);
-      U(k, 3) = 1.0;
-    }
+    for (int f = 0; f < nf; ++f) U(k, 2 + f) = TermKernel(lay.fam[f], md, lay.gm_tc_samples);
   }
   std::vector<Eigen::MatrixXd> yt(static_cast<size_t>(K));
   for (Eigen::Index k = 0; k < K; ++k) yt[k] = G * set.ac[k] * G.transpose();
@@ -256,10 +275,7 @@ StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, co
   std::vector<Eigen::MatrixXd> A(static_cast<size_t>(T));
   A[0].resize(P, lay.n_r());
   A[1].resize(P, lay.n_q());
-  if (lay.extra) {
-    A[2].resize(P, g);
-    A[3].resize(P, g);
-  }
+  for (int f = 0; f < nf; ++f) A[2 + f].resize(P, g);
   for (int p = 0; p < P; ++p) {
     const int i = lay.pairs[p].first, j = lay.pairs[p].second;
     for (int e = 0; e < lay.n_pairs; ++e) {
@@ -270,13 +286,11 @@ StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, co
     for (int k = 0; k < g; ++k) {
       const double c = G(i, k) * G(j, k);
       if (!lay.full_r) A[0](p, k) = sc.r * c;
-      if (lay.extra) {
-        A[2](p, k) = sc.eq * c;
-        A[3](p, k) = sc.eb * c;
-      }
+      for (int f = 0; f < nf; ++f) A[2 + f](p, k) = sc.e[lay.fam[f]] * c;
     }
   }
-  const int offs[4] = {0, lay.off_q(), lay.off_e(), lay.off_e() + g};
+  std::vector<int> offs = {0, lay.off_q()};
+  for (int f = 0; f < nf; ++f) offs.push_back(lay.off_e() + f * g);
   const int n = lay.n_phi();
   Eigen::MatrixXd H(n, n);
   Eigen::VectorXd b(n);
@@ -320,15 +334,25 @@ ModelState StateFromTheta(const Theta& th, const Layout& lay, const Scales& sc) 
     s.r_d = Eigen::MatrixXd::Zero(g, g);
     for (int i = 0; i < g; ++i) s.r_d(i, i) = sc.r * std::exp(th.r[i]);
   }
-  if (lay.extra) {
-    s.eq.resize(g);
-    s.eb.resize(g);
-    for (int i = 0; i < g; ++i) {
-      s.eq(i) = sc.eq * std::max(0.0, th.e[i]);
-      s.eb(i) = sc.eb * std::max(0.0, th.e[g + i]);
-    }
+  s.e = Eigen::MatrixXd::Zero(g, kNumExtraTermFamilies);
+  s.gm_tc_samples = lay.gm_tc_samples;
+  for (size_t f = 0; f < lay.fam.size(); ++f) {
+    const int fam = lay.fam[f];
+    for (int i = 0; i < g; ++i) s.e(i, fam) = sc.e[fam] * std::max(0.0, th.e[f * g + i]);
   }
   return s;
+}
+
+// The extra-term block of theta for a layout, from a state (families absent from the state start at 0).
+std::vector<double> ThetaExtra(const ModelState& st, const Layout& lay, const Scales& sc) {
+  std::vector<double> e(static_cast<size_t>(lay.n_e()), 0.0);
+  for (size_t f = 0; f < lay.fam.size(); ++f) {
+    const int fam = lay.fam[f];
+    for (int i = 0; i < lay.g; ++i) {
+      if (st.e.size() > 0) e[f * lay.g + i] = st.e(i, fam) / sc.e[fam];
+    }
+  }
+  return e;
 }
 
 std::vector<double> MatrixToTri(const Eigen::MatrixXd& L) {
@@ -447,9 +471,9 @@ struct SolveOutcome {
 void SetupProblem(ceres::Problem* problem, const Layout& lay, Theta* th, const NormalEquations& ne) {
   auto* cost = new NormalEquationCost(lay, ne.uc, ne.w);
   std::vector<double*> blocks = {th->lq.data(), th->r.data()};
-  if (lay.extra) blocks.push_back(th->e.data());
+  if (lay.extra()) blocks.push_back(th->e.data());
   problem->AddResidualBlock(cost, nullptr, blocks);
-  if (lay.extra) {
+  if (lay.extra()) {
     for (int e = 0; e < lay.n_e(); ++e) problem->SetParameterLowerBound(th->e.data(), e, 0.0);
   }
 }
@@ -503,7 +527,306 @@ double RelativeChange(const AllanCovarianceSet& set, const ModelState& a, const 
   return worst;
 }
 
+// What a reweighting needs besides the layout and the state.
+struct ReweightContext {
+  const AllanCovarianceSet& set;
+  const KernelMatrices& km;
+  const JointFitOptions& options;
+  const Scales& sc;
+};
+
+// The reweighting loop of one layout: normal equations under the current state's weights, a capped
+// Ceres solve, the next state (Q lifted for the next weights), until the model moves less than
+// reweight_tolerance. A solver failure ends it with kSolverFailure in sum (not an error).
+Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelState* st, FitSummary* sum,
+                NormalEquations* ne) {
+  const JointFitOptions& options = c.options;
+  sum->termination = FitTermination::kMaxReweightings;
+  for (int it = 0; it < options.max_reweightings; ++it) {
+    VGYRO_ASSIGN_OR_RETURN(*ne, BuildNormalEquations(c.set, c.km, lay, c.sc, *st));
+    ceres::Problem problem;
+    SetupProblem(&problem, lay, th, *ne);
+    const SolveOutcome so = Solve(&problem, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
+                                  options.chi2_tolerance);
+    ++sum->reweightings;
+    sum->solver_iterations += so.iterations;
+    sum->initial_cost = so.initial_cost;
+    sum->final_cost = so.final_cost;
+    if (!so.ok) {
+      sum->termination = FitTermination::kSolverFailure;
+      sum->message = so.message;
+      return OkStatus();
+    }
+    ModelState next = StateFromTheta(*th, lay, c.sc);
+    if (options.lift_unresolved && options.lifted_weights) {
+      // The next reweighting's weights use the lifted Q (positive definite, consistent with what the
+      // data resolves), averaged with the previous state so that the iteration cannot cycle.
+      int lifted = 0;
+      const Eigen::MatrixXd ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
+      next.q_d = it == 0 ? ql : options.lifted_weights_damping * st->q_d + (1.0 - options.lifted_weights_damping) * ql;
+    }
+    sum->last_relative_change = RelativeChange(c.set, *st, next);
+    *st = next;
+    if (sum->last_relative_change < options.reweight_tolerance) {
+      sum->termination = FitTermination::kConverged;
+      break;
+    }
+  }
+  return OkStatus();
+}
+
+// One layout fitted under fixed weights (those of `weights`), started from theta th0 with the extra
+// block taken from `start`; chi^2 is the whitened residual sum of squares, comparable across layouts.
+struct FixedFit {
+  bool ok = false;
+  double chi2 = 0.0;
+  Theta th;
+  NormalEquations ne;
+  std::string message;
+};
+
+FixedFit SolveFixed(const ReweightContext& c, const Layout& lay, const Theta& th0, const ModelState& weights,
+                    const ModelState& start) {
+  FixedFit r;
+  auto ne = BuildNormalEquations(c.set, c.km, lay, c.sc, weights);
+  if (!ne.ok()) {
+    r.message = ne.status().message();
+    return r;
+  }
+  r.ne = std::move(*ne);
+  r.th = th0;
+  r.th.e = ThetaExtra(start, lay, c.sc);
+  ceres::Problem problem;
+  SetupProblem(&problem, lay, &r.th, r.ne);
+  const SolveOutcome so = Solve(&problem, c.options.max_solver_iterations, c.options.chi2_tolerance);
+  if (!so.ok || !std::isfinite(so.final_cost)) {
+    r.message = so.message;
+    return r;
+  }
+  r.ok = true;
+  r.chi2 = 2.0 * so.final_cost + r.ne.constant;
+  return r;
+}
+
+// phi (per sample) of a family -> the SI field of ExtraNoiseTerms, and the first-order SE of it.
+double TermValue(int fam, double phi, double T) {
+  phi = std::max(phi, 0.0);
+  switch (fam) {
+    case 0: return T * std::sqrt(phi / 3.0);
+    case 1: return std::sqrt(phi / kBiasInstabilityFactor);
+    case 2: return std::sqrt(phi);
+    default: return std::sqrt(2.0 * phi) / T;
+  }
+}
+
+// x = a sqrt(phi): se_x = a se / (2 sqrt(phi)) (delta method); at phi = 0, the bound a sqrt(se).
+double TermStderr(int fam, double phi, double se, double T) {
+  const double a = TermValue(fam, 1.0, T);
+  return phi > 0.0 ? a * se / (2.0 * std::sqrt(phi)) : a * std::sqrt(std::max(se, 0.0));
+}
+
+void SetTermField(ExtraNoiseTerms* t, int fam, double v) {
+  switch (fam) {
+    case 0: t->quantization_rad = v; break;
+    case 1: t->bias_instability_rad_s = v; break;
+    case 2: t->gauss_markov_sigma_rad_s = v; break;
+    default: t->rate_ramp_rad_s2 = v; break;
+  }
+}
+
+// Backward elimination of the extra-term families under stage 1's weights (fit.h, extra_terms).
+// Returns the layout of the selected families; fills out->term_selection, terms_upper_bound, notes.
+StatusOr<Layout> SelectExtraTerms(const ReweightContext& c, const Theta& th1, const ModelState& st1,
+                                  JointFitResult* out) {
+  const AllanCovarianceSet& set = c.set;
+  const JointFitOptions& options = c.options;
+  const int g = set.num_gyros();
+  const int K = static_cast<int>(set.m.size());
+  const double T = set.sample_period_s;
+  out->term_selection.resize(kNumExtraTermFamilies);
+  out->terms_upper_bound.assign(static_cast<size_t>(g), ExtraNoiseTerms{});
+  for (int f = 0; f < kNumExtraTermFamilies; ++f) out->term_selection[f].family = static_cast<ExtraTermFamily>(f);
+  std::vector<int> cand;
+  for (ExtraTermFamily f : options.extra_term_candidates) {
+    const int id = static_cast<int>(f);
+    if (std::find(cand.begin(), cand.end(), id) == cand.end()) cand.push_back(id);
+  }
+  for (ExtraTermFamily f : options.required_terms) {
+    const int id = static_cast<int>(f);
+    if (std::find(cand.begin(), cand.end(), id) == cand.end()) cand.push_back(id);
+  }
+  std::sort(cand.begin(), cand.end());
+  // The Gauss-Markov grid: its Allan variance peaks at tau = 1.89 Tc; the peak must lie within the
+  // scales (a factor 2 inside both ends) to be told apart from white noise and random walk.
+  std::vector<double> tc_grid;
+  {
+    // Below ~10 samples the discrete-time process departs from the continuous-time Allan formula.
+    const double lo = std::max(10.0, 2.0 * static_cast<double>(set.m.front()) / 1.89);
+    const double hi = 0.5 * static_cast<double>(set.m.back()) / 1.89;
+    for (double tc = lo; tc <= hi * 1.0001; tc *= std::pow(10.0, 0.125)) tc_grid.push_back(tc);
+  }
+  auto drop = [&](int id, const std::string& why) {
+    auto it = std::find(cand.begin(), cand.end(), id);
+    if (it == cand.end()) return;
+    cand.erase(it);
+    out->term_selection[id].note = why;
+    out->notes.push_back(std::string("extra term ") + ExtraTermFamilyName(static_cast<ExtraTermFamily>(id)) +
+                         " not fitted: " + why);
+  };
+  if (tc_grid.empty()) {
+    drop(2, "the scales span too short a range for a Gauss-Markov peak (needs tau_max / tau_min >= 8)");
+  }
+  // Each family needs a scale of its own per gyro, with some left for the test: K >= 2 + families + 2.
+  for (int id : {2, 3, 1, 0}) {
+    if (K < 4 + static_cast<int>(cand.size())) {
+      drop(id, "too few scales (" + std::to_string(K) + ") for " + std::to_string(cand.size()) +
+                   " extra families beside R and Q");
+    }
+  }
+  for (int id : cand) out->term_selection[id].candidate = true;
+  Layout lay0 = MakeLayout(g, options.full_r);
+  if (cand.empty()) return lay0;
+
+  // The full candidate set; Tc profiled over the grid when Gauss-Markov is a candidate.
+  const bool has_gm = std::find(cand.begin(), cand.end(), 2) != cand.end();
+  FixedFit cur;
+  double tc = 0.0;
+  if (has_gm) {
+    std::vector<double> chi2(tc_grid.size(), std::numeric_limits<double>::infinity());
+    for (size_t k = 0; k < tc_grid.size(); ++k) {
+      FixedFit f = SolveFixed(c, MakeLayout(g, options.full_r, cand, tc_grid[k]), th1, st1, st1);
+      if (!f.ok) continue;
+      chi2[k] = f.chi2;
+      if (!cur.ok || f.chi2 < cur.chi2) {
+        cur = std::move(f);
+        tc = tc_grid[k];
+      }
+    }
+    if (cur.ok) {
+      // Refine Tc by a parabola in log Tc through the best grid point and its neighbours.
+      const size_t kb = static_cast<size_t>(std::min_element(chi2.begin(), chi2.end()) - chi2.begin());
+      if (kb > 0 && kb + 1 < tc_grid.size() && std::isfinite(chi2[kb - 1]) && std::isfinite(chi2[kb + 1])) {
+        const double h = std::log(tc_grid[kb + 1] / tc_grid[kb]);
+        const double d1 = 0.5 * (chi2[kb + 1] - chi2[kb - 1]) / h;
+        const double d2 = (chi2[kb + 1] - 2.0 * chi2[kb] + chi2[kb - 1]) / (h * h);
+        if (d2 > 0.0) {
+          const double step = std::clamp(-d1 / d2, -h, h);
+          const double tc_ref = tc_grid[kb] * std::exp(step);
+          FixedFit f = SolveFixed(c, MakeLayout(g, options.full_r, cand, tc_ref), th1, st1, st1);
+          if (f.ok && f.chi2 < cur.chi2) {
+            cur = std::move(f);
+            tc = tc_ref;
+          }
+        }
+      }
+      const double best = std::min(cur.chi2, *std::min_element(chi2.begin(), chi2.end()));
+      double lo = tc, hi = tc;
+      for (size_t k = 0; k < tc_grid.size(); ++k) {
+        if (chi2[k] <= best + 3.84) {
+          lo = std::min(lo, tc_grid[k]);
+          hi = std::max(hi, tc_grid[k]);
+        }
+      }
+      out->gauss_markov_tau_s = tc * T;
+      out->gauss_markov_tau_low_s = lo * T;
+      out->gauss_markov_tau_high_s = hi * T;
+    } else {
+      drop(2, "no fit on the correlation-time grid succeeded");
+    }
+  }
+  Layout lay = MakeLayout(g, options.full_r, cand, has_gm && cur.ok ? tc : 0.0);
+  if (!cur.ok) cur = SolveFixed(c, lay, th1, st1, st1);
+  if (!cur.ok) {
+    out->notes.push_back("extra terms not fitted: the fit with every candidate failed (" + cur.message + ")");
+    for (int id : cand) out->term_selection[id].note = "the fit with every candidate failed";
+    return lay0;
+  }
+  const double alpha = options.term_selection_alpha;
+  while (!lay.fam.empty()) {
+    const ModelState start = StateFromTheta(cur.th, lay, c.sc);
+    int worst = -1;
+    double worst_p = -1.0;
+    FixedFit worst_fit;
+    for (size_t k = 0; k < lay.fam.size(); ++k) {
+      const int id = lay.fam[k];
+      std::vector<int> rest = lay.fam;
+      rest.erase(rest.begin() + static_cast<std::ptrdiff_t>(k));
+      const Layout lr = MakeLayout(g, options.full_r, rest, lay.gm_tc_samples);
+      FixedFit f = SolveFixed(c, lr, cur.th, st1, start);
+      ExtraTermSelection& ts = out->term_selection[id];
+      ts.dof = g + (id == 2 ? 1 : 0);
+      if (!f.ok) {  // the nested fit failed: the family cannot be tested, so it stays (p = 0)
+        ts.chi2_improvement = 0.0;
+        ts.p_value = 0.0;
+        continue;
+      }
+      ts.chi2_improvement = std::max(0.0, f.chi2 - cur.chi2);
+      ts.p_value = ChiSquareSurvival(ts.chi2_improvement, ts.dof);
+      if (ts.p_value > worst_p) {
+        worst_p = ts.p_value;
+        worst = static_cast<int>(k);
+        worst_fit = std::move(f);
+      }
+    }
+    if (worst < 0 || worst_p <= alpha) break;
+    // Remove it; its bound comes from the unconstrained GLS solution of the fit that still held it.
+    const int id = lay.fam[worst];
+    const Eigen::VectorXd phin = cur.ne.phin_gls();
+    const Eigen::MatrixXd hinv = cur.ne.h_inverse();
+    double worst_bound = 0.0;
+    for (int i = 0; i < g; ++i) {
+      const int idx = lay.off_e() + worst * g + i;
+      const double phi_up = c.sc.e[id] * (std::max(phin(idx), 0.0) + 2.0 * std::sqrt(std::max(hinv(idx, idx), 0.0)));
+      const double v = TermValue(id, phi_up, T);
+      SetTermField(&out->terms_upper_bound[i], id, v);
+      worst_bound = std::max(worst_bound, v);
+    }
+    if (id == 2) {
+      for (auto& b : out->terms_upper_bound) b.gauss_markov_tau_s = lay.gm_tc_samples * T;
+    }
+    {
+      const ExtraTermSelection& ts = out->term_selection[id];
+      std::ostringstream os;
+      os.precision(3);
+      constexpr const char* kUnit[] = {"rad", "rad/s", "rad/s", "rad/s^2"};
+      os << "extra term " << ExtraTermFamilyName(static_cast<ExtraTermFamily>(id))
+         << " not supported by the data (likelihood ratio " << ts.chi2_improvement << " for " << ts.dof
+         << " parameters, p = " << ts.p_value << " > " << alpha << "); every gyro's value <= " << worst_bound << " "
+         << kUnit[id] << " (2 sigma)";
+      out->notes.push_back(os.str());
+    }
+    std::vector<int> rest = lay.fam;
+    rest.erase(rest.begin() + worst);
+    lay = MakeLayout(g, options.full_r, rest, lay.gm_tc_samples);
+    cur = std::move(worst_fit);
+  }
+  for (int id : lay.fam) out->term_selection[id].selected = true;
+  if (std::find(lay.fam.begin(), lay.fam.end(), 2) == lay.fam.end()) {
+    lay.gm_tc_samples = 0.0;
+  }
+  return lay;
+}
+
 }  // namespace
+
+const char* ExtraTermFamilyName(ExtraTermFamily f) {
+  switch (f) {
+    case ExtraTermFamily::kQuantization: return "quantization";
+    case ExtraTermFamily::kBiasInstability: return "bias_instability";
+    case ExtraTermFamily::kGaussMarkov: return "gauss_markov";
+    case ExtraTermFamily::kRateRamp: return "rate_ramp";
+  }
+  return "unknown";
+}
+
+StatusOr<ExtraTermFamily> ParseExtraTermFamily(const std::string& name) {
+  if (name == "quantization" || name == "q") return ExtraTermFamily::kQuantization;
+  if (name == "bias_instability" || name == "bi") return ExtraTermFamily::kBiasInstability;
+  if (name == "gauss_markov" || name == "gm") return ExtraTermFamily::kGaussMarkov;
+  if (name == "rate_ramp" || name == "ramp") return ExtraTermFamily::kRateRamp;
+  return InvalidArgumentError("unknown extra term '" + name +
+                              "' (expected quantization, bias_instability, gauss_markov or rate_ramp)");
+}
 
 const char* FitTerminationName(FitTermination t) {
   switch (t) {
@@ -523,6 +846,15 @@ Status JointFitOptions::Validate() const {
   }
   if (!(chi2_tolerance >= 0.0)) return InvalidArgumentError("chi2_tolerance must be >= 0");
   if (!(support_sigmas > 0.0)) return InvalidArgumentError("support_sigmas must be > 0");
+  if (!(term_selection_alpha > 0.0) || term_selection_alpha >= 1.0) {
+    return InvalidArgumentError("term_selection_alpha must be in (0, 1)");
+  }
+  for (const auto* list : {&extra_term_candidates, &required_terms}) {
+    for (ExtraTermFamily f : *list) {
+      const int id = static_cast<int>(f);
+      if (id < 0 || id >= kNumExtraTermFamilies) return InvalidArgumentError("unknown extra-term family");
+    }
+  }
   return paper.Validate();
 }
 
@@ -567,7 +899,7 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   const auto t0 = std::chrono::steady_clock::now();
   VGYRO_RETURN_IF_ERROR(options.Validate());
   const int g = set.num_gyros();
-  const Layout lay0 = MakeLayout(g, options.full_r, false);
+  const Layout lay0 = MakeLayout(g, options.full_r);
   const size_t min_scales = static_cast<size_t>(options.extra_terms ? 5 : 3);
   VGYRO_RETURN_IF_ERROR(calib_internal::CheckSet(set, min_scales));
   VGYRO_RETURN_IF_ERROR(calib_internal::CheckDegenerate(set));
@@ -621,15 +953,18 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
     sc.q = st.q_d.diagonal().mean();
   }
   {
-    // Scales of the extra terms: quantization comparable to R at m = 1, bias instability to the AV minimum.
-    sc.eq = sc.r;
+    // Scales of the extra terms: quantization comparable to R at m = 1, bias instability and
+    // Gauss-Markov to the AV minimum, the ramp to the AV minimum at the longest scale.
+    sc.e[0] = sc.r;
     double av_min = 0.0;
     for (int i = 0; i < g; ++i) {
       double mn = set.ac.front()(i, i);
       for (const auto& a : set.ac) mn = std::min(mn, a(i, i));
       av_min += std::max(mn, 0.0);
     }
-    sc.eb = std::max(av_min / g, 1e-300 * sc.r);
+    sc.e[1] = sc.e[2] = std::max(av_min / g, 1e-300 * sc.r);
+    const double mk = static_cast<double>(set.m.back());
+    sc.e[3] = std::max(sc.e[1] / (mk * mk), 1e-300 * sc.r);
   }
 
   Theta th;
@@ -644,54 +979,22 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
     } else {
       for (int i = 0; i < g; ++i) th.r.push_back(std::log(st.r_d(i, i) / sc.r));
     }
-    th.e.assign(static_cast<size_t>(2 * g), 0.0);
   }
 
   FitSummary& sum = out.summary;
   sum.method = "joint";
-  sum.termination = FitTermination::kMaxReweightings;
-  // Stage 1 without extra terms; stage 2 (option) adds them, starting from stage 1.
-  const int stages = options.extra_terms ? 2 : 1;
+  // Stage 1 without extra terms; with extra_terms the families are then selected under stage 1's
+  // weights (SelectExtraTerms) and stage 2 refits with the selected ones, starting from stage 1.
   NormalEquations ne;
   Layout lay = lay0;
-  for (int stage = 0; stage < stages; ++stage) {
-    lay = MakeLayout(g, options.full_r, stage == 1);
-    if (stage == 1) {
-      st.eq = Eigen::VectorXd::Zero(g);
-      st.eb = Eigen::VectorXd::Zero(g);
+  ReweightContext ctx{set, km, options, sc};
+  VGYRO_RETURN_IF_ERROR(Reweight(ctx, lay, &th, &st, &sum, &ne));
+  if (options.extra_terms && sum.termination != FitTermination::kSolverFailure) {
+    VGYRO_ASSIGN_OR_RETURN(lay, SelectExtraTerms(ctx, th, st, &out));
+    if (lay.extra()) {
+      th.e = ThetaExtra(st, lay, sc);
+      VGYRO_RETURN_IF_ERROR(Reweight(ctx, lay, &th, &st, &sum, &ne));
     }
-    sum.termination = FitTermination::kMaxReweightings;
-    for (int it = 0; it < options.max_reweightings; ++it) {
-      VGYRO_ASSIGN_OR_RETURN(ne, BuildNormalEquations(set, km, lay, sc, st));
-      ceres::Problem problem;
-      SetupProblem(&problem, lay, &th, ne);
-      const SolveOutcome so = Solve(&problem, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
-                                    options.chi2_tolerance);
-      ++sum.reweightings;
-      sum.solver_iterations += so.iterations;
-      sum.initial_cost = so.initial_cost;
-      sum.final_cost = so.final_cost;
-      if (!so.ok) {
-        sum.termination = FitTermination::kSolverFailure;
-        sum.message = so.message;
-        break;
-      }
-      ModelState next = StateFromTheta(th, lay, sc);
-      if (options.lift_unresolved && options.lifted_weights) {
-        // The next reweighting's weights use the lifted Q (positive definite, consistent with what the
-        // data resolves), averaged with the previous state so that the iteration cannot cycle.
-        int lifted = 0;
-        const Eigen::MatrixXd ql = LiftedQ(ne, lay, sc.q, next.r_d, &lifted);
-        next.q_d = it == 0 ? ql : options.lifted_weights_damping * st.q_d + (1.0 - options.lifted_weights_damping) * ql;
-      }
-      sum.last_relative_change = RelativeChange(set, st, next);
-      st = next;
-      if (sum.last_relative_change < options.reweight_tolerance) {
-        sum.termination = FitTermination::kConverged;
-        break;
-      }
-    }
-    if (sum.termination == FitTermination::kSolverFailure) break;
   }
   if (ne.ridge) out.notes.push_back("the fit's design is nearly rank deficient: a tiny ridge was used");
 
@@ -708,12 +1011,10 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
       sum.termination = FitTermination::kSolverFailure;
       sum.message = so.message;
     } else {
-      st.r_d = StateFromTheta(th, lay, sc).r_d;
-      if (lay.extra) {
-        const ModelState fin = StateFromTheta(th, lay, sc);
-        st.eq = fin.eq;
-        st.eb = fin.eb;
-      }
+      const ModelState fin = StateFromTheta(th, lay, sc);
+      st.r_d = fin.r_d;
+      st.e = fin.e;
+      st.gm_tc_samples = fin.gm_tc_samples;
     }
   }
   {
@@ -725,7 +1026,8 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   }
   const int P = lay.n_pairs;
   sum.num_residuals = P * static_cast<int>(set.m.size());
-  sum.num_parameters = lay.n_phi();
+  // The profiled Gauss-Markov correlation time is one more parameter.
+  sum.num_parameters = lay.n_phi() + (std::find(lay.fam.begin(), lay.fam.end(), 2) != lay.fam.end() ? 1 : 0);
   const int dof = std::max(1, sum.num_residuals - sum.num_parameters);
   sum.chi2_per_dof = sum.chi2 / dof;
 
@@ -779,7 +1081,7 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
     co.num_threads = 1;
     ceres::Covariance cov(co);
     std::vector<const double*> blocks = {th.lq.data(), th.r.data()};
-    if (lay.extra) blocks.push_back(th.e.data());
+    if (lay.extra()) blocks.push_back(th.e.data());
     Eigen::MatrixXd cov_theta(n, n);
     bool have = cov.Compute(blocks, &problem);
     if (have) {
@@ -808,10 +1110,7 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
     Eigen::VectorXd s(n);
     s.head(lay.n_r()).setConstant(sc.r);
     s.segment(lay.off_q(), lay.n_q()).setConstant(sc.q);
-    if (lay.extra) {
-      s.segment(lay.off_e(), g).setConstant(sc.eq);
-      s.segment(lay.off_e() + g, g).setConstant(sc.eb);
-    }
+    for (size_t f = 0; f < lay.fam.size(); ++f) s.segment(lay.off_e() + static_cast<int>(f) * g, g).setConstant(sc.e[lay.fam[f]]);
     cov_phi = s.asDiagonal() * cov_n * s.asDiagonal();
     out.standard_errors_available = cov_phi.allFinite();
   }
@@ -876,57 +1175,78 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   }
 
   // Extra terms: values, standard errors, support (z score) and the nested chi^2 test.
-  if (lay.extra) {
+  if (options.extra_terms) {
     const double T = set.sample_period_s;
-    out.terms.resize(static_cast<size_t>(g));
-    out.terms_stderr.resize(static_cast<size_t>(g));
-    out.term_support.resize(static_cast<size_t>(g));
-    for (int i = 0; i < g; ++i) {
-      // phi_q = 3 q^2 / T^2 -> q = T sqrt(phi_q / 3); phi_b = 2ln2/pi B^2 -> B = sqrt(phi_b / 0.4413).
-      const double phq = st.eq(i), phb = st.eb(i);
-      out.terms[i].quantization_rad = T * std::sqrt(phq / 3.0);
-      out.terms[i].bias_instability_rad_s = std::sqrt(phb / kBiasInstabilityFactor);
-      if (out.standard_errors_available) {
-        const double se_q = sd(lay.off_e() + i), se_b = sd(lay.off_e() + g + i);
-        // Standard errors of the square roots by the delta method (first order; at 0 the bound sqrt(se)).
-        out.terms_stderr[i].quantization_rad =
-            phq > 0 ? T * se_q / (2.0 * std::sqrt(3.0 * phq)) : T * std::sqrt(se_q / 3.0);
-        out.terms_stderr[i].bias_instability_rad_s =
-            phb > 0 ? se_b / (2.0 * std::sqrt(kBiasInstabilityFactor * phb)) : std::sqrt(se_b / kBiasInstabilityFactor);
-        out.term_support[i].quantization_z = se_q > 0 ? phq / se_q : 0.0;
-        out.term_support[i].bias_instability_z = se_b > 0 ? phb / se_b : 0.0;
-        out.term_support[i].quantization_supported = out.term_support[i].quantization_z > options.support_sigmas;
-        out.term_support[i].bias_instability_supported =
-            out.term_support[i].bias_instability_z > options.support_sigmas;
+    out.terms.assign(static_cast<size_t>(g), ExtraNoiseTerms{});
+    out.terms_stderr.assign(static_cast<size_t>(g), ExtraNoiseTerms{});
+    out.term_support.assign(static_cast<size_t>(g), ExtraTermSupport{});
+    for (size_t f = 0; f < lay.fam.size(); ++f) {
+      const int id = lay.fam[f];
+      for (int i = 0; i < g; ++i) {
+        const double phi = st.e(i, id);
+        SetTermField(&out.terms[i], id, TermValue(id, phi, T));
+        if (id == 2) out.terms[i].gauss_markov_tau_s = phi > 0.0 ? lay.gm_tc_samples * T : 0.0;
+        if (!out.standard_errors_available) continue;
+        const double se = sd(lay.off_e() + static_cast<int>(f) * g + i);
+        SetTermField(&out.terms_stderr[i], id, TermStderr(id, phi, se, T));
+        if (id == 2 && phi > 0.0) {
+          // The profile interval (95 %) as a symmetric standard error: (high - low) / (2 x 1.96).
+          out.terms_stderr[i].gauss_markov_tau_s = (out.gauss_markov_tau_high_s - out.gauss_markov_tau_low_s) / 3.92;
+        }
+        const double z = se > 0 ? phi / se : 0.0;
+        const bool supported = z > options.support_sigmas;
+        ExtraTermSupport& ts = out.term_support[i];
+        switch (id) {
+          case 0: ts.quantization_z = z; ts.quantization_supported = supported; break;
+          case 1: ts.bias_instability_z = z; ts.bias_instability_supported = supported; break;
+          case 2: ts.gauss_markov_z = z; ts.gauss_markov_supported = supported; break;
+          default: ts.rate_ramp_z = z; ts.rate_ramp_supported = supported; break;
+        }
       }
     }
-    // Nested model: the same weights, extra terms fixed at 0.
-    Theta th0 = th;
-    std::fill(th0.e.begin(), th0.e.end(), 0.0);
-    ceres::Problem p0;
-    SetupProblem(&p0, lay, &th0, ne);
-    p0.SetParameterBlockConstant(th0.e.data());
-    const SolveOutcome so0 = Solve(&p0, options.max_solver_iterations);
-    if (so0.ok) {
-      out.extra_terms_chi2_improvement = 2.0 * (so0.final_cost - sum.final_cost);
-      out.extra_terms_dof = 2 * g;
+    if (lay.extra()) {
+      // Nested model: the same weights, the selected extra terms fixed at 0.
+      Theta th0 = th;
+      std::fill(th0.e.begin(), th0.e.end(), 0.0);
+      ceres::Problem p0;
+      SetupProblem(&p0, lay, &th0, ne);
+      p0.SetParameterBlockConstant(th0.e.data());
+      const SolveOutcome so0 = Solve(&p0, options.max_solver_iterations);
+      if (so0.ok) {
+        out.extra_terms_chi2_improvement = std::max(0.0, 2.0 * (so0.final_cost - sum.final_cost));
+        out.extra_terms_dof = lay.n_e();
+      }
     }
     std::ostringstream os;
     os.precision(4);
-    os << "extra terms: chi2 improvement " << out.extra_terms_chi2_improvement << " for " << 2 * g
-       << " parameters; supported:";
-    bool any = false;
-    for (int i = 0; i < g; ++i) {
-      if (out.term_support[i].quantization_supported) {
-        os << " quantization(" << name(i) << ")";
-        any = true;
+    os << "extra terms selected (backward elimination, likelihood ratio at alpha = " << options.term_selection_alpha
+       << "):";
+    if (lay.fam.empty()) os << " none";
+    for (int id : lay.fam) {
+      const ExtraTermSelection& ts = out.term_selection[id];
+      os << " " << ExtraTermFamilyName(static_cast<ExtraTermFamily>(id)) << " (chi2 " << ts.chi2_improvement << " for "
+         << ts.dof << ", p = " << ts.p_value << ")";
+    }
+    if (lay.extra()) {
+      os << "; chi2 improvement " << out.extra_terms_chi2_improvement << " for " << out.extra_terms_dof
+         << " parameters; supported per gyro:";
+      bool any = false;
+      for (int i = 0; i < g; ++i) {
+        const ExtraTermSupport& ts = out.term_support[i];
+        const bool flags[] = {ts.quantization_supported, ts.bias_instability_supported, ts.gauss_markov_supported,
+                              ts.rate_ramp_supported};
+        for (int id = 0; id < kNumExtraTermFamilies; ++id) {
+          if (!flags[id]) continue;
+          os << " " << ExtraTermFamilyName(static_cast<ExtraTermFamily>(id)) << "(" << name(i) << ")";
+          any = true;
+        }
       }
-      if (out.term_support[i].bias_instability_supported) {
-        os << " bias_instability(" << name(i) << ")";
-        any = true;
+      if (!any) os << " none";
+      if (std::find(lay.fam.begin(), lay.fam.end(), 2) != lay.fam.end()) {
+        os << "; Gauss-Markov Tc = " << out.gauss_markov_tau_s << " s (95 % profile interval "
+           << out.gauss_markov_tau_low_s << " .. " << out.gauss_markov_tau_high_s << " s)";
       }
     }
-    if (!any) os << " none";
     out.notes.push_back(os.str());
   }
   sum.fit_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -177,8 +177,11 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
         x.bias_instability_rad_s = e.value("bias_instability_rad_s", 0.0);
         x.gauss_markov_sigma_rad_s = e.value("gauss_markov_sigma_rad_s", 0.0);
         x.gauss_markov_tau_s = e.value("gauss_markov_tau_s", 0.0);
+        x.rate_ramp_rad_s2 = e.value("rate_ramp_rad_s2", 0.0);
         if (!(x.quantization_rad >= 0) || !(x.bias_instability_rad_s >= 0) || !(x.gauss_markov_sigma_rad_s >= 0) ||
-            !(x.gauss_markov_tau_s >= 0)) {
+            !(x.gauss_markov_tau_s >= 0) || !(x.rate_ramp_rad_s2 >= 0) || !std::isfinite(x.rate_ramp_rad_s2) ||
+            !std::isfinite(x.quantization_rad) || !std::isfinite(x.bias_instability_rad_s) ||
+            !std::isfinite(x.gauss_markov_sigma_rad_s) || !std::isfinite(x.gauss_markov_tau_s)) {
           return InvalidArgumentError(source + ": \"terms\" values must be finite and >= 0");
         }
         terms.push_back(x);
@@ -241,6 +244,30 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
           fit.identified.push_back(std::move(gi));
         }
       }
+      if (f.contains("term_selection") && f.at("term_selection").is_array()) {
+        for (const json& e : f.at("term_selection")) {
+          TermSelectionInfo ts;
+          ts.term = e.value("term", std::string());
+          ts.candidate = e.value("candidate", false);
+          ts.selected = e.value("selected", false);
+          ts.chi2_improvement = e.value("chi2_improvement", 0.0);
+          ts.dof = e.value("dof", 0);
+          ts.p_value = e.value("p_value", 1.0);
+          ts.note = e.value("note", std::string());
+          fit.term_selection.push_back(std::move(ts));
+        }
+      }
+      if (f.contains("term_upper_bounds") && f.at("term_upper_bounds").is_array()) {
+        for (const json& e : f.at("term_upper_bounds")) {
+          ExtraNoiseTerms x;
+          x.quantization_rad = e.value("quantization_rad", 0.0);
+          x.bias_instability_rad_s = e.value("bias_instability_rad_s", 0.0);
+          x.gauss_markov_sigma_rad_s = e.value("gauss_markov_sigma_rad_s", 0.0);
+          x.gauss_markov_tau_s = e.value("gauss_markov_tau_s", 0.0);
+          x.rate_ramp_rad_s2 = e.value("rate_ramp_rad_s2", 0.0);
+          fit.term_upper_bounds.push_back(x);
+        }
+      }
       fit.predicted_efficiency = f.value("predicted_efficiency", 0.0);
       fit.record_duration_s = f.value("record_duration_s", 0.0);
       fit.q_structure = f.value("q_structure", std::string());
@@ -290,7 +317,8 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
       t.push_back({{"quantization_rad", x.quantization_rad},
                    {"bias_instability_rad_s", x.bias_instability_rad_s},
                    {"gauss_markov_sigma_rad_s", x.gauss_markov_sigma_rad_s},
-                   {"gauss_markov_tau_s", x.gauss_markov_tau_s}});
+                   {"gauss_markov_tau_s", x.gauss_markov_tau_s},
+                   {"rate_ramp_rad_s2", x.rate_ramp_rad_s2}});
     }
     j["terms"] = t;
   }
@@ -334,6 +362,27 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
         ids.push_back(e);
       }
       j["fit"]["identified"] = ids;
+    }
+    if (!f.term_selection.empty()) {
+      json ts = json::array();
+      for (const auto& t : f.term_selection) {
+        json e = {{"term", t.term},         {"candidate", t.candidate}, {"selected", t.selected},
+                  {"chi2_improvement", t.chi2_improvement}, {"dof", t.dof}, {"p_value", t.p_value}};
+        if (!t.note.empty()) e["note"] = t.note;
+        ts.push_back(e);
+      }
+      j["fit"]["term_selection"] = ts;
+    }
+    if (!f.term_upper_bounds.empty()) {
+      json tb = json::array();
+      for (const auto& x : f.term_upper_bounds) {
+        tb.push_back({{"quantization_rad", x.quantization_rad},
+                      {"bias_instability_rad_s", x.bias_instability_rad_s},
+                      {"gauss_markov_sigma_rad_s", x.gauss_markov_sigma_rad_s},
+                      {"gauss_markov_tau_s", x.gauss_markov_tau_s},
+                      {"rate_ramp_rad_s2", x.rate_ramp_rad_s2}});
+      }
+      j["fit"]["term_upper_bounds"] = tb;
     }
     if (f.predicted_efficiency > 0.0) {
       j["fit"]["predicted_efficiency"] = f.predicted_efficiency;

@@ -74,7 +74,9 @@ StatusOr<RateProfile> RateProfile::Parse(const std::string& spec) {
 Status SimulatorOptions::Validate() const {
   for (const auto& t : extra_terms) {
     if (!(t.quantization_rad >= 0) || !(t.bias_instability_rad_s >= 0) || !(t.gauss_markov_sigma_rad_s >= 0) ||
-        !(t.gauss_markov_tau_s >= 0)) {
+        !(t.gauss_markov_tau_s >= 0) || !(t.rate_ramp_rad_s2 >= 0) || !std::isfinite(t.rate_ramp_rad_s2) ||
+        !std::isfinite(t.quantization_rad) || !std::isfinite(t.bias_instability_rad_s) ||
+        !std::isfinite(t.gauss_markov_sigma_rad_s) || !std::isfinite(t.gauss_markov_tau_s)) {
       return InvalidArgumentError("extra noise terms must be finite and >= 0");
     }
     if (t.gauss_markov_sigma_rad_s > 0 && !(t.gauss_markov_tau_s > 0)) {
@@ -314,6 +316,7 @@ void ArraySimulator::Generate(Eigen::Ref<Eigen::MatrixXd> out, Eigen::VectorXd* 
           gm_state_(i, 0) = phi * gm_state_(i, 0) + t.gauss_markov_sigma_rad_s * std::sqrt(1 - phi * phi) * rng_.Normal();
           out(i, k) += gm_state_(i, 0);
         }
+        if (t.rate_ramp_rad_s2 > 0) out(i, k) += t.rate_ramp_rad_s2 * static_cast<double>(k_ + k) * T_;
         if (t.bias_instability_rad_s > 0) {
           for (Eigen::Index j = 0; j < flicker_phi_.size(); ++j) {
             double& s = gm_state_(i, 1 + j);

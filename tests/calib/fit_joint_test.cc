@@ -206,7 +206,13 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
   EXPECT_FALSE(fit->term_support[1].bias_instability_supported) << fit->term_support[1].bias_instability_z;
   EXPECT_FALSE(fit->term_support[1].quantization_supported) << fit->term_support[1].quantization_z;
   EXPECT_GT(fit->extra_terms_chi2_improvement, 0.0);
-  EXPECT_EQ(fit->extra_terms_dof, 4);
+  // The selection keeps the bias-instability family (g = 2 parameters); the other families may or may
+  // not be kept, and each kept family adds g parameters (g + 1 for Gauss-Markov's Tc is counted apart).
+  ASSERT_EQ(fit->term_selection.size(), 4u);
+  EXPECT_TRUE(fit->term_selection[static_cast<int>(ExtraTermFamily::kBiasInstability)].selected);
+  int kept = 0;
+  for (const auto& ts : fit->term_selection) kept += ts.selected ? 1 : 0;
+  EXPECT_EQ(fit->extra_terms_dof, 2 * kept);
   // The fitted bias instability against its true value, within 4 of its reported SE; gyro b has none
   // (true 0: within 4 SE of 0 too), and neither has quantization.
   ASSERT_EQ(fit->terms_stderr.size(), 2u);

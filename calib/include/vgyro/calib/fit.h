@@ -39,9 +39,33 @@
 
 namespace vgyro {
 
+// The extra per-gyro noise terms the joint fit can add to R and Q (JointFitOptions::extra_terms).
+// Per-sample parameters phi (the diagonal of the Allan covariance they add at cluster size m):
+//   quantization      phi = 3 q^2 / T^2   AV = phi / m^2
+//   bias_instability  phi = 2ln2/pi B^2   AV = phi (the flicker floor)
+//   gauss_markov      phi = sigma^2       AV = phi (2x - 3 + 4e^-x - e^-2x) / x^2, x = m T / Tc, one Tc for the
+//                                         array, profiled over a log grid
+//   rate_ramp         phi = K^2 T^2 / 2   AV = phi m^2
+enum class ExtraTermFamily { kQuantization = 0, kBiasInstability = 1, kGaussMarkov = 2, kRateRamp = 3 };
+inline constexpr int kNumExtraTermFamilies = 4;
+// "quantization", "bias_instability", "gauss_markov", "rate_ramp".
+const char* ExtraTermFamilyName(ExtraTermFamily f);
+// Parses one of those names (also "bi", "gm", "ramp", "q").
+StatusOr<ExtraTermFamily> ParseExtraTermFamily(const std::string& name);
+
 struct JointFitOptions {
   bool full_r = false;             // full (Cholesky) white-noise matrix instead of a diagonal one
-  bool extra_terms = false;        // also fit quantization and bias instability per gyro
+  // Also fit extra per-gyro noise terms, chosen from extra_term_candidates by backward elimination:
+  // starting from all candidates, the family whose removal raises chi^2 least is removed while that
+  // likelihood-ratio statistic is below the chi-square upper term_selection_alpha quantile with g
+  // degrees of freedom (g + 1 for gauss_markov, whose Tc is profiled). The chi-square reference is
+  // conservative on the boundary phi >= 0 (the exact null is a chi-bar-square mixture).
+  bool extra_terms = false;
+  std::vector<ExtraTermFamily> extra_term_candidates = {ExtraTermFamily::kQuantization,
+                                                        ExtraTermFamily::kBiasInstability,
+                                                        ExtraTermFamily::kGaussMarkov, ExtraTermFamily::kRateRamp};
+  std::vector<ExtraTermFamily> required_terms;  // terms the user asks for: not selected -> CalibrateArray exit 4
+  double term_selection_alpha = 0.01;
   int max_reweightings = 20;       // outer iterations (covariance recomputed at each)
   double reweight_tolerance = 1e-4;  // relative change of the model Allan covariances that stops them
   int max_solver_iterations = 100;   // Ceres iterations of the final solve (under the final weights)
@@ -89,12 +113,28 @@ struct FitSummary {
   bool IsSolutionUsable() const;
 };
 
-// Which extra terms the data supports (extra_terms only).
+// Which extra terms the data supports per gyro (extra_terms only): estimate / standard error of phi,
+// and whether it exceeds support_sigmas. Families not selected have z = 0, supported = false.
 struct ExtraTermSupport {
-  double quantization_z = 0.0;      // estimate / standard error
+  double quantization_z = 0.0;
   double bias_instability_z = 0.0;
+  double gauss_markov_z = 0.0;
+  double rate_ramp_z = 0.0;
   bool quantization_supported = false;
   bool bias_instability_supported = false;
+  bool gauss_markov_supported = false;
+  bool rate_ramp_supported = false;
+};
+
+// The selection evidence of one extra-term family (array-wide).
+struct ExtraTermSelection {
+  ExtraTermFamily family = ExtraTermFamily::kQuantization;
+  bool candidate = false;          // it was considered (false: too few scales, or not asked for)
+  bool selected = false;
+  double chi2_improvement = 0.0;   // chi^2 without the family minus chi^2 with it (its last test)
+  int dof = 0;                     // g, or g + 1 for gauss_markov
+  double p_value = 1.0;            // chi-square survival of chi2_improvement at dof
+  std::string note;                // why it is not a candidate, when it is not
 };
 
 struct JointFitResult {
@@ -116,8 +156,15 @@ struct JointFitResult {
   std::vector<ExtraNoiseTerms> terms;            // size g with extra_terms, else empty (SI units)
   std::vector<ExtraNoiseTerms> terms_stderr;     // their standard errors (same fields)
   std::vector<ExtraTermSupport> term_support;
-  double extra_terms_chi2_improvement = 0.0;     // chi^2 without the terms minus chi^2 with them
-  int extra_terms_dof = 0;                       // number of extra parameters (2 g)
+  double extra_terms_chi2_improvement = 0.0;     // chi^2 without the selected terms minus chi^2 with them
+  int extra_terms_dof = 0;                       // number of selected extra parameters
+  std::vector<ExtraTermSelection> term_selection;  // one per family (extra_terms only)
+  // Per gyro, for families not selected: phi_gls + 2 SE of the last fit that contained the family,
+  // in the terms' SI units (gauss_markov_tau_s = the profiled Tc). Empty without extra_terms.
+  std::vector<ExtraNoiseTerms> terms_upper_bound;
+  // The profiled Gauss-Markov correlation time and its 95 % profile interval (chi^2 within 3.84 of
+  // the minimum over the grid), s; 0 when gauss_markov was not a candidate.
+  double gauss_markov_tau_s = 0.0, gauss_markov_tau_low_s = 0.0, gauss_markov_tau_high_s = 0.0;
   double olc_drift_d = 0.0;                      // 1/(1'Q_d^-1 1), (rad/s)^2 per sample
   double olc_drift_d_stderr = 0.0;
   Eigen::MatrixXd q_d_cov;                       // covariance of vech(Q_d) (GLS, empty without SEs)

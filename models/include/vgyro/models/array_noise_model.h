@@ -28,8 +28,10 @@ struct ExtraNoiseTerms {
   double bias_instability_rad_s = 0.0;    // flicker floor B (ADEV floor ~ 0.664 B), rad/s
   double gauss_markov_sigma_rad_s = 0.0;  // first-order Gauss-Markov bias: stationary sigma, rad/s
   double gauss_markov_tau_s = 0.0;        // and its correlation time, s
+  double rate_ramp_rad_s2 = 0.0;          // rate ramp K (a slope of the rate): AV = K^2 tau^2 / 2, rad/s^2
   bool any() const {
-    return quantization_rad > 0 || bias_instability_rad_s > 0 || gauss_markov_sigma_rad_s > 0;
+    return quantization_rad > 0 || bias_instability_rad_s > 0 || gauss_markov_sigma_rad_s > 0 ||
+           rate_ramp_rad_s2 > 0;
   }
 };
 
@@ -65,7 +67,18 @@ struct GyroIdentification {
   bool rrw = true;
   double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // when rrw is false
   std::string rrw_reason;                          // why not (empty when identified)
-  std::map<std::string, bool> terms;               // extra terms: "quantization", "bias_instability"
+  std::map<std::string, bool> terms;  // extra terms: "quantization", "bias_instability", "gauss_markov", "rate_ramp"
+};
+
+// The data's evidence for one extra-term family (the model file's "fit.term_selection").
+struct TermSelectionInfo {
+  std::string term;               // "quantization" | "bias_instability" | "gauss_markov" | "rate_ramp"
+  bool candidate = false;         // considered (false: too few scales, not asked for, ...; see note)
+  bool selected = false;
+  double chi2_improvement = 0.0;  // likelihood ratio: chi^2 without the family minus with it
+  int dof = 0;
+  double p_value = 1.0;
+  std::string note;
 };
 
 // How a model was obtained (written into the model file's "fit" block). Filled by the calib layer.
@@ -83,6 +96,9 @@ struct ModelFitInfo {
   std::vector<std::string> notes;
   ModelAdequacyInfo adequacy;                 // the goodness-of-fit test (computed = false: not run)
   std::vector<GyroIdentification> identified;  // per gyro (empty: not recorded)
+  std::vector<TermSelectionInfo> term_selection;  // extra-term selection (empty: extra terms not fitted)
+  // Per gyro, the 2-sigma upper bound of each family that was not selected (SI, as ExtraNoiseTerms).
+  std::vector<ExtraNoiseTerms> term_upper_bounds;
   // True when the model is a misfit or some gyro's RRW is not identified (fuse/compare refuse it by default).
   bool NeedsOverride() const {
     if (adequacy.misfit()) return true;

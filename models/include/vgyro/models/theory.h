@@ -25,6 +25,9 @@ struct TheoryOptions {
 
 // g x g expected Allan covariance at cluster size m (samples, m >= 1), (rad/s)^2.
 Eigen::MatrixXd TheoreticalAllanCovariance(const ArrayNoiseModel& model, double m, const TheoryOptions& options = {});
+// The Allan variance of a first-order Gauss-Markov process of unit variance at x = tau / Tc:
+// (2x - 3 + 4 e^-x - e^-2x) / x^2 (IEEE Std 952), by its power series below x = 0.5 (no cancellation).
+double GaussMarkovAllanShape(double x);
 // Allan variance of one extra-terms set at tau (s), (rad/s)^2.
 double ExtraTermsAllanVariance(const ExtraNoiseTerms& terms, double tau_s);
 // The Allan variance of the virtual gyro c'y: c' AC(m) c.
