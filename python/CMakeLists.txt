@@ -69,13 +69,12 @@ pybind11_add_module(vgyro_python MODULE NO_EXTRAS  # no LTO: the vgyro libraries
   src/model.cc
   src/allan.cc
   src/calibrate.cc
-  src/fuser.cc
-  # the Kalibr export of the tools layer (no PLplot or CLI11 needed for these two files)
-  ${PROJECT_SOURCE_DIR}/tools/kalibr_export.cc
-  ${PROJECT_SOURCE_DIR}/tools/text_table.cc)
+  src/fuser.cc)
 vgyro_target_defaults(vgyro_python)
-target_include_directories(vgyro_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools)
-target_link_libraries(vgyro_python PRIVATE vgyro::calib vgyro::allan vgyro::filters vgyro::models vgyro::io vgyro::core)
+target_include_directories(vgyro_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# vgyro_tools_text (tools/CMakeLists.txt): the calibration summary, the Kalibr export and the text tables
+# of the tools layer (no PLplot or CLI11), the same code the `vgyro` executable runs.
+target_link_libraries(vgyro_python PRIVATE vgyro_tools_text vgyro::calib vgyro::allan vgyro::filters vgyro::models vgyro::io vgyro::core)
 set_target_properties(vgyro_python PROPERTIES OUTPUT_NAME _vgyro LIBRARY_OUTPUT_DIRECTORY ${_pkg_dir})
 
 set(_py_sources vgyro/__init__.py)

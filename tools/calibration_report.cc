@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "calibration_summary.h"
 #include "kalibr_export.h"
 #include "residual_plot.h"
 #include "text_table.h"

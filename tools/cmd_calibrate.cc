@@ -7,6 +7,7 @@
 #include <string>
 
 #include "calibration_report.h"
+#include "calibration_summary.h"
 #include "commands.h"
 #include "safety.h"
 #include "segments.h"

@@ -355,41 +355,4 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   return out;
 }
 
-std::string FormatCalibrationSummary(const CalibrationResult& r) {
-  std::ostringstream os;
-  os.precision(4);
-  os << r.summary.BriefReport() << "\n";
-  if (r.adequacy) {
-    os << (r.adequacy->adequate ? "" : "WARNING: ") << r.adequacy->Summary(r.acov.gyro_names) << "\n";
-  }
-  os << "gyro        ARW [deg/sqrt(h)]          RRW [deg/h/sqrt(h)]\n";
-  for (const auto& g : r.gyros) {
-    os << "  " << g.name << "  " << g.arw_deg_per_sqrt_h;
-    if (g.arw_stderr_deg_per_sqrt_h > 0) os << " +- " << g.arw_stderr_deg_per_sqrt_h;
-    os << "    ";
-    if (g.q_identified) {
-      os << g.rrw_deg_per_h_sqrt_h;
-      if (g.rrw_stderr_deg_per_h_sqrt_h > 0) os << " +- " << g.rrw_stderr_deg_per_h_sqrt_h;
-    } else {
-      os << "not identified (<= " << g.rrw_upper_bound_deg_per_h_sqrt_h << ")";
-    }
-    os << "\n";
-  }
-  if (r.olc_available) {
-    os << "OLC drift 1/(1'Q^-1 1) = " << r.olc_drift_rad2_per_s3 << " rad^2/s^3";
-    if (r.olc_drift_stderr_rad2_per_s3 > 0) os << " +- " << r.olc_drift_stderr_rad2_per_s3;
-    os << " (RRW " << PsdToRrwDegPerHPerSqrtH(std::max(r.olc_drift_rad2_per_s3, 0.0)) << " deg/h/sqrt(h))\n";
-    os << "OLC weights:";
-    for (Eigen::Index i = 0; i < r.olc_weights.size(); ++i) os << " " << r.olc_weights(i);
-    os << "\n";
-  }
-  if (r.predicted_efficiency > 0.0) {
-    os << "predicted efficiency of the OLC weights E[eff] = " << r.predicted_efficiency << " (record "
-       << r.record_duration_s << " s); E[eff] = 0.95 needs about "
-       << RecordDurationForEfficiency(r.record_duration_s, r.predicted_efficiency, 0.95) << " s\n";
-  }
-  for (const auto& n : r.notes) os << "note: " << n << "\n";
-  return os.str();
-}
-
 }  // namespace vgyro

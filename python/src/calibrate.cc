@@ -3,6 +3,7 @@
 #include <limits>
 #include <optional>
 
+#include "calibration_summary.h"
 #include "common.h"
 #include "model_py.h"
 #include "vgyro/calib/calibrate.h"
@@ -132,7 +133,7 @@ The result of vgyro.calibrate (the same as `vgyro calibrate`):
       .def_property_readonly("notes", [](const CalibrationResult& r) { return r.notes; })
       .def_property_readonly("fit", [](const CalibrationResult& r) { return FitInfoDict(r.model.fit_info()); },
                              "the model file's fit block (as Model.fit)")
-      .def("report", &FormatCalibrationSummary, "per gyro ARW and RRW with standard errors, OLC drift, fit, notes")
+      .def("report", &tools::FormatCalibrationSummary, "per gyro ARW and RRW with standard errors, OLC drift, fit, notes")
       .def("__repr__", [](const CalibrationResult& r) {
         return "<vgyro.Calibration " + r.summary.method + ", " + std::to_string(r.model.num_gyros()) + " gyros, " +
                r.summary.BriefReport() + ">";

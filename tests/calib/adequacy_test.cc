@@ -107,7 +107,8 @@ TEST(ModelAdequacy, WrittenToTheModelFile) {
   EXPECT_EQ(ad.residual_z.size(), 3u);
   EXPECT_EQ(ad.residual_z[0].size(), ad.residual_tau_s.size());
   EXPECT_EQ(back->fit_info().identified.size(), 2u);
-  EXPECT_NE(FormatCalibrationSummary(*cal).find("WARNING: model adequacy: misfit"), std::string::npos);
+  // The summary line; its "WARNING: " prefix in the printed table is tested in tests/tools/calibration_summary_test.cc.
+  EXPECT_EQ(cal->adequacy->Summary(cal->acov.gyro_names).rfind("model adequacy: misfit", 0), 0u);
 }
 
 // With the scale screen (the default for the joint fit) the same 1 Hz tone is found as a spectral line and

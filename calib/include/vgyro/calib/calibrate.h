@@ -11,7 +11,7 @@
 //   vgyro::CalibrationOptions opt;                    // joint fit, overlapping estimator, octave scales
 //   VGYRO_ASSIGN_OR_RETURN(vgyro::CalibrationResult cal, vgyro::CalibrateRecord(record, opt));
 //   VGYRO_RETURN_IF_ERROR(vgyro::SaveModel(cal.model, "array.json"));
-//   std::cout << vgyro::FormatCalibrationSummary(cal);
+//   // the text summary `vgyro calibrate` prints: tools/calibration_summary.h (tools layer)
 #ifndef VGYRO_CALIB_CALIBRATE_H_
 #define VGYRO_CALIB_CALIBRATE_H_
 
@@ -102,9 +102,6 @@ struct CalibrationResult {
 StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options);
 // From precomputed statistics (the set's estimator is used, options.estimator and taus are ignored).
 StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, const CalibrationOptions& options);
-
-// A few lines for the user: per gyro ARW and RRW with standard errors, the OLC drift, the fit summary, notes.
-std::string FormatCalibrationSummary(const CalibrationResult& result);
 
 }  // namespace vgyro
 
