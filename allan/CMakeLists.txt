@@ -5,5 +5,6 @@ vgyro_add_layer(allan allan SOURCES
   src/allan.cc
   src/allan_kernels.cc
   src/segmented_allan.cc
+  src/white_random_walk_fit.cc
 )
 target_link_libraries(vgyro_allan PUBLIC vgyro::models vgyro::core Eigen3::Eigen)

@@ -372,9 +372,9 @@ Status RunValidate(const ValidateArgs& a) {
   for (ValidationRow& r : rows) {
     const MeasuredNoise& m = r.realized;
     if (r.has_prediction) {
-      r.z_arw = Z(m.r_rad2_per_s, m.r_stderr, r.predicted.r_rad2_per_s, r.predicted_stderr.r_rad2_per_s);
+      r.z_arw = Z(m.r_rad2_per_s, m.r_stderr_rad2_per_s, r.predicted.r_rad2_per_s, r.predicted_stderr.r_rad2_per_s);
       if (m.q_identified) {
-        r.z_drift = Z(m.q_rad2_per_s3, m.q_stderr, r.predicted.q_rad2_per_s3, r.predicted_stderr.q_rad2_per_s3);
+        r.z_drift = Z(m.q_rad2_per_s3, m.q_stderr_rad2_per_s3, r.predicted.q_rad2_per_s3, r.predicted_stderr.q_rad2_per_s3);
       }
       r.prediction_failed = (std::isfinite(r.z_arw) && std::abs(r.z_arw) > kPredictionZ) ||
                             (std::isfinite(r.z_drift) && std::abs(r.z_drift) > kPredictionZ);
@@ -383,17 +383,17 @@ Status RunValidate(const ValidateArgs& a) {
       }
     }
     if (avg == nullptr || !avg->realized.q_identified || !(avg->realized.q_rad2_per_s3 > 0)) continue;
-    const double qa = avg->realized.q_rad2_per_s3, sa = avg->realized.q_stderr;
+    const double qa = avg->realized.q_rad2_per_s3, sa = avg->realized.q_stderr_rad2_per_s3;
     if (m.q_identified && m.q_rad2_per_s3 > 0) {
       r.gain_realized = qa / m.q_rad2_per_s3;
       // Delta method, the two estimates taken as independent. They come from the same held-out samples and
       // are positively correlated, so this overstates the SE of the ratio (conservative).
-      r.gain_realized_stderr = r.gain_realized * std::hypot(sa / qa, m.q_stderr / m.q_rad2_per_s3);
+      r.gain_realized_stderr = r.gain_realized * std::hypot(sa / qa, m.q_stderr_rad2_per_s3 / m.q_rad2_per_s3);
     }
-    if (&r != avg && m.q_identified && m.q_rad2_per_s3 - qa > kWorseSigma * std::hypot(m.q_stderr, sa)) {
+    if (&r != avg && m.q_identified && m.q_rad2_per_s3 - qa > kWorseSigma * std::hypot(m.q_stderr_rad2_per_s3, sa)) {
       r.worse_than_average = true;
       warnings.push_back("fuser '" + r.name + "' drifts more than the plain average on the held-out part: RRW " +
-                         Pm(Rrw(m.q_rad2_per_s3), RrwSe(m.q_rad2_per_s3, m.q_stderr)) + " vs " +
+                         Pm(Rrw(m.q_rad2_per_s3), RrwSe(m.q_rad2_per_s3, m.q_stderr_rad2_per_s3)) + " vs " +
                          Pm(Rrw(qa), RrwSe(qa, sa)) + " deg/h/sqrt(h), beyond " + FormatNumber("%g", kWorseSigma) +
                          " combined standard errors" +
                          (std::isfinite(r.gain_predicted)
@@ -428,12 +428,12 @@ Status RunValidate(const ValidateArgs& a) {
                      r.has_prediction ? Pm(Arw(r.predicted.r_rad2_per_s),
                                            ArwSe(r.predicted.r_rad2_per_s, r.predicted_stderr.r_rad2_per_s))
                                       : "n/a",
-                     Pm(Arw(m.r_rad2_per_s), ArwSe(m.r_rad2_per_s, m.r_stderr)), FormatNumber("%.2f", r.z_arw),
+                     Pm(Arw(m.r_rad2_per_s), ArwSe(m.r_rad2_per_s, m.r_stderr_rad2_per_s)), FormatNumber("%.2f", r.z_arw),
                      r.has_prediction ? Pm(Rrw(r.predicted.q_rad2_per_s3),
                                            RrwSe(r.predicted.q_rad2_per_s3, r.predicted_stderr.q_rad2_per_s3))
                                       : "n/a",
-                     m.q_identified ? Pm(Rrw(m.q_rad2_per_s3), RrwSe(m.q_rad2_per_s3, m.q_stderr))
-                                    : "< " + FormatNumber("%.3g", Rrw(m.q_upper_bound)) + " (not identified)",
+                     m.q_identified ? Pm(Rrw(m.q_rad2_per_s3), RrwSe(m.q_rad2_per_s3, m.q_stderr_rad2_per_s3))
+                                    : "< " + FormatNumber("%.3g", Rrw(m.q_upper_bound_rad2_per_s3)) + " (not identified)",
                      FormatNumber("%.2f", r.z_drift), FormatNumber("%.3g", r.gain_predicted),
                      Pm(r.gain_realized, r.gain_realized_stderr, "%.3g"), flags.empty() ? "ok" : flags});
   }
@@ -487,16 +487,16 @@ Status RunValidate(const ValidateArgs& a) {
         f["predicted"] = nullptr;
       }
       f["realized"] = {{"R_rad2_per_s", m.r_rad2_per_s},
-                       {"R_stderr_rad2_per_s", m.r_stderr},
+                       {"R_stderr_rad2_per_s", m.r_stderr_rad2_per_s},
                        {"Q_rad2_per_s3", m.q_rad2_per_s3},
-                       {"Q_stderr_rad2_per_s3", m.q_stderr},
+                       {"Q_stderr_rad2_per_s3", m.q_stderr_rad2_per_s3},
                        {"q_identified", m.q_identified},
-                       {"Q_upper_bound_rad2_per_s3", NumOrNull(m.q_identified ? kNaN : m.q_upper_bound)},
+                       {"Q_upper_bound_rad2_per_s3", NumOrNull(m.q_identified ? kNaN : m.q_upper_bound_rad2_per_s3)},
                        {"arw_deg_per_sqrt_h", NumOrNull(Arw(m.r_rad2_per_s))},
-                       {"arw_stderr_deg_per_sqrt_h", NumOrNull(ArwSe(m.r_rad2_per_s, m.r_stderr))},
+                       {"arw_stderr_deg_per_sqrt_h", NumOrNull(ArwSe(m.r_rad2_per_s, m.r_stderr_rad2_per_s))},
                        {"rrw_deg_per_h_per_sqrt_h", NumOrNull(m.q_identified ? Rrw(m.q_rad2_per_s3) : kNaN)},
                        {"rrw_stderr_deg_per_h_per_sqrt_h",
-                        NumOrNull(m.q_identified ? RrwSe(m.q_rad2_per_s3, m.q_stderr) : kNaN)}};
+                        NumOrNull(m.q_identified ? RrwSe(m.q_rad2_per_s3, m.q_stderr_rad2_per_s3) : kNaN)}};
       f["z_arw"] = NumOrNull(r.z_arw);
       f["z_drift"] = NumOrNull(r.z_drift);
       f["drift_gain_predicted"] = NumOrNull(r.gain_predicted);

@@ -12,9 +12,8 @@
 
 #include "progress.h"
 #include "text_table.h"
-#include "vgyro/calib/allan.h"
-#include <Eigen/Cholesky>
-#include <Eigen/LU>
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/white_random_walk_fit.h"
 #include "vgyro/core/units.h"
 #include "vgyro/filters/kalman_fuser.h"
 
@@ -61,85 +60,6 @@ int ComparisonReport::Find(const std::string& name) const {
     if (fusers[i].name == name) return static_cast<int>(i);
   }
   return -1;
-}
-
-StatusOr<MeasuredNoise> FitWhiteAndRandomWalk(const AllanCovarianceSet& set, const AllanKernelTable& table) {
-  const size_t s = set.num_scales();
-  if (s < 2 || set.num_gyros() != 1 || table.m != set.m || table.num_samples != set.num_samples) {
-    return InvalidArgumentError("white + random-walk fit: needs one gyro, at least 2 scales and the kernel table of the set");
-  }
-  const Eigen::Index S = static_cast<Eigen::Index>(s);
-  Eigen::VectorXd y(S);
-  Eigen::MatrixXd H(S, 2);
-  for (Eigen::Index k = 0; k < S; ++k) {
-    y[k] = set.ac[static_cast<size_t>(k)](0, 0);
-    const double m = static_cast<double>(set.m[static_cast<size_t>(k)]);
-    H(k, 0) = 1.0 / m;
-    H(k, 1) = m / 3.0;
-  }
-  // Start (the paper's rule): R from the first scale, Q = 3 R / m0^2 at the scale of the smallest AV.
-  Eigen::Index kmin = 0;
-  y.minCoeff(&kmin);
-  double r = std::max(y[0] * static_cast<double>(set.m[0]), 1e-300);
-  const double m0 = static_cast<double>(set.m[static_cast<size_t>(kmin)]);
-  double q = 3.0 * r / (m0 * m0);
-  const std::vector<AllanEntry> entries = AllanEntries(1, s, false);
-  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-  bool q_free = true;
-  for (int iter = 0; iter < 20; ++iter) {
-    // Generalized least squares with the exact covariance of the estimates at the current model,
-    // in parameters normalized by the current values (keeps H'C^-1 H well conditioned).
-    const Eigen::MatrixXd C = AllanEstimateCovariance(table, Eigen::MatrixXd::Constant(1, 1, r),
-                                                      Eigen::MatrixXd::Constant(1, 1, std::max(q, 1e-6 * q + 1e-300)),
-                                                      entries);
-    const Eigen::Vector2d scale(r, std::max(q, 1e-300));
-    const Eigen::MatrixXd Hs = H * scale.asDiagonal();
-    const Eigen::LDLT<Eigen::MatrixXd> ldlt(C);
-    if (ldlt.info() != Eigen::Success) return FailedPreconditionError("white + random-walk fit: singular estimate covariance");
-    const Eigen::MatrixXd CiH = ldlt.solve(Hs);
-    const Eigen::Vector2d rhs = CiH.transpose() * y;
-    double r_new = r, q_new = q;
-    if (q_free) {
-      const Eigen::Matrix2d A = Hs.transpose() * CiH;
-      const Eigen::Vector2d x = A.ldlt().solve(rhs);
-      cov = scale.asDiagonal() * A.inverse() * scale.asDiagonal();
-      r_new = x[0] * scale[0];
-      q_new = x[1] * scale[1];
-      if (!(q_new > 0)) {
-        q_free = false;  // the AV never turns up: white noise only, Q reported as an upper bound
-        cov(1, 1) = cov(1, 1) > 0 ? cov(1, 1) : 0.0;
-      }
-    }
-    if (!q_free) {
-      const double a = Hs.col(0).dot(CiH.col(0));
-      r_new = rhs[0] / a * scale[0];
-      cov(0, 0) = scale[0] * scale[0] / a;
-      q_new = 0.0;
-    }
-    const double change = std::abs(r_new - r) / r + (q_new > 0 ? std::abs(q_new - q) / q_new : 0.0);
-    r = std::max(r_new, 1e-300);
-    q = q_new;
-    if (change < 1e-7) break;
-  }
-  const double T = set.sample_period_s;
-  MeasuredNoise out;
-  out.r_rad2_per_s = r * T;
-  out.q_rad2_per_s3 = q / T;
-  out.r_stderr = std::sqrt(std::max(cov(0, 0), 0.0)) * T;
-  out.q_stderr = std::sqrt(std::max(cov(1, 1), 0.0)) / T;
-  // Identified when the drift estimate exceeds two standard errors.
-  out.q_identified = q_free && out.q_rad2_per_s3 > 2.0 * out.q_stderr;
-  if (!out.q_identified) {
-    // Largest Q consistent at 2 sigma with every scale: 3 (AV_k + 2 sd_k) / m_k under the white-noise fit.
-    const Eigen::MatrixXd C = AllanEstimateCovariance(table, Eigen::MatrixXd::Constant(1, 1, r),
-                                                      Eigen::MatrixXd::Zero(1, 1), entries);
-    double bound = std::numeric_limits<double>::infinity();
-    for (Eigen::Index k = 0; k < S; ++k) {
-      bound = std::min(bound, 3.0 * (y[k] + 2.0 * std::sqrt(std::max(C(k, k), 0.0))) / static_cast<double>(set.m[static_cast<size_t>(k)]));
-    }
-    out.q_upper_bound = std::max(bound, out.q_rad2_per_s3 * T + 2.0 * out.q_stderr * T) / T;
-  }
-  return out;
 }
 
 StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
@@ -249,7 +169,7 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoise(fused, rate.sample_period_s, m, table, &c.adev));
     if (!c.measured.q_identified) {
       rep.notes.push_back(c.name + ": the record is too short to identify its rate random walk (Q < " +
-                          FormatNumber("%.3g", c.measured.q_upper_bound) + " rad^2/s^3)");
+                          FormatNumber("%.3g", c.measured.q_upper_bound_rad2_per_s3) + " rad^2/s^3)");
     }
     if (kind == FuserKind::kKalman) {
       // Its output weights the array like R^-1 below the filter's slowest time constant and like OLC's
@@ -271,9 +191,9 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
           auto long_fit = MeasureNoise(fused, rate.sample_period_s, m_long, table_long, nullptr);
           if (long_fit.ok()) {
             c.measured.q_rad2_per_s3 = long_fit->q_rad2_per_s3;
-            c.measured.q_stderr = long_fit->q_stderr;
+            c.measured.q_stderr_rad2_per_s3 = long_fit->q_stderr_rad2_per_s3;
             c.measured.q_identified = long_fit->q_identified;
-            c.measured.q_upper_bound = long_fit->q_upper_bound;
+            c.measured.q_upper_bound_rad2_per_s3 = long_fit->q_upper_bound_rad2_per_s3;
           }
           rep.notes.push_back("kalman: measured drift fitted at tau >= " + FormatNumber("%.4g", tau_min_s) +
                               " s (4 x its slowest time constant, " + std::to_string(m_long.size()) +
@@ -336,10 +256,10 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
     if (c.weights.size() > 0) f["weights"] = std::vector<double>(c.weights.data(), c.weights.data() + c.weights.size());
     f["predicted"] = Psd(c.predicted);
     nlohmann::json m = Psd({c.measured.r_rad2_per_s, c.measured.q_rad2_per_s3});
-    m["R_stderr"] = c.measured.r_stderr;
-    m["Q_stderr"] = c.measured.q_stderr;
+    m["R_stderr"] = c.measured.r_stderr_rad2_per_s;
+    m["Q_stderr"] = c.measured.q_stderr_rad2_per_s3;
     m["Q_identified"] = c.measured.q_identified;
-    if (!c.measured.q_identified) m["Q_upper_bound_rad2_per_s3"] = c.measured.q_upper_bound;
+    if (!c.measured.q_identified) m["Q_upper_bound_rad2_per_s3"] = c.measured.q_upper_bound_rad2_per_s3;
     f["measured"] = m;
     if (c.truth) f["true"] = Psd(*c.truth);
     if (avg >= 0) {
@@ -395,12 +315,12 @@ void NoiseRows(const ComparisonReport& rep, TableRow* groups, TableRow* header, 
   for (const auto& c : rep.fusers) {
     TableRow r = {c.name};
     r.push_back(FormatNumber("%.4f", Arw(c.predicted.r_rad2_per_s)));
-    r.push_back(MeasCell(Arw(c.measured.r_rad2_per_s), ArwStderr(c.measured.r_rad2_per_s, c.measured.r_stderr), "%.4f"));
+    r.push_back(MeasCell(Arw(c.measured.r_rad2_per_s), ArwStderr(c.measured.r_rad2_per_s, c.measured.r_stderr_rad2_per_s), "%.4f"));
     if (has_true) r.push_back(c.truth ? FormatNumber("%.4f", Arw(c.truth->r_rad2_per_s)) : "n/a");
     r.push_back(FormatNumber("%.3f", Rrw(c.predicted.q_rad2_per_s3)));
     r.push_back(c.measured.q_identified
-                    ? MeasCell(Rrw(c.measured.q_rad2_per_s3), RrwStderr(c.measured.q_rad2_per_s3, c.measured.q_stderr), "%.3f")
-                    : "< " + FormatNumber("%.3f", Rrw(c.measured.q_upper_bound)));
+                    ? MeasCell(Rrw(c.measured.q_rad2_per_s3), RrwStderr(c.measured.q_rad2_per_s3, c.measured.q_stderr_rad2_per_s3), "%.3f")
+                    : "< " + FormatNumber("%.3f", Rrw(c.measured.q_upper_bound_rad2_per_s3)));
     if (has_true) r.push_back(c.truth ? FormatNumber("%.3f", Rrw(c.truth->q_rad2_per_s3)) : "n/a");
     if (a != nullptr) {
       r.push_back(FormatNumber("%.2f", a->predicted.q_rad2_per_s3 / c.predicted.q_rad2_per_s3));

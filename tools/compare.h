@@ -1,8 +1,8 @@
 // tools/compare.h: every fuser on the same record, measured against its prediction (and the truth).
 //
 // For each fuser built from `model` (MakeFuser): the fused output of the record is computed, its Allan
-// variance estimated (overlapping estimator, octave scales) and fitted (FitWhiteAndRandomWalk:
-// AV(tau) = R/tau + Q tau/3, exact GLS weights), giving the measured ARW PSD R and RRW PSD Q of the
+// variance estimated (overlapping estimator, octave scales) and fitted (FitWhiteAndRandomWalk of the Allan layer,
+// vgyro/allan/white_random_walk_fit.h: AV(tau) = R/tau + Q tau/3, exact GLS weights), giving the measured ARW PSD R and RRW PSD Q of the
 // virtual gyro with standard errors. The prediction is the fuser's own Predicted() (c'Rc, c'Qc for the
 // static combiners). With a true model, the "true" noise of the same fuser (the same weights, designed
 // on the estimated model) is c'R_true c, c'Q_true c. The Kalman filter has no static weights: its
@@ -24,7 +24,8 @@
 
 #include "allan_plot.h"
 #include "text_table.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/white_random_walk_fit.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/filters/fuser.h"
@@ -38,15 +39,9 @@ struct NoisePsd {
   double q_rad2_per_s3 = 0.0;
 };
 
-// Measured from a record by the Allan fit.
-struct MeasuredNoise {
-  double r_rad2_per_s = 0.0;
-  double q_rad2_per_s3 = 0.0;
-  double r_stderr = 0.0;         // standard errors, same units
-  double q_stderr = 0.0;
-  bool q_identified = true;      // false: the Allan variance never turns up (record too short for RRW)
-  double q_upper_bound = 0.0;    // rad^2/s^3, when !q_identified
-};
+// Measured from a record by the Allan fit (vgyro/allan/white_random_walk_fit.h): R, Q with standard
+// errors, q_identified, q_upper_bound_rad2_per_s3.
+using MeasuredNoise = WhiteRandomWalkFit;
 
 struct FuserComparison {
   std::string name;                   // "average", "olc", ...
@@ -87,15 +82,6 @@ struct CompareOptions {
 // cannot support is skipped with a note (e.g. OLC on an indefinite Q), not an error.
 StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
                                          const ArrayNoiseModel* truth, const CompareOptions& options);
-
-// White-noise + random-walk fit of one signal's Allan variance (a 1-gyro set): AV(m) = R_d/m + Q_d m/3 by
-// generalized least squares with the exact covariance of the estimates (`table`, for the set's
-// estimator, N and scales), iteratively reweighted at the current estimate until it changes by < 1e-7.
-// Standard errors from (H'C^-1 H)^-1. When the Q estimate is not > 0 the AV never turns up: Q = 0,
-// q_identified = false and q_upper_bound = min_k 3 (AV_k + 2 sd_k) / m_k. Also q_identified = false
-// when Q < 2 standard errors. The table is shared so that many signals of the same length cost one
-// kernel computation (the joint fit of the calib layer recomputes it per call).
-StatusOr<MeasuredNoise> FitWhiteAndRandomWalk(const AllanCovarianceSet& set, const AllanKernelTable& table);
 
 // Measured R, Q of one signal (rate samples, rad/s): overlapping Allan variance at scales m, then
 // FitWhiteAndRandomWalk. adev (optional) receives its ADEV with 68 % bounds under the fitted model.

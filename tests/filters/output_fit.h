@@ -2,22 +2,23 @@
 //
 // The overlapping Allan variance of the output at octave scales is fitted by generalized least squares
 // to AV(m) = R_d/m + Q_d m/3 (MATH.md §2), with the exact covariance of the estimates across scales
-// (calib: AllanEstimateCovariance, Isserlis) evaluated at the current fit and iterated. The standard
-// errors are the GLS ones, sqrt(diag((H'C^-1 H)^-1)): exact for an output that is white noise plus a
-// random walk (every static combiner), approximate for the Kalman filter's output.
+// (AllanEstimateCovariance, Isserlis) evaluated at the current fit and iterated to convergence: the Allan
+// layer's FitWhiteAndRandomWalk (vgyro/allan/white_random_walk_fit.h), the same fit `vgyro compare` and
+// `vgyro validate` use. The standard errors are the GLS ones, sqrt(diag((H'C^-1 H)^-1)): exact for an
+// output that is white noise plus a random walk (every static combiner), approximate for the Kalman
+// filter's output.
 #ifndef VGYRO_TESTS_FILTERS_OUTPUT_FIT_H_
 #define VGYRO_TESTS_FILTERS_OUTPUT_FIT_H_
 
-#include <algorithm>
 #include <cstdint>
-#include <memory>
+#include <limits>
 #include <vector>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <gtest/gtest.h>
 
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/allan/white_random_walk_fit.h"
 
 namespace vgyro::testing {
 
@@ -41,43 +42,26 @@ class OutputFitter {
     size_t j0 = 0;
     while (j0 < m_.size() && m_[j0] < min_m) ++j0;
     EXPECT_GE(m_.size() - j0, 3u) << "too few scales above m = " << min_m;
-    std::vector<AllanEntry> entries;
-    for (size_t j = j0; j < m_.size(); ++j) entries.push_back(AllanEntry{static_cast<int>(j), 0, 0});
     std::vector<OutputFit> fits;
     auto set = ComputeAllanCovariance(rows, T_, InputKind::kRate, AllanEstimator::kOverlapping, m_, false);
     EXPECT_TRUE(set.ok()) << set.status().ToString();
     if (!set.ok()) return fits;
-    const SimpleAllanFit start = FitSimpleAllanModel(*set);
-    const Eigen::Index s = static_cast<Eigen::Index>(entries.size());
-    Eigen::MatrixXd H(s, 2);
-    for (Eigen::Index j = 0; j < s; ++j) {
-      H(j, 0) = 1.0 / static_cast<double>(m_[j0 + j]);
-      H(j, 1) = static_cast<double>(m_[j0 + j]) / 3.0;
-    }
     for (Eigen::Index r = 0; r < rows.rows(); ++r) {
-      Eigen::VectorXd av(s);
-      for (Eigen::Index j = 0; j < s; ++j) av(j) = set->ac[j0 + j](r, r);
-      double rd = std::max(start.R_d(r), 1e-6 * set->ac[0](r, r));
-      double qd = std::max(start.Q_d(r), 1e-12 * rd);
-      Eigen::Matrix2d cov;
-      Eigen::Vector2d beta;
-      for (int it = 0; it < 4; ++it) {
-        const Eigen::MatrixXd C = AllanEstimateCovariance(table_, Eigen::MatrixXd::Constant(1, 1, rd),
-                                                          Eigen::MatrixXd::Constant(1, 1, qd), entries);
-        Eigen::LLT<Eigen::MatrixXd> llt(C);
-        const Eigen::MatrixXd CiH = llt.solve(H);
-        const Eigen::Matrix2d info = H.transpose() * CiH;
-        Eigen::LLT<Eigen::Matrix2d> il(info);
-        beta = il.solve(CiH.transpose() * av);
-        cov = il.solve(Eigen::Matrix2d::Identity());
-        rd = std::max(beta(0), 1e-6 * set->ac[0](r, r));
-        qd = std::max(beta(1), 1e-12 * rd);
-      }
+      WhiteRandomWalkFitOptions options;
+      options.gyro = static_cast<int>(r);
+      options.first_scale = j0;
+      const StatusOr<WhiteRandomWalkFit> fit = FitWhiteAndRandomWalk(*set, table_, options);
+      EXPECT_TRUE(fit.ok()) << fit.status().ToString();
       OutputFit f;
-      f.R = beta(0) * T_;
-      f.Q = beta(1) / T_;
-      f.R_se = std::sqrt(cov(0, 0)) * T_;
-      f.Q_se = std::sqrt(cov(1, 1)) / T_;
+      if (!fit.ok()) {  // NaN: one fit per row still, and every check on it fails
+        f.R = f.Q = f.R_se = f.Q_se = std::numeric_limits<double>::quiet_NaN();
+        fits.push_back(f);
+        continue;
+      }
+      f.R = fit->r_rad2_per_s;
+      f.Q = fit->q_rad2_per_s3;
+      f.R_se = fit->r_stderr_rad2_per_s;
+      f.Q_se = fit->q_stderr_rad2_per_s3;
       fits.push_back(f);
     }
     return fits;
