@@ -27,22 +27,14 @@ constexpr Eigen::Index kBlock = 4096;
 // Fully overlapping, one gyro: epochs per block. Large blocks let the windows of neighbouring scales
 // (s[k0 + m ..], s[k0 + 2m ..]) overlap in cache, so log-spaced grids do not stream the record
 // three times per scale from memory.
-#ifndef VGYRO_OVERLAP_BLOCK_1
-#define VGYRO_OVERLAP_BLOCK_1 65536
-#endif
-constexpr Eigen::Index kOverlapBlock1 = VGYRO_OVERLAP_BLOCK_1;
+constexpr Eigen::Index kOverlapBlock1 = 65536;
 // Several gyros, fully overlapping: epochs per block, all scales in each block (the windows
 // s[k0 + m ..], s[k0 + 2m ..] of neighbouring scales coincide, e.g. 2 m_j = m_{j+1} on octaves).
-#ifndef VGYRO_OVERLAP_BLOCK_G
-#define VGYRO_OVERLAP_BLOCK_G 512
-#endif
-constexpr Eigen::Index kOverlapBlockG = VGYRO_OVERLAP_BLOCK_G;
+constexpr Eigen::Index kOverlapBlockG = 512;
 // Differences per rank update in the octave accumulator (per level memory g x kAccBlock; 128 keeps a
-// 28-gyro block in L1 for the kernel's passes).
-#ifndef VGYRO_ACC_BLOCK
-#define VGYRO_ACC_BLOCK 128
-#endif
-constexpr Eigen::Index kAccBlock = VGYRO_ACC_BLOCK;
+// 28-gyro block in L1 for the kernel's passes). The block size changes the rounding of the last panel's
+// two-set sums (docs/allan_covariance.md), not the streaming == batch identity.
+constexpr Eigen::Index kAccBlock = 128;
 // Rate epochs per step of the octave accumulator's Push (finite check and level 0 in cache; 256 keeps
 // the block, its pair sums and the prefetched next block well inside L2).
 constexpr Eigen::Index kPushBlock = 256;
@@ -75,20 +67,14 @@ bool HasAvx2() {
 int PadRows(int g) { return (g + 3) & ~3; }
 
 // The kernel prefetches the next input block, a line every (kPrefetchMask + 1)-th step of its loop: a line
-// per step costs the kernel more than the pass over the block gains (measured). Tuning knobs for
-// experiments, like VGYRO_ACC_BLOCK (no effect on the result): VGYRO_PF_MASK, VGYRO_PF_HINT (T0/T1/T2/NTA
-// measured alike on Zen 3: all fill L1, and those fills, not the instructions, are what the kernel pays)
-// and VGYRO_PF_STEP (bytes between prefetches; a line in 2 or more leaves gaps the hardware prefetcher
-// does not fill in time, measured slower).
-#ifndef VGYRO_PF_MASK
-#define VGYRO_PF_MASK 1
-#endif
-#ifndef VGYRO_PF_HINT
-#define VGYRO_PF_HINT _MM_HINT_T1
-#endif
-constexpr std::int64_t kPrefetchMask = VGYRO_PF_MASK;
-#ifndef VGYRO_PF_STEP
-#define VGYRO_PF_STEP 64
+// per step costs the kernel more than the pass over the block gains (measured). Tuning constants (no
+// effect on the result): the mask, the hint (T0/T1/T2/NTA measured alike on Zen 3: all fill L1, and those
+// fills, not the instructions, are what the kernel pays) and the step (bytes between prefetches; a line in
+// 2 or more leaves gaps the hardware prefetcher does not fill in time, measured slower).
+constexpr std::int64_t kPrefetchMask = 1;
+constexpr std::int64_t kPrefetchStepBytes = 64;
+#if VGYRO_ALLAN_AVX2
+constexpr auto kPrefetchHint = _MM_HINT_T1;
 #endif
 struct PrefetchCursor {
   const char* next = nullptr;
@@ -131,8 +117,8 @@ __attribute__((target("avx2,fma"))) void SyrkTile3Avx2(const double* D, std::int
   const double* p = D;
   for (std::int64_t k = 0; k < b; ++k, p += ldd) {
     if (q < q_end && (k & kPrefetchMask) == 0) {
-      _mm_prefetch(q, VGYRO_PF_HINT);
-      q += VGYRO_PF_STEP;
+      _mm_prefetch(q, kPrefetchHint);
+      q += kPrefetchStepBytes;
     }
     const __m256d v0 = _mm256_loadu_pd(p + r0), v1 = _mm256_loadu_pd(p + r0 + 4), v2 = _mm256_loadu_pd(p + r0 + 8);
     __m256d x = _mm256_broadcast_sd(p + j0);
@@ -170,8 +156,8 @@ __attribute__((target("avx2,fma"))) void SyrkTile2Avx2(const double* D, std::int
   const double* p = D;
   for (std::int64_t k = 0; k < b; ++k, p += ldd) {
     if (q < q_end && (k & kPrefetchMask) == 0) {
-      _mm_prefetch(q, VGYRO_PF_HINT);
-      q += VGYRO_PF_STEP;
+      _mm_prefetch(q, kPrefetchHint);
+      q += kPrefetchStepBytes;
     }
     const __m256d v0 = _mm256_loadu_pd(p + r0), v1 = _mm256_loadu_pd(p + r0 + 4);
     __m256d x = _mm256_broadcast_sd(p + j0);

@@ -18,12 +18,9 @@ namespace {
 
 __extension__ typedef __int128 Int128;  // exact integer sums up to (4 m)^3
 
-// Pieces of lags at least this long are summed with the Gauss rule (a compile-time knob so that the
-// lag-by-lag sum can be built for cross-checking).
-#ifndef VGYRO_KERNEL_GAUSS_MIN_LENGTH
-#define VGYRO_KERNEL_GAUSS_MIN_LENGTH 16
-#endif
-constexpr std::int64_t kGaussMinLength = VGYRO_KERNEL_GAUSS_MIN_LENGTH;
+// Pieces of lags at least this long are summed with the Gauss rule, shorter ones lag by lag (a larger
+// value than any lag gives the plain lag-by-lag sum, for cross-checking).
+constexpr std::int64_t kGaussMinLength = 16;
 
 // One box of a second-difference filter: sign/m on the integer interval [lo, hi).
 struct Box {
