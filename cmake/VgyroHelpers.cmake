@@ -32,3 +32,19 @@ function(vgyro_add_layer layer export_name)
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   vgyro_target_defaults(vgyro_${layer})
 endfunction()
+
+# Source lists are explicit (issue 15): a new file needs its line in the CMakeLists.txt of its folder.
+# vgyro_check_listed(<pattern> <file>...) fails the configure step when a file matching <pattern> (relative
+# to the current source dir, e.g. "src/*.cc" or "*_test.cc") is not among <file>..., so that a file added
+# without its line (e.g. one arriving in a merge) is reported instead of silently not built or not tested.
+# Only a check at configure time: what is built is the explicit list.
+function(vgyro_check_listed pattern)
+  file(GLOB _present RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/${pattern})
+  foreach(_f ${_present})
+    if(NOT _f IN_LIST ARGN)
+      file(RELATIVE_PATH _dir ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+      message(FATAL_ERROR "${_dir}/${_f} is not in the source list of ${_dir}/CMakeLists.txt: add its line there "
+                          "(source lists are explicit), or remove the file")
+    endif()
+  endforeach()
+endfunction()

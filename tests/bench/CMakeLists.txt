@@ -10,21 +10,33 @@ foreach(_l filters calib)
     list(APPEND _libs vgyro::${_l})
   endif()
 endforeach()
-file(GLOB _benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
-foreach(_src ${_benches})
-  get_filename_component(_stem ${_src} NAME_WE)
-  string(REGEX REPLACE "_bench$" "" _name ${_stem})
-  add_executable(bench_${_name} ${_src})
+# A new benchmark or program needs its line here.
+set(_benches
+  calib_allan
+  core_record_io
+  filters_fusers
+  filters_imu
+  models_simulator
+)
+set(_mains
+  adequacy_montecarlo
+  allan_stream_rss
+  calib_montecarlo
+  long_run
+)
+list(TRANSFORM _benches APPEND _bench.cc OUTPUT_VARIABLE _bench_files)
+list(TRANSFORM _mains APPEND _main.cc OUTPUT_VARIABLE _main_files)
+vgyro_check_listed("*_bench.cc" ${_bench_files})
+vgyro_check_listed("*_main.cc" ${_main_files})
+foreach(_name ${_benches})
+  add_executable(bench_${_name} ${_name}_bench.cc)
   vgyro_target_defaults(bench_${_name})
   target_include_directories(bench_${_name} PRIVATE ${VGYRO_TESTS_DIR})
   target_link_libraries(bench_${_name} PRIVATE ${_libs} benchmark::benchmark benchmark::benchmark_main)
   add_dependencies(benchmarks bench_${_name})
 endforeach()
-file(GLOB _mains CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_main.cc)
-foreach(_src ${_mains})
-  get_filename_component(_stem ${_src} NAME_WE)
-  string(REGEX REPLACE "_main$" "" _name ${_stem})
-  add_executable(${_name} ${_src})
+foreach(_name ${_mains})
+  add_executable(${_name} ${_name}_main.cc)
   vgyro_target_defaults(${_name})
   target_include_directories(${_name} PRIVATE ${VGYRO_TESTS_DIR})
   target_link_libraries(${_name} PRIVATE ${_libs})

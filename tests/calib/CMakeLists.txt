@@ -1,13 +1,23 @@
-# One test executable per tests/calib/*_test.cc (so parallel work on the layer never edits this file).
-file(GLOB _calib_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+# One test executable per test file (calib_<name>). A new test file needs its line here.
+set(_calib_tests
+  adequacy_test
+  fit_joint_coverage_test
+  fit_joint_test
+  paper_options_test
+  paper_test
+  segmented_adequacy_test
+  segmented_allan_test
+  whittle_test
+)
+list(TRANSFORM _calib_tests APPEND .cc OUTPUT_VARIABLE _calib_test_files)
+vgyro_check_listed("*_test.cc" ${_calib_test_files})
 # Monte-Carlo tests that take more than ~20 s in Release (excluded from the ASan run: -LE slow).
 set(_slow fit_joint_coverage_test adequacy_test segmented_adequacy_test)
-foreach(_src ${_calib_tests})
-  get_filename_component(_stem ${_src} NAME_WE)
+foreach(_stem ${_calib_tests})
   if(_stem IN_LIST _slow)
-    vgyro_add_test(calib_${_stem} SOURCES ${_src} LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock
+    vgyro_add_test(calib_${_stem} SOURCES ${_stem}.cc LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock
                    LABELS slow)
   else()
-    vgyro_add_test(calib_${_stem} SOURCES ${_src} LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock)
+    vgyro_add_test(calib_${_stem} SOURCES ${_stem}.cc LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock)
   endif()
 endforeach()

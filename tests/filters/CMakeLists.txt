@@ -1,14 +1,27 @@
-# One test executable per tests/filters/*_test.cc. The tests that analyse fuser outputs with the Allan
-# statistics (output_fit.h: FitWhiteAndRandomWalk) link vgyro::allan; none needs vgyro::calib (Ceres).
-file(GLOB _filters_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+# One test executable per test file (filters_<name>). A new test file needs its line here. The tests that
+# analyse fuser outputs with the Allan statistics (output_fit.h: FitWhiteAndRandomWalk) link vgyro::allan;
+# none needs vgyro::calib (Ceres).
+set(_filters_tests
+  fault_injection_test
+  fuser_conformance_test
+  fuser_dropout_test
+  fuser_dynamic_test
+  fuser_statistics_test
+  imu_fdi_test
+  imu_fuser_statistics_test
+  imu_fuser_test
+  kalman_fuser_test
+  static_fuser_test
+)
+list(TRANSFORM _filters_tests APPEND .cc OUTPUT_VARIABLE _filters_test_files)
+vgyro_check_listed("*_test.cc" ${_filters_test_files})
 set(_libs vgyro::filters vgyro::allan vgyro::models vgyro::core GTest::gmock)
 # Monte-Carlo tests that take more than ~20 s in Release (excluded from the ASan run: -LE slow).
 set(_slow fuser_statistics_test imu_fuser_statistics_test)
-foreach(_src ${_filters_tests})
-  get_filename_component(_stem ${_src} NAME_WE)
+foreach(_stem ${_filters_tests})
   if(_stem IN_LIST _slow)
-    vgyro_add_test(filters_${_stem} SOURCES ${_src} LIBS ${_libs} LABELS slow)
+    vgyro_add_test(filters_${_stem} SOURCES ${_stem}.cc LIBS ${_libs} LABELS slow)
   else()
-    vgyro_add_test(filters_${_stem} SOURCES ${_src} LIBS ${_libs})
+    vgyro_add_test(filters_${_stem} SOURCES ${_stem}.cc LIBS ${_libs})
   endif()
 endforeach()

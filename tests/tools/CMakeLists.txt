@@ -1,12 +1,33 @@
-# One test executable per tests/tools/*_test.cc; they link the tool's internal library and know where
-# the built `vgyro` executable is (VGYRO_EXE) so they can run it end to end.
+# One test executable per test file (tools_<name>); they link the tool's internal library and know where
+# the built `vgyro` executable is (VGYRO_EXE) so they can run it end to end. A new test file needs its line here.
 if(NOT TARGET vgyro_tools)
   return()
 endif()
-file(GLOB _tools_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
-foreach(_src ${_tools_tests})
-  get_filename_component(_stem ${_src} NAME_WE)
-  vgyro_add_test(tools_${_stem} SOURCES ${_src} LIBS vgyro_tools GTest::gmock)
+set(_tools_tests
+  allan_cli_test
+  allan_plot_palette_test
+  attack_test
+  bad_input_test
+  calibrate_cli_test
+  calibration_summary_test
+  cli_test
+  column_match_test
+  compare_test
+  demo_test
+  fuse_array_cli_test
+  fuse_cli_test
+  kalibr_test
+  real_data_test
+  report_notes_test
+  report_test
+  segments_cli_test
+  simulate_cli_test
+  validate_cli_test
+)
+list(TRANSFORM _tools_tests APPEND .cc OUTPUT_VARIABLE _tools_test_files)
+vgyro_check_listed("*_test.cc" ${_tools_test_files})
+foreach(_stem ${_tools_tests})
+  vgyro_add_test(tools_${_stem} SOURCES ${_stem}.cc LIBS vgyro_tools GTest::gmock)
   # Scratch files under this build tree, not /tmp: test runs of two build trees (a worktree, a CI
   # clone, the sanitizer build) may overlap and would otherwise share the same directory names.
   target_compile_definitions(tools_${_stem} PRIVATE VGYRO_EXE="$<TARGET_FILE:vgyro>"
