@@ -28,6 +28,7 @@ set(_vgyro_tool_src
   allan_plot.cc
   calibration_report.cc
   cli_main.cc
+  cli_messages.cc
   cmd_allan.cc
   cmd_calibrate.cc
   cmd_compare.cc

@@ -12,12 +12,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_messages.h"
 #include "commands.h"
 
 namespace vgyro::tools {
 
 int ReportError(const Status& status) {
-  std::cerr << "vgyro: error: " << status.message() << "\n";
+  // The library names API fields (ReadOptions::sample_rate_hz); the user sees the flags (cli_messages.h).
+  std::cerr << "vgyro: error: " << CliMessage(status.message()) << "\n";
   switch (status.code()) {
     case StatusCode::kOk: return kExitOk;
     case StatusCode::kOutOfRange: return kExitUnsupported;

@@ -414,7 +414,7 @@ class CsvReader final : public RecordReader {
 
     if (time_col_ < 0 && !(options_.sample_rate_hz > 0)) {
       return InvalidArgumentError(name_ + ": " + (has_header ? "no time column ('t_s' or 'timestamp_ns')" : "no header") +
-                                  ", so the sample rate must be given (--sample-rate HZ)");
+                                  ", so the sample rate must be given (ReadOptions::sample_rate_hz)");
     }
 
     // Read ahead: the first rows give the sample period; then the rows are served by Next().
@@ -455,7 +455,7 @@ class CsvReader final : public RecordReader {
         if (timing_.median_dt_s > 0) {
           timing_.rate_mismatch_rel = std::abs(timing_.median_dt_s - sample_period_s_) / sample_period_s_;
           if (timing_.rate_mismatch_rel > kMaxRateMismatch) {
-            return InvalidArgumentError(name_ + ": --sample-rate " + FormatDouble(options_.sample_rate_hz) +
+            return InvalidArgumentError(name_ + ": ReadOptions::sample_rate_hz = " + FormatDouble(options_.sample_rate_hz) +
                                         " Hz (T = " + FormatDouble(sample_period_s_) + " s) disagrees with the '" +
                                         column_names_[static_cast<size_t>(time_col_)] + "' column (median step " +
                                         FormatDouble(timing_.median_dt_s) + " s)");
@@ -464,7 +464,7 @@ class CsvReader final : public RecordReader {
       } else {
         if (dts.empty()) {
           return OutOfRangeError(name_ + ": only one data row: cannot find the sample period from the time column "
-                                 "(give --sample-rate)");
+                                 "(give ReadOptions::sample_rate_hz)");
         }
         sample_period_s_ = timing_.median_dt_s;
       }
@@ -512,8 +512,8 @@ class CsvReader final : public RecordReader {
             return InvalidArgumentError(Where() + ColumnLabel(col) + ": non-finite value '" + CellText(cb, ce) +
                                         (options_.allow_missing && slot >= 0
                                              ? "' (NaN or an empty cell marks a missing sample; +-Inf is not one)"
-                                             : "' (missing samples are not allowed here; `vgyro fuse "
-                                               "--allow-missing` reads NaN cells as missing samples)"));
+                                             : "' (missing samples are not allowed here; "
+                                               "ReadOptions::allow_missing reads NaN cells as missing samples)"));
           }
           if (slot >= 0) {
             out[slot] = v * scale_;
@@ -839,7 +839,7 @@ class BinaryReader final : public RecordReader {
       if (sc.sample_period_s > 0) {
         timing_.rate_mismatch_rel = std::abs(sc.sample_period_s - sample_period_s_) / sample_period_s_;
         if (timing_.rate_mismatch_rel > kMaxRateMismatch) {
-          return InvalidArgumentError(name_ + ": --sample-rate " + FormatDouble(options_.sample_rate_hz) +
+          return InvalidArgumentError(name_ + ": ReadOptions::sample_rate_hz = " + FormatDouble(options_.sample_rate_hz) +
                                       " Hz disagrees with the sidecar's sample_period_s " +
                                       FormatDouble(sc.sample_period_s) + " s");
         }
@@ -847,7 +847,7 @@ class BinaryReader final : public RecordReader {
     } else if (sc.sample_period_s > 0) {
       sample_period_s_ = sc.sample_period_s;
     } else {
-      return InvalidArgumentError(sidecar_path + ": missing key \"sample_period_s\" (or give --sample-rate)");
+      return InvalidArgumentError(sidecar_path + ": missing key \"sample_period_s\" (or give ReadOptions::sample_rate_hz)");
     }
     // Size check up front for plain files; gzip data is checked at its end.
     const size_t epoch_bytes = static_cast<size_t>(file_gyros_) * 8;
@@ -1083,9 +1083,9 @@ Status ReadOptions::Validate() const {
     return InvalidArgumentError("missing samples (NaN cells) are supported for rate input only, not angle input");
   }
   for (size_t i = 0; i < columns.size(); ++i) {
-    if (columns[i].empty()) return InvalidArgumentError("--columns: empty column name");
+    if (columns[i].empty()) return InvalidArgumentError("ReadOptions::columns: empty column name");
     for (size_t k = 0; k < i; ++k) {
-      if (columns[k] == columns[i]) return InvalidArgumentError("--columns: '" + columns[i] + "' given twice");
+      if (columns[k] == columns[i]) return InvalidArgumentError("ReadOptions::columns: '" + columns[i] + "' given twice");
     }
   }
   return OkStatus();

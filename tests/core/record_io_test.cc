@@ -235,7 +235,7 @@ TEST(RecordIo, AppendWithTimesWritesTheGivenTimes) {
 
 TEST(RecordIo, HeaderlessCsvNeedsTheSampleRate) {
   const std::string p = WriteText("nohdr.csv", "1,2,3\n4,5,6\n");
-  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p, "no header", "--sample-rate"});
+  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p, "no header", "ReadOptions::sample_rate_hz"});
   ReadOptions o;
   o.sample_rate_hz = 4.0;
   TimingReport tr;
@@ -250,7 +250,7 @@ TEST(RecordIo, HeaderlessCsvNeedsTheSampleRate) {
 
 TEST(RecordIo, HeaderWithoutTimeColumnNeedsTheSampleRate) {
   const std::string p = WriteText("notime.csv", "a,b\n1,2\n");
-  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p, "no time column", "--sample-rate"});
+  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p, "no time column", "ReadOptions::sample_rate_hz"});
 }
 
 TEST(RecordIo, CommentsBlankLinesCrlfAndSpaces) {
@@ -412,7 +412,7 @@ TEST(RecordIo, SampleRateOptionIsCheckedAgainstTheTimeColumn) {
   EXPECT_NEAR(tr.rate_mismatch_rel, 0.005, 1e-9);
   EXPECT_THAT(tr.Summary(), HasSubstr("differs from the time column"));
   o.sample_rate_hz = 50.0;
-  ExpectError(ReadRecord(p, o), StatusCode::kInvalidArgument, {p, "--sample-rate 50 Hz", "median step 0.01 s"});
+  ExpectError(ReadRecord(p, o), StatusCode::kInvalidArgument, {p, "ReadOptions::sample_rate_hz = 50 Hz", "median step 0.01 s"});
 }
 
 // ----------------------------------------------------------------------------------------------
@@ -512,7 +512,7 @@ TEST(RecordIoErrors, EmptyAndHeaderOnlyFiles) {
   const std::string hdr = WriteText("hdr.csv", "# c\nt_s,a\n");
   ExpectError(ReadRecord(hdr, {}), StatusCode::kOutOfRange, {hdr + ":2: ", "header only"});
   const std::string one = WriteText("one.csv", "t_s,a\n0,1\n");
-  ExpectError(ReadRecord(one, {}), StatusCode::kOutOfRange, {one, "only one data row", "--sample-rate"});
+  ExpectError(ReadRecord(one, {}), StatusCode::kOutOfRange, {one, "only one data row", "ReadOptions::sample_rate_hz"});
 }
 
 TEST(RecordIoErrors, HeaderProblems) {
@@ -586,7 +586,7 @@ TEST(RecordIo, MissingSamplesWhenAllowed) {
   EXPECT_EQ(tr.missing_samples, 3);
   EXPECT_THAT(tr.Summary(), HasSubstr("3 missing samples"));
   // Without the option the same file is an error that names the option.
-  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p + ":3: ", "column 2 ('a')", "--allow-missing"});
+  ExpectError(ReadRecord(p, {}), StatusCode::kInvalidArgument, {p + ":3: ", "column 2 ('a')", "ReadOptions::allow_missing"});
   // Still errors with it.
   for (const std::string cell : {"inf", "-inf", "x"}) {
     const std::string q = WriteText("missing_bad.csv", "t_s,a\n0,1\n1," + cell + "\n");

@@ -10,6 +10,7 @@ set(_tools_tests
   bad_input_test
   calibrate_cli_test
   calibration_summary_test
+  cli_messages_test
   cli_test
   column_match_test
   compare_test
