@@ -4,7 +4,8 @@
 // var_x_rad2_per_s2, var_y_rad2_per_s2, var_z_rad2_per_s2 (diagonal of its predicted error covariance),
 // gyros_used, gyros_used_mask, status (all | subset | rank-deficient | none); with --fdi also
 // fdi_statistic, fdi_threshold, fdi_alarm (0/1), fdi_isolated (record column name or empty).
-// The CSV is written to <output>.tmp and renamed when complete.
+// Every output is written to a temporary file in its folder and renamed into place when complete
+// (vgyro/core/output_file.h, atomic_file.h): a failed write leaves nothing under the final name.
 #include "cmd_imu.h"
 
 #include <algorithm>
@@ -23,6 +24,7 @@
 #include "kalibr_export.h"
 #include "model_guard.h"
 #include "text_table.h"
+#include "vgyro/core/output_file.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
 #include "vgyro/filters/imu_fdi.h"
@@ -35,37 +37,6 @@
 
 namespace vgyro::tools {
 namespace {
-
-// Output written under a temporary name, renamed into place by Commit().
-class PendingFile {
- public:
-  explicit PendingFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {}
-  ~PendingFile() {
-    if (file_.is_open()) file_.close();
-    if (!committed_ && path_ != "-") std::remove(tmp_.c_str());
-  }
-  Status Open() {
-    if (path_ == "-") return OkStatus();
-    file_.open(tmp_);
-    if (!file_) return NotFoundError(path_ + ": cannot open for writing");
-    return OkStatus();
-  }
-  std::ostream& stream() { return path_ == "-" ? std::cout : file_; }
-  Status Commit() {
-    stream().flush();
-    if (!stream()) return DataLossError(path_ + ": write failed");
-    if (path_ == "-") return OkStatus();
-    file_.close();
-    if (std::rename(tmp_.c_str(), path_.c_str()) != 0) return DataLossError(path_ + ": cannot rename " + tmp_);
-    committed_ = true;
-    return OkStatus();
-  }
-
- private:
-  std::string path_, tmp_;
-  std::ofstream file_;
-  bool committed_ = false;
-};
 
 std::string Mat3(const Eigen::Matrix3d& M) {
   std::ostringstream os;
@@ -189,10 +160,10 @@ int RunFuseImu(const ImuFuseArgs& a) {
     fdi = std::make_unique<ParityFdi>(std::move(*p));
   }
 
-  PendingFile out(a.out);
-  Status os_ok = out.Open();
-  if (!os_ok.ok()) return ReportError(os_ok);
-  std::ostream& os = out.stream();
+  auto opened = OutputFile::Open(a.out, {});
+  if (!opened.ok()) return ReportError(opened.status());
+  OutputFile& out = **opened;
+  std::ostringstream os;  // one chunk of rows; appended to `out` (checked writes) after each chunk
   os.precision(a.precision);
   os << "t_s,omega_x_rad_s,omega_y_rad_s,omega_z_rad_s,var_x_rad2_per_s2,var_y_rad2_per_s2,var_z_rad2_per_s2,"
         "gyros_used,gyros_used_mask,status";
@@ -238,7 +209,9 @@ int RunFuseImu(const ImuFuseArgs& a) {
          << r->covariance_rad2_per_s2(2, 2) << ',' << r->gyros_used << ',' << r->gyros_used_mask << ','
          << ImuFuseStatusName(r->status) << fdi_cols << '\n';
     }
-    if (!os) return ReportError(DataLossError(a.out + ": write failed"));
+    if (!os) return ReportError(InternalError(a.out + ": formatting the output failed"));
+    if (Status w = out.Append(os.str()); !w.ok()) return ReportError(w);
+    os.str(std::string());
     k_total += *n;
   }
   if (k_total == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
@@ -354,13 +327,9 @@ int RunAlign(const AlignArgs& a) {
   if (!g2.ok()) return ReportError(g2.status());
   const std::string text = ArrayGeometryToJson(*g2);
   if (a.out.empty()) return kExitOk;
-  const std::string tmp = a.out == "-" ? a.out : a.out + ".tmp";
-  Status s = WriteTextFile(tmp, text);
+  // "-": stdout, checked; a file: temporary file in its folder, checked writes, rename (atomic_file.h).
+  Status s = WriteTextFile(a.out, text);
   if (!s.ok()) return ReportError(s);
-  if (a.out != "-" && std::rename(tmp.c_str(), a.out.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return ReportError(DataLossError(a.out + ": cannot rename " + tmp));
-  }
   return kExitOk;
 }
 

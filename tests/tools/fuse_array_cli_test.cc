@@ -163,5 +163,41 @@ TEST_F(FuseArrayCli, RecordInTheWrongUnitIsRefused) {
   EXPECT_EQ(skipped.exit_code, 0) << skipped.err;
 }
 
+// The output goes through the shared atomic writer (vgyro/core/output_file.h): a temporary file in the
+// output's folder, every write checked, renamed into place. A failed write is a non-zero exit and leaves
+// nothing under the final name (the previous file, if any, as it was), and a file of the user's next to
+// the output ("out.csv.tmp", which the old writer used as its own temporary name) is never touched.
+TEST_F(FuseArrayCli, FailedWritesLeaveNoOutput) {
+  namespace fs = std::filesystem;
+  auto sh = [&](const std::string& script) {  // exit status of `sh -c script` in dir_, stderr in err.txt
+    const int raw = std::system(("cd '" + dir_ + "' && { " + script + " ; } 2>err.txt").c_str());
+    return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  };
+  const std::string cmd = std::string(VGYRO_EXE) + " fuse rec.csv --model model.json --array array.json --fuser olc -q";
+  // A missing folder: cannot open (exit 3), nothing created.
+  EXPECT_EQ(sh(cmd + " -o nosuch/out.csv"), 3) << ReadFile(dir_ + "/err.txt");
+  EXPECT_NE(ReadFile(dir_ + "/err.txt").find("nosuch/out.csv"), std::string::npos) << ReadFile(dir_ + "/err.txt");
+  EXPECT_FALSE(fs::exists(dir_ + "/nosuch"));
+  // Standard output on a full device: every write is checked (exit 3, "write failed").
+  EXPECT_EQ(sh(cmd + " -o - >/dev/full"), 3) << ReadFile(dir_ + "/err.txt");
+  EXPECT_NE(ReadFile(dir_ + "/err.txt").find("write failed"), std::string::npos) << ReadFile(dir_ + "/err.txt");
+  // A file size limit of 10 kB (20 blocks of 512 bytes; the output is ~0.5 MB): the write fails with EFBIG
+  // part way through; the previous output is kept, no temporary file is left, the user's .tmp is intact.
+  {
+    std::ofstream(dir_ + "/out.csv") << "previous good output\n";
+    std::ofstream(dir_ + "/out.csv.tmp") << "the user's own file\n";
+  }
+  EXPECT_EQ(sh("ulimit -f 20 && " + cmd + " -o out.csv"), 3) << ReadFile(dir_ + "/err.txt");
+  EXPECT_NE(ReadFile(dir_ + "/err.txt").find("write failed"), std::string::npos) << ReadFile(dir_ + "/err.txt");
+  EXPECT_EQ(ReadFile(dir_ + "/out.csv"), "previous good output\n");
+  for (const auto& e : fs::directory_iterator(dir_)) {
+    EXPECT_EQ(e.path().filename().string().find("vgyro-tmp"), std::string::npos) << "left behind: " << e.path();
+  }
+  // A successful run replaces the output and still leaves the user's .tmp alone.
+  EXPECT_EQ(sh(cmd + " -o out.csv"), 0) << ReadFile(dir_ + "/err.txt");
+  EXPECT_GT(ReadFile(dir_ + "/out.csv").size(), 4000u * 10);
+  EXPECT_EQ(ReadFile(dir_ + "/out.csv.tmp"), "the user's own file\n");
+}
+
 }  // namespace
 }  // namespace vgyro
