@@ -9,6 +9,7 @@
 #include <map>
 #include <sstream>
 
+#include "text_table.h"  // WriteTextFile
 #include "vgyro/calib/segmented_calibrate.h"
 
 namespace vgyro::tools {
@@ -428,18 +429,14 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
 
 Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const Eigen::VectorXd& t,
                         double T) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp);
-    f << "# segments: epochs t with begin_s <= t < end_s (vgyro --segments FILE)\nbegin_s,end_s\n";
-    f << std::setprecision(12);
-    for (const auto& s : segments) {
-      f << EpochTime(t, T, s.begin) << "," << EpochTime(t, T, s.end - 1) + 0.5 * T << "\n";
-    }
-    if (!f) return InvalidArgumentError(path + ": write failed");
+  std::ostringstream f;
+  f << "# segments: epochs t with begin_s <= t < end_s (vgyro --segments FILE)\nbegin_s,end_s\n";
+  f << std::setprecision(12);
+  for (const auto& s : segments) {
+    f << EpochTime(t, T, s.begin) << "," << EpochTime(t, T, s.end - 1) + 0.5 * T << "\n";
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) return InvalidArgumentError(path + ": cannot rename " + tmp);
-  return OkStatus();
+  // Temporary file in the folder of `path`, every write checked, renamed into place; "-" is stdout.
+  return WriteTextFile(path, f.str());
 }
 
 std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& t, double T, size_t max) {

@@ -266,5 +266,39 @@ TEST(SegmentsCli, RealRecordStaticSegmentsMatchTheAwkScript) {
   EXPECT_NE(r.err.find("not static"), std::string::npos) << r.err;
 }
 
+// --segments-out goes through the shared atomic writer (tools/text_table.h WriteTextFile ->
+// vgyro/core/atomic_file.h): a failed write is a non-zero exit before any model is written, nothing is
+// left under the final name, and a file of the user's named "<segments-out>.tmp" (the old writer's own
+// temporary name) is never touched.
+TEST(SegmentsCli, FailedSegmentsOutWriteLeavesNoOutput) {
+  namespace fs = std::filesystem;
+  const std::string dir = TempDir("segout");
+  const std::string rec = dir + "/poses.csv";
+  WritePoses(rec);
+  const std::string cmd = "calibrate " + rec + " --segments auto -q -o " + dir + "/m.json --segments-out ";
+  // A missing folder: exit 3 naming the file; no model either.
+  auto r = RunVgyro(cmd + dir + "/nosuch/segs.csv", dir);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("nosuch/segs.csv"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/nosuch"));
+  EXPECT_FALSE(fs::exists(dir + "/m.json"));
+  // Standard output on a full device: the write error is reported (exit 3), no model.
+  const std::string full = std::string(VGYRO_EXE) + " " + cmd + "- >/dev/full 2>" + dir + "/err.txt";
+  const int raw = std::system(full.c_str());
+  EXPECT_TRUE(WIFEXITED(raw) && WEXITSTATUS(raw) == 3) << testing::ReadFile(dir + "/err.txt");
+  EXPECT_NE(testing::ReadFile(dir + "/err.txt").find("write failed"), std::string::npos)
+      << testing::ReadFile(dir + "/err.txt");
+  EXPECT_FALSE(fs::exists(dir + "/m.json"));
+  // A good run next to a user's file "segs.csv.tmp": written, and the user's file is left alone.
+  std::ofstream(dir + "/segs.csv.tmp") << "the user's own file\n";
+  r = RunVgyro(cmd + dir + "/segs.csv", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(ReadIntervals(dir + "/segs.csv").size(), 6u);
+  EXPECT_EQ(testing::ReadFile(dir + "/segs.csv.tmp"), "the user's own file\n");
+  for (const auto& e : fs::directory_iterator(dir)) {
+    EXPECT_EQ(e.path().filename().string().find("vgyro-tmp"), std::string::npos) << "left behind: " << e.path();
+  }
+}
+
 }  // namespace
 }  // namespace vgyro
