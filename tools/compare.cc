@@ -1,6 +1,7 @@
 #include "compare.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -171,6 +172,7 @@ StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& ra
 
 StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
                                          const ArrayNoiseModel* truth, const CompareOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
   VGYRO_RETURN_IF_ERROR(record.Validate());
   const GyroRecord rate = record.kind == InputKind::kRate ? record : record.AsRate();
   const int g = rate.num_gyros();
@@ -244,7 +246,9 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     c.description = f.Describe();
     c.weights = f.weights();
     c.predicted = {f.Predicted().arw_psd_rad2_per_s, f.Predicted().rrw_psd_rad2_per_s3};
+    const auto fuse_start = std::chrono::steady_clock::now();
     VGYRO_RETURN_IF_ERROR(RunFuser(f, rate, &fused, options.progress));
+    c.fuse_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - fuse_start).count();
     c.adev.label = c.name;
     VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoise(fused, rate.sample_period_s, m, table, &c.adev));
     if (!c.measured.q_identified) {
@@ -296,6 +300,7 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     rep.fusers.push_back(std::move(c));
   }
   if (rep.fusers.empty()) return FailedPreconditionError("no fuser could be built from the model");
+  rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return rep;
 }
 
@@ -342,6 +347,7 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
     if (!c.measured.q_identified) m["Q_upper_bound_rad2_per_s3"] = c.measured.q_upper_bound;
     f["measured"] = m;
     if (c.truth) f["true"] = Psd(*c.truth);
+    f["fuse_time_s"] = c.fuse_time_s;
     if (avg >= 0) {
       const auto& a = rep.fusers[static_cast<size_t>(avg)];
       nlohmann::json gain;
@@ -359,6 +365,7 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
                         {"Q_rad2_per_s3", rep.true_bounds->q_rad2_per_s3}};
   }
   j["notes"] = rep.notes;
+  j["wall_time_s"] = rep.wall_time_s;
   // Names are validated as UTF-8 where they are read; `replace` keeps a bad byte from throwing here.
   return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }

@@ -56,6 +56,7 @@ struct FuserComparison {
   MeasuredNoise measured;
   std::optional<NoisePsd> truth;      // with a true model
   AdevSeries adev;                    // measured ADEV of the fused output, for the plot
+  double fuse_time_s = 0.0;           // wall time of fusing the record (steady clock), s (JSON "fuse_time_s")
 };
 
 struct ComparisonReport {
@@ -69,6 +70,7 @@ struct ComparisonReport {
   NoisePsd bounds;
   std::optional<NoisePsd> true_bounds;
   std::vector<std::string> notes;     // findings (fusers that could not be built, RRW not identified, ...)
+  double wall_time_s = 0.0;           // wall time of CompareFusers: fusing, Allan variances, fits (JSON "wall_time_s")
 
   // Index of a fuser by name, or -1.
   int Find(const std::string& name) const;

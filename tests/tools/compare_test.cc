@@ -112,6 +112,16 @@ TEST_F(CompareCli, JsonSchemaAndConsistency) {
                 name.c_str(), rm, rs, rt, rp, qm, qs, qt, qp);
   }
   for (const char* n : {"average", "diagonal", "olc", "kalman"}) EXPECT_EQ(names.count(n), 1u) << n;
+  // Timing (wall clock, s): every fuser's fuse_time_s > 0 (131072 epochs cannot fuse in zero time), and the
+  // whole comparison's wall_time_s covers them all (the fusing runs inside it, one fuser after another).
+  ASSERT_TRUE(j.contains("wall_time_s") && j["wall_time_s"].is_number());
+  double fuse_sum_s = 0.0;
+  for (const auto& f : j["fusers"]) {
+    ASSERT_TRUE(f.contains("fuse_time_s") && f["fuse_time_s"].is_number()) << f["name"];
+    EXPECT_GT(f["fuse_time_s"].get<double>(), 0.0) << f["name"];
+    fuse_sum_s += f["fuse_time_s"].get<double>();
+  }
+  EXPECT_GE(j["wall_time_s"].get<double>(), fuse_sum_s);
   // The design model is wrong enough that the prediction is distinguishable from the truth somewhere.
   EXPECT_GT(far_from_prediction, 0);
   for (const auto& f : j["fusers"]) {
