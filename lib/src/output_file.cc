@@ -102,8 +102,16 @@ Status OutputFile::Flush() {
 }
 
 Status OutputFile::Append(std::string_view bytes) {
-  buf_.append(bytes.data(), bytes.size());
-  return MaybeFlush();
+  if (bytes.size() < kFlushBytes) {
+    buf_.append(bytes.data(), bytes.size());
+    return MaybeFlush();
+  }
+  // A large block goes to the file directly (no copy through the buffer, which stays ~1 MiB): what is
+  // buffered first, then the block, in order.
+  VGYRO_RETURN_IF_ERROR(Flush());
+  Status s = WriteRaw(bytes.data(), bytes.size());
+  if (!s.ok()) error_ = s;
+  return s;
 }
 
 Status OutputFile::Commit() {

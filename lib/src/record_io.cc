@@ -1012,18 +1012,36 @@ class BinaryWriter final : public RecordWriter {
       return InvalidArgumentError("record writer: chunk has " + std::to_string(chunk.rows()) + " rows, expected " +
                                   std::to_string(g));
     }
-    for (Eigen::Index k = 0; k < chunk.cols(); ++k) {
+    if (chunk.cols() == 0) return OkStatus();
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    if (chunk.outerStride() == g) {
+      // Column-major with no padding: the chunk's memory is the file's bytes (epoch-major, float64 LE).
+      const size_t bytes = static_cast<size_t>(chunk.size()) * sizeof(double);
+      VGYRO_RETURN_IF_ERROR(out_->Append(std::string_view(reinterpret_cast<const char*>(chunk.data()), bytes)));
+      k_ += chunk.cols();
+      return OkStatus();
+    }
+#endif
+    // Strided (or big-endian): converted a block of epochs at a time into the output buffer.
+    const size_t epoch_bytes = static_cast<size_t>(g) * 8;
+    const Eigen::Index block = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(OutputFile::kFlushBytes / epoch_bytes));
+    for (Eigen::Index k0 = 0; k0 < chunk.cols(); k0 += block) {
+      const Eigen::Index n = std::min(block, chunk.cols() - k0);
       std::string& b = out_->buffer();
       const size_t at = b.size();
-      b.resize(at + static_cast<size_t>(g) * 8);
-      for (Eigen::Index i = 0; i < g; ++i) {
-        std::uint64_t u;
-        const double v = chunk(i, k);
-        std::memcpy(&u, &v, 8);
+      b.resize(at + static_cast<size_t>(n) * epoch_bytes);
+      char* dst = &b[at];
+      for (Eigen::Index k = k0; k < k0 + n; ++k) {
+        for (Eigen::Index i = 0; i < g; ++i) {
+          std::uint64_t u;
+          const double v = chunk(i, k);
+          std::memcpy(&u, &v, 8);
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__
-        u = __builtin_bswap64(u);
+          u = __builtin_bswap64(u);
 #endif
-        std::memcpy(&b[at + static_cast<size_t>(i) * 8], &u, 8);
+          std::memcpy(dst, &u, 8);
+          dst += 8;
+        }
       }
       VGYRO_RETURN_IF_ERROR(out_->MaybeFlush());
     }

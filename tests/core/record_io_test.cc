@@ -129,6 +129,30 @@ TEST(RecordIo, BinaryRoundTripWithSidecar) {
   EXPECT_EQ(v, rec.samples(1, 0));
 }
 
+// The binary writer's two paths give the same bytes: a contiguous chunk is written as it is in memory
+// (large ones straight to the file, past the output buffer), a strided one (a block of a taller matrix) is
+// converted epoch by epoch. Small, large (> 1 MiB) and strided appends interleaved keep their order.
+TEST(RecordIo, BinaryWriterContiguousAndStridedChunksInOrder) {
+  const GyroRecord rec = RandomRecord(3, 70000, 0.01, 9);  // 70000 x 3 x 8 = 1.68 MB: above the 1 MiB buffer
+  Eigen::MatrixXd tall = Eigen::MatrixXd::Zero(5, rec.samples.cols());
+  tall.middleRows(1, 3) = rec.samples;  // outer stride 5 != 3 gyros: the converting path
+  const std::string p = TempPath("paths.bin");
+  auto w = RecordWriter::Open(p, rec.gyro_names, rec.sample_period_s, {});
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  ASSERT_TRUE((*w)->Append(rec.samples.leftCols(10)).ok());                      // small, buffered
+  ASSERT_TRUE((*w)->Append(tall.middleRows(1, 3).middleCols(10, 20)).ok());      // strided
+  ASSERT_TRUE((*w)->Append(rec.samples.middleCols(30, 60000)).ok());             // 1.44 MB, direct
+  ASSERT_TRUE((*w)->Append(tall.middleRows(1, 3).rightCols(9970)).ok());        // strided tail
+  ASSERT_TRUE((*w)->Append(rec.samples.leftCols(0)).ok());                       // nothing
+  EXPECT_EQ((*w)->epochs_written(), 70000);
+  ASSERT_TRUE((*w)->Close().ok());
+  EXPECT_EQ(ReadBytes(p).size(), size_t{3 * 70000 * 8});
+  auto back = ReadRecord(p, {});
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->samples, rec.samples);
+  EXPECT_THAT(ReadBytes(p + ".json"), HasSubstr("\"epochs\": 70000"));
+}
+
 TEST(RecordIo, GzipRoundTripsCsvAndBinary) {
   const GyroRecord rec = RandomRecord(4, 2500, 0.1, 4);
   for (const std::string name : {"rt.csv.gz", "rt.bin.gz"}) {

@@ -40,6 +40,7 @@ class OutputFile {
   OutputFile& operator=(const OutputFile&) = delete;
 
   // Bytes appended here are written by MaybeFlush() (when the buffer holds >= 1 MiB), Flush() and Commit().
+  // Append() of a block of >= kFlushBytes writes what is buffered, then the block directly (no copy).
   std::string& buffer() { return buf_; }
   Status MaybeFlush() { return buf_.size() >= kFlushBytes ? Flush() : OkStatus(); }
   Status Flush();
