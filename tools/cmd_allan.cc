@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 
 #include "commands.h"
+#include "scale_cost.h"
 #include "safety.h"
 #include "vgyro/core/output_file.h"
 #include "vgyro/calib/allan.h"
@@ -139,6 +140,11 @@ int RunAllan(const AllanArgs& a) {
     auto m = MakeScales(a.taus, n, *est);
     if (!m.ok()) return ReportError(m.status());
     if (!a.quiet) std::cerr << "vgyro allan: " << a.input << " read, computing " << m->size() << " scales\n";
+    // A grid that runs for minutes (--taus all on a long record) is announced, even with -q; the results
+    // are the same as ever (scale_cost.h).
+    if (const std::string slow = LongScaleGridWarning(n, *m, *est); !slow.empty()) {
+      std::cerr << "vgyro allan: warning: " << a.input << ": " << slow << "\n";
+    }
     auto s = ComputeAllanCovariance(*rec, *est, *m, a.covariance);
     if (!s.ok()) return ReportError(s.status());
     set = std::move(*s);
