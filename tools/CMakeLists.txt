@@ -46,6 +46,7 @@ set(_vgyro_tool_src
   report.cc
   residual_plot.cc
   safety.cc
+  scale_cost.cc
   segments.cc
 )
 vgyro_check_listed("*.cc" ${_vgyro_tool_src} ${_vgyro_tools_text_src} main.cc)
