@@ -1,6 +1,7 @@
 // `vgyro compare IN --model MODEL.json [--truth TRUTH.json] [--json OUT.json] [--report DIR]`: every
 // fuser on the same record; measured (Allan fit of each fused output) against predicted ARW and RRW,
 // and against the truth when a true model is given (INTERFACES.md "Comparison report").
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -35,6 +36,7 @@ struct CompareArgs {
   int pinv_drop = 1;
   double regularization = 1e-3;
   double kalman_qw = 0.0;
+  double target_tau_s = 0.0;  // olc-tau's design averaging time, s (0: olc-tau not run)
   bool quiet = false;
   bool allow_misfit = false;
   std::string match = "name";  // tools/column_match.h
@@ -57,11 +59,20 @@ Status RunCompare(const CompareArgs& a) {
   opt.fuser.pinv_drop = a.pinv_drop;
   opt.fuser.regularization = a.regularization;
   opt.fuser.kalman_q_w_rad2_per_s3 = a.kalman_qw;
+  opt.fuser.target_tau_s = a.target_tau_s;
   if (!a.fusers.empty()) {
     opt.kinds.clear();
     for (const auto& f : a.fusers) {
       VGYRO_ASSIGN_OR_RETURN(const FuserKind k, ParseFuserKind(f));
       opt.kinds.push_back(k);
+    }
+  } else if (a.target_tau_s > 0.0) {
+    // The default set plus olc-tau, right after olc.
+    for (size_t i = 0; i < opt.kinds.size(); ++i) {
+      if (opt.kinds[i] == FuserKind::kOlc) {
+        opt.kinds.insert(opt.kinds.begin() + static_cast<std::ptrdiff_t>(i) + 1, FuserKind::kOlcTau);
+        break;
+      }
     }
   }
   VGYRO_RETURN_IF_ERROR(opt.fuser.Validate());
@@ -115,12 +126,14 @@ void RegisterCompare(CLI::App& app, int* result) {
   sub->add_option("--json", args->json, "write the comparison JSON here (- = stdout; the table then goes to stderr)");
   sub->add_option("--report", args->report, "write a report (Allan plot SVG + PNG, report.md) into this directory");
   sub->add_option("--kalibr", args->kalibr, "write a Kalibr imu.yaml of one virtual gyro (- = stdout)");
-  const std::vector<std::string> kFuserNames = {"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"};
+  const std::vector<std::string> kFuserNames = {"average", "diagonal", "olc", "olc-pinv", "olc-reg", "olc-tau",
+                                                "kalman"};
   sub->add_option("--kalibr-fuser", args->kalibr_fuser, "the virtual gyro of --kalibr")
       ->check(CLI::IsMember(kFuserNames))
       ->capture_default_str();
   sub->add_option("--fusers", args->fusers,
-                  "fusers to run, comma separated (average,diagonal,olc,olc-pinv,olc-reg,kalman; default all)")
+                  "fusers to run, comma separated (average,diagonal,olc,olc-pinv,olc-reg,olc-tau,kalman; default all, "
+                  "olc-tau only with --target-tau)")
       ->delimiter(',')
       ->check(CLI::IsMember(kFuserNames));
   sub->add_option("--taus", args->taus, "Allan scales of the analysis of the fused outputs")->capture_default_str();
@@ -130,6 +143,10 @@ void RegisterCompare(CLI::App& app, int* result) {
   sub->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
       ->check(FiniteNonNegative)
       ->capture_default_str();
+  sub->add_option("--target-tau", args->target_tau_s,
+                  "olc-tau: averaging time, s, at which its weights minimize the output's Allan variance under the "
+                  "model; adds olc-tau to the default fusers (required when --fusers or --kalibr-fuser names it)")
+      ->check(FinitePositive);
   sub->add_option("--kalman-qw", args->kalman_qw, "kalman: true-rate random-walk PSD, rad^2/s^3 (0 = default)")
       ->check(FiniteNonNegative);
   AddInputOptions(sub, &args->in);
@@ -153,6 +170,13 @@ void RegisterCompare(CLI::App& app, int* result) {
                                       outs);
         !c.ok()) {
       std::cerr << "vgyro compare: error: " << c.message() << "\n";
+      *result = kExitUsage;
+      return;
+    }
+    const bool wants_tau = args->kalibr_fuser == "olc-tau" ||
+                           std::find(args->fusers.begin(), args->fusers.end(), "olc-tau") != args->fusers.end();
+    if (wants_tau && !(args->target_tau_s > 0.0)) {
+      std::cerr << "vgyro compare: error: olc-tau needs --target-tau SECONDS\n";
       *result = kExitUsage;
       return;
     }

@@ -25,7 +25,9 @@
 #include "vgyro/core/output_file.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/filters/fuser.h"
+#include "vgyro/models/min_drift_weights.h"
 #include "vgyro/models/model_io.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro::tools {
 namespace {
@@ -43,6 +45,7 @@ struct FuseArgs {
   bool steady_state = false;
   int pinv_drop = 1;
   double regularization = 1e-3;
+  double target_tau_s = 0.0;   // olc-tau: the design averaging time, s
   std::int64_t chunk = 65536;
   int precision = 17;
   bool quiet = false;
@@ -100,6 +103,15 @@ int RunFuse(const FuseArgs& a) {
   auto kind = ParseFuserKind(a.fuser);
   if (!kind.ok()) {
     std::cerr << "vgyro fuse: --fuser: " << kind.status().message() << "\n";
+    return kExitUsage;
+  }
+  if (*kind == FuserKind::kOlcTau && !(a.target_tau_s > 0.0)) {
+    std::cerr << "vgyro fuse: --fuser olc-tau needs --target-tau SECONDS (the averaging time to minimize the Allan "
+                 "variance at)\n";
+    return kExitUsage;
+  }
+  if (*kind != FuserKind::kOlcTau && a.target_tau_s > 0.0) {
+    std::cerr << "vgyro fuse: --target-tau applies to --fuser olc-tau only\n";
     return kExitUsage;
   }
   if (!a.array_path.empty()) {   // the virtual IMU: 3-axis output
@@ -191,6 +203,7 @@ int RunFuse(const FuseArgs& a) {
   fo.kalman_steady_state = a.steady_state;
   fo.pinv_drop = a.pinv_drop;
   fo.regularization = a.regularization;
+  fo.target_tau_s = a.target_tau_s;
   auto fuser = MakeFuser(fo, *model);
   if (!fuser.ok()) {
     // A model that cannot support the fuser (singular / indefinite Q): the data cannot give the result.
@@ -314,6 +327,16 @@ int RunFuse(const FuseArgs& a) {
       std::cerr << "; weights";
       for (Eigen::Index i = 0; i < f.weights().size(); ++i) std::cerr << ' ' << f.weights()(i);
     }
+    if (fo.kind == FuserKind::kOlcTau) {
+      // What the design buys at its tau: the output's Allan deviation there, against OLC and the average.
+      const double m = a.target_tau_s / T;
+      const auto adev = [&](const Eigen::VectorXd& c) { return std::sqrt(TheoreticalVirtualAllanVariance(*model, c, m)); };
+      std::cerr << "\nvgyro fuse: predicted ADEV at tau = " << a.target_tau_s << " s: " << adev(f.weights())
+                << " rad/s (average " << adev(Eigen::VectorXd::Constant(g, 1.0 / g));
+      auto olc = MinimumDriftWeights(model->Q_rad2_per_s3());
+      if (olc.ok()) std::cerr << ", olc " << adev(olc->weights);
+      std::cerr << ")";
+    }
     if (!model_flag.empty()) std::cerr << "\nvgyro fuse: model_override = " << model_flag << " (--allow-misfit)";
     std::cerr << "\nvgyro fuse: epochs with a subset of gyros " << subset_epochs << ", fallback " << fallback_epochs
               << ", with no gyro " << f.epochs_without_gyros() << "\n";
@@ -337,8 +360,8 @@ void RegisterFuse(CLI::App& app, int* result) {
       "input epoch: t_s, rate_rad_s, variance_rad2_per_s2, gyros_used, gyros_used_mask, status.");
   cmd->add_option("input", args->input, "input record (CSV or binary, optionally .gz; '-' = stdin)")->required();
   cmd->add_option("--model", args->model_path, "model file (vgyro-model JSON)")->required();
-  cmd->add_option("--fuser", args->fuser, "average, diagonal, olc, olc-pinv, olc-reg or kalman")
-      ->check(CLI::IsMember({"average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman"}))
+  cmd->add_option("--fuser", args->fuser, "average, diagonal, olc, olc-pinv, olc-reg, olc-tau or kalman")
+      ->check(CLI::IsMember({"average", "diagonal", "olc", "olc-pinv", "olc-reg", "olc-tau", "kalman"}))
       ->capture_default_str();
   cmd->add_option("-o,--output", args->out,
                   "output CSV ('-' = stdout); a name ending in .bin or .bin.gz writes a binary record + .json sidecar "
@@ -363,6 +386,10 @@ void RegisterFuse(CLI::App& app, int* result) {
   cmd->add_option("--regularization", args->regularization, "olc-reg: lambda in Q + lambda tr(Q)/g I")
       ->check(FiniteNonNegative)
       ->capture_default_str();
+  cmd->add_option("--target-tau", args->target_tau_s,
+                  "olc-tau: averaging time, s, at which the weights minimize the output's Allan variance under the "
+                  "model (>= the sample period; required by olc-tau; very long is olc)")
+      ->check(FinitePositive);
   cmd->add_option("--chunk", args->chunk, "epochs read and fused per step")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24))
       ->capture_default_str();

@@ -15,6 +15,7 @@ const char* FuserKindName(FuserKind kind) {
     case FuserKind::kOlc: return "olc";
     case FuserKind::kOlcPinv: return "olc-pinv";
     case FuserKind::kOlcRegularized: return "olc-reg";
+    case FuserKind::kOlcTau: return "olc-tau";
     case FuserKind::kKalman: return "kalman";
   }
   return "unknown";
@@ -22,11 +23,11 @@ const char* FuserKindName(FuserKind kind) {
 
 StatusOr<FuserKind> ParseFuserKind(const std::string& text) {
   for (FuserKind k : {FuserKind::kAverage, FuserKind::kDiagonal, FuserKind::kOlc, FuserKind::kOlcPinv,
-                      FuserKind::kOlcRegularized, FuserKind::kKalman}) {
+                      FuserKind::kOlcRegularized, FuserKind::kOlcTau, FuserKind::kKalman}) {
     if (text == FuserKindName(k)) return k;
   }
   return InvalidArgumentError("unknown fuser '" + text +
-                              "' (expected average, diagonal, olc, olc-pinv, olc-reg or kalman)");
+                              "' (expected average, diagonal, olc, olc-pinv, olc-reg, olc-tau or kalman)");
 }
 
 const char* FuseStatusName(FuseStatus status) {
@@ -43,6 +44,9 @@ Status FuserOptions::Validate() const {
   if (pinv_drop < 0) return InvalidArgumentError("pinv_drop must be >= 0, got " + std::to_string(pinv_drop));
   if (!(regularization >= 0) || !std::isfinite(regularization)) {
     return InvalidArgumentError("regularization must be finite and >= 0");
+  }
+  if (!(target_tau_s >= 0) || !std::isfinite(target_tau_s)) {
+    return InvalidArgumentError("target_tau_s must be finite and >= 0 s (0 = unset)");
   }
   if (!(kalman_q_w_rad2_per_s3 >= 0) || !std::isfinite(kalman_q_w_rad2_per_s3)) {
     return InvalidArgumentError("kalman q_w must be finite and >= 0 rad^2/s^3 (0 = default)");

@@ -177,6 +177,9 @@ StatusOr<std::unique_ptr<StaticImuFuser>> StaticImuFuser::Create(const FuserOpti
   if (options.kind == FuserKind::kOlcPinv) {
     return InvalidArgumentError("olc-pinv has no 3-axis form (use olc or olc-reg)");
   }
+  if (options.kind == FuserKind::kOlcTau) {
+    return InvalidArgumentError("olc-tau has no 3-axis form yet (use olc or olc-reg)");
+  }
   if (options.kind == FuserKind::kKalman) return InvalidArgumentError("kalman is not a static combiner");
   std::unique_ptr<StaticImuFuser> f(new StaticImuFuser(options, model, H));
   f->full_mask_ = FullGyroMask(model.num_gyros());

@@ -9,6 +9,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
+#include "vgyro/filters/target_tau_weights.h"
 #include "vgyro/models/min_drift_weights.h"
 
 namespace vgyro {
@@ -51,6 +52,8 @@ StatusOr<Eigen::VectorXd> StaticCombinerWeights(FuserKind kind, const Eigen::Mat
     }
     case FuserKind::kOlc:
       return MinimumDriftWeightsOrHint(Q, "Q");
+    case FuserKind::kOlcTau:
+      return MinimumDriftWeightsOrHint(Q, "A(tau)");
     case FuserKind::kOlcRegularized: {
       const double scale = options.regularization * Q.trace() / static_cast<double>(g);
       Eigen::MatrixXd Ql = Q;
@@ -96,9 +99,18 @@ StatusOr<std::unique_ptr<StaticFuser>> StaticFuser::Create(const FuserOptions& o
     return InvalidArgumentError("a fuser takes 1 to " + std::to_string(kMaxFuserGyros) + " gyros, model has " +
                                 std::to_string(model.num_gyros()));
   }
+  Eigen::MatrixXd allan_cov;
+  if (options.kind == FuserKind::kOlcTau) {
+    if (!(options.target_tau_s > 0.0)) return InvalidArgumentError("olc-tau needs target_tau_s > 0 (the design averaging time, s)");
+    VGYRO_ASSIGN_OR_RETURN(allan_cov, TargetTauAllanCovariance(model, options.target_tau_s));
+  }
   // The full set must work: a model that cannot support the rule is an error, not a silent fallback.
-  VGYRO_ASSIGN_OR_RETURN(Eigen::VectorXd c, StaticCombinerWeights(options.kind, model.Q_rad2_per_s3(), options));
+  VGYRO_ASSIGN_OR_RETURN(Eigen::VectorXd c, StaticCombinerWeights(options.kind, options.kind == FuserKind::kOlcTau
+                                                                                    ? allan_cov
+                                                                                    : model.Q_rad2_per_s3(),
+                                                                  options));
   std::unique_ptr<StaticFuser> f(new StaticFuser(options, model));
+  f->allan_cov_ = std::move(allan_cov);
   f->full_ = f->MakeCombination(FullGyroMask(model.num_gyros()));
   f->weights_ = c;
   f->predicted_.arw_psd_rad2_per_s = f->full_.arw_psd;
@@ -114,16 +126,19 @@ StaticFuser::Combination StaticFuser::MakeCombination(std::uint64_t mask) const 
     if (mask & (std::uint64_t{1} << i)) comb.gyros.push_back(i);
   }
   const Eigen::Index s = static_cast<Eigen::Index>(comb.gyros.size());
-  Eigen::MatrixXd Qs(s, s), Rs(s, s);
+  const bool tau_rule = options_.kind == FuserKind::kOlcTau;
+  Eigen::MatrixXd Qs(s, s), Rs(s, s), As(tau_rule ? s : 0, tau_rule ? s : 0);
   const Eigen::MatrixXd& Q = model_.Q_rad2_per_s3();
   const Eigen::MatrixXd& R = model_.R_rad2_per_s();
   for (Eigen::Index a = 0; a < s; ++a) {
     for (Eigen::Index b = 0; b < s; ++b) {
-      Qs(a, b) = Q(comb.gyros[static_cast<size_t>(a)], comb.gyros[static_cast<size_t>(b)]);
-      Rs(a, b) = R(comb.gyros[static_cast<size_t>(a)], comb.gyros[static_cast<size_t>(b)]);
+      const Eigen::Index i = comb.gyros[static_cast<size_t>(a)], j = comb.gyros[static_cast<size_t>(b)];
+      Qs(a, b) = Q(i, j);
+      Rs(a, b) = R(i, j);
+      if (tau_rule) As(a, b) = allan_cov_(i, j);
     }
   }
-  auto c = StaticCombinerWeights(options_.kind, Qs, options_);
+  auto c = StaticCombinerWeights(options_.kind, tau_rule ? As : Qs, options_);
   const bool full = mask == FullGyroMask(g);
   if (c.ok()) {
     comb.c = *c;
@@ -180,6 +195,7 @@ std::string StaticFuser::Describe() const {
   os << name_;
   if (options_.kind == FuserKind::kOlcPinv) os << " (Eq. 54, " << options_.pinv_drop << " singular values dropped)";
   if (options_.kind == FuserKind::kOlcRegularized) os << " (lambda = " << options_.regularization << ")";
+  if (options_.kind == FuserKind::kOlcTau) os << " (minimum Allan variance at tau = " << options_.target_tau_s << " s)";
   return os.str();
 }
 

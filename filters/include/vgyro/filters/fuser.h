@@ -52,10 +52,11 @@ enum class FuserKind {
   kOlc,              // Method 3: Eq. 43, c = Q^-1 1 / (1'Q^-1 1)
   kOlcPinv,          // Eq. 54: Q^-1 replaced by a truncated pseudo-inverse (pinv_drop smallest singular values dropped)
   kOlcRegularized,   // Eq. 43 with Q + lambda tr(Q)/g I (ridge shrinkage toward the average)
+  kOlcTau,           // Eq. 43 with the model's Allan covariance A(target_tau_s): minimum Allan variance at that tau
   kKalman,           // Bayard-Ploen Kalman filter (kalman_fuser.h)
 };
 
-// "average", "diagonal", "olc", "olc-pinv", "olc-reg", "kalman".
+// "average", "diagonal", "olc", "olc-pinv", "olc-reg", "olc-tau", "kalman".
 const char* FuserKindName(FuserKind kind);
 StatusOr<FuserKind> ParseFuserKind(const std::string& text);
 
@@ -69,6 +70,10 @@ struct FuserOptions {
   int pinv_drop = 1;
   // kOlcRegularized: lambda >= 0 in Q + lambda * tr(Q)/g * I (0 is plain OLC, large tends to the average).
   double regularization = 1e-3;
+  // kOlcTau: the averaging time the weights are designed for, s (>= the sample period; 0 = unset, which
+  // kOlcTau refuses). c = A^-1 1 / (1'A^-1 1) with A = R/tau + Q tau/3 + the model's extra terms
+  // (models/theory.h) minimizes the output's Allan variance c'A(tau)c there; tau -> inf is OLC.
+  double target_tau_s = 0.0;
   // kKalman: PSD of the random-walk model of the true rate, rad^2/s^3. 0 = default:
   // kDefaultKalmanQwFactor * min_i R_ii / T^2. Larger tracks faster with less lag; smaller smooths more.
   double kalman_q_w_rad2_per_s3 = 0.0;

@@ -8,6 +8,9 @@
 //   olc-reg               c = Q_l^-1 1 / (1'Q_l^-1 1), Q_l = Q + lambda tr(Q)/g I: ridge shrinkage of Q
 //                         toward a scaled identity, i.e. of c toward the average. Unlike Eq. 54 it keeps
 //                         the low-drift directions; lambda = 0 is OLC, lambda -> inf the average.
+//   olc-tau               c = A^-1 1 / (1'A^-1 1), A = A(target_tau_s) the model's Allan covariance at the
+//                         target averaging time (target_tau_weights.h): the least Allan variance c'A c at
+//                         that tau. tau -> inf is OLC. For a subset, A_SS (the extra terms are diagonal).
 // The output's noise: ARW PSD c'Rc (rad^2/s), RRW PSD c'Qc (rad^2/s^3), always with the model's full
 // R and Q (the weights of olc-pinv / olc-reg are not optimal for it, which is the point of reporting it).
 // A subset S of available gyros gets the same rule applied to Q_SS (average: plain mean of S).
@@ -30,7 +33,7 @@
 namespace vgyro {
 
 // Weights (sum 1) of a static combiner for a symmetric drift matrix Q (any units). kind must be a static
-// kind. kFailedPrecondition when Q is singular / indefinite for that rule (olc: a zero or negative LDLT pivot, or 1'Q^-1 1 <= 0).
+// kind; for kOlcTau the matrix is the Allan covariance A(tau) instead of Q. kFailedPrecondition when Q is singular / indefinite for that rule (olc: a zero or negative LDLT pivot, or 1'Q^-1 1 <= 0).
 StatusOr<Eigen::VectorXd> StaticCombinerWeights(FuserKind kind, const Eigen::MatrixXd& Q, const FuserOptions& options);
 
 class StaticFuser final : public Fuser {
@@ -64,6 +67,7 @@ class StaticFuser final : public Fuser {
   StatusOr<PredictedNoise> DoPredictedForSubset(std::uint64_t mask) override;
 
   Combination full_;
+  Eigen::MatrixXd allan_cov_;  // olc-tau: A(target_tau_s) of the model, (rad/s)^2
   std::unordered_map<std::uint64_t, Combination> cache_;
   bool started_ = false;
   double t0_s_ = 0.0;
