@@ -143,7 +143,7 @@ void DrawModel(const AdevModelCurve& c, const Extent& e, int colour, int style, 
   std::vector<double> x, y;
   for (int i = 0; i < kPoints; ++i) {
     const double lx = e.x_lo + (e.x_hi - e.x_lo) * i / (kPoints - 1);
-    const double a = ToDegPerH(ModelAdevRadPerS(c.r_rad2_per_s, c.q_rad2_per_s3, std::pow(10.0, lx)));
+    const double a = ToDegPerH(CurveAdevRadPerS(c, std::pow(10.0, lx)));
     if (!(a > 0) || !std::isfinite(a)) continue;
     const double ly = std::log10(a);
     if (ly < e.y_lo || ly > e.y_hi) continue;
@@ -163,6 +163,19 @@ void DrawModel(const AdevModelCurve& c, const Extent& e, int colour, int style, 
 double ModelAdevRadPerS(double r_rad2_per_s, double q_rad2_per_s3, double tau_s) {
   const double av = r_rad2_per_s / tau_s + q_rad2_per_s3 * tau_s / 3.0;
   return av > 0 ? std::sqrt(av) : 0.0;
+}
+
+double CurveAdevRadPerS(const AdevModelCurve& c, double tau_s) {
+  if (c.tau_s.empty()) return ModelAdevRadPerS(c.r_rad2_per_s, c.q_rad2_per_s3, tau_s);
+  const size_t n = std::min(c.tau_s.size(), c.adev_rad_s.size());
+  if (n == 0 || !(tau_s >= c.tau_s.front()) || !(tau_s <= c.tau_s[n - 1])) return std::nan("");
+  size_t k = 1;
+  while (k < n - 1 && c.tau_s[k] < tau_s) ++k;
+  if (n == 1) return c.adev_rad_s[0];
+  const double x0 = std::log(c.tau_s[k - 1]), x1 = std::log(c.tau_s[k]);
+  const double y0 = std::log(c.adev_rad_s[k - 1]), y1 = std::log(c.adev_rad_s[k]);
+  const double t = x1 > x0 ? (std::log(tau_s) - x0) / (x1 - x0) : 0.0;
+  return std::exp(y0 + t * (y1 - y0));
 }
 
 Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const PlotOptions& options) {
@@ -214,7 +227,10 @@ Status WriteAllanPlot(const AllanPlotData& data, const std::string& path, const 
   if (!e.valid()) return InvalidArgumentError(path + ": no positive, finite Allan deviation to plot");
   // Include the model curves at the ends of the tau range, then round out to nice margins.
   auto add_model = [&e](const AdevModelCurve& c) {
-    for (double lx : {e.x_lo, e.x_hi}) e.AddY(ToDegPerH(ModelAdevRadPerS(c.r_rad2_per_s, c.q_rad2_per_s3, std::pow(10.0, lx))));
+    for (double lx : {e.x_lo, e.x_hi}) {
+      const double a = ToDegPerH(CurveAdevRadPerS(c, std::pow(10.0, lx)));
+      if (a > 0 && std::isfinite(a)) e.AddY(a);
+    }
   };
   for (const auto& c : data.gyro_models) add_model(c);
   for (const auto& c : data.virtual_models) add_model(c);

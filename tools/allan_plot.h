@@ -33,12 +33,18 @@ struct AdevSeries {
   std::vector<double> hi_rad_s;  // 68 % upper bound
 };
 
-// A white-noise + random-walk model curve sqrt(R/tau + Q tau/3).
+// A white-noise + random-walk model curve sqrt(R/tau + Q tau/3), or, when tau_s is not empty, the
+// tabulated curve (tau_s increasing, adev_rad_s > 0; log-log interpolation, nothing drawn outside it),
+// e.g. the Kalman filter's exact predicted curve (vgyro/filters/kalman_allan.h).
 struct AdevModelCurve {
   std::string label;
   double r_rad2_per_s = 0.0;
   double q_rad2_per_s3 = 0.0;
+  std::vector<double> tau_s = {};
+  std::vector<double> adev_rad_s = {};
 };
+// The curve's ADEV at tau, rad/s (NaN outside a tabulated curve's range).
+double CurveAdevRadPerS(const AdevModelCurve& c, double tau_s);
 
 struct AllanPlotData {
   std::string title;

@@ -16,6 +16,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include "vgyro/core/units.h"
+#include "vgyro/filters/kalman_allan.h"
 #include "vgyro/filters/kalman_fuser.h"
 
 namespace vgyro::tools {
@@ -259,6 +260,26 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
       std::vector<int> all(static_cast<size_t>(g));
       for (int i = 0; i < g; ++i) all[static_cast<size_t>(i)] = i;
       auto ss = SolveKalmanSteadyState(model, q_w, all);
+      {
+        // The exact predicted curve of the steady-state filter (the ideal blend of the two bounds,
+        // sqrt(R_out/tau + Q_out tau/3), is optimistic near the Allan minimum): 8 scales per decade.
+        std::vector<std::int64_t> mc;
+        for (double lm = 0.0; std::pow(10.0, lm) <= 0.5 * static_cast<double>(rate.num_epochs()); lm += 0.125) {
+          const auto mm = static_cast<std::int64_t>(std::llround(std::pow(10.0, lm)));
+          if (mc.empty() || mm > mc.back()) mc.push_back(mm);
+        }
+        auto av = KalmanPredictedAllanVariance(model, q_w, all, mc);
+        if (av.ok()) {
+          for (size_t k = 0; k < mc.size(); ++k) {
+            if (!((*av)[k] > 0)) continue;
+            c.predicted_curve_tau_s.push_back(static_cast<double>(mc[k]) * rate.sample_period_s);
+            c.predicted_curve_adev_rad_s.push_back(std::sqrt((*av)[k]));
+          }
+        } else {
+          rep.notes.push_back("kalman: no exact predicted Allan curve (" + av.status().message() +
+                              "); the plot shows the blend of its ARW and RRW");
+        }
+      }
       if (ss.ok()) {
         const double tau_min_s = 4.0 * ss->slowest_time_constant_s;
         std::vector<std::int64_t> m_long;
@@ -314,7 +335,8 @@ AllanPlotData ComparisonPlot(const ComparisonReport& rep, const ArrayNoiseModel&
       continue;
     }
     d.virtual_measured.push_back(c.adev);
-    d.virtual_models.push_back({c.name, c.predicted.r_rad2_per_s, c.predicted.q_rad2_per_s3});
+    d.virtual_models.push_back({c.name, c.predicted.r_rad2_per_s, c.predicted.q_rad2_per_s3, c.predicted_curve_tau_s,
+                                c.predicted_curve_adev_rad_s});
   }
   return d;
 }
@@ -335,6 +357,9 @@ std::string ComparisonToJson(const ComparisonReport& rep) {
     f["description"] = c.description;
     if (c.weights.size() > 0) f["weights"] = std::vector<double>(c.weights.data(), c.weights.data() + c.weights.size());
     f["predicted"] = Psd(c.predicted);
+    if (!c.predicted_curve_tau_s.empty()) {
+      f["predicted_adev_curve"] = {{"tau_s", c.predicted_curve_tau_s}, {"adev_rad_s", c.predicted_curve_adev_rad_s}};
+    }
     nlohmann::json m = Psd({c.measured.r_rad2_per_s, c.measured.q_rad2_per_s3});
     m["R_stderr"] = c.measured.r_stderr;
     m["Q_stderr"] = c.measured.q_stderr;

@@ -53,6 +53,10 @@ struct FuserComparison {
   std::string description;            // Fuser::Describe()
   Eigen::VectorXd weights;            // static combiners (empty for the Kalman filter)
   NoisePsd predicted;
+  // The exact predicted Allan deviation curve where the fuser is not a white + random-walk gyro (the
+  // Kalman filter: vgyro/filters/kalman_allan.h), empty otherwise; JSON "predicted_adev_curve".
+  std::vector<double> predicted_curve_tau_s;
+  std::vector<double> predicted_curve_adev_rad_s;
   MeasuredNoise measured;
   std::optional<NoisePsd> truth;      // with a true model
   AdevSeries adev;                    // measured ADEV of the fused output, for the plot

@@ -1,0 +1,50 @@
+// vgyro/filters/kalman_allan.h: the exact Allan variance of the steady-state Kalman virtual gyro's output
+// (issue 12 item 4; derivation in docs/fusion.md "Predicted Allan curve of the Kalman filter").
+//
+// The steady-state filter is LTI. With z = w 1 + b (what the gyros see), its estimate obeys
+// z_hat_k = (I - K_z) z_hat_{k-1} + K_z y_k and w_hat accumulates gamma' K_z times the innovation, so the
+// transfer from the measurements to the output is G(z) = gamma' K_z (I - (I - K_z) z^-1)^-1: stable, with
+// impulse response h_j = gamma' K_z (I - K_z)^j = sum_i a_i d_i p_i^j beta_i' in the filter's modes
+// (K_z = L U diag(d) U' L^-1, p_i = 1 - d_i, a = gamma' L U, beta_i' = row i of U' L^-1).
+// The overlapping Allan variance at cluster size m is half the variance of the Allan filter f_m
+// (1/m times m ones then m minus ones) applied to the output: for the white noise v (R_d = R/T) that is
+// (1/2) sum_n (f_m * h)_n R_d (f_m * h)_n', for the random walk b (Q_d = Q T per step) the same with the
+// cumulative sum F_m = f_m * step in place of f_m. Both are finite sums over the modes, in closed form
+// except for sums of length 2m (O(s m) per scale, s = gyros): exact, no spectral quadrature. With interval-
+// averaged random walk samples (the simulator's default) the random walk's samples are (b_k + b_{k+1})/2
+// plus white N(0, Q_d/12): F_m is convolved with [1/2, 1/2] and R_d gains Q_d/12.
+// The model's extra per-gyro terms (flicker, Gauss-Markov, quantization) are not included.
+//
+// Example:
+//   VGYRO_ASSIGN_OR_RETURN(auto av, vgyro::KalmanPredictedAllanVariance(model, q_w, all_gyros, {1, 2, 4}, {}));
+#ifndef VGYRO_FILTERS_KALMAN_ALLAN_H_
+#define VGYRO_FILTERS_KALMAN_ALLAN_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/random_walk_sampling.h"
+
+namespace vgyro {
+
+struct KalmanAllanOptions {
+  // How the gyros' random walk is sampled in the data (the simulator's default: interval average).
+  RandomWalkSampling sampling = RandomWalkSampling::kIntervalAverage;
+  // PSD of a random walk of the true rate, rad^2/s^3: 0 = a static record (the output's own Allan
+  // variance); the filter's q_w gives the Allan variance of the output error under the filter's model.
+  double true_rate_q_w_rad2_per_s3 = 0.0;
+};
+
+// Allan variance, (rad/s)^2, of the steady-state Kalman output (gain of SolveKalmanSteadyState for
+// `gyros`, q_w as there) at each cluster size m (>= 1, tau = m T). kInvalidArgument for bad m or options,
+// kFailedPrecondition when the steady state cannot be solved.
+StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel& model, double q_w_rad2_per_s3,
+                                                           const std::vector<int>& gyros,
+                                                           const std::vector<std::int64_t>& m,
+                                                           const KalmanAllanOptions& options = {});
+
+}  // namespace vgyro
+
+#endif  // VGYRO_FILTERS_KALMAN_ALLAN_H_

@@ -1,0 +1,132 @@
+// The exact predicted Allan curve of the steady-state Kalman virtual gyro (kalman_allan.h) against the
+// measured overlapping Allan variance of simulated Kalman outputs, and the old prediction (the ideal blend
+// sqrt(R_out/tau + Q_out tau/3) of the filter's ARW and RRW) shown to fail the same test near the minimum.
+#include "vgyro/filters/kalman_allan.h"
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "vgyro/allan/allan.h"
+#include "vgyro/filters/fuser.h"
+#include "vgyro/filters/kalman_fuser.h"
+#include "vgyro/models/simulator.h"
+
+namespace vgyro {
+namespace {
+
+std::vector<int> AllGyros(int g) {
+  std::vector<int> v(static_cast<size_t>(g));
+  for (int i = 0; i < g; ++i) v[static_cast<size_t>(i)] = i;
+  return v;
+}
+
+TEST(KalmanAllanTest, LimitsAndValidation) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  const double q_w = DefaultKalmanQw(model);
+  auto ss = SolveKalmanSteadyState(model, q_w, AllGyros(6));
+  ASSERT_TRUE(ss.ok());
+  // Long tau: the output drifts like gamma'Q gamma (-> OLC's drift) with OLC's white level c'Rc.
+  const std::int64_t m_long = std::int64_t{1} << 21;
+  KalmanAllanOptions point;
+  point.sampling = RandomWalkSampling::kPoint;
+  auto av = KalmanPredictedAllanVariance(model, q_w, AllGyros(6), {1, m_long}, point);
+  ASSERT_TRUE(av.ok()) << av.status().ToString();
+  const Eigen::VectorXd c = ss->dc_weights / ss->dc_weights.sum();
+  const double tau = static_cast<double>(m_long);  // T = 1 s
+  const double expect_long = c.dot(model.R_rad2_per_s() * c) / tau + ss->static_drift_psd_rad2_per_s3 * tau / 3.0 +
+                             ss->static_drift_psd_rad2_per_s3 / (6.0 * tau);  // point-sampled RW term
+  EXPECT_NEAR((*av)[1], expect_long, 2e-3 * expect_long);
+  // m = 1: the one-sample Allan variance of an R^-1-weighted output is about its Nyquist-level white noise.
+  EXPECT_NEAR((*av)[0], ss->noise.arw_psd_rad2_per_s, 0.05 * ss->noise.arw_psd_rad2_per_s);
+  EXPECT_EQ(KalmanPredictedAllanVariance(model, q_w, AllGyros(6), {0}).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(KalmanPredictedAllanVariance(model, -1.0, AllGyros(6), {1}).status().code(), StatusCode::kInvalidArgument);
+  // The rate's own random walk adds (1 - 1'gamma)^2 q_w tau/3 at long tau (tiny at the default q_w; visible
+  // at a small one).
+  const double q_small = q_w * 1e-8;
+  KalmanAllanOptions with_rate = point;
+  with_rate.true_rate_q_w_rad2_per_s3 = q_small;
+  auto a0 = KalmanPredictedAllanVariance(model, q_small, AllGyros(6), {m_long}, point);
+  auto a1 = KalmanPredictedAllanVariance(model, q_small, AllGyros(6), {m_long}, with_rate);
+  auto ss_small = SolveKalmanSteadyState(model, q_small, AllGyros(6));
+  ASSERT_TRUE(a0.ok() && a1.ok() && ss_small.ok());
+  const double lost = 1.0 - ss_small->dc_weights.sum();
+  EXPECT_NEAR((*a1)[0] - (*a0)[0], lost * lost * q_small * tau / 3.0, 2e-2 * lost * lost * q_small * tau / 3.0);
+}
+
+// Monte Carlo. n_rec independent records (seeds 500..), each N samples of the reference array
+// (interval-averaged random walk, the simulator's default) fused by the steady-state Kalman filter, its
+// warm-up and 4 slowest time constants discarded; the overlapping Allan variance at octave scales
+// m = 1 .. N/16.
+// Tolerance: per scale the records give n_rec independent estimates A_r of E[AV(m)] (different seeds);
+// their mean has standard error s/sqrt(n_rec), s the sample standard deviation, and
+// t = (mean - predicted) / (s / sqrt(n_rec)) is Student-t with n_rec - 1 dof when the prediction is right
+// (the estimates are sums of many squared Gaussian Allan differences, N/m >= 16 of them, close enough
+// to normal for the t test; the heavier right tail at the largest scales is covered by the margin).
+// K = 15 scales are tested, Bonferroni at an overall 1e-3: per scale two-sided 6.7e-5, t_{23} quantile
+// 1 - 3.3e-5 = 4.86, rounded up to 5.0. The predicted curve must be within 5.0 standard errors at every scale, and the old
+// blend must be more than 5.0 standard errors off at the scale nearest its minimum, so that this
+// test fails if the exact curve were replaced by the blend.
+TEST(KalmanAllanTest, MatchesSimulatedKalmanOutput) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  const double q_w = DefaultKalmanQw(model);
+  FuserOptions opt;
+  opt.kind = FuserKind::kKalman;
+  opt.kalman_steady_state = true;
+  const int n_rec = 24;
+  const std::int64_t N = std::int64_t{1} << 18;
+  std::vector<std::int64_t> m;
+  for (std::int64_t mm = 1; mm <= N / 16; mm *= 2) m.push_back(mm);
+  const size_t K = m.size();
+  ASSERT_EQ(K, 15u);
+  auto ss = SolveKalmanSteadyState(model, q_w, AllGyros(6));
+  ASSERT_TRUE(ss.ok());
+  const std::int64_t skip = ss->convergence_epochs + static_cast<std::int64_t>(4.0 * ss->slowest_time_constant_s);
+  std::vector<double> sum(K, 0.0), sum2(K, 0.0);
+  Eigen::MatrixXd y(6, skip + N);
+  for (int r = 0; r < n_rec; ++r) {
+    SimulatorOptions so;
+    so.seed = 500 + static_cast<std::uint64_t>(r);
+    auto sim = ArraySimulator::Create(model, so);
+    ASSERT_TRUE(sim.ok());
+    sim->Generate(y);
+    auto f = MakeFuser(opt, model);
+    ASSERT_TRUE(f.ok());
+    FuseBatch out;
+    ASSERT_TRUE((*f)->UpdateBatch(0.0, y, &out).ok());
+    const Eigen::MatrixXd row = out.rate_rad_s.tail(N).transpose();
+    auto set = ComputeAllanCovariance(row, 1.0, InputKind::kRate, AllanEstimator::kOverlapping, m, false);
+    ASSERT_TRUE(set.ok()) << set.status().ToString();
+    for (size_t k = 0; k < K; ++k) {
+      const double a = set->ac[k](0, 0);
+      sum[k] += a;
+      sum2[k] += a * a;
+    }
+  }
+  auto pred = KalmanPredictedAllanVariance(model, q_w, AllGyros(6), m);
+  ASSERT_TRUE(pred.ok());
+  const double R_b = ss->noise.arw_psd_rad2_per_s, Q_b = ss->noise.rrw_psd_rad2_per_s3;
+  const double tau_min = std::sqrt(3.0 * R_b / Q_b);
+  size_t k_min = 0;
+  for (size_t k = 0; k < K; ++k) {
+    if (std::abs(std::log(static_cast<double>(m[k]) / tau_min)) < std::abs(std::log(static_cast<double>(m[k_min]) / tau_min))) k_min = k;
+  }
+  const double kT = 5.0;
+  for (size_t k = 0; k < K; ++k) {
+    const double mean = sum[k] / n_rec;
+    const double var = (sum2[k] - n_rec * mean * mean) / (n_rec - 1);
+    const double se = std::sqrt(std::max(var, 0.0) / n_rec);
+    const double tau = static_cast<double>(m[k]);
+    const double blend = R_b / tau + Q_b * tau / 3.0;
+    std::printf("m %7lld  measured %.4e +- %.2e  exact %.4e (t %+.2f)  blend %.4e (t %+.2f)\n",
+                static_cast<long long>(m[k]), mean, se, (*pred)[k], (mean - (*pred)[k]) / se, blend,
+                (mean - blend) / se);
+    EXPECT_LT(std::abs(mean - (*pred)[k]), kT * se) << "m = " << m[k];
+    if (k == k_min) EXPECT_GT(std::abs(mean - blend), kT * se) << "the blend passes at its minimum m = " << m[k];
+  }
+}
+
+}  // namespace
+}  // namespace vgyro
