@@ -8,7 +8,7 @@ endif()
 # Monte-Carlo tests that take more than ~20 s in Release (excluded from the ASan run: -LE slow).
 set(_slow fuser_statistics_test imu_fuser_statistics_test kalman_allan_test)
 # Tests that analyse outputs with the Allan statistics (output_fit.h) need vgyro::calib.
-set(_needs_calib fuser_statistics_test fuser_dropout_test kalman_allan_test)
+set(_needs_calib fuser_statistics_test fuser_dropout_test kalman_allan_test fused_drift_test)
 foreach(_src ${_filters_tests})
   get_filename_component(_stem ${_src} NAME_WE)
   if(_stem IN_LIST _needs_calib AND NOT TARGET vgyro_calib)
