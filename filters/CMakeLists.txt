@@ -3,8 +3,10 @@ set(_vgyro_filters_src
   src/fuser.cc
   src/imu_fdi.cc
   src/imu_fuser.cc
+  src/kalman_allan.cc
   src/kalman_fuser.cc
   src/static_fuser.cc
+  src/target_tau_weights.cc
 )
 vgyro_check_listed("src/*.cc" ${_vgyro_filters_src})
 vgyro_add_layer(filters filters SOURCES ${_vgyro_filters_src})

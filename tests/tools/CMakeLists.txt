@@ -24,6 +24,7 @@ set(_tools_tests
   scale_cost_test
   segments_cli_test
   simulate_cli_test
+  target_tau_cli_test
   validate_cli_test
 )
 list(TRANSFORM _tools_tests APPEND .cc OUTPUT_VARIABLE _tools_test_files)
