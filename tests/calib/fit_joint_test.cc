@@ -198,6 +198,11 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
   ASSERT_TRUE(set.ok());
   JointFitOptions opt;
   opt.extra_terms = true;
+  // The two terms this test was designed for. With every family as a candidate, a Gauss-Markov process
+  // with Tc = 12 s fits this record's simulated flicker (a bank of Gauss-Markov poles) better than the flat
+  // floor (likelihood ratio 25 for 3 parameters against 18 for 2) and is selected instead: a legitimate
+  // choice between two terms that stand in for each other, tested in extra_terms_test.cc.
+  opt.extra_term_candidates = {ExtraTermFamily::kQuantization, ExtraTermFamily::kBiasInstability};
   auto fit = FitJoint(*set, opt);
   ASSERT_TRUE(fit.ok()) << fit.status().message();
   ASSERT_EQ(fit->terms.size(), 2u);
