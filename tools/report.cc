@@ -11,6 +11,7 @@
 #include "vgyro/calib/allan.h"
 #include "vgyro/core/units.h"
 #include "vgyro/filters/fuser.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro::tools {
 namespace {
@@ -107,6 +108,65 @@ Eigen::MatrixXd CorrelationMatrix(const Eigen::MatrixXd& m) {
   return c;
 }
 
+namespace {
+
+// The extra-term selection and the per-gyro terms (value ± se, or the bound of a term left out).
+std::string ExtraTermsMarkdown(const ArrayNoiseModel& model) {
+  const ModelFitInfo& fit = model.fit_info();
+  const auto& terms = model.extra_terms();
+  if (terms.empty() && fit.term_selection.empty()) return "";
+  const int g = model.num_gyros();
+  const auto& names = model.gyro_names();
+  std::ostringstream os;
+  os << "### Extra noise terms\n\n";
+  if (!fit.term_selection.empty()) {
+    std::vector<std::vector<std::string>> rows;
+    for (const auto& t : fit.term_selection) {
+      rows.push_back({t.term, t.candidate ? "yes" : "no", t.selected ? "**yes**" : "no",
+                      t.candidate ? FormatNumber("%.4g", t.chi2_improvement) : "", t.candidate ? std::to_string(t.dof) : "",
+                      t.candidate ? FormatNumber("%.3g", t.p_value) : "", t.note});
+    }
+    os << "Selection (likelihood ratio per family, docs/calibration.md §4):\n\n"
+       << MarkdownTable({"term", "candidate", "selected", "likelihood ratio", "dof", "p", "note"}, rows) << "\n";
+  }
+  // Per gyro: value ± se for the fitted terms; "<= bound" for those left out.
+  struct Col {
+    const char* title;
+    const char* key;
+    double ExtraNoiseTerms::*field;
+  };
+  const Col cols[] = {{"quantization [rad]", "quantization_rad", &ExtraNoiseTerms::quantization_rad},
+                      {"bias instability [rad/s]", "bias_instability_rad_s", &ExtraNoiseTerms::bias_instability_rad_s},
+                      {"Gauss-Markov sigma [rad/s]", "gauss_markov_sigma_rad_s", &ExtraNoiseTerms::gauss_markov_sigma_rad_s},
+                      {"Gauss-Markov Tc [s]", "gauss_markov_tau_s", &ExtraNoiseTerms::gauss_markov_tau_s},
+                      {"rate ramp [rad/s²]", "rate_ramp_rad_s2", &ExtraNoiseTerms::rate_ramp_rad_s2}};
+  std::vector<std::vector<std::string>> rows;
+  for (int i = 0; i < g; ++i) {
+    std::vector<std::string> row = {names[static_cast<size_t>(i)]};
+    for (const Col& c : cols) {
+      const double v = i < static_cast<int>(terms.size()) ? terms[static_cast<size_t>(i)].*c.field : 0.0;
+      const double se = Lookup(fit, "terms[" + std::to_string(i) + "]." + c.key);
+      const double ub = i < static_cast<int>(fit.term_upper_bounds.size())
+                            ? fit.term_upper_bounds[static_cast<size_t>(i)].*c.field
+                            : 0.0;
+      if (v > 0.0) {
+        row.push_back(FormatNumber("%.3e", v) + (std::isfinite(se) && se > 0 ? " ± " + FormatNumber("%.1e", se) : ""));
+      } else if (ub > 0.0 && c.field != &ExtraNoiseTerms::gauss_markov_tau_s) {
+        row.push_back("≤ " + FormatNumber("%.2e", ub) + " (not selected)");
+      } else {
+        row.push_back("—");
+      }
+    }
+    rows.push_back(std::move(row));
+  }
+  std::vector<std::string> head = {"gyro"};
+  for (const Col& c : cols) head.push_back(c.title);
+  os << MarkdownTable(head, rows) << "\n";
+  return os.str();
+}
+
+}  // namespace
+
 std::string ModelMarkdown(const ArrayNoiseModel& model) {
   const int g = model.num_gyros();
   const auto& names = model.gyro_names();
@@ -140,6 +200,7 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
   os << "Drift (rate random walk) correlation Q_ij / sqrt(Q_ii Q_jj):\n\n"
      << MatrixMarkdown(names, CorrelationMatrix(model.Q_rad2_per_s3()), "%+.3f") << "\n";
   if (!model.is_psd()) os << "**Q is not positive semidefinite** (the paper's Algorithm 2 does not enforce it).\n\n";
+  os << ExtraTermsMarkdown(model);
 
   // Predicted virtual gyros.
   std::vector<std::vector<std::string>> frows;
@@ -199,7 +260,22 @@ AllanPlotData CalibrationPlot(const AllanCovarianceSet& set, const ArrayNoiseMod
       }
     }
     d.gyros.push_back(std::move(s));
-    if (i < model.num_gyros()) d.gyro_models.push_back({d.gyros.back().label, model.R_rad2_per_s()(i, i), model.Q_rad2_per_s3()(i, i)});
+    if (i < model.num_gyros()) {
+      AdevModelCurve mc{d.gyros.back().label, model.R_rad2_per_s()(i, i), model.Q_rad2_per_s3()(i, i)};
+      const auto& terms = model.extra_terms();
+      if (i < static_cast<int>(terms.size()) && terms[static_cast<size_t>(i)].any() && set.num_scales() > 1) {
+        // The fitted curve with the extra terms (white + RW + each term), tabulated on a fine log grid.
+        const double t0 = set.tau_s(0), t1 = set.tau_s(set.num_scales() - 1);
+        for (int k = 0; k <= 200; ++k) {
+          const double tau = t0 * std::pow(t1 / t0, k / 200.0);
+          const double av = mc.r_rad2_per_s / tau + mc.q_rad2_per_s3 * tau / 3.0 +
+                            ExtraTermsAllanVariance(terms[static_cast<size_t>(i)], tau);
+          mc.tau_s.push_back(tau);
+          mc.adev_rad_s.push_back(std::sqrt(std::max(av, 0.0)));
+        }
+      }
+      d.gyro_models.push_back(std::move(mc));
+    }
   }
   // Virtual gyros need the cross terms of the set.
   if (set.diagonal_only) return d;

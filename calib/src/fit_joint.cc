@@ -219,6 +219,9 @@ StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, co
     if (es.eigenvalues()(0) < floor) rn += (floor - es.eigenvalues()(0)) * Eigen::MatrixXd::Identity(g, g);
   }
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(qn, rn);
+  if (!rn.allFinite() || !qn.allFinite()) {
+    return FailedPreconditionError("whitening: the current R or Q is not finite");
+  }
   if (ges.info() != Eigen::Success) return FailedPreconditionError("whitening: generalized eigenproblem failed");
   // G = V' / sqrt(s_R): G R_d G' = I, G Q_d G' = lambda_n s_Q / s_R.
   const Eigen::MatrixXd G = ges.eigenvectors().transpose() / std::sqrt(sc.r);
@@ -564,6 +567,9 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
       int lifted = 0;
       const Eigen::MatrixXd ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
       next.q_d = it == 0 ? ql : options.lifted_weights_damping * st->q_d + (1.0 - options.lifted_weights_damping) * ql;
+    }
+    if (!next.r_d.allFinite() || !next.q_d.allFinite() || (next.e.size() > 0 && !next.e.allFinite())) {
+      return FailedPreconditionError("the reweighting reached a degenerate (non-finite) state");
     }
     sum->last_relative_change = RelativeChange(c.set, *st, next);
     *st = next;
@@ -992,8 +998,26 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   if (options.extra_terms && sum.termination != FitTermination::kSolverFailure) {
     VGYRO_ASSIGN_OR_RETURN(lay, SelectExtraTerms(ctx, th, st, &out));
     if (lay.extra()) {
+      // A numerical failure while reweighting with the extra terms (e.g. a term trading places with R
+      // until R is singular) falls back to stage 1's weights, with a note, instead of an error.
+      const Theta th1 = th;
+      const ModelState st1 = st;
+      const FitSummary sum1 = sum;
+      const NormalEquations ne1 = ne;
       th.e = ThetaExtra(st, lay, sc);
-      VGYRO_RETURN_IF_ERROR(Reweight(ctx, lay, &th, &st, &sum, &ne));
+      const Status s2 = Reweight(ctx, lay, &th, &st, &sum, &ne);
+      if (!s2.ok() || sum.termination == FitTermination::kSolverFailure) {
+        const std::string why = s2.ok() ? sum.message : s2.message();
+        // Keep the selected terms, fitted by the final solve under the weights of the fit without them
+        // (as in the selection), without reweighting.
+        th = th1;
+        st = st1;
+        sum = sum1;
+        ne = ne1;
+        th.e = ThetaExtra(st, lay, sc);
+        out.notes.push_back("extra terms: the reweighting with the selected terms failed numerically (" + why +
+                            "); they are fitted under the weights of the fit without them (one solve, no reweighting)");
+      }
     }
   }
   if (ne.ridge) out.notes.push_back("the fit's design is nearly rank deficient: a tiny ridge was used");
