@@ -68,6 +68,38 @@ TEST_F(CalibrateCli, JointFitWritesModelWithFitBlock) {
   EXPECT_EQ(m->fit_info().method, "joint");
 }
 
+// --extra-terms writes the selection evidence; --terms asks for named terms: one the data do not support
+// is exit 4 (no model written), accepted with --allow-unidentified as a note; an unknown name is exit 2.
+TEST_F(CalibrateCli, ExtraTermsSelectionAndRequiredTerms) {
+  const std::string model = (fs::path(VGYRO_SOURCE_DIR) / "docs/examples/six_gyro_model.json").string();
+  const fs::path rec = dir_ / "rec.bin";
+  ASSERT_EQ(RunVgyro("simulate --model " + model + " --samples 262144 --seed 7 -q -o " + rec.string()), 0);
+  const fs::path out = dir_ / "fit.json";
+  ASSERT_EQ(RunVgyro("calibrate " + rec.string() + " --extra-terms -q -o " + out.string() + " --report " +
+                     (dir_ / "rep").string()),
+            0);
+  const nlohmann::json j = nlohmann::json::parse(Slurp(out));
+  ASSERT_TRUE(j.at("fit").contains("term_selection"));
+  ASSERT_EQ(j.at("fit").at("term_selection").size(), 4u);
+  for (const auto& t : j.at("fit").at("term_selection")) {
+    EXPECT_TRUE(t.contains("term") && t.contains("selected") && t.contains("p_value")) << t.dump();
+  }
+  EXPECT_NE(Slurp(dir_ / "rep" / "report.md").find("### Extra noise terms"), std::string::npos);
+  // A white + random-walk record has no rate ramp (the selection's false alarm is 1 %; seed fixed).
+  const fs::path out2 = dir_ / "ramp.json";
+  EXPECT_EQ(RunVgyro("calibrate " + rec.string() + " --terms rate_ramp -q -o " + out2.string()), 4);
+  EXPECT_FALSE(fs::exists(out2));
+  EXPECT_EQ(RunVgyro("calibrate " + rec.string() + " --terms rate_ramp --allow-unidentified -q -o " + out2.string()), 0);
+  const nlohmann::json j2 = nlohmann::json::parse(Slurp(out2));
+  bool noted = false;
+  for (const auto& n : j2.at("fit").at("notes")) {
+    noted = noted || n.get<std::string>().find("rate_ramp was asked for") != std::string::npos;
+  }
+  EXPECT_TRUE(noted);
+  EXPECT_EQ(RunVgyro("calibrate " + rec.string() + " --terms flicker -q -o " + out2.string()), 2);
+  EXPECT_EQ(RunVgyro("calibrate " + rec.string() + " --method paper --extra-terms -q -o " + out2.string()), 2);
+}
+
 TEST_F(CalibrateCli, PaperModeAndExitCodes) {
   const std::string model = (fs::path(VGYRO_SOURCE_DIR) / "docs/examples/six_gyro_model.json").string();
   const fs::path rec = dir_ / "rec.csv";
