@@ -123,6 +123,42 @@ Status CheckName(const std::string& n, const std::string& source) {
   return OkStatus();
 }
 
+// One per-gyro extra-terms object (the model's "terms" and "fit.term_upper_bounds" entries): every
+// field optional (0 = absent), finite and >= 0.
+StatusOr<ExtraNoiseTerms> TermsFromJson(const json& e, const std::string& source, const char* key) {
+  if (!e.is_object()) return InvalidArgumentError(source + ": \"" + key + "\" entries must be objects");
+  ExtraNoiseTerms x;
+  struct Field {
+    const char* name;
+    double ExtraNoiseTerms::*member;
+  };
+  const Field fields[] = {{"quantization_rad", &ExtraNoiseTerms::quantization_rad},
+                          {"bias_instability_rad_s", &ExtraNoiseTerms::bias_instability_rad_s},
+                          {"gauss_markov_sigma_rad_s", &ExtraNoiseTerms::gauss_markov_sigma_rad_s},
+                          {"gauss_markov_tau_s", &ExtraNoiseTerms::gauss_markov_tau_s},
+                          {"rate_ramp_rad_s2", &ExtraNoiseTerms::rate_ramp_rad_s2}};
+  for (const Field& f : fields) {
+    if (!e.contains(f.name)) continue;
+    const json& v = e.at(f.name);
+    if (!v.is_number()) {
+      return InvalidArgumentError(source + ": \"" + key + "\"." + f.name + " must be a number");
+    }
+    x.*f.member = v.get<double>();
+    if (!std::isfinite(x.*f.member) || !(x.*f.member >= 0)) {
+      return InvalidArgumentError(source + ": \"" + key + "\" values must be finite and >= 0 (" + f.name + ")");
+    }
+  }
+  return x;
+}
+
+json TermsToJson(const ExtraNoiseTerms& x) {
+  return {{"quantization_rad", x.quantization_rad},
+          {"bias_instability_rad_s", x.bias_instability_rad_s},
+          {"gauss_markov_sigma_rad_s", x.gauss_markov_sigma_rad_s},
+          {"gauss_markov_tau_s", x.gauss_markov_tau_s},
+          {"rate_ramp_rad_s2", x.rate_ramp_rad_s2}};
+}
+
 }  // namespace
 
 StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::string& source,
@@ -172,18 +208,7 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       }
       std::vector<ExtraNoiseTerms> terms;
       for (const auto& e : t) {
-        ExtraNoiseTerms x;
-        x.quantization_rad = e.value("quantization_rad", 0.0);
-        x.bias_instability_rad_s = e.value("bias_instability_rad_s", 0.0);
-        x.gauss_markov_sigma_rad_s = e.value("gauss_markov_sigma_rad_s", 0.0);
-        x.gauss_markov_tau_s = e.value("gauss_markov_tau_s", 0.0);
-        x.rate_ramp_rad_s2 = e.value("rate_ramp_rad_s2", 0.0);
-        if (!(x.quantization_rad >= 0) || !(x.bias_instability_rad_s >= 0) || !(x.gauss_markov_sigma_rad_s >= 0) ||
-            !(x.gauss_markov_tau_s >= 0) || !(x.rate_ramp_rad_s2 >= 0) || !std::isfinite(x.rate_ramp_rad_s2) ||
-            !std::isfinite(x.quantization_rad) || !std::isfinite(x.bias_instability_rad_s) ||
-            !std::isfinite(x.gauss_markov_sigma_rad_s) || !std::isfinite(x.gauss_markov_tau_s)) {
-          return InvalidArgumentError(source + ": \"terms\" values must be finite and >= 0");
-        }
+        VGYRO_ASSIGN_OR_RETURN(ExtraNoiseTerms x, TermsFromJson(e, source, "terms"));
         terms.push_back(x);
       }
       model.set_extra_terms(std::move(terms));
@@ -259,12 +284,7 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       }
       if (f.contains("term_upper_bounds") && f.at("term_upper_bounds").is_array()) {
         for (const json& e : f.at("term_upper_bounds")) {
-          ExtraNoiseTerms x;
-          x.quantization_rad = e.value("quantization_rad", 0.0);
-          x.bias_instability_rad_s = e.value("bias_instability_rad_s", 0.0);
-          x.gauss_markov_sigma_rad_s = e.value("gauss_markov_sigma_rad_s", 0.0);
-          x.gauss_markov_tau_s = e.value("gauss_markov_tau_s", 0.0);
-          x.rate_ramp_rad_s2 = e.value("rate_ramp_rad_s2", 0.0);
+          VGYRO_ASSIGN_OR_RETURN(ExtraNoiseTerms x, TermsFromJson(e, source, "fit.term_upper_bounds"));
           fit.term_upper_bounds.push_back(x);
         }
       }
@@ -313,13 +333,7 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
   j["datasheet"] = info;
   if (!m.extra_terms().empty()) {
     json t = json::array();
-    for (const auto& x : m.extra_terms()) {
-      t.push_back({{"quantization_rad", x.quantization_rad},
-                   {"bias_instability_rad_s", x.bias_instability_rad_s},
-                   {"gauss_markov_sigma_rad_s", x.gauss_markov_sigma_rad_s},
-                   {"gauss_markov_tau_s", x.gauss_markov_tau_s},
-                   {"rate_ramp_rad_s2", x.rate_ramp_rad_s2}});
-    }
+    for (const auto& x : m.extra_terms()) t.push_back(TermsToJson(x));
     j["terms"] = t;
   }
   const ModelFitInfo& f = m.fit_info();
@@ -375,13 +389,7 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
     }
     if (!f.term_upper_bounds.empty()) {
       json tb = json::array();
-      for (const auto& x : f.term_upper_bounds) {
-        tb.push_back({{"quantization_rad", x.quantization_rad},
-                      {"bias_instability_rad_s", x.bias_instability_rad_s},
-                      {"gauss_markov_sigma_rad_s", x.gauss_markov_sigma_rad_s},
-                      {"gauss_markov_tau_s", x.gauss_markov_tau_s},
-                      {"rate_ramp_rad_s2", x.rate_ramp_rad_s2}});
-      }
+      for (const auto& x : f.term_upper_bounds) tb.push_back(TermsToJson(x));
       j["fit"]["term_upper_bounds"] = tb;
     }
     if (f.predicted_efficiency > 0.0) {

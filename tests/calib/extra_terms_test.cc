@@ -39,6 +39,26 @@ ArrayNoiseModel BaseModel() {
   return *ArrayNoiseModel::Create(kT, R, Q);
 }
 
+// The octave Allan covariances of a record simulated from model (plus terms, if any).
+AllanCovarianceSet SimulatedSet(const ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed,
+                                const std::vector<ExtraNoiseTerms>& terms) {
+  SimulatorOptions so;
+  so.seed = seed;
+  so.extra_terms = terms;
+  auto sim = ArraySimulator::Create(model, so);
+  EXPECT_TRUE(sim.ok()) << sim.status().message();
+  GyroRecord rec;
+  rec.samples.resize(kG, n);
+  rec.sample_period_s = kT;
+  rec.gyro_names = model.gyro_names();
+  sim->Generate(rec.samples);
+  auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
+  EXPECT_TRUE(m.ok());
+  auto set = ComputeAllanCovariance(rec, AllanEstimator::kOverlapping, *m);
+  EXPECT_TRUE(set.ok()) << set.status().message();
+  return *set;
+}
+
 double Field(const ExtraNoiseTerms& t, ExtraTermFamily f) {
   switch (f) {
     case ExtraTermFamily::kQuantization: return t.quantization_rad;
@@ -85,23 +105,10 @@ void SelectAndRecover(ExtraTermFamily fam, bool check_recovery) {
   std::vector<double> sum(kG, 0.0), se2(kG, 0.0);
   int selected = 0, others_selected = 0;
   for (int s = 0; s < kSeeds; ++s) {
-    SimulatorOptions so;
-    so.seed = 500 + 17 * static_cast<std::uint64_t>(fam) + s;
-    so.extra_terms = truth;
-    auto sim = ArraySimulator::Create(model, so);
-    ASSERT_TRUE(sim.ok()) << sim.status().message();
-    GyroRecord rec;
-    rec.samples.resize(kG, n);
-    rec.sample_period_s = kT;
-    rec.gyro_names = model.gyro_names();
-    sim->Generate(rec.samples);
-    auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
-    ASSERT_TRUE(m.ok());
-    auto set = ComputeAllanCovariance(rec, AllanEstimator::kOverlapping, *m);
-    ASSERT_TRUE(set.ok()) << set.status().message();
+    const AllanCovarianceSet set = SimulatedSet(model, n, 500 + 17 * static_cast<std::uint64_t>(fam) + s, truth);
     JointFitOptions opt;
     opt.extra_terms = true;
-    auto fit = FitJoint(*set, opt);
+    auto fit = FitJoint(set, opt);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
     ASSERT_EQ(fit->term_selection.size(), static_cast<size_t>(kNumExtraTermFamilies));
     for (const auto& ts : fit->term_selection) {
@@ -167,22 +174,10 @@ TEST(ExtraTerms, DISABLED_RateRampIsRecoveredWithinTwoStandardErrors) {
 TEST(ExtraTerms, PlainRecordSelectsNothingAndReportsBounds) {
   const ArrayNoiseModel model = BaseModel();
   const std::int64_t n = std::int64_t{1} << 19;
-  SimulatorOptions so;
-  so.seed = 71;
-  auto sim = ArraySimulator::Create(model, so);
-  ASSERT_TRUE(sim.ok());
-  GyroRecord rec;
-  rec.samples.resize(kG, n);
-  rec.sample_period_s = kT;
-  rec.gyro_names = model.gyro_names();
-  sim->Generate(rec.samples);
-  auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
-  ASSERT_TRUE(m.ok());
-  auto set = ComputeAllanCovariance(rec, AllanEstimator::kOverlapping, *m);
-  ASSERT_TRUE(set.ok());
+  const AllanCovarianceSet set = SimulatedSet(model, n, 71, {});
   JointFitOptions opt;
   opt.extra_terms = true;
-  auto fit = FitJoint(*set, opt);
+  auto fit = FitJoint(set, opt);
   ASSERT_TRUE(fit.ok()) << fit.status().message();
   int selected = 0;
   for (const auto& ts : fit->term_selection) selected += ts.selected ? 1 : 0;
