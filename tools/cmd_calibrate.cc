@@ -9,8 +9,10 @@
 #include "calibration_report.h"
 #include "calibration_summary.h"
 #include "commands.h"
+#include "scale_cost.h"
 #include "safety.h"
 #include "segments.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/core/output_file.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/core/record_io.h"
@@ -125,6 +127,18 @@ int RunCalibrate(const CalibrateArgs& a) {
   const bool timing_unusual = timing.gaps > 0 || timing.rate_changes > 0;
   if (!a.quiet || timing_unusual) {
     std::cerr << "vgyro calibrate: " << (a.quiet ? "warning: " : "") << a.input << ": " << timing.Summary() << "\n";
+  }
+  if (opt.method != CalibrationMethod::kWhittle) {
+    // The same rule and wording as `vgyro allan`: a grid that runs for minutes (--taus all on a long record)
+    // is announced before the work, even with -q (scale_cost.h). The whittle method uses no Allan grid.
+    const AllanEstimator est = opt.estimator.value_or(
+        opt.method == CalibrationMethod::kPaper ? AllanEstimator::kNonOverlapping : AllanEstimator::kOverlapping);
+    const std::int64_t n_rate = rec->num_epochs() - (rec->kind == InputKind::kAngle ? 1 : 0);
+    auto m = MakeScales(opt.taus, n_rate, est);
+    if (m.ok()) {
+      const std::string slow = LongScaleGridWarning(n_rate, *m, est);
+      if (!slow.empty()) std::cerr << "vgyro calibrate: warning: " << a.input << ": " << slow << "\n";
+    }
   }
   auto cal = CalibrateRealRecord(std::move(*rec), a.real, RateUnitToRadPerS(ro.rate_unit), opt,
                                  a.quiet ? nullptr : &std::cerr);

@@ -9,6 +9,7 @@
 
 #include "column_match.h"
 #include "commands.h"
+#include "scale_cost.h"
 #include "model_guard.h"
 #include "safety.h"
 #include "compare.h"
@@ -17,6 +18,7 @@
 #include "progress.h"
 #include "report.h"
 #include "text_table.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/models/model_io.h"
 
 namespace vgyro::tools {
@@ -83,6 +85,15 @@ Status RunCompare(const CompareArgs& a) {
     in.columns = ro.columns;
   }
   VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, in, progress));
+  {
+    // The same rule and wording as `vgyro allan`: a grid that runs for minutes (--taus all on a long record)
+    // is announced before the work, even with -q (scale_cost.h). compare runs the overlapping estimator.
+    auto m = MakeScales(a.taus, record.num_epochs(), AllanEstimator::kOverlapping);
+    if (m.ok()) {
+      const std::string slow = LongScaleGridWarning(record.num_epochs(), *m, AllanEstimator::kOverlapping);
+      if (!slow.empty()) std::cerr << "vgyro compare: warning: " << a.input << ": " << slow << "\n";
+    }
+  }
   if (!a.skip_noise_check) VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(record.samples, model, a.input));
   VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
   rep.model_override = ModelOverrideFlag(model);

@@ -21,6 +21,7 @@ set(_tools_tests
   real_data_test
   report_notes_test
   report_test
+  scale_cost_cli_test
   scale_cost_test
   segments_cli_test
   simulate_cli_test
