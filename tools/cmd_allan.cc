@@ -18,7 +18,7 @@
 #include "scale_cost.h"
 #include "safety.h"
 #include "vgyro/core/output_file.h"
-#include "vgyro/calib/allan.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
 
@@ -114,6 +114,7 @@ int RunAllan(const AllanArgs& a) {
   ro.rate_unit = *unit;
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
+  ro.keep_times = false;  // the sample period is used, not the time stamps (checked while reading)
   // Malformed scale specs are usage errors; check the syntax before reading anything.
   {
     auto probe = MakeScales(a.taus, std::int64_t{1} << 20, *est);
@@ -145,7 +146,8 @@ int RunAllan(const AllanArgs& a) {
     if (const std::string slow = LongScaleGridWarning(n, *m, *est); !slow.empty()) {
       std::cerr << "vgyro allan: warning: " << a.input << ": " << slow << "\n";
     }
-    auto s = ComputeAllanCovariance(*rec, *est, *m, a.covariance);
+    // The record is not needed afterwards: the estimator may reuse its storage (peak ~1x the record).
+    auto s = ComputeAllanCovarianceConsuming(&*rec, *est, *m, a.covariance);
     if (!s.ok()) return ReportError(s.status());
     set = std::move(*s);
   }

@@ -95,7 +95,10 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
                                          const ArrayNoiseModel* truth, const CompareOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   VGYRO_RETURN_IF_ERROR(record.Validate());
-  const GyroRecord rate = record.kind == InputKind::kRate ? record : record.AsRate();
+  // Rate input is used where it lies (no copy of the record).
+  GyroRecord differenced;
+  if (record.kind != InputKind::kRate) differenced = record.AsRate();
+  const GyroRecord& rate = record.kind == InputKind::kRate ? record : differenced;
   const int g = rate.num_gyros();
   if (g != model.num_gyros()) {
     return InvalidArgumentError("the record has " + std::to_string(g) + " gyros but the model has " +

@@ -32,7 +32,8 @@ StatusOr<ReadOptions> ToReadOptions(const InputArgs& args) {
 }
 
 StatusOr<GyroRecord> ReadInput(const std::string& path, const InputArgs& args, bool progress) {
-  VGYRO_ASSIGN_OR_RETURN(const ReadOptions options, ToReadOptions(args));
+  VGYRO_ASSIGN_OR_RETURN(ReadOptions options, ToReadOptions(args));
+  options.keep_times = false;  // the commands here use the sample period, not the time stamps
   Progress::Stage("reading " + (path == "-" ? std::string("<stdin>") : path), progress);
   TimingReport timing;
   // ReadRecord grows the record in place (peak <= 1.25 x the record, instead of chunks + a copy).

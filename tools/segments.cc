@@ -256,7 +256,7 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
   GyroRecord& g = out.gyro;
   g.sample_period_s = rec.sample_period_s;
   g.kind = rec.kind;
-  g.time_s = rec.time_s;
+  g.time_s = std::move(rec.time_s);
   if (!map.empty()) {
     g.samples.resize(static_cast<Eigen::Index>(map.size()), N);
     for (size_t i = 0; i < map.size(); ++i) {
@@ -274,8 +274,12 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
       }
     }
     if (rows.empty()) return InvalidArgumentError("no gyro columns left after --accel-columns");
-    g.samples.resize(static_cast<Eigen::Index>(rows.size()), N);
-    for (size_t i = 0; i < rows.size(); ++i) g.samples.row(static_cast<Eigen::Index>(i)) = rec.samples.row(rows[i]);
+    if (rows.size() == rec.gyro_names.size()) {
+      g.samples = std::move(rec.samples);  // every column is a gyro: the record itself, no copy
+    } else {
+      g.samples.resize(static_cast<Eigen::Index>(rows.size()), N);
+      for (size_t i = 0; i < rows.size(); ++i) g.samples.row(static_cast<Eigen::Index>(i)) = rec.samples.row(rows[i]);
+    }
   }
   if (args.scale != 1.0) g.samples *= args.scale;
   const int ng = g.num_gyros();
@@ -510,7 +514,6 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
   VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(rec), args, rate_unit_factor));
   VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(prep, args));
   VGYRO_RETURN_IF_ERROR(CheckStatic(f, prep, args));
-  const Eigen::VectorXd t = EpochTimes(prep.gyro);
   const double T = prep.gyro.sample_period_s;
   if (prep.saturated_samples > 0 && log != nullptr) {
     *log << "vgyro: " << prep.saturated_samples << " samples in " << prep.saturated_epochs
@@ -518,7 +521,13 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
   }
   const bool whole = args.segments.empty() && f.segments.size() == 1 && f.segments[0].begin == 0 &&
                      f.segments[0].end == prep.gyro.num_epochs();
-  if (whole) return CalibrateRecord(prep.gyro, options);
+  if (whole) {
+    // The times have served (gaps, segments): released before the calibration's own workspace.
+    prep.gyro.time_s = Eigen::VectorXd();
+    prep.accel = Eigen::MatrixXd();
+    return CalibrateRecord(prep.gyro, options);
+  }
+  const Eigen::VectorXd t = EpochTimes(prep.gyro);
   if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
   if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
   GyroRecord clean = std::move(prep.gyro);

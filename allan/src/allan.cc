@@ -957,11 +957,9 @@ void AdviseHugePages(void* p, std::size_t bytes) {
 #endif
 }
 
-Eigen::MatrixXd CenteredCumsum(const Eigen::Ref<const Eigen::MatrixXd>& y) {
-  const int g = static_cast<int>(y.rows());
-  const std::int64_t n = y.cols();
-  const std::int64_t ld = y.outerStride();
-  const double* in = y.data();
+// The centred cumulative sum of the g x n rate samples at `in` (column stride ld) into out (g x (n+1),
+// contiguous). In place: out + g may be `in` (ld == g), each sample being read before its slot is written.
+void CenteredCumsumInto(const double* in, std::int64_t ld, int g, std::int64_t n, double* out) {
   std::vector<double> mu(static_cast<size_t>(g), 0.0);
   if (g == 1) {
     double part[4] = {0.0, 0.0, 0.0, 0.0};
@@ -985,10 +983,6 @@ Eigen::MatrixXd CenteredCumsum(const Eigen::Ref<const Eigen::MatrixXd>& y) {
     }
   }
   for (double& v : mu) v /= static_cast<double>(n);
-  Eigen::MatrixXd s(g, n + 1);
-  AdviseHugePages(s.data(), static_cast<std::size_t>(s.size()) * sizeof(double));
-  s.col(0).setZero();
-  double* out = s.data();
   if (g == 1) {
     // One sequence: Kahan's recurrence is a chain of four dependent additions per sample. Split the
     // record into kSeg segments run side by side: pass 1 sums each segment, the running compensated
@@ -1024,14 +1018,16 @@ Eigen::MatrixXd CenteredCumsum(const Eigen::Ref<const Eigen::MatrixXd>& y) {
         }
       }
     }
-    return s;
+    out[0] = 0.0;
+    return;
   }
   // Several gyros: g independent recurrences per epoch, column by column (rowwise() on a column-major
   // matrix would stride through memory g times).
 #if VGYRO_ALLAN_AVX2
   if (g <= 8 && HasAvx2()) {
     KahanCumsumAvx2(in, ld, g, n, mu.data(), out + g);
-    return s;
+    std::fill(out, out + g, 0.0);
+    return;
   }
 #endif
   std::vector<double> sum(static_cast<size_t>(g), 0.0), comp(static_cast<size_t>(g), 0.0);
@@ -1043,7 +1039,25 @@ Eigen::MatrixXd CenteredCumsum(const Eigen::Ref<const Eigen::MatrixXd>& y) {
       o[i] = sum[static_cast<size_t>(i)];
     }
   }
+  std::fill(out, out + g, 0.0);
+}
+
+Eigen::MatrixXd CenteredCumsum(const Eigen::Ref<const Eigen::MatrixXd>& y) {
+  Eigen::MatrixXd s(y.rows(), y.cols() + 1);
+  AdviseHugePages(s.data(), static_cast<std::size_t>(s.size()) * sizeof(double));
+  CenteredCumsumInto(y.data(), y.outerStride(), static_cast<int>(y.rows()), y.cols(), s.data());
   return s;
+}
+
+// The record's own storage turned into its centred cumulative sum (g x (N+1)), without a second copy: the
+// buffer grows by one column (realloc), the samples move up by one column (memmove) and the sum is
+// written over them.
+void CenteredCumsumInPlace(Eigen::MatrixXd* y) {
+  const Eigen::Index g = y->rows(), n = y->cols();
+  y->conservativeResize(g, n + 1);
+  double* p = y->data();
+  std::memmove(p + g, p, static_cast<std::size_t>(g * n) * sizeof(double));
+  CenteredCumsumInto(p + g, g, static_cast<int>(g), n, p);
 }
 
 std::vector<std::string> DefaultNames(int g) {
@@ -1142,10 +1156,15 @@ StatusOr<std::vector<std::int64_t>> MakeScales(const std::string& spec, std::int
   return m;
 }
 
-StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen::MatrixXd>& samples,
-                                                    double sample_period_s, InputKind kind,
-                                                    AllanEstimator estimator, const std::vector<std::int64_t>& m_in,
-                                                    bool full_matrix) {
+namespace {
+
+// consume (optional): the matrix `samples` refers to, which the caller no longer needs; the overlapping
+// estimator on rate input then writes the cumulative sum over it instead of into a second array.
+StatusOr<AllanCovarianceSet> ComputeAllanCovarianceImpl(const Eigen::Ref<const Eigen::MatrixXd>& samples,
+                                                        double sample_period_s, InputKind kind,
+                                                        AllanEstimator estimator,
+                                                        const std::vector<std::int64_t>& m_in, bool full_matrix,
+                                                        Eigen::MatrixXd* consume) {
   if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s)) {
     return InvalidArgumentError("sample period must be finite and > 0, got " + std::to_string(sample_period_s) + " s");
   }
@@ -1214,6 +1233,9 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
   if (kind == InputKind::kAngle) {
     sums = OverlappingFromCumsum(samples, m, full_matrix);
     unit = 1.0 / T;
+  } else if (consume != nullptr) {
+    CenteredCumsumInPlace(consume);  // `samples` (its old storage) is not used after this
+    sums = OverlappingFromCumsum(*consume, m, full_matrix);
   } else {
     const Eigen::MatrixXd s = CenteredCumsum(samples);
     sums = OverlappingFromCumsum(s, m, full_matrix);
@@ -1224,6 +1246,38 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
     set.ac[si] = Symmetric(sums[si], g, full_matrix) * (f * f / (2.0 * static_cast<double>(set.count[si])));
   }
   return set;
+}
+
+}  // namespace
+
+StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen::MatrixXd>& samples,
+                                                    double sample_period_s, InputKind kind,
+                                                    AllanEstimator estimator, const std::vector<std::int64_t>& m_in,
+                                                    bool full_matrix) {
+  return ComputeAllanCovarianceImpl(samples, sample_period_s, kind, estimator, m_in, full_matrix, nullptr);
+}
+
+StatusOr<AllanCovarianceSet> ComputeAllanCovarianceConsuming(GyroRecord* record, AllanEstimator estimator,
+                                                             const std::vector<std::int64_t>& m, bool full_matrix) {
+  StatusOr<AllanCovarianceSet> out = InvalidArgumentError("no record");
+  if (record != nullptr) {
+    Status finite = OkStatus();
+    if (static_cast<Eigen::Index>(record->gyro_names.size()) == record->samples.rows()) {
+      finite = CheckFinite(record->samples, 0, &record->gyro_names);
+    }
+    if (!finite.ok()) {
+      out = finite;
+    } else {
+      out = ComputeAllanCovarianceImpl(record->samples, record->sample_period_s, record->kind, estimator, m,
+                                       full_matrix, &record->samples);
+      if (out.ok() && static_cast<int>(record->gyro_names.size()) == out->num_gyros()) {
+        out->gyro_names = record->gyro_names;
+      }
+    }
+    record->samples = Eigen::MatrixXd();  // released on every path
+    record->time_s = Eigen::VectorXd();
+  }
+  return out;
 }
 
 StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const GyroRecord& record, AllanEstimator estimator,

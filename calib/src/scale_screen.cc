@@ -113,13 +113,14 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
   if (g != set.num_gyros()) return InvalidArgumentError("scale screen: the record and the set differ in gyros");
   const double T = record.sample_period_s, fs = 1.0 / T;
   // Rate samples (angle records differenced).
-  Eigen::MatrixXd rate;
+  // Rate input is used where it lies (no copy of the record).
+  Eigen::MatrixXd differenced;
   if (record.kind == InputKind::kAngle) {
     if (record.num_epochs() < 2) return InvalidArgumentError("scale screen: record too short");
-    rate = (record.samples.rightCols(record.num_epochs() - 1) - record.samples.leftCols(record.num_epochs() - 1)) / T;
-  } else {
-    rate = record.samples;
+    differenced =
+        (record.samples.rightCols(record.num_epochs() - 1) - record.samples.leftCols(record.num_epochs() - 1)) / T;
   }
+  const Eigen::MatrixXd& rate = record.kind == InputKind::kAngle ? differenced : record.samples;
   const std::int64_t n = rate.cols();
   const size_t K = set.num_scales();
   ScaleScreen out;

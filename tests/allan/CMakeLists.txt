@@ -1,6 +1,7 @@
 # One test executable per test file (allan_<name>): the Allan layer's tests link vgyro::allan only (no Ceres).
 # A new test file needs its line here.
 set(_allan_tests
+  allan_consuming_test
   allan_estimator_test
   allan_kernels_test
   allan_reference_test

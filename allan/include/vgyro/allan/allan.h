@@ -79,6 +79,14 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
 StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const GyroRecord& record, AllanEstimator estimator,
                                                     const std::vector<std::int64_t>& m, bool full_matrix = true);
 
+// The same for a caller that no longer needs the record: the overlapping estimator on rate input writes the
+// g x (N+1) cumulative sum over the record's own storage (grown by one column) instead of allocating a second
+// array, so the peak memory is ~1x the record instead of ~2x. Bit-identical results. record->samples and
+// record->time_s are released on return, whatever the estimator, input kind or outcome.
+StatusOr<AllanCovarianceSet> ComputeAllanCovarianceConsuming(GyroRecord* record, AllanEstimator estimator,
+                                                             const std::vector<std::int64_t>& m,
+                                                             bool full_matrix = true);
+
 // ---------------------------------------------------------------------------------------------
 // Streaming non-overlapping estimator at octave scales m = 2^j (j >= 0), memory O(g^2 log N)
 // independent of N (an octave pyramid of cluster sums). Same numbers as the batch estimator to

@@ -73,6 +73,9 @@ struct ReadOptions {
   // ReadRecord (the whole record in memory): refused with kOutOfRange, saying how much it needs, when the
   // samples (and times) would take more than this many bytes.
   std::int64_t max_record_bytes = std::int64_t{16} << 30;  // 16 GiB
+  // ReadRecord: keep the time column in GyroRecord::time_s. false saves 8 bytes per epoch for a caller that
+  // uses the sample period only (the times are still checked: increasing, gaps, rate changes).
+  bool keep_times = true;
   Status Validate() const;
 };
 
