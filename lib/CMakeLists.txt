@@ -10,9 +10,15 @@ target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 # vgyro::io: the record readers and writers (CSV, binary + JSON sidecar, .gz). Its own target so that a
 # program that only fuses (vgyro::filters) or only wants Allan statistics (vgyro::allan) does not pull
 # zlib. The header stays vgyro/core/record_io.h. nlohmann_json is header-only and used only inside
-# record_io.cc (the binary sidecar).
+# binary_reader.cc and record_writers.cc (the binary sidecar). Split by role: record_io.cc (options, reader
+# choice, whole-record read), csv_reader.cc, binary_reader.cc, record_writers.cc, record_text.cc (shared
+# helpers), byte_input.cc (plain or gzip bytes), output_file.cc.
 vgyro_add_layer(io io SOURCES
   src/record_io.cc
+  src/csv_reader.cc
+  src/binary_reader.cc
+  src/record_writers.cc
+  src/record_text.cc
   src/output_file.cc
   src/byte_input.cc
 )
