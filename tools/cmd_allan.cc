@@ -37,6 +37,7 @@ struct AllanArgs {
   std::vector<std::string> columns;
   int precision = 10;
   bool quiet = false;
+  std::int64_t max_memory_mib = ReadOptions().max_record_bytes >> 20;  // --max-memory
 };
 
 // Streams the record through the octave accumulator, reporting progress every 2 s.
@@ -114,6 +115,7 @@ int RunAllan(const AllanArgs& a) {
   ro.rate_unit = *unit;
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
+  ro.max_record_bytes = a.max_memory_mib << 20;  // the record (the overlapping estimator works in place)
   ro.keep_times = false;  // the sample period is used, not the time stamps (checked while reading)
   // Malformed scale specs are usage errors; check the syntax before reading anything.
   {
@@ -136,7 +138,7 @@ int RunAllan(const AllanArgs& a) {
     timing = (*reader)->timing();
   } else {
     auto rec = ReadRecord(a.input, ro, &timing);
-    if (!rec.ok()) return ReportError(rec.status());
+    if (!rec.ok()) return ReportError(WithMemoryFlag(rec.status()));
     const std::int64_t n = rec->kind == InputKind::kAngle ? rec->num_epochs() - 1 : rec->num_epochs();
     auto m = MakeScales(a.taus, n, *est);
     if (!m.ok()) return ReportError(m.status());
@@ -201,6 +203,11 @@ void RegisterAllan(CLI::App& app, int* result) {
   cmd->add_option("--columns", args->columns, "gyro columns to use, by name")->delimiter(',');
   cmd->add_option("--precision", args->precision, "significant digits in the CSV")
       ->check(CLI::Range(1, 17))
+      ->capture_default_str();
+  cmd->add_option("--max-memory", args->max_memory_mib,
+                  "MiB the record may take in memory (all but the streamed non-overlapping octaves read it whole); "
+                  "beyond it: exit 4 before allocating")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 30))
       ->capture_default_str();
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
   cmd->callback([args, result]() { *result = RunAllan(*args); });

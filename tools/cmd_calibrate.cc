@@ -1,5 +1,6 @@
 // `vgyro calibrate`: fit the array noise model to a record (INTERFACES.md) and write the model JSON
 // with its "fit" block. Progress and the summary go to standard error; the model to -o.
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -43,6 +44,7 @@ struct CalibrateArgs {
   bool allow_unidentified = false;
   bool allow_misfit = false;
   bool quiet = false;
+  std::int64_t max_memory_mib = ReadOptions().max_record_bytes >> 20;  // --max-memory
   RealRecordArgs real;  // --map, --scale, --full-scale, --segments, ... (tools/segments.h)
 };
 
@@ -67,6 +69,7 @@ int RunCalibrate(const CalibrateArgs& a) {
   ro.rate_unit = *unit;
   ro.input = a.input_kind == "angle" ? InputKind::kAngle : InputKind::kRate;
   ro.columns = a.columns;
+  ro.max_record_bytes = a.max_memory_mib << 20;
   if (Status adj = AdjustReadOptions(a.real, &ro); !adj.ok()) {
     std::cerr << "vgyro calibrate: " << adj.message() << "\n";
     return kExitUsage;
@@ -123,10 +126,23 @@ int RunCalibrate(const CalibrateArgs& a) {
 
   TimingReport timing;
   auto rec = ReadRecord(a.input, ro, &timing);
-  if (!rec.ok()) return ReportError(rec.status());
+  if (!rec.ok()) return ReportError(WithMemoryFlag(rec.status()));
   const bool timing_unusual = timing.gaps > 0 || timing.rate_changes > 0;
   if (!a.quiet || timing_unusual) {
     std::cerr << "vgyro calibrate: " << (a.quiet ? "warning: " : "") << a.input << ": " << timing.Summary() << "\n";
+  }
+  {
+    // The record plus the calibration's largest workspace, one more record-sized array (the overlapping
+    // estimator's cumulative sum; the whittle method's rates): refused before it is allocated when the two
+    // exceed --max-memory (ReadRecord has already refused a record that alone exceeds it).
+    const std::int64_t record_bytes = static_cast<std::int64_t>(rec->samples.size()) * 8;
+    const std::int64_t need = 2 * record_bytes + static_cast<std::int64_t>(rec->samples.rows()) * 8;
+    if (need > ro.max_record_bytes) {
+      return ReportError(OutOfRangeError(
+          a.input + ": calibrating this record needs about " + std::to_string(need >> 20) + " MiB (the record, " +
+          std::to_string(record_bytes >> 20) + " MiB, and one more array of its size for the Allan statistics), " +
+          "more than the limit of " + std::to_string(a.max_memory_mib) + " MiB (--max-memory MIB raises it)"));
+    }
   }
   if (opt.method != CalibrationMethod::kWhittle) {
     // The same rule and wording as `vgyro allan`: a grid that runs for minutes (--taus all on a long record)
@@ -231,6 +247,11 @@ void RegisterCalibrate(CLI::App& app, int* result) {
                 "write --kalibr even when the fit is a misfit or RRW is not identified (default: exit 4; the yaml "
                 "then carries the flag)");
   AddRealRecordOptions(cmd, &args->real);
+  cmd->add_option("--max-memory", args->max_memory_mib,
+                  "MiB the record and the calibration's workspace (about 2x the record) may take; beyond it: exit 4 "
+                  "before allocating")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 30))
+      ->capture_default_str();
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
   cmd->callback([args, result]() { *result = RunCalibrate(*args); });
 }

@@ -92,4 +92,13 @@ void InstallInterruptHandler() {
 
 int InterruptSignal() { return static_cast<int>(g_interrupt_signal); }
 
+Status WithMemoryFlag(const Status& status) {
+  const std::string api = "ReadOptions::max_record_bytes";
+  std::string msg = status.message();
+  const size_t at = msg.find(api);
+  if (status.ok() || at == std::string::npos) return status;
+  msg.replace(at, api.size(), "--max-memory MIB raises it");
+  return Status(status.code(), msg);
+}
+
 }  // namespace vgyro::tools

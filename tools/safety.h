@@ -31,6 +31,10 @@ Status CheckDistinctPaths(const std::vector<NamedPath>& inputs, const std::vecto
 inline constexpr long long kChunkBytesLimit = 1LL << 30;  // 1 GiB
 Status CheckChunkMemory(const std::string& option, long long epochs, int gyros);
 
+// A whole-record read refused for its size names the library's limit (ReadOptions::max_record_bytes); the
+// commands that read whole records translate it to their option, --max-memory MIB. Other statuses unchanged.
+Status WithMemoryFlag(const Status& status);
+
 // CLI11 validators for floating-point options: the number must be finite (no nan, inf, or a value beyond
 // the double range) and >= 0 (FiniteNonNegative) or > 0 (FinitePositive).
 extern const CLI::Validator FiniteNonNegative;

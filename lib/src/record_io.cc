@@ -102,7 +102,9 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
   auto too_big = [&](std::int64_t epochs) {
     return OutOfRangeError(name + ": reading the whole record needs at least " + std::to_string(epochs) +
                            " epochs x " + std::to_string(per_epoch_bytes) + " bytes = " +
-                           std::to_string(epochs / (std::int64_t{1} << 20) * per_epoch_bytes) +
+                           std::to_string(static_cast<long long>(
+                               std::ceil(static_cast<double>(epochs) * static_cast<double>(per_epoch_bytes) /
+                                         static_cast<double>(std::int64_t{1} << 20)))) +
                            " MiB of memory, more than the limit of " +
                            std::to_string(options.max_record_bytes >> 20) +
                            " MiB (ReadOptions::max_record_bytes) or than this machine allows");

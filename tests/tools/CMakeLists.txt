@@ -18,6 +18,7 @@ set(_tools_tests
   fuse_array_cli_test
   fuse_cli_test
   kalibr_test
+  memory_limit_cli_test
   real_data_test
   report_notes_test
   report_test
