@@ -17,8 +17,13 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
   }
   os << "gyro        ARW [deg/sqrt(h)]          RRW [deg/h/sqrt(h)]\n";
   for (const auto& g : r.gyros) {
-    os << "  " << g.name << "  " << g.arw_deg_per_sqrt_h;
-    if (g.arw_stderr_deg_per_sqrt_h > 0) os << " +- " << g.arw_stderr_deg_per_sqrt_h;
+    os << "  " << g.name << "  ";
+    if (g.r_identified) {
+      os << g.arw_deg_per_sqrt_h;
+      if (g.arw_stderr_deg_per_sqrt_h > 0) os << " +- " << g.arw_stderr_deg_per_sqrt_h;
+    } else {
+      os << "not identified (<= " << g.arw_upper_bound_deg_per_sqrt_h << ")";
+    }
     os << "    ";
     if (g.q_identified) {
       os << g.rrw_deg_per_h_sqrt_h;

@@ -6,15 +6,8 @@
 namespace vgyro::tools {
 
 std::string ModelOverrideFlag(const ArrayNoiseModel& model) {
-  const ModelFitInfo& f = model.fit_info();
   std::string flag;
-  if (f.adequacy.misfit()) flag = "misfit";
-  for (const auto& g : f.identified) {
-    if (!g.rrw) {
-      flag += flag.empty() ? "rrw-not-identified" : ",rrw-not-identified";
-      break;
-    }
-  }
+  for (const auto& f : model.fit_info().OverrideFlags()) flag += (flag.empty() ? "" : ",") + f;
   return flag;
 }
 
@@ -31,11 +24,21 @@ std::string ModelOverrideReason(const ArrayNoiseModel& model) {
     }
     os << ")";
   }
-  std::string unid;
+  std::string sep = f.adequacy.misfit() ? "; " : "";
+  if (!f.adequacy.computed && !f.adequacy_error.empty()) {
+    os << sep << "the model's adequacy could not be assessed (" << f.adequacy_error << ")";
+    sep = "; ";
+  }
+  std::string unid_arw, unid;
   for (const auto& g : f.identified) {
+    if (!g.arw) unid_arw += (unid_arw.empty() ? "" : ", ") + g.gyro;
     if (!g.rrw) unid += (unid.empty() ? "" : ", ") + g.gyro;
   }
-  if (!unid.empty()) os << (f.adequacy.misfit() ? "; " : "") << "rate random walk not identified for " << unid;
+  if (!unid_arw.empty()) {
+    os << sep << "white noise (ARW) not identified for " << unid_arw;
+    sep = "; ";
+  }
+  if (!unid.empty()) os << sep << "rate random walk not identified for " << unid;
   return os.str();
 }
 

@@ -186,13 +186,28 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
     // se(sqrt x) = se(x) / (2 sqrt x) (delta method), scaled like the value.
     const double arw_se = r > 0 ? arw * r_se / (2 * r) : std::numeric_limits<double>::quiet_NaN();
     const double rrw_se = q > 0 ? rrw * q_se / (2 * q) : std::numeric_limits<double>::quiet_NaN();
-    const bool identified = !(q > 0 && std::isfinite(q_se)) || q > 2 * q_se;
+    // The fit's own verdicts when it recorded them (bounds, misfit inflation, the longest-tau check),
+    // else the 2-standard-error rule on the model file's numbers.
+    const GyroIdentification* id = nullptr;
+    for (const auto& gi : fit.identified) {
+      if (gi.gyro == names[static_cast<size_t>(i)]) id = &gi;
+    }
+    const bool q_identified = id != nullptr ? id->rrw : q > 0 && (!std::isfinite(q_se) || q > 2 * q_se);
+    const bool r_identified = id != nullptr ? id->arw : r > 0 && (!std::isfinite(r_se) || r > 2 * r_se);
+    std::string q_cell = q_identified ? "yes" : "no (< 2 se)";
+    if (id != nullptr && !id->rrw && id->rrw_upper_bound_deg_per_h_sqrt_h > 0) {
+      q_cell = "no (≤ " + FormatNumber("%.4g", id->rrw_upper_bound_deg_per_h_sqrt_h) + ")";
+    }
+    std::string r_cell = r_identified ? "yes" : "no (< 2 se)";
+    if (id != nullptr && !id->arw && id->arw_upper_bound_deg_per_sqrt_h > 0) {
+      r_cell = "no (≤ " + FormatNumber("%.4g", id->arw_upper_bound_deg_per_sqrt_h) + ")";
+    }
     rows.push_back({names[static_cast<size_t>(i)], FormatNumber("%.4f", arw), FormatNumber("%.4f", arw_se),
                     FormatNumber("%.4f", rrw), FormatNumber("%.4f", rrw_se), FormatNumber("%.3e", r),
-                    FormatNumber("%.3e", q), q > 0 && identified ? "yes" : "no (< 2 se)"});
+                    FormatNumber("%.3e", q), r_cell, q_cell});
   }
   os << MarkdownTable({"gyro", "ARW [deg/√h]", "± se", "RRW [deg/h/√h]", "± se", "R [rad²/s]", "Q [rad²/s³]",
-                       "RRW identified"},
+                       "ARW identified", "RRW identified"},
                       rows)
      << "\n";
   os << "White-noise correlation R_ij / sqrt(R_ii R_jj):\n\n"

@@ -75,17 +75,30 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   // Whitening basis: V' R V = I, V' Q V = diag(lambda); the covariance uses lambda clipped at 0.
   const Eigen::MatrixXd R = 0.5 * (r_d + r_d.transpose());
   const Eigen::MatrixXd Qm = 0.5 * (mean_q_d + mean_q_d.transpose());
+  // A fit can leave a gyro's white noise at (or near) 0, e.g. when bias instability dominates every scale
+  // it kept. The residuals keep the fitted R; only the covariance uses R with its eigenvalues floored at
+  // kRFloor of the largest. A smaller covariance can only raise chi^2, so the floor errs toward "misfit".
+  constexpr double kRFloor = 1e-6;
+  Eigen::MatrixXd R_cov = R;
+  bool r_floored = false;
   {
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(R, Eigen::EigenvaluesOnly);
-    if (es.info() != Eigen::Success || !(es.eigenvalues()(0) > 1e-12 * es.eigenvalues()(g - 1))) {
-      return FailedPreconditionError("adequacy: the white-noise matrix R is not positive definite");
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(R);
+    if (es.info() != Eigen::Success || !(es.eigenvalues()(g - 1) > 0.0)) {
+      return FailedPreconditionError("adequacy: the white-noise matrix R has no positive eigenvalue");
+    }
+    const double floor = kRFloor * es.eigenvalues()(g - 1);
+    if (!(es.eigenvalues()(0) > floor)) {
+      const Eigen::VectorXd ev = es.eigenvalues().cwiseMax(floor);
+      R_cov = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+      R_cov = 0.5 * (R_cov + R_cov.transpose());
+      r_floored = true;
     }
   }
-  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(Qm, R);
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(Qm, R_cov);
   if (ges.info() != Eigen::Success) return FailedPreconditionError("adequacy: generalized eigenproblem failed");
   const Eigen::MatrixXd V = ges.eigenvectors();
   const Eigen::VectorXd lambda = ges.eigenvalues().cwiseMax(0.0);
-  const Eigen::MatrixXd Qc = (R * V) * lambda.asDiagonal() * (R * V).transpose();  // PSD projection of Q
+  const Eigen::MatrixXd Qc = (R_cov * V) * lambda.asDiagonal() * (R_cov * V).transpose();  // PSD projection of Q
 
   AdequacyResult out;
   out.significance = options.significance;
@@ -94,6 +107,10 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
       "exact estimator covariance (Isserlis/Wishart kernels c_R, c_Q, c_X of the " +
       std::string(AllanEstimatorName(set.estimator)) +
       " estimator) at the fitted R and Q (Q clipped to the PSD cone), across all pairs and scales";
+  if (r_floored) {
+    out.covariance += "; R is singular (a gyro's white noise was fitted at 0): its eigenvalues are floored at 1e-6 of the "
+                      "largest for the covariance, which can only raise chi2";
+  }
   for (Eigen::Index k = 0; k < K; ++k) out.tau_s.push_back(set.tau_s(static_cast<size_t>(k)));
 
   // Residuals in the original and the whitening basis.
@@ -107,6 +124,28 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   for (int i = 0; i < g; ++i) {
     for (int j = i; j < g; ++j) out.pairs.emplace_back(i, j);
   }
+  // The same ratio in the original basis (gyro i's Allan variance with its terms over without them).
+  auto LevelRatio = [&](int i, Eigen::Index k) {
+    if (terms.empty()) return 1.0;
+    const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
+    const double base = R_cov(i, i) / md + Qc(i, i) * md / 3.0;
+    const double extra = ExtraTermsAllanVariance(terms[static_cast<size_t>(i)], md * T);
+    return base > 0.0 && extra > 0.0 ? 1.0 + extra / base : 1.0;
+  };
+  // rho_i(k) >= 1: the whitened model mean with the extra terms over the mean of R and Q alone.
+  Eigen::MatrixXd term_ratio = Eigen::MatrixXd::Ones(g, K);
+  if (!terms.empty()) {
+    for (Eigen::Index k = 0; k < K; ++k) {
+      const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
+      Eigen::VectorXd t(g);
+      for (int l = 0; l < g; ++l) t(l) = ExtraTermsAllanVariance(terms[static_cast<size_t>(l)], md * T);
+      for (int i = 0; i < g; ++i) {
+        const double base = 1.0 / md + lambda(i) * md / 3.0;
+        const double extra = V.col(i).cwiseAbs2().dot(t);
+        if (base > 0.0 && extra > 0.0) term_ratio(i, k) = 1.0 + extra / base;
+      }
+    }
+  }
   const int P = static_cast<int>(out.pairs.size());
   out.z.resize(P, K);
   double chi2 = 0.0;
@@ -117,7 +156,19 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     const double alpha = i == j ? 1.0 : 0.5;
     const double beta = i == j ? lambda(i) * lambda(i) : 0.5 * lambda(i) * lambda(j);
     const double gamma = i == j ? lambda(i) : 0.25 * (lambda(i) + lambda(j));
-    const Eigen::MatrixXd sigma = alpha * km.c_r + beta * km.c_q + gamma * km.c_x;
+    Eigen::MatrixXd sigma = alpha * km.c_r + beta * km.c_q + gamma * km.c_x;
+    if (!terms.empty()) {
+      // The kernels know R and Q only. An extra term raises the level of the Allan estimates, and the
+      // variance of a quadratic form of Gaussian data scales as the square of its level (Wishart), so
+      // each scale's row and column are scaled by sqrt(rho_i rho_j), rho_i(k) = whitened mean with the
+      // terms over the mean without them. Exact when the terms' Allan shape is that of R and Q; an
+      // approximation otherwise (it ignores the cross-pair correlations the terms add).
+      Eigen::VectorXd s(K);
+      for (Eigen::Index k = 0; k < K; ++k) {
+        s(k) = std::sqrt(term_ratio(i, k) * term_ratio(j, k));
+      }
+      sigma = s.asDiagonal() * sigma * s.asDiagonal();
+    }
     for (Eigen::Index k = 0; k < K; ++k) y(k) = (V.transpose() * resid[static_cast<size_t>(k)] * V)(i, j);
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(sigma);
     if (es.info() != Eigen::Success) return FailedPreconditionError("adequacy: eigen-decomposition failed");
@@ -133,7 +184,8 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     // Marginal standardization in the original basis.
     for (Eigen::Index k = 0; k < K; ++k) {
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
-      const double var = AllanCovarianceCovariance(kern, R, Qc, i, j, i, j);
+      const double var =
+          AllanCovarianceCovariance(kern, R_cov, Qc, i, j, i, j) * LevelRatio(i, k) * LevelRatio(j, k);
       out.z(p, k) = var > 0.0 ? resid[static_cast<size_t>(k)](i, j) / std::sqrt(var) : 0.0;
     }
   }
@@ -157,18 +209,25 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   // RRW bound from the scales at and beyond each gyro's Allan minimum.
   out.q_d_longest_tau_bound.assign(static_cast<size_t>(g), 0.0);
   out.rrw_exceeds_bound.assign(static_cast<size_t>(g), false);
+  out.q_d_simultaneous_bound.assign(static_cast<size_t>(g), 0.0);
   for (int i = 0; i < g; ++i) {
     Eigen::Index kmin = 0;
     for (Eigen::Index k = 1; k < K; ++k) {
       if (set.ac[static_cast<size_t>(k)](i, i) < set.ac[static_cast<size_t>(kmin)](i, i)) kmin = k;
     }
-    double bound = std::numeric_limits<double>::infinity();
+    double bound = std::numeric_limits<double>::infinity(), simultaneous = bound;
+    // One-sided 97.5 % at each scale, Bonferroni-corrected over the scales at and beyond the minimum.
+    const double z_sim = std::sqrt(ChiSquareUpperQuantile(0.05 / static_cast<double>(K - kmin), 1.0));
     for (Eigen::Index k = kmin; k < K; ++k) {
       const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
-      const double sd = std::sqrt(std::max(AllanCovarianceCovariance(kern, R, Qc, i, i, i, i), 0.0));
+      const double sd =
+          std::sqrt(std::max(AllanCovarianceCovariance(kern, R_cov, Qc, i, i, i, i), 0.0)) * LevelRatio(i, k);
       bound = std::min(bound, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + 2.0 * sd) / md);
+      simultaneous =
+          std::min(simultaneous, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + z_sim * sd) / md);
     }
+    out.q_d_simultaneous_bound[static_cast<size_t>(i)] = simultaneous;
     out.q_d_longest_tau_bound[static_cast<size_t>(i)] = bound;
     out.rrw_exceeds_bound[static_cast<size_t>(i)] = Qm(i, i) > bound;
   }

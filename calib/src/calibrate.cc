@@ -168,6 +168,7 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     Progress(options, out.summary.BriefReport());
   }
 
+  std::string adequacy_error;
   // Model adequacy (adequacy.h): the mean the fit produced (joint: the cone point with its extra terms),
   // tested against the exact estimator covariance at that model. Segment-pooled sets too: the covariance is then
   // the pooled one (KernelTableForSet), checked against a Monte Carlo in tests/calib/segmented_adequacy_test.cc.
@@ -179,6 +180,15 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
                              options.adequacy);
     if (ad.ok()) {
       out.adequacy = std::move(*ad);
+      // The bound tests the cone point the residuals were formed at. The reported Q (joint: lifted to the
+      // posterior mean in directions the record does not resolve) must respect the simultaneous bound.
+      for (int i = 0; i < g; ++i) {
+        const size_t ii = static_cast<size_t>(i);
+        if (!out.adequacy->rrw_exceeds_bound[ii] && q_d(i, i) > out.adequacy->q_d_simultaneous_bound[ii]) {
+          out.adequacy->rrw_exceeds_bound[ii] = true;
+          out.adequacy->q_d_longest_tau_bound[ii] = out.adequacy->q_d_simultaneous_bound[ii];
+        }
+      }
       const AdequacyResult& a = *out.adequacy;
       const double f = a.se_inflation;
       if (f > 1.0) {
@@ -205,12 +215,16 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
              << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(qi, 0.0), T))
              << " deg/h/sqrt(h) is above what the Allan variances at and beyond their minimum allow ("
              << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(q_upper[i], T))
-             << " at 2 sigma): RRW not identified, the bound is reported instead";
+             << (q_upper[i] == a.q_d_simultaneous_bound[static_cast<size_t>(i)]
+                     ? ", simultaneous 97.5 % bound over those scales"
+                     : " at 2 sigma")
+             << "): RRW not identified, the bound is reported instead";
           out.notes.push_back(os.str());
         }
       }
     } else {
       out.notes.push_back("model adequacy not assessed: " + ad.status().message());
+      adequacy_error = ad.status().message();
     }
   }
 
@@ -295,6 +309,12 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Qi, 0.0));
     gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f);
     gc.q_identified = identified[i];
+    gc.r_identified = r_d(i, i) > 2.0 * r_se(i, i);
+    if (!gc.r_identified) {
+      gc.arw_upper_bound_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(r_d(i, i), 0.0) * T + 2.0 * r_se(i, i) * T);
+      gc.arw_reason = "the white-noise variance is not above 2 standard errors (other terms dominate every scale the "
+                      "fit used)";
+    }
     gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[i], 0.0) / T);
     if (!gc.q_identified) {
       if (out.adequacy && out.adequacy->rrw_exceeds_bound[static_cast<size_t>(i)]) {
@@ -308,6 +328,7 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
 
   // The model file's fit block.
   ModelFitInfo fi;
+  fi.adequacy_error = adequacy_error;
   fi.method = CalibrationMethodName(options.method);
   fi.estimator = AllanEstimatorName(set.estimator);
   for (std::int64_t m : set.m) fi.scales_m.push_back(static_cast<double>(m));
@@ -377,7 +398,9 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   for (int i = 0; i < g; ++i) {
     GyroIdentification gi;
     gi.gyro = GyroName(set, i);
-    gi.arw = r_d(i, i) > 2.0 * r_se(i, i);
+    gi.arw = out.gyros[static_cast<size_t>(i)].r_identified;
+    gi.arw_upper_bound_deg_per_sqrt_h = out.gyros[static_cast<size_t>(i)].arw_upper_bound_deg_per_sqrt_h;
+    gi.arw_reason = out.gyros[static_cast<size_t>(i)].arw_reason;
     gi.rrw = out.gyros[static_cast<size_t>(i)].q_identified;
     gi.rrw_upper_bound_deg_per_h_sqrt_h = out.gyros[static_cast<size_t>(i)].rrw_upper_bound_deg_per_h_sqrt_h;
     gi.rrw_reason = out.gyros[static_cast<size_t>(i)].rrw_reason;

@@ -225,6 +225,7 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       fit.chi2_per_dof = f.value("chi2_per_dof", 0.0);
       if (f.contains("stderr")) fit.stderr_by_param = f.at("stderr").get<std::map<std::string, double>>();
       if (f.contains("notes")) fit.notes = f.at("notes").get<std::vector<std::string>>();
+      fit.adequacy_error = f.value("adequacy_error", std::string());
       if (f.contains("adequacy") && f.at("adequacy").is_object()) {
         const json& a = f.at("adequacy");
         ModelAdequacyInfo& ad = fit.adequacy;
@@ -263,6 +264,8 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
           gi.gyro = e.value("gyro", std::string());
           gi.arw = e.value("arw", true);
           gi.rrw = e.value("rrw", true);
+          gi.arw_upper_bound_deg_per_sqrt_h = e.value("arw_upper_bound_deg_per_sqrt_h", 0.0);
+          gi.arw_reason = e.value("arw_reason", std::string());
           gi.rrw_upper_bound_deg_per_h_sqrt_h = e.value("rrw_upper_bound_deg_per_h_sqrt_h", 0.0);
           gi.rrw_reason = e.value("rrw_reason", std::string());
           if (e.contains("terms")) gi.terms = e.at("terms").get<std::map<std::string, bool>>();
@@ -341,6 +344,7 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
     j["fit"] = {{"method", f.method},     {"estimator", f.estimator},     {"scales_m", f.scales_m},
                 {"iterations", f.iterations}, {"termination", f.termination}, {"cost", f.cost},
                 {"chi2_per_dof", f.chi2_per_dof}, {"stderr", f.stderr_by_param}, {"notes", f.notes}};
+    if (!f.adequacy_error.empty()) j["fit"]["adequacy_error"] = f.adequacy_error;
     const ModelAdequacyInfo& ad = f.adequacy;
     if (ad.computed) {
       json excluded = json::array();
@@ -371,6 +375,10 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
         if (!gi.rrw) {
           e["rrw_upper_bound_deg_per_h_sqrt_h"] = gi.rrw_upper_bound_deg_per_h_sqrt_h;
           e["rrw_reason"] = gi.rrw_reason;
+        }
+        if (!gi.arw) {
+          e["arw_upper_bound_deg_per_sqrt_h"] = gi.arw_upper_bound_deg_per_sqrt_h;
+          e["arw_reason"] = gi.arw_reason;
         }
         if (!gi.terms.empty()) e["terms"] = gi.terms;
         ids.push_back(e);

@@ -78,6 +78,10 @@ struct AdequacyResult {
   // whether the fitted Q_d,ii exceeds it.
   std::vector<double> q_d_longest_tau_bound;
   std::vector<bool> rrw_exceeds_bound;
+  // The same bound with z from a Bonferroni correction over those scales (one-sided 2.5 % / count)
+  // instead of 2: the minimum over scales of per-scale 2-sigma bounds is below the truth more often
+  // than 2.5 %. Calibration tests the reported (lifted) Q against it (calibrate.cc).
+  std::vector<double> q_d_simultaneous_bound;
   std::string covariance;                    // what W is (for the model file)
 
   const char* verdict() const { return adequate ? "adequate" : "misfit"; }

@@ -65,6 +65,8 @@ struct GyroIdentification {
   std::string gyro;
   bool arw = true;
   bool rrw = true;
+  double arw_upper_bound_deg_per_sqrt_h = 0.0;  // when arw is false (2 sigma)
+  std::string arw_reason;                       // why not (empty when identified)
   double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // when rrw is false
   std::string rrw_reason;                          // why not (empty when identified)
   std::map<std::string, bool> terms;  // extra terms: "quantization", "bias_instability", "gauss_markov", "rate_ramp"
@@ -99,14 +101,29 @@ struct ModelFitInfo {
   std::vector<TermSelectionInfo> term_selection;  // extra-term selection (empty: extra terms not fitted)
   // Per gyro, the 2-sigma upper bound of each family that was not selected (SI, as ExtraNoiseTerms).
   std::vector<ExtraNoiseTerms> term_upper_bounds;
-  // True when the model is a misfit or some gyro's RRW is not identified (fuse/compare refuse it by default).
-  bool NeedsOverride() const {
-    if (adequacy.misfit()) return true;
+  // Why the goodness-of-fit test could not be computed (empty: it was, or it was never attempted).
+  std::string adequacy_error;
+  // What the data do not support, as flags: "misfit", "adequacy-not-assessed", "arw-not-identified",
+  // "rrw-not-identified" (each once, in that order). fuse/compare refuse a model with any by default.
+  std::vector<std::string> OverrideFlags() const {
+    std::vector<std::string> out;
+    if (adequacy.misfit()) out.push_back("misfit");
+    if (!adequacy.computed && !adequacy_error.empty()) out.push_back("adequacy-not-assessed");
     for (const auto& g : identified) {
-      if (!g.rrw) return true;
+      if (!g.arw) {
+        out.push_back("arw-not-identified");
+        break;
+      }
     }
-    return false;
+    for (const auto& g : identified) {
+      if (!g.rrw) {
+        out.push_back("rrw-not-identified");
+        break;
+      }
+    }
+    return out;
   }
+  bool NeedsOverride() const { return !OverrideFlags().empty(); }
   // Expected RRW efficiency of the OLC weights from the fit's covariance (0: unknown), for a record of
   // record_duration_s; the loss 1 - E[eff] scales as 1/duration (`vgyro plan`).
   double predicted_efficiency = 0.0;
