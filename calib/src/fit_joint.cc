@@ -15,6 +15,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <ceres/ceres.h>
 
 #include "fit_internal.h"
@@ -195,6 +196,19 @@ struct NormalEquations {
     const Eigen::MatrixXd ui =
         uc.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(uc.rows(), uc.cols()));
     return ui * ui.transpose();
+  }
+  // The diagonal block [off, off + size) of H^-1 alone. H^-1 = Ui Ui' with Ui = Uc^-1 upper
+  // triangular, so the block is Ui(rows, off..n) Ui(rows, off..n)', and Ui's trailing block is the
+  // inverse of Uc's trailing block: O((n - off)^3) instead of O(n^3) (g = 24, full R: 4-5x less).
+  Eigen::MatrixXd h_inverse_block(Eigen::Index off, Eigen::Index size) const {
+    const Eigen::Index t = uc.rows() - off;
+    const Eigen::MatrixXd u22 = uc.bottomRightCorner(t, t);
+    const Eigen::MatrixXd ui = u22.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(t, t));
+    const auto rows = ui.topRows(size);
+    Eigen::MatrixXd out(size, size);
+    out.setZero();
+    out.selfadjointView<Eigen::Lower>().rankUpdate(rows);
+    return out.selfadjointView<Eigen::Lower>();
   }
 };
 
@@ -401,13 +415,12 @@ Eigen::MatrixXd PosteriorMeanQ(const Eigen::MatrixXd& q_gls, const Eigen::Matrix
 void GlsQ(const NormalEquations& ne, const Layout& lay, double q_scale, Eigen::MatrixXd* q_gls, Eigen::MatrixXd* cov_q) {
   const int g = lay.g;
   const Eigen::VectorXd phin = ne.phin_gls();
-  const Eigen::MatrixXd hinv = ne.h_inverse();
   q_gls->resize(g, g);
   for (int p = 0; p < lay.n_pairs; ++p) {
     const int i = lay.pairs[p].first, j = lay.pairs[p].second;
     (*q_gls)(i, j) = (*q_gls)(j, i) = q_scale * phin(lay.off_q() + p);
   }
-  *cov_q = q_scale * q_scale * hinv.block(lay.off_q(), lay.off_q(), lay.n_pairs, lay.n_pairs);
+  *cov_q = q_scale * q_scale * ne.h_inverse_block(lay.off_q(), lay.n_pairs);
 }
 
 // The posterior-mean Q from the unconstrained GLS solution of the normal equations.
@@ -462,6 +475,33 @@ Eigen::MatrixXd PosteriorMeanQ(const Eigen::MatrixXd& q_gls, const Eigen::Matrix
   }
   const Eigen::MatrixXd RX = r * X;
   return RX * l.asDiagonal() * RX.transpose();
+}
+
+// The condition number (smallest / largest singular value) of the map's Jacobian dphi (Map). dphi is
+// block diagonal (Q's Cholesky map, R's map, the identity of the extra terms), so its singular values
+// are those of the blocks: two (n/2)^3 decompositions instead of one n^3 (a full SVD of dphi was
+// 10 % of the g = 24 fit). Falls back to the whole matrix if an entry lies outside the blocks.
+double MapConditionNumber(const Eigen::MatrixXd& dphi, const Layout& lay) {
+  const int nq = lay.n_q(), nr = lay.n_r(), ne = lay.n_e();
+  Eigen::MatrixXd rest = dphi;
+  rest.block(lay.off_q(), 0, nq, nq).setZero();
+  rest.block(0, nq, nr, nr).setZero();
+  if (ne > 0) rest.block(lay.off_e(), nq + nr, ne, ne).setZero();
+  double smin = std::numeric_limits<double>::infinity(), smax = 0.0;
+  auto add = [&](const Eigen::MatrixXd& b) {
+    if (b.size() == 0) return;
+    const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(b).singularValues();
+    smin = std::min(smin, sv.minCoeff());
+    smax = std::max(smax, sv.maxCoeff());
+  };
+  if (!rest.isZero(0.0)) {
+    add(dphi);
+  } else {
+    add(dphi.block(lay.off_q(), 0, nq, nq));
+    add(dphi.block(0, nq, nr, nr));
+    if (ne > 0) add(dphi.block(lay.off_e(), nq + nr, ne, ne));
+  }
+  return smin / std::max(smax, 1e-300);
 }
 
 struct SolveOutcome {
@@ -521,6 +561,55 @@ SolveOutcome Solve(ceres::Problem* problem, int max_iterations, double chi2_tole
   return out;
 }
 
+// The residual is linear in phi: without extra terms, when the unconstrained GLS solution H^-1 b has
+// R and Q positive definite, it is the solve's exact minimum (zero residual) and theta is its
+// Cholesky factors (log diagonal for a diagonal R), with no Ceres iterations. Returns false (theta
+// untouched) when it is not interior or there are extra terms (their lower bounds go to Ceres).
+// theta's vectors keep their storage (a ceres::Problem may hold pointers to it).
+bool InteriorGlsSolve(const NormalEquations& ne, const Layout& lay, Theta* th, SolveOutcome* so) {
+  if (lay.extra()) return false;
+  const int g = lay.g;
+  const Eigen::VectorXd phin = ne.phin_gls();
+  if (!phin.allFinite()) return false;
+  auto sym = [&](int off) {
+    Eigen::MatrixXd m(g, g);
+    for (int p = 0; p < lay.n_pairs; ++p) {
+      const int i = lay.pairs[p].first, j = lay.pairs[p].second;
+      m(i, j) = m(j, i) = phin(off + p);
+    }
+    return m;
+  };
+  Eigen::LLT<Eigen::MatrixXd> lq(sym(lay.off_q()));
+  if (lq.info() != Eigen::Success) return false;
+  std::vector<double> lr;
+  if (lay.full_r) {
+    Eigen::LLT<Eigen::MatrixXd> llr(sym(0));
+    if (llr.info() != Eigen::Success) return false;
+    lr = MatrixToTri(llr.matrixL());
+  } else {
+    for (int i = 0; i < g; ++i) {
+      if (!(phin(i) > 0.0)) return false;
+      lr.push_back(std::log(phin(i)));
+    }
+  }
+  const std::vector<double> tq = MatrixToTri(lq.matrixL());
+  if (tq.size() != th->lq.size() || lr.size() != th->r.size()) return false;
+  NormalEquationCost cost(lay, ne.uc, ne.w);
+  auto eval = [&]() {
+    const double* b[2] = {th->lq.data(), th->r.data()};
+    Eigen::VectorXd r(lay.n_phi());
+    return cost.Evaluate(b, r.data(), nullptr) ? 0.5 * r.squaredNorm() : std::numeric_limits<double>::quiet_NaN();
+  };
+  so->initial_cost = eval();
+  std::copy(tq.begin(), tq.end(), th->lq.begin());
+  std::copy(lr.begin(), lr.end(), th->r.begin());
+  so->final_cost = eval();
+  so->ok = std::isfinite(so->final_cost);
+  so->iterations = 0;
+  so->message = "interior GLS solution";
+  return so->ok;
+}
+
 double RelativeChange(const AllanCovarianceSet& set, const ModelState& a, const ModelState& b) {
   double worst = 0.0;
   for (std::int64_t m : set.m) {
@@ -547,10 +636,13 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
   sum->termination = FitTermination::kMaxReweightings;
   for (int it = 0; it < options.max_reweightings; ++it) {
     VGYRO_ASSIGN_OR_RETURN(*ne, BuildNormalEquations(c.set, c.km, lay, c.sc, *st));
-    ceres::Problem problem;
-    SetupProblem(&problem, lay, th, *ne);
-    const SolveOutcome so = Solve(&problem, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
-                                  options.chi2_tolerance);
+    SolveOutcome so;
+    if (!InteriorGlsSolve(*ne, lay, th, &so)) {
+      ceres::Problem problem;
+      SetupProblem(&problem, lay, th, *ne);
+      so = Solve(&problem, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
+                 options.chi2_tolerance);
+    }
     ++sum->reweightings;
     sum->solver_iterations += so.iterations;
     sum->initial_cost = so.initial_cost;
@@ -1028,7 +1120,8 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   SetupProblem(&problem, lay, &th, ne);
   if (sum.termination != FitTermination::kSolverFailure) {
     // The full solve under the final weights (the reweightings' solves are capped).
-    const SolveOutcome so = Solve(&problem, options.max_solver_iterations, options.chi2_tolerance);
+    SolveOutcome so;
+    if (!InteriorGlsSolve(ne, lay, &th, &so)) so = Solve(&problem, options.max_solver_iterations, options.chi2_tolerance);
     sum.solver_iterations += so.iterations;
     sum.initial_cost = so.initial_cost;
     if (!so.ok) {
@@ -1098,37 +1191,47 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   const int n = lay.n_phi();
   Eigen::MatrixXd cov_phi;
   if (options.compute_standard_errors && sum.IsSolutionUsable()) {
-    ceres::Covariance::Options co;
-    co.algorithm_type = ceres::DENSE_SVD;
-    co.null_space_rank = -1;
-    co.min_reciprocal_condition_number = 1e-14;
-    co.num_threads = 1;
-    ceres::Covariance cov(co);
     std::vector<const double*> blocks = {th.lq.data(), th.r.data()};
     if (lay.extra()) blocks.push_back(th.e.data());
-    Eigen::MatrixXd cov_theta(n, n);
-    bool have = cov.Compute(blocks, &problem);
-    if (have) {
-      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> ct(n, n);
-      have = cov.GetCovarianceMatrix(blocks, ct.data());
-      cov_theta = ct;
-    }
     NormalEquationCost map(lay, ne.uc, ne.w);
-    std::vector<const double*> pb = blocks;
     Eigen::VectorXd phin;
     Eigen::MatrixXd dphi;
-    map.Map(pb.data(), &phin, &dphi);
+    map.Map(blocks.data(), &phin, &dphi);
     // The delta method is exact when the map is invertible at the solution; on the boundary of the
     // PSD cone (a singular Cholesky factor) it would report zero error in the boundary direction, so
     // the linear GLS covariance H^-1 is used there instead (both equal H^-1 in the regular case).
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(dphi);
-    const double cond = svd.singularValues()(n - 1) / std::max(svd.singularValues()(0), 1e-300);
+    const double cond = MapConditionNumber(dphi, lay);
     Eigen::MatrixXd cov_n;
-    if (have && cond > 1e-6) {
-      cov_n = dphi * cov_theta * dphi.transpose();
-    } else {
-      const Eigen::MatrixXd ui = ne.uc.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(n, n));
-      cov_n = ui * ui.transpose();
+    bool have = false;
+    if (cond > 1e-6) {
+      // cov_theta = (J'J)^+ with J = Uc dphi, as ceres::Covariance (DENSE_SVD, null_space_rank -1)
+      // computes it: eigenvalues of J'J below 1e-14 of the largest are dropped. When none is dropped,
+      // dphi (J'J)^-1 dphi' = H^-1 exactly (dphi invertible), and H^-1 from the factor Uc is used
+      // directly (more accurate, and no SVD with singular vectors of the n x n Jacobian).
+      constexpr double kMinReciprocalCondition = 1e-14;
+      const Eigen::MatrixXd J = ne.uc.triangularView<Eigen::Upper>() * dphi;
+      const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(J).singularValues();
+      const double smax = sv.maxCoeff(), smin = sv.minCoeff();
+      if (smax > 0.0 && smin * smin >= kMinReciprocalCondition * smax * smax) {
+        cov_n = ne.h_inverse();
+        have = true;
+      } else {
+        ceres::Covariance::Options co;
+        co.algorithm_type = ceres::DENSE_SVD;
+        co.null_space_rank = -1;
+        co.min_reciprocal_condition_number = kMinReciprocalCondition;
+        co.num_threads = 1;
+        ceres::Covariance cov(co);
+        have = cov.Compute(blocks, &problem);
+        if (have) {
+          Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> ct(n, n);
+          have = cov.GetCovarianceMatrix(blocks, ct.data());
+          if (have) cov_n = dphi * Eigen::MatrixXd(ct) * dphi.transpose();
+        }
+      }
+    }
+    if (!have) {
+      cov_n = ne.h_inverse();
       out.notes.push_back("standard errors from the linearized fit (the solution is on the PSD boundary)");
     }
     Eigen::VectorXd s(n);

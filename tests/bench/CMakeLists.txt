@@ -13,6 +13,7 @@ endforeach()
 # A new benchmark or program needs its line here.
 set(_benches
   calib_allan
+  calib_joint_fit
   core_binary_write
   core_record_io
   filters_fusers
