@@ -595,19 +595,21 @@ bool InteriorGlsSolve(const NormalEquations& ne, const Layout& lay, Theta* th, S
   const std::vector<double> tq = MatrixToTri(lq.matrixL());
   if (tq.size() != th->lq.size() || lr.size() != th->r.size()) return false;
   NormalEquationCost cost(lay, ne.uc, ne.w);
-  auto eval = [&]() {
-    const double* b[2] = {th->lq.data(), th->r.data()};
-    Eigen::VectorXd r(lay.n_phi());
-    return cost.Evaluate(b, r.data(), nullptr) ? 0.5 * r.squaredNorm() : std::numeric_limits<double>::quiet_NaN();
+  auto eval = [&](const double* q, const double* r) {
+    const double* b[2] = {q, r};
+    Eigen::VectorXd res(lay.n_phi());
+    return cost.Evaluate(b, res.data(), nullptr) ? 0.5 * res.squaredNorm() : std::numeric_limits<double>::quiet_NaN();
   };
-  so->initial_cost = eval();
+  const double final_cost = eval(tq.data(), lr.data());
+  if (!std::isfinite(final_cost)) return false;
+  so->initial_cost = eval(th->lq.data(), th->r.data());
+  so->final_cost = final_cost;
   std::copy(tq.begin(), tq.end(), th->lq.begin());
   std::copy(lr.begin(), lr.end(), th->r.begin());
-  so->final_cost = eval();
-  so->ok = std::isfinite(so->final_cost);
+  so->ok = true;
   so->iterations = 0;
   so->message = "interior GLS solution";
-  return so->ok;
+  return true;
 }
 
 double RelativeChange(const AllanCovarianceSet& set, const ModelState& a, const ModelState& b) {
