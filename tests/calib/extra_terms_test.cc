@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include "vgyro/allan/allan.h"
+#include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
@@ -193,6 +194,45 @@ TEST(ExtraTerms, PlainRecordSelectsNothingAndReportsBounds) {
     EXPECT_FALSE(fit->terms[i].any());
   }
   EXPECT_EQ(fit->extra_terms_dof, 0);
+}
+
+// The adequacy test at the TRUE model with a bias instability that doubles gyro 0's Allan variance at its
+// minimum (and dominates from a few seconds on). AssessAdequacy's kernels know only R and Q; its covariance
+// scales each pair's block by the terms' level (adequacy.cc). At the truth chi2 ~ chi2(dof), so p < 1 % in
+// about 1 % of records. Tolerance: at most 2 of 12. With an exact covariance P(>= 3 of 12) = 2e-4; with the
+// approximation at a 5 % false-alarm rate, 2 %. Measured: 0 of 12 (p >= 0.043); without the scaling,
+// 3 of 12 (p down to 6.5e-4), so the test fails on the unscaled covariance. On larger terms the unscaled
+// covariance is far off: chi2/dof 1.2e6 on the 6-gyro example of docs/calibration.md §7.
+TEST(ExtraTerms, AdequacyAtTheTruthWithADominantBiasInstability) {
+  const ArrayNoiseModel model = BaseModel();
+  std::vector<ExtraNoiseTerms> truth(kG);
+  truth[0] = Terms(ExtraTermFamily::kBiasInstability, model)[0];
+  constexpr int kSeeds = 12;
+  const std::int64_t n = std::int64_t{1} << 19;
+  int alarms = 0;
+  for (int s = 0; s < kSeeds; ++s) {
+    const AllanCovarianceSet set = SimulatedSet(model, n, 900 + static_cast<std::uint64_t>(s), truth);
+    auto ad = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, /*num_parameters=*/0);
+    ASSERT_TRUE(ad.ok()) << ad.status().message();
+    std::printf("  seed %d: chi2 %.4g dof %d p %.3g\n", s, ad->chi2, ad->dof, ad->p_value);
+    alarms += ad->adequate ? 0 : 1;
+  }
+  EXPECT_LE(alarms, 2);
+}
+
+// A fit can leave a gyro's white noise at 0 (bias instability dominating every scale it kept). The test is
+// still computed (R floored for the covariance only, said in `covariance`) instead of "not assessed".
+TEST(ExtraTerms, AdequacyIsAssessedWhenAGyrosWhiteNoiseIsZero) {
+  const ArrayNoiseModel model = BaseModel();
+  const AllanCovarianceSet set = SimulatedSet(model, std::int64_t{1} << 16, 77, {});
+  Eigen::MatrixXd r_d = model.R_per_sample();
+  r_d(1, 1) = 0.0;
+  auto ad = AssessAdequacy(set, r_d, model.Q_per_sample(), {}, 0);
+  ASSERT_TRUE(ad.ok()) << ad.status().message();
+  EXPECT_NE(ad->covariance.find("floored"), std::string::npos) << ad->covariance;
+  // Gyro 1's mean now lacks its white noise: the short scales are far off, so the verdict is misfit.
+  EXPECT_FALSE(ad->adequate);
+  EXPECT_EQ(ad->worst_gyros.front(), 1);
 }
 
 TEST(ExtraTerms, GaussMarkovShapeHasNoCancellation) {

@@ -59,6 +59,37 @@ TEST(ModelIo, JsonRoundTripIsExact) {
   EXPECT_EQ(back->fit_info().stderr_by_param.at("Q_rad2_per_s3[0][0]"), 1e-20);
 }
 
+// What the data do not support travels with the model file, and fuse/compare refuse on it (OverrideFlags).
+TEST(ModelIo, UnsupportedFindingsRoundTripAsOverrideFlags) {
+  ArrayNoiseModel m = ReferenceSixGyroModel();
+  ModelFitInfo fit;
+  fit.method = "joint";
+  EXPECT_TRUE(fit.OverrideFlags().empty());
+  fit.adequacy_error = "adequacy: generalized eigenproblem failed";
+  for (int i = 0; i < m.num_gyros(); ++i) {
+    GyroIdentification gi;
+    gi.gyro = m.gyro_names()[static_cast<size_t>(i)];
+    if (i == 2) {
+      gi.arw = false;
+      gi.arw_upper_bound_deg_per_sqrt_h = 2.75;
+      gi.arw_reason = "the white-noise variance is not above 2 standard errors";
+    }
+    fit.identified.push_back(gi);
+  }
+  m.set_fit_info(fit);
+  auto back = ModelFromJson(ModelToJson(m), "roundtrip");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  const ModelFitInfo& b = back->fit_info();
+  EXPECT_EQ(b.adequacy_error, fit.adequacy_error);
+  ASSERT_EQ(b.identified.size(), fit.identified.size());
+  EXPECT_FALSE(b.identified[2].arw);
+  EXPECT_EQ(b.identified[2].arw_upper_bound_deg_per_sqrt_h, 2.75);
+  EXPECT_EQ(b.identified[2].arw_reason, fit.identified[2].arw_reason);
+  EXPECT_TRUE(b.identified[1].arw);
+  EXPECT_EQ(b.OverrideFlags(), (std::vector<std::string>{"adequacy-not-assessed", "arw-not-identified"}));
+  EXPECT_TRUE(b.NeedsOverride());
+}
+
 TEST(ModelIo, ErrorsNameTheFileAndKey) {
   auto a = ModelFromJson("{\"format\": \"vgyro-model\", \"version\": 1, \"sample_period_s\": 1}", "m.json");
   EXPECT_EQ(a.status().code(), StatusCode::kInvalidArgument);

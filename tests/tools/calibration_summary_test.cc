@@ -74,6 +74,17 @@ TEST(CalibrationSummary, MisfitWarnsAndEveryLineIsAsPrinted) {
   EXPECT_EQ(lines[7], "note: first note");
 }
 
+TEST(CalibrationSummary, UnidentifiedArwPrintsItsBoundNotTheValue) {
+  CalibrationResult r = HandMadeResult(/*adequate=*/true);
+  r.gyros[0].r_identified = false;
+  r.gyros[0].arw_deg_per_sqrt_h = 6.8e-8;
+  r.gyros[0].arw_stderr_deg_per_sqrt_h = 1.6e7;
+  r.gyros[0].arw_upper_bound_deg_per_sqrt_h = 2.75;
+  const std::string text = tools::FormatCalibrationSummary(r);
+  EXPECT_NE(text.find("  g0  not identified (<= 2.75)    3.5 +- 0.5\n"), std::string::npos) << text;
+  EXPECT_EQ(text.find("6.8e-08"), std::string::npos) << text;
+}
+
 TEST(CalibrationSummary, AdequateFitHasNoWarning) {
   const CalibrationResult r = HandMadeResult(/*adequate=*/true);
   const std::string text = tools::FormatCalibrationSummary(r);
