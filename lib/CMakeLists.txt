@@ -2,6 +2,8 @@ vgyro_add_layer(lib core SOURCES
   src/status.cc
   src/units.cc
   src/gyro_record.cc
+  src/gyro_names.cc
+  src/delta_method.cc
   src/atomic_file.cc
   src/chi_square.cc
 )

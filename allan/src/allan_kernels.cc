@@ -276,8 +276,8 @@ CovarianceKernel PaperOctaveKernel(std::int64_t num_samples, std::int64_t m1, st
   return k;
 }
 
-double AllanCovarianceCovariance(const CovarianceKernel& kernel, const Eigen::MatrixXd& R, const Eigen::MatrixXd& Q,
-                                 int i, int j, int k, int l) {
+double AllanEntryCovariance(const CovarianceKernel& kernel, const Eigen::MatrixXd& R, const Eigen::MatrixXd& Q,
+                            int i, int j, int k, int l) {
   return 0.5 * kernel.c_r * (R(i, k) * R(j, l) + R(i, l) * R(j, k)) +
          0.5 * kernel.c_q * (Q(i, k) * Q(j, l) + Q(i, l) * Q(j, k)) +
          0.25 * kernel.c_x * (R(i, k) * Q(j, l) + Q(i, k) * R(j, l) + R(i, l) * Q(j, k) + Q(i, l) * R(j, k));
@@ -321,7 +321,7 @@ Eigen::MatrixXd AllanEstimateCovariance(const AllanKernelTable& table, const Eig
     const AllanEntry& e = entries[static_cast<size_t>(p)];
     for (Eigen::Index q = p; q < n; ++q) {
       const AllanEntry& f = entries[static_cast<size_t>(q)];
-      const double v = AllanCovarianceCovariance(table.at(static_cast<size_t>(e.scale), static_cast<size_t>(f.scale)),
+      const double v = AllanEntryCovariance(table.at(static_cast<size_t>(e.scale), static_cast<size_t>(f.scale)),
                                                  R_d, Q_d, e.i, e.j, f.i, f.j);
       c(p, q) = v;
       c(q, p) = v;
@@ -418,7 +418,7 @@ StatusOr<AllanDeviationBounds> AllanConfidenceBounds(const AllanCovarianceSet& s
     const Eigen::MatrixXd mean = AllanCovarianceMean(R_d, Q_d, m, sampling);
     for (int i = 0; i < g; ++i) {
       const double av = set.ac[static_cast<size_t>(k)](i, i);
-      const double var = AllanCovarianceCovariance(kern, R_d, Q_d, i, i, i, i);
+      const double var = AllanEntryCovariance(kern, R_d, Q_d, i, i, i, i);
       const double e = mean(i, i);
       out.adev(k, i) = std::sqrt(std::max(0.0, av));
       out.av_sigma(k, i) = std::sqrt(std::max(0.0, var));

@@ -1,6 +1,7 @@
 // Pooled Allan statistics over disjoint segments (vgyro/allan/segmented_allan.h). Built only on the public
 // batch estimator, octave accumulator and kernel functions of vgyro/calib/allan.h.
 #include "vgyro/allan/segmented_allan.h"
+#include "vgyro/core/gyro_names.h"
 
 #include <algorithm>
 #include <cctype>
@@ -255,7 +256,7 @@ StatusOr<AllanCovarianceSet> SegmentedOctaveAccumulator::Finish(const std::vecto
   set.estimator = AllanEstimator::kNonOverlapping;
   set.sample_period_s = T_;
   set.num_samples = num_samples();
-  for (int i = 0; i < g_; ++i) set.gyro_names.push_back("g" + std::to_string(i));
+  set.gyro_names = DefaultGyroNames(g_);
   set.m = m;
   set.segment_lengths = lengths_;
   for (std::int64_t v : m) {

@@ -119,8 +119,8 @@ TEST(AllanKernels, CovarianceOfEntriesHasWishartStructure) {
   r << 2.0, 0.3, -0.5, 0.3, 1.0, 0.2, -0.5, 0.2, 1.5;
   const Eigen::MatrixXd q = Eigen::MatrixXd::Zero(3, 3);
   const CovarianceKernel k = EstimatorKernel(AllanEstimator::kNonOverlapping, 256, 4, 4);
-  EXPECT_DOUBLE_EQ(AllanCovarianceCovariance(k, r, q, 0, 1, 0, 1), 0.5 * k.c_r * (r(0, 0) * r(1, 1) + r(0, 1) * r(0, 1)));
-  EXPECT_DOUBLE_EQ(AllanCovarianceCovariance(k, r, q, 0, 0, 0, 0), k.c_r * r(0, 0) * r(0, 0));
+  EXPECT_DOUBLE_EQ(AllanEntryCovariance(k, r, q, 0, 1, 0, 1), 0.5 * k.c_r * (r(0, 0) * r(1, 1) + r(0, 1) * r(0, 1)));
+  EXPECT_DOUBLE_EQ(AllanEntryCovariance(k, r, q, 0, 0, 0, 0), k.c_r * r(0, 0) * r(0, 0));
   const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kNonOverlapping, 256, {2, 4, 8});
   const std::vector<AllanEntry> entries = AllanEntries(3, 3);
   ASSERT_EQ(entries.size(), 18u);

@@ -99,9 +99,9 @@ void Check(AllanEstimator est, RandomWalkSampling sampling, std::uint64_t seed) 
       const Entry& a = kEntries[static_cast<size_t>(p)];
       const Entry& b = kEntries[static_cast<size_t>(q)];
       CovarianceKernel k = table.at(static_cast<size_t>(a.scale), static_cast<size_t>(b.scale));
-      theory(p, q) = AllanCovarianceCovariance(k, mc.R_d, mc.Q_d, a.i, a.j, b.i, b.j);
+      theory(p, q) = AllanEntryCovariance(k, mc.R_d, mc.Q_d, a.i, a.j, b.i, b.j);
       k.c_x = 0.0;
-      no_cross(p, q) = AllanCovarianceCovariance(k, mc.R_d, mc.Q_d, a.i, a.j, b.i, b.j);
+      no_cross(p, q) = AllanEntryCovariance(k, mc.R_d, mc.Q_d, a.i, a.j, b.i, b.j);
     }
   }
   // Means: R_d/m + Q_d m/3 (+ Q_d/(6m) for point sampling), within 4 standard errors.

@@ -1,6 +1,6 @@
 # AVX2 against portable Allan kernels on the same input (issue 15 item 2). The portable build is a test-only
-# copy of vgyro::allan's sources compiled with VGYRO_ALLAN_NO_AVX2 (the switch allan.cc documents for this);
-# two executables dump every estimate, compare_kernels.py compares them.
+# copy of vgyro::allan's sources compiled with VGYRO_ALLAN_NO_AVX2 (the switch allan_simd.h documents for this);
+# two executables dump every estimate, compare_kernels.py compares them. The kernels one by one: allan_simd_test.cc.
 get_target_property(_allan_src vgyro_allan SOURCES)
 get_target_property(_allan_dir vgyro_allan SOURCE_DIR)
 set(_portable_src)

@@ -26,6 +26,7 @@
 #define VGYRO_ALLAN_ALLAN_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -97,41 +98,22 @@ class NonOverlappingOctaveAccumulator {
   // after an error the accumulator keeps its previous state.
   Status Push(const Eigen::Ref<const Eigen::MatrixXd>& chunk);
 
-  std::int64_t num_samples() const { return n_rate_; }  // rate samples so far (N)
+  std::int64_t num_samples() const;  // rate samples so far (N)
 
   // m empty: the paper's octaves (MakeScales("octave", N, kNonOverlapping)); otherwise each m must
   // be a power of two (including 1) with N >= 2m.
   StatusOr<AllanCovarianceSet> Finish(const std::vector<std::int64_t>& m = {}) const;
 
- private:
-  struct Level {
-    Eigen::VectorXd pending;  // first cluster sum of an incomplete pair (for the next level)
-    bool has_pending = false;
-    Eigen::VectorXd prev;     // previous complete cluster sum (for the difference)
-    bool has_prev = false;
-    Eigen::MatrixXd sum_dd;   // sum of D D' in cluster-sum units, full blocks (padded to a multiple of 4
-                              // rows/columns; the lower g x g triangle is valid)
-    Eigen::VectorXd dbuf;     // differences not yet in sum_dd, g x block column-major plus slack (fixed-size
-    Eigen::Index nbuf = 0;    // blocks: results do not depend on how the record was chunked)
-    std::int64_t clusters = 0;  // complete clusters seen
-    Eigen::VectorXd next;       // scratch: cluster sums handed to the next level (g x n column-major)
-  };
-  // x: g x n column-major with column stride ldx (rate samples or cluster sums of this level).
-  // probe (optional): set to 0 if every sample of x is finite (and no pair sum overflowed), else NaN.
-  void Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n, double* probe = nullptr);
-  void FeedLevels01(const double* x, Eigen::Index ldx, Eigen::Index n, double* probe);
-  Status PushBlocks(const Eigen::Ref<const Eigen::MatrixXd>& chunk, bool check);
+  // Copies are independent accumulators; a moved-from accumulator may only be destroyed or assigned to.
+  ~NonOverlappingOctaveAccumulator();
+  NonOverlappingOctaveAccumulator(const NonOverlappingOctaveAccumulator& other);
+  NonOverlappingOctaveAccumulator& operator=(const NonOverlappingOctaveAccumulator& other);
+  NonOverlappingOctaveAccumulator(NonOverlappingOctaveAccumulator&& other) noexcept;
+  NonOverlappingOctaveAccumulator& operator=(NonOverlappingOctaveAccumulator&& other) noexcept;
 
-  int g_;
-  double T_;
-  InputKind kind_;
-  int first_level_;
-  std::int64_t n_rate_ = 0;
-  std::int64_t n_in_ = 0;
-  Eigen::VectorXd last_angle_;
-  std::vector<Level> levels_;
-  const char* pf_next_ = nullptr;  // the next block of the chunk being pushed (prefetch hint only)
-  const char* pf_end_ = nullptr;
+ private:
+  struct Impl;  // the octave pyramid's state (allan/src/octave_accumulator.cc)
+  std::unique_ptr<Impl> impl_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -153,9 +135,16 @@ CovarianceKernel EstimatorKernel(AllanEstimator estimator, std::int64_t num_samp
 // the same convention as the mean R_d/m + Q_d m/3); the paper's weights use these.
 CovarianceKernel PaperOctaveKernel(std::int64_t num_samples, std::int64_t m1, std::int64_t m2);
 
-// Cov(AC_ij(m1), AC_kl(m2)) for per-sample model matrices R_d, Q_d (g x g).
-double AllanCovarianceCovariance(const CovarianceKernel& kernel, const Eigen::MatrixXd& R_d,
-                                 const Eigen::MatrixXd& Q_d, int i, int j, int k, int l);
+// Cov(AC_ij(m1), AC_kl(m2)) for per-sample model matrices R_d, Q_d (g x g): one entry of the covariance
+// of the estimates (AllanEstimateCovariance below builds the whole matrix from these).
+double AllanEntryCovariance(const CovarianceKernel& kernel, const Eigen::MatrixXd& R_d, const Eigen::MatrixXd& Q_d,
+                            int i, int j, int k, int l);
+// The former name of AllanEntryCovariance (issue 15 item 5).
+[[deprecated("use AllanEntryCovariance")]] inline double AllanCovarianceCovariance(
+    const CovarianceKernel& kernel, const Eigen::MatrixXd& R_d, const Eigen::MatrixXd& Q_d, int i, int j, int k,
+    int l) {
+  return AllanEntryCovariance(kernel, R_d, Q_d, i, j, k, l);
+}
 
 // Kernels for every pair of scales of a set.
 struct AllanKernelTable {

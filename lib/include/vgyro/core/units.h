@@ -49,6 +49,10 @@ inline double ArwDegPerSqrtHToPsd(double arw_deg_per_sqrt_h) {
 }
 inline double PsdToArwDegPerSqrtH(double r_rad2_per_s) { return std::sqrt(r_rad2_per_s) * kRadToDeg * 60.0; }
 
+// The factors f of ARW = f sqrt(R) and RRW = f sqrt(Q) (for vgyro::SqrtStderr, vgyro/core/delta_method.h).
+inline double ArwPerSqrtPsdFactor() { return kRadToDeg * 60.0; }
+inline double RrwPerSqrtPsdFactor() { return kRadToDeg * std::pow(kSecondsPerHour, 1.5); }
+
 // RRW: deg/h/sqrt(h) <-> PSD rad^2/s^3.
 inline double RrwDegPerHPerSqrtHToPsd(double rrw_deg_per_h_sqrt_h) {
   const double s = rrw_deg_per_h_sqrt_h / (kRadToDeg * std::pow(kSecondsPerHour, 1.5));
