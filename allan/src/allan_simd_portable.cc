@@ -44,7 +44,7 @@ double ZeroProbe(const double* p, std::int64_t len) {
 }
 
 std::int64_t LevelStep(const double* x, std::int64_t ldx, int g, std::int64_t n, const double* prev0, double* d,
-                              const double** pend, double* out, double* probe) {
+                       const double** pend, double* out, double* probe) {
   const double* prev = prev0;
   const double* pd = *pend;
   std::int64_t np = 0;

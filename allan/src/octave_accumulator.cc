@@ -72,6 +72,13 @@ struct NonOverlappingOctaveAccumulator::Impl {
   void Feed(size_t level, const double* x, Eigen::Index ldx, Eigen::Index n, double* probe = nullptr);
   void FeedLevels01(const double* x, Eigen::Index ldx, Eigen::Index n, double* probe);
   Status PushBlocks(const Eigen::Ref<const Eigen::MatrixXd>& chunk, bool check);
+  // A level's full buffer of kAccBlock differences into its sum_dd (prefetching the chunk's next block).
+  void FoldFullBlock(Level* L) {
+    allan_simd::PrefetchCursor pf{pf_next_, pf_end_};
+    allan_simd::SyrkLower(L->dbuf.data(), g_, g_, kAccBlock, L->sum_dd.data(), L->sum_dd.rows(), &pf);
+    pf_next_ = pf.next;
+    L->nbuf = 0;
+  }
 
   static constexpr size_t kMaxLevels = 64;  // one per bit of the sample count
   int g_;
@@ -223,12 +230,7 @@ void NonOverlappingOctaveAccumulator::Impl::Feed(size_t level, const double* x, 
       k += cnt;
       if (differences) {
         L.nbuf += cnt;
-        if (L.nbuf == kAccBlock) {
-          allan_simd::PrefetchCursor pf{pf_next_, pf_end_};
-          allan_simd::SyrkLower(L.dbuf.data(), g, g, kAccBlock, L.sum_dd.data(), L.sum_dd.rows(), &pf);
-          pf_next_ = pf.next;
-          L.nbuf = 0;
-        }
+        if (L.nbuf == kAccBlock) FoldFullBlock(&L);
       }
     }
     const double* last = x + (n - 1) * ldx;
@@ -281,12 +283,7 @@ void NonOverlappingOctaveAccumulator::Impl::FeedLevels01(const double* x, Eigen:
       pending = left;
       j += cnt;
       L.nbuf += cnt;
-      if (L.nbuf == kAccBlock) {
-        allan_simd::PrefetchCursor pf{pf_next_, pf_end_};
-        allan_simd::SyrkLower(L.dbuf.data(), g, g, kAccBlock, L.sum_dd.data(), L.sum_dd.rows(), &pf);
-        pf_next_ = pf.next;
-        L.nbuf = 0;
-      }
+      if (L.nbuf == kAccBlock) FoldFullBlock(&L);
     }
     L.has_pending = pending;
     L.clusters += m;
