@@ -12,6 +12,7 @@
 #include "text_table.h"
 #include "model_guard.h"
 #include "report.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/filters/fuser.h"
 
 namespace vgyro::tools {
@@ -38,8 +39,7 @@ std::string AdequacyMarkdown(const CalibrationResult& cal, bool have_plot) {
   os << "\n\n";
   std::vector<std::vector<std::string>> rows;
   for (int i : a.worst_gyros) {
-    rows.push_back({"gyro " + (i < static_cast<int>(cal.acov.gyro_names.size()) ? cal.acov.gyro_names[static_cast<size_t>(i)]
-                                                                               : "g" + std::to_string(i)),
+    rows.push_back({"gyro " + GyroNameOr(cal.acov.gyro_names, i),
                     FormatNumber("%.3f", a.gyro_mean_z2(i))});
   }
   for (int k : a.worst_scales) {

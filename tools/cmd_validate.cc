@@ -37,6 +37,7 @@
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/segmented_calibrate.h"
+#include "vgyro/core/delta_method.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
@@ -83,8 +84,9 @@ struct ValidationRow {
 double Arw(double r) { return r >= 0 ? PsdToArwDegPerSqrtH(r) : kNaN; }
 double Rrw(double q) { return q >= 0 ? PsdToRrwDegPerHPerSqrtH(q) : kNaN; }
 // Standard errors of the square roots by the delta method, in datasheet units.
-double ArwSe(double r, double se) { return r > 0 ? Arw(r) * se / (2.0 * r) : kNaN; }
-double RrwSe(double q, double se) { return q > 0 ? Rrw(q) * se / (2.0 * q) : kNaN; }
+// Delta method; no SE (NaN, JSON null) for a term at or below zero.
+double ArwSe(double r, double se) { return SqrtStderr(r, se, ArwPerSqrtPsdFactor(), SqrtStderrAtZero::kNaN); }
+double RrwSe(double q, double se) { return SqrtStderr(q, se, RrwPerSqrtPsdFactor(), SqrtStderrAtZero::kNaN); }
 
 // Standard errors of the predicted c'Rc and c'Qc of fixed weights c from the calibration fit.
 // Q: the GLS covariance of vech(Q_d) (joint fit), var = d' Cov d with d = dvech(c'Q_d c) (c_i^2 on the

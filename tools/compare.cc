@@ -15,6 +15,7 @@
 #include "text_table.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/allan/white_random_walk_fit.h"
+#include "vgyro/core/delta_method.h"
 #include "vgyro/core/units.h"
 #include "vgyro/filters/kalman_allan.h"
 #include "vgyro/filters/kalman_fuser.h"
@@ -26,8 +27,9 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr Eigen::Index kChunk = 1 << 16;
 
 
-double ArwStderr(double r, double r_se) { return r > 0 ? PsdToArwDegPerSqrtH(r) * r_se / (2.0 * r) : kNaN; }
-double RrwStderr(double q, double q_se) { return q > 0 ? PsdToRrwDegPerHPerSqrtH(q) * q_se / (2.0 * q) : kNaN; }
+// Delta method; no SE (NaN) for a term at or below zero.
+double ArwStderr(double r, double r_se) { return SqrtStderr(r, r_se, ArwPerSqrtPsdFactor(), SqrtStderrAtZero::kNaN); }
+double RrwStderr(double q, double q_se) { return SqrtStderr(q, q_se, RrwPerSqrtPsdFactor(), SqrtStderrAtZero::kNaN); }
 double Arw(double r) { return r >= 0 ? PsdToArwDegPerSqrtH(r) : kNaN; }
 double Rrw(double q) { return q >= 0 ? PsdToRrwDegPerHPerSqrtH(q) : kNaN; }
 

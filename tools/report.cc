@@ -9,6 +9,8 @@
 
 #include "text_table.h"
 #include "vgyro/calib/allan.h"
+#include "vgyro/core/delta_method.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/core/units.h"
 #include "vgyro/filters/fuser.h"
 #include "vgyro/models/theory.h"
@@ -183,9 +185,9 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
     const double q_se = Lookup(fit, StderrKey("Q_rad2_per_s3", i, i));
     const double arw = PsdToArwDegPerSqrtH(std::max(r, 0.0));
     const double rrw = PsdToRrwDegPerHPerSqrtH(std::max(q, 0.0));
-    // se(sqrt x) = se(x) / (2 sqrt x) (delta method), scaled like the value.
-    const double arw_se = r > 0 ? arw * r_se / (2 * r) : std::numeric_limits<double>::quiet_NaN();
-    const double rrw_se = q > 0 ? rrw * q_se / (2 * q) : std::numeric_limits<double>::quiet_NaN();
+    // Delta method, scaled like the value; no SE (nan) for a term at or below zero.
+    const double arw_se = SqrtStderr(r, r_se, ArwPerSqrtPsdFactor(), SqrtStderrAtZero::kNaN);
+    const double rrw_se = SqrtStderr(q, q_se, RrwPerSqrtPsdFactor(), SqrtStderrAtZero::kNaN);
     const bool identified = !(q > 0 && std::isfinite(q_se)) || q > 2 * q_se;
     rows.push_back({names[static_cast<size_t>(i)], FormatNumber("%.4f", arw), FormatNumber("%.4f", arw_se),
                     FormatNumber("%.4f", rrw), FormatNumber("%.4f", rrw_se), FormatNumber("%.3e", r),
@@ -250,7 +252,7 @@ AllanPlotData CalibrationPlot(const AllanCovarianceSet& set, const ArrayNoiseMod
   auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
   for (int i = 0; i < g; ++i) {
     AdevSeries s;
-    s.label = i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+    s.label = GyroNameOr(set.gyro_names, i);
     for (size_t k = 0; k < set.num_scales(); ++k) {
       s.tau_s.push_back(set.tau_s(k));
       s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));

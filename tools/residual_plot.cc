@@ -8,6 +8,8 @@
 
 #include <plplot.h>
 
+#include "vgyro/core/gyro_names.h"
+
 namespace vgyro::tools {
 namespace {
 
@@ -126,7 +128,7 @@ Status WriteResidualPlot(const ModelAdequacyInfo& a, const std::vector<std::stri
     plstring(static_cast<PLINT>(K), x.data(), z.data(), "#(840)");
     plwidth(1.0);
     const int i = pair[0];
-    texts.push_back(i < static_cast<int>(names.size()) ? names[static_cast<size_t>(i)] : "g" + std::to_string(i));
+    texts.push_back(GyroNameOr(names, i));
     opt.push_back(PL_LEGEND_LINE);
     lcolors.push_back(col);
     styles.push_back(1);

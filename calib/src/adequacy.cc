@@ -11,13 +11,14 @@
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
 
 std::string Name(const std::vector<std::string>& names, int i) {
-  return i < static_cast<int>(names.size()) ? names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+  return GyroNameOr(names, i);
 }
 
 std::vector<int> TopIndices(const Eigen::VectorXd& v, int count) {
@@ -133,7 +134,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     // Marginal standardization in the original basis.
     for (Eigen::Index k = 0; k < K; ++k) {
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
-      const double var = AllanCovarianceCovariance(kern, R, Qc, i, j, i, j);
+      const double var = AllanEntryCovariance(kern, R, Qc, i, j, i, j);
       out.z(p, k) = var > 0.0 ? resid[static_cast<size_t>(k)](i, j) / std::sqrt(var) : 0.0;
     }
   }
@@ -166,7 +167,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     for (Eigen::Index k = kmin; k < K; ++k) {
       const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
-      const double sd = std::sqrt(std::max(AllanCovarianceCovariance(kern, R, Qc, i, i, i, i), 0.0));
+      const double sd = std::sqrt(std::max(AllanEntryCovariance(kern, R, Qc, i, i, i, i), 0.0));
       bound = std::min(bound, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + 2.0 * sd) / md);
     }
     out.q_d_longest_tau_bound[static_cast<size_t>(i)] = bound;

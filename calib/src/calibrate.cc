@@ -6,13 +6,15 @@
 
 #include "vgyro/calib/allan.h"
 #include "calibrate_internal.h"
+#include "vgyro/core/delta_method.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro {
 namespace {
 
 std::string GyroName(const AllanCovarianceSet& set, int i) {
-  return i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[i] : "g" + std::to_string(i);
+  return GyroNameOr(set.gyro_names, i);
 }
 
 void Progress(const CalibrationOptions& options, const std::string& text) {
@@ -21,11 +23,6 @@ void Progress(const CalibrationOptions& options, const std::string& text) {
 
 std::string EntryName(const char* matrix, int i, int j) {
   return std::string(matrix) + "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
-}
-
-// se(sqrt(x) * f) = f se(x) / (2 sqrt(x)).
-double SqrtStderr(double x, double se, double factor) {
-  return x > 0.0 ? factor * se / (2.0 * std::sqrt(x)) : 0.0;
 }
 
 }  // namespace
@@ -97,7 +94,7 @@ StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const Cali
   for (const SpectralLine& l : sc.lines) {
     std::ostringstream os;
     os.precision(4);
-    os << "spectral line on " << (l.gyro < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[l.gyro] : "g" + std::to_string(l.gyro))
+    os << "spectral line on " << GyroNameOr(set.gyro_names, l.gyro)
        << " at " << l.frequency_hz << " Hz, " << l.peak_ratio << "x the broadband level, amplitude "
        << std::sqrt(2.0 * l.power_rad2_per_s2) << " rad/s";
     screen_notes.push_back(os.str());
@@ -289,11 +286,12 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     GyroCalibration gc;
     gc.name = GyroName(set, i);
     const double Ri = R(i, i), Qi = Q(i, i);
-    const double arw_f = kRadToDeg * 60.0, rrw_f = kRadToDeg * std::pow(kSecondsPerHour, 1.5);
+    const double arw_f = ArwPerSqrtPsdFactor(), rrw_f = RrwPerSqrtPsdFactor();
+    // A term at or below zero gets SE 0 (its identification and upper bound are reported separately).
     gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(Ri, 0.0));
-    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(Ri, r_se(i, i) * T, arw_f);
+    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(Ri, r_se(i, i) * T, arw_f, SqrtStderrAtZero::kZero);
     gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Qi, 0.0));
-    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f);
+    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
     gc.q_identified = identified[i];
     gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[i], 0.0) / T);
     if (!gc.q_identified) {

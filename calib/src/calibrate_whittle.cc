@@ -5,21 +5,19 @@
 
 #include "calibrate_internal.h"
 #include "vgyro/calib/allan.h"
+#include "vgyro/core/delta_method.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::calib_internal {
 namespace {
 
 std::string Name(const GyroRecord& rec, int i) {
-  return i < static_cast<int>(rec.gyro_names.size()) ? rec.gyro_names[i] : "g" + std::to_string(i);
+  return GyroNameOr(rec.gyro_names, i);
 }
 
 std::string Entry(const char* matrix, int i, int j) {
   return std::string(matrix) + "[" + std::to_string(i) + "][" + std::to_string(j) + "]";
-}
-
-double SqrtStderr(double x, double se, double factor) {
-  return x > 0.0 ? factor * se / (2.0 * std::sqrt(x)) : 0.0;
 }
 
 }  // namespace
@@ -102,11 +100,12 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, con
   for (int i = 0; i < g; ++i) {
     GyroCalibration gc;
     gc.name = Name(record, i);
-    const double arw_f = kRadToDeg * 60.0, rrw_f = kRadToDeg * std::pow(kSecondsPerHour, 1.5);
+    const double arw_f = ArwPerSqrtPsdFactor(), rrw_f = RrwPerSqrtPsdFactor();
+    // A term at or below zero gets SE 0 (its identification and upper bound are reported separately).
     gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(R(i, i), 0.0));
-    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(R(i, i), wf.r_d_stderr(i, i) * T, arw_f);
+    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(R(i, i), wf.r_d_stderr(i, i) * T, arw_f, SqrtStderrAtZero::kZero);
     gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Q(i, i), 0.0));
-    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Q(i, i), wf.q_d_stderr(i, i) / T, rrw_f);
+    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Q(i, i), wf.q_d_stderr(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
     gc.q_identified = wf.q_identified[i];
     gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(wf.q_d_upper_bound[i], 0.0) / T);
     out.gyros.push_back(gc);

@@ -8,6 +8,7 @@
 
 #include "vgyro/allan/allan.h"
 #include "vgyro/allan/segmented_allan.h"
+#include "vgyro/core/gyro_names.h"
 
 namespace vgyro::calib_internal {
 
@@ -98,7 +99,7 @@ Status CheckSet(const AllanCovarianceSet& set, size_t min_scales) {
 Status CheckDegenerate(const AllanCovarianceSet& set) {
   const int g = set.num_gyros();
   auto name = [&](int i) {
-    return i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[i] : "g" + std::to_string(i);
+    return GyroNameOr(set.gyro_names, i);
   };
   double largest = 0.0;
   for (const auto& a : set.ac) largest = std::max(largest, a.diagonal().cwiseAbs().maxCoeff());

@@ -20,6 +20,7 @@
 #include "fit_internal.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/core/chi_square.h"
+#include "vgyro/core/delta_method.h"
 #include "vgyro/models/theory.h"
 
 namespace vgyro {
@@ -627,8 +628,7 @@ double TermValue(int fam, double phi, double T) {
 
 // x = a sqrt(phi): se_x = a se / (2 sqrt(phi)) (delta method); at phi = 0, the bound a sqrt(se).
 double TermStderr(int fam, double phi, double se, double T) {
-  const double a = TermValue(fam, 1.0, T);
-  return phi > 0.0 ? a * se / (2.0 * std::sqrt(phi)) : a * std::sqrt(std::max(se, 0.0));
+  return SqrtStderr(phi, se, TermValue(fam, 1.0, T), SqrtStderrAtZero::kBound);
 }
 
 void SetTermField(ExtraNoiseTerms* t, int fam, double v) {

@@ -11,6 +11,7 @@
 
 #include "vgyro/calib/whittle.h"
 #include "vgyro/core/chi_square.h"
+#include "vgyro/core/gyro_names.h"
 
 namespace vgyro {
 namespace {
@@ -312,7 +313,7 @@ Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, E
     }
     r(i) = den > 0.0 ? num / den : 0.0;
     if (!(r(i) > 0.0) || !std::isfinite(r(i))) {
-      const std::string name = i < static_cast<int>(sp.gyro_names.size()) ? sp.gyro_names[i] : "g" + std::to_string(i);
+      const std::string name = GyroNameOr(sp.gyro_names, i);
       return FailedPreconditionError("whittle: gyro " + name + " has no white noise (constant or degenerate record)");
     }
     double sl = 0.0, nl = 0.0;

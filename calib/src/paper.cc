@@ -1,4 +1,5 @@
 #include "vgyro/calib/paper.h"
+#include "vgyro/core/gyro_names.h"
 
 #include <algorithm>
 #include <cmath>
@@ -94,7 +95,7 @@ StatusOr<PaperFitResult> FitPaper(const AllanCovarianceSet& set, const PaperOpti
   const Eigen::Index K = static_cast<Eigen::Index>(set.m.size());
   const KernelMatrices km = calib_internal::MakeKernelMatrices(set, UsePaperKernels(set.estimator, set.m, options));
   auto name = [&](int i) {
-    return i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[i] : "g" + std::to_string(i);
+    return GyroNameOr(set.gyro_names, i);
   };
   PaperFitResult out;
   out.r_d = Eigen::MatrixXd::Zero(g, g);

@@ -8,6 +8,7 @@
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
+#include "vgyro/core/gyro_names.h"
 
 namespace vgyro {
 namespace {
@@ -138,7 +139,7 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
     }
   };
   auto name = [&](int i) {
-    return i < static_cast<int>(record.gyro_names.size()) ? record.gyro_names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+    return GyroNameOr(record.gyro_names, i);
   };
 
   // Spectral lines: Welch periodogram against its running median.

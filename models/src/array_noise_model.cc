@@ -1,4 +1,5 @@
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/models/min_drift_weights.h"
 
 #include <cmath>
@@ -52,7 +53,7 @@ StatusOr<ArrayNoiseModel> ArrayNoiseModel::Make(double T, const Eigen::MatrixXd&
   VGYRO_RETURN_IF_ERROR(CheckMatrix(R, "R_rad2_per_s", g));
   VGYRO_RETURN_IF_ERROR(CheckMatrix(Q, "Q_rad2_per_s3", g));
   if (names.empty()) {
-    for (Eigen::Index i = 0; i < g; ++i) names.push_back("g" + std::to_string(i));
+    names = DefaultGyroNames(g);
   }
   if (static_cast<Eigen::Index>(names.size()) != g) {
     return InvalidArgumentError("model has " + std::to_string(g) + " gyros but " + std::to_string(names.size()) +

@@ -5,6 +5,7 @@
 #include "common.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/allan/allan_types.h"
+#include "vgyro/core/gyro_names.h"
 
 namespace vgyro::python {
 namespace {
@@ -64,7 +65,7 @@ AllanResultPy Allan(const py::object& rates, double T, const std::string& estima
   }
   ThrowIfError(st);
   if (names.empty()) {
-    for (Eigen::Index i = 0; i < v.num_gyros; ++i) names.push_back("g" + std::to_string(i));
+    names = DefaultGyroNames(v.num_gyros);
   }
   out->set.gyro_names = std::move(names);
   return std::move(*out);

@@ -7,6 +7,7 @@
 #include "common.h"
 #include "model_py.h"
 #include "vgyro/calib/calibrate.h"
+#include "vgyro/core/gyro_names.h"
 
 namespace vgyro::python {
 namespace {
@@ -89,7 +90,7 @@ CalibrationResult Calibrate(const py::object& rates, double T, const std::string
   rec.kind = ValueOrThrow(ParseInputKind(input));
   rec.sample_period_s = T;
   if (names.empty()) {
-    for (Eigen::Index i = 0; i < v.num_gyros; ++i) names.push_back("g" + std::to_string(i));
+    names = DefaultGyroNames(v.num_gyros);
   }
   rec.gyro_names = std::move(names);
   StatusOr<CalibrationResult> r = Status(StatusCode::kInternal, "not run");

@@ -2,6 +2,7 @@
 #include <optional>
 
 #include "common.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/units.h"
@@ -71,7 +72,7 @@ void WriteRecordPy(const std::string& path, const py::object& rates, double samp
   r.samples = v.Matrix();
   r.sample_period_s = sample_period_s;
   if (names.empty()) {
-    for (Eigen::Index i = 0; i < v.num_gyros; ++i) names.push_back("g" + std::to_string(i));
+    names = DefaultGyroNames(v.num_gyros);
   }
   r.gyro_names = std::move(names);
   if (!t_s.is_none()) {

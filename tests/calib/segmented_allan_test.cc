@@ -96,7 +96,7 @@ double MaxAbsZ(const AllanCovarianceSet& set, const AllanKernelTable& table, con
     const Eigen::MatrixXd mean = AllanCovarianceMean(rd, qd, set.m[k]);
     for (int i = 0; i < set.num_gyros(); ++i) {
       for (int j = i; j < set.num_gyros(); ++j) {
-        const double sd = std::sqrt(AllanCovarianceCovariance(table.at(k, k), rd, qd, i, j, i, j));
+        const double sd = std::sqrt(AllanEntryCovariance(table.at(k, k), rd, qd, i, j, i, j));
         const double z = (set.ac[k](i, j) - mean(i, j)) / sd;
         if (std::abs(z) > std::abs(worst)) worst = z;
       }
@@ -171,7 +171,7 @@ TEST(SegmentedAllan, PooledVarianceMatchesMonteCarlo) {
     const Eigen::VectorXd x = av.col(static_cast<Eigen::Index>(k));
     const double mean = x.mean();
     const double var = (x.array() - mean).square().sum() / (reps - 1);
-    const double want = AllanCovarianceCovariance(pooled.at(k, k), R, Q, 0, 0, 0, 0);
+    const double want = AllanEntryCovariance(pooled.at(k, k), R, Q, 0, 0, 0, 0);
     const double expected_mean = AllanCovarianceMean(R, Q, m[k])(0, 0);
     EXPECT_NEAR(mean, expected_mean, 4.0 * std::sqrt(want / reps)) << "m = " << m[k];
     const double edf = 2.0 * expected_mean * expected_mean / want;
@@ -179,7 +179,7 @@ TEST(SegmentedAllan, PooledVarianceMatchesMonteCarlo) {
     EXPECT_NEAR(var / want, 1.0, tol) << "m = " << m[k] << ", edf " << edf;
     if (m[k] == 256) {
       // Measured: var / pooled 0.87, var / contiguous 2.94.
-      const double naive_var = AllanCovarianceCovariance(naive.at(k, k), R, Q, 0, 0, 0, 0);
+      const double naive_var = AllanEntryCovariance(naive.at(k, k), R, Q, 0, 0, 0, 0);
       EXPECT_GT(std::abs(var / naive_var - 1.0), tol) << "the contiguous kernel should not fit the segmented record";
     }
   }

@@ -4,4 +4,5 @@ vgyro_add_test(core_test SOURCES
   fuzz_regression_test.cc
   chi_square_test.cc
   status_value_test.cc
+  delta_method_names_test.cc
   LIBS vgyro::io vgyro::core ZLIB::ZLIB GTest::gmock)
