@@ -11,13 +11,14 @@
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
+#include "vgyro/core/gyro_names.h"
 #include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
 
 std::string Name(const std::vector<std::string>& names, int i) {
-  return i < static_cast<int>(names.size()) ? names[static_cast<size_t>(i)] : "g" + std::to_string(i);
+  return GyroNameOr(names, i);
 }
 
 std::vector<int> TopIndices(const Eigen::VectorXd& v, int count) {
@@ -184,8 +185,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     // Marginal standardization in the original basis.
     for (Eigen::Index k = 0; k < K; ++k) {
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
-      const double var =
-          AllanCovarianceCovariance(kern, R_cov, Qc, i, j, i, j) * LevelRatio(i, k) * LevelRatio(j, k);
+      const double var = AllanEntryCovariance(kern, R_cov, Qc, i, j, i, j) * LevelRatio(i, k) * LevelRatio(j, k);
       out.z(p, k) = var > 0.0 ? resid[static_cast<size_t>(k)](i, j) / std::sqrt(var) : 0.0;
     }
   }
@@ -222,7 +222,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
       const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
       const double sd =
-          std::sqrt(std::max(AllanCovarianceCovariance(kern, R_cov, Qc, i, i, i, i), 0.0)) * LevelRatio(i, k);
+          std::sqrt(std::max(AllanEntryCovariance(kern, R_cov, Qc, i, i, i, i), 0.0)) * LevelRatio(i, k);
       bound = std::min(bound, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + 2.0 * sd) / md);
       simultaneous =
           std::min(simultaneous, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + z_sim * sd) / md);
