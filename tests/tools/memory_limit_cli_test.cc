@@ -9,26 +9,14 @@
 
 #include <gtest/gtest.h>
 
+#include "tool_test_util.h"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int rc = -1;
-  std::string err;
-};
-
-CliRun RunVgyro(const std::string& args, const fs::path& err_file) {
-  const std::string cmd = std::string(VGYRO_EXE) + " " + args + " >/dev/null 2>" + err_file.string();
-  const int rc = std::system(cmd.c_str());
-  CliRun r;
-  r.rc = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  std::ifstream f(err_file);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  r.err = ss.str();
-  return r;
-}
+using vgyro::testing::RunResult;
+using vgyro::testing::RunVgyro;
 
 class MemoryLimitCli : public ::testing::Test {
  protected:
@@ -40,9 +28,9 @@ class MemoryLimitCli : public ::testing::Test {
     const std::string model = (fs::path(VGYRO_SOURCE_DIR) / "docs/examples/six_gyro_model.json").string();
     // 100 000 epochs x 6 gyros x 8 bytes = 4.58 MiB of samples.
     rec_ = dir_ / "rec.bin";
-    const CliRun sim =
-        RunVgyro("simulate --model " + model + " --samples 100000 --seed 2 -q -o " + rec_.string(), dir_ / "sim.err");
-    ASSERT_EQ(sim.rc, 0) << sim.err;
+    const RunResult sim =
+        RunVgyro("simulate --model " + model + " --samples 100000 --seed 2 -q -o " + rec_.string(), dir_.string());
+    ASSERT_EQ(sim.exit_code, 0) << sim.err;
   }
   void TearDown() override { fs::remove_all(dir_); }
   fs::path dir_, rec_;
@@ -50,24 +38,24 @@ class MemoryLimitCli : public ::testing::Test {
 
 TEST_F(MemoryLimitCli, AllanRefusesARecordBeyondTheLimit) {
   const fs::path out = dir_ / "a.csv";
-  const CliRun small = RunVgyro("allan -q " + rec_.string() + " --max-memory 1 -o " + out.string(), dir_ / "1.err");
-  EXPECT_EQ(small.rc, 4) << small.err;
+  const RunResult small = RunVgyro("allan -q " + rec_.string() + " --max-memory 1 -o " + out.string(), dir_.string());
+  EXPECT_EQ(small.exit_code, 4) << small.err;
   EXPECT_NE(small.err.find("reading the whole record needs at least 100000 epochs x 48 bytes = 5 MiB of memory"), std::string::npos)
       << small.err;
   EXPECT_NE(small.err.find("more than the limit of 1 MiB (--max-memory MIB raises it)"), std::string::npos)
       << small.err;
   EXPECT_FALSE(fs::exists(out));
-  const CliRun enough = RunVgyro("allan -q " + rec_.string() + " --max-memory 5 -o " + out.string(), dir_ / "5.err");
-  EXPECT_EQ(enough.rc, 0) << enough.err;  // in place: the record (4.58 MiB) is all it needs
+  const RunResult enough = RunVgyro("allan -q " + rec_.string() + " --max-memory 5 -o " + out.string(), dir_.string());
+  EXPECT_EQ(enough.exit_code, 0) << enough.err;  // in place: the record (4.58 MiB) is all it needs
   EXPECT_TRUE(fs::exists(out));
-  EXPECT_EQ(RunVgyro("allan -q " + rec_.string() + " --max-memory 0 -o " + out.string(), dir_ / "0.err").rc, 2);
+  EXPECT_EQ(RunVgyro("allan -q " + rec_.string() + " --max-memory 0 -o " + out.string(), dir_.string()).exit_code, 2);
 }
 
 TEST_F(MemoryLimitCli, CalibrateSaysWhatItNeedsBeforeTheWorkspace) {
   const fs::path out = dir_ / "m.json";
   // The record fits in 8 MiB, the record and the Allan workspace (2 x 4.58 MiB) do not.
-  const CliRun r = RunVgyro("calibrate -q " + rec_.string() + " --max-memory 8 -o " + out.string(), dir_ / "8.err");
-  EXPECT_EQ(r.rc, 4) << r.err;
+  const RunResult r = RunVgyro("calibrate -q " + rec_.string() + " --max-memory 8 -o " + out.string(), dir_.string());
+  EXPECT_EQ(r.exit_code, 4) << r.err;
   EXPECT_NE(r.err.find("calibrating this record needs about 9 MiB (the record, 4 MiB, and one more array"),
             std::string::npos)
       << r.err;

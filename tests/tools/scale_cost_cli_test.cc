@@ -10,26 +10,14 @@
 
 #include <gtest/gtest.h>
 
+#include "tool_test_util.h"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int rc = -1;
-  std::string err;
-};
-
-CliRun RunVgyro(const std::string& args, const fs::path& err_file) {
-  const std::string cmd = std::string(VGYRO_EXE) + " " + args + " >/dev/null 2>" + err_file.string();
-  const int rc = std::system(cmd.c_str());
-  CliRun r;
-  r.rc = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  std::ifstream f(err_file);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  r.err = ss.str();
-  return r;
-}
+using vgyro::testing::RunResult;
+using vgyro::testing::RunVgyro;
 
 class ScaleCostCli : public ::testing::Test {
  protected:
@@ -42,9 +30,8 @@ class ScaleCostCli : public ::testing::Test {
     // N = 300 000: --taus all (overlapping) is sum_{m=1}^{149999} (N - 2m + 1) = 2.25e10 operations per gyro,
     // above the 2e10 threshold (kLongScaleGridWork); --taus octave is ~5e6, far below it.
     rec_ = dir_ / "rec.bin";
-    const CliRun sim = RunVgyro("simulate --model " + model_ + " --samples 300000 --seed 3 -q -o " + rec_.string(),
-                             dir_ / "sim.err");
-    ASSERT_EQ(sim.rc, 0) << sim.err;
+    const RunResult sim = RunVgyro("simulate --model " + model_ + " --samples 300000 --seed 3 -q -o " + rec_.string(), dir_.string());
+    ASSERT_EQ(sim.exit_code, 0) << sim.err;
     std::ofstream(dir_ / "outside.csv") << "begin_s,end_s\n1e9,2e9\n";  // no epoch of the record
   }
   void TearDown() override { fs::remove_all(dir_); }
@@ -56,24 +43,21 @@ constexpr const char* kWording = "sample operations per gyro (each scale is a pa
 
 TEST_F(ScaleCostCli, CalibrateWarnsAboutTausAllBeforeTheWork) {
   const std::string seg = " --segments " + (dir_ / "outside.csv").string();
-  const CliRun all = RunVgyro("calibrate -q " + rec_.string() + " --taus all" + seg + " -o " + (dir_ / "m.json").string(),
-                           dir_ / "all.err");
-  EXPECT_EQ(all.rc, 4) << all.err;  // the segment file holds no epoch (exit 4), after the warning
+  const RunResult all = RunVgyro("calibrate -q " + rec_.string() + " --taus all" + seg + " -o " + (dir_ / "m.json").string(), dir_.string());
+  EXPECT_EQ(all.exit_code, 4) << all.err;  // the segment file holds no epoch (exit 4), after the warning
   EXPECT_NE(all.err.find("vgyro calibrate: warning: " + rec_.string() + ": 149999 scales on 300000 samples"),
             std::string::npos)
       << all.err;
   EXPECT_NE(all.err.find(kWording), std::string::npos) << all.err;
   EXPECT_NE(all.err.find("--taus octave, decade or K/decade"), std::string::npos) << all.err;
   // The default grid is cheap: no warning, the same failure.
-  const CliRun octave = RunVgyro("calibrate -q " + rec_.string() + seg + " -o " + (dir_ / "m.json").string(),
-                              dir_ / "octave.err");
-  EXPECT_EQ(octave.rc, 4) << octave.err;
+  const RunResult octave = RunVgyro("calibrate -q " + rec_.string() + seg + " -o " + (dir_ / "m.json").string(), dir_.string());
+  EXPECT_EQ(octave.exit_code, 4) << octave.err;
   EXPECT_EQ(octave.err.find("sample operations"), std::string::npos) << octave.err;
   // The paper method's non-overlapping estimator costs N/m per scale: --taus all stays cheap.
-  const CliRun paper = RunVgyro("calibrate -q --method paper " + rec_.string() + " --taus all" + seg + " -o " +
-                                 (dir_ / "m.json").string(),
-                             dir_ / "paper.err");
-  EXPECT_EQ(paper.rc, 4) << paper.err;
+  const RunResult paper = RunVgyro("calibrate -q --method paper " + rec_.string() + " --taus all" + seg + " -o " +
+                                 (dir_ / "m.json").string(), dir_.string());
+  EXPECT_EQ(paper.exit_code, 4) << paper.err;
   EXPECT_EQ(paper.err.find("sample operations"), std::string::npos) << paper.err;
   EXPECT_FALSE(fs::exists(dir_ / "m.json"));
 }
@@ -81,14 +65,14 @@ TEST_F(ScaleCostCli, CalibrateWarnsAboutTausAllBeforeTheWork) {
 TEST_F(ScaleCostCli, CompareWarnsAboutTausAllBeforeTheWork) {
   // deg/h read into a rad/s model: the noise-level check refuses the record right after the warning.
   const std::string args = "compare -q " + rec_.string() + " --model " + model_ + " --rate-unit deg/h";
-  const CliRun all = RunVgyro(args + " --taus all", dir_ / "all.err");
-  EXPECT_NE(all.rc, 0) << all.err;
+  const RunResult all = RunVgyro(args + " --taus all", dir_.string());
+  EXPECT_NE(all.exit_code, 0) << all.err;
   EXPECT_NE(all.err.find("vgyro compare: warning: " + rec_.string() + ": 149999 scales on 300000 samples"),
             std::string::npos)
       << all.err;
   EXPECT_NE(all.err.find(kWording), std::string::npos) << all.err;
-  const CliRun octave = RunVgyro(args, dir_ / "octave.err");
-  EXPECT_EQ(octave.rc, all.rc) << octave.err;
+  const RunResult octave = RunVgyro(args, dir_.string());
+  EXPECT_EQ(octave.exit_code, all.exit_code) << octave.err;
   EXPECT_EQ(octave.err.find("sample operations"), std::string::npos) << octave.err;
 }
 
