@@ -286,7 +286,7 @@ AllanPlotData CalibrationPlot(const AllanCovarianceSet& set, const ArrayNoiseMod
         for (int k = 0; k <= 200; ++k) {
           const double tau = t0 * std::pow(t1 / t0, k / 200.0);
           const double av = mc.r_rad2_per_s / tau + mc.q_rad2_per_s3 * tau / 3.0 +
-                            ExtraTermsAllanVariance(terms[static_cast<size_t>(i)], tau);
+                            ExtraTermsAllanVariance(terms[static_cast<size_t>(i)], tau, model.sample_period_s());
           mc.tau_s.push_back(tau);
           mc.adev_rad_s.push_back(std::sqrt(std::max(av, 0.0)));
         }

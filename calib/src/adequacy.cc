@@ -119,7 +119,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   for (Eigen::Index k = 0; k < K; ++k) {
     const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
     Eigen::MatrixXd mean = R / md + Qm * (md / 3.0);
-    for (int i = 0; i < static_cast<int>(terms.size()); ++i) mean(i, i) += ExtraTermsAllanVariance(terms[i], md * T);
+    for (int i = 0; i < static_cast<int>(terms.size()); ++i) mean(i, i) += ExtraTermsAllanVariance(terms[i], md * T, T);
     resid[static_cast<size_t>(k)] = set.ac[static_cast<size_t>(k)] - mean;
   }
   for (int i = 0; i < g; ++i) {
@@ -130,7 +130,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     if (terms.empty()) return 1.0;
     const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
     const double base = R_cov(i, i) / md + Qc(i, i) * md / 3.0;
-    const double extra = ExtraTermsAllanVariance(terms[static_cast<size_t>(i)], md * T);
+    const double extra = ExtraTermsAllanVariance(terms[static_cast<size_t>(i)], md * T, T);
     return base > 0.0 && extra > 0.0 ? 1.0 + extra / base : 1.0;
   };
   // rho_i(k) >= 1: the whitened model mean with the extra terms over the mean of R and Q alone.
@@ -139,7 +139,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     for (Eigen::Index k = 0; k < K; ++k) {
       const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
       Eigen::VectorXd t(g);
-      for (int l = 0; l < g; ++l) t(l) = ExtraTermsAllanVariance(terms[static_cast<size_t>(l)], md * T);
+      for (int l = 0; l < g; ++l) t(l) = ExtraTermsAllanVariance(terms[static_cast<size_t>(l)], md * T, T);
       for (int i = 0; i < g; ++i) {
         const double base = 1.0 / md + lambda(i) * md / 3.0;
         const double extra = V.col(i).cwiseAbs2().dot(t);

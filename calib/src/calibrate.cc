@@ -66,40 +66,109 @@ StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const Cali
   if (!screen) return CalibrateAllanSet(set, options);
   Progress(options, "scale screen (spectral lines, short-tau coloured noise)");
   VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(record, set, options.screen));
-  const size_t kept = set.num_scales() - static_cast<size_t>(sc.num_excluded());
   const size_t min_kept = options.joint.extra_terms ? 6 : 4;
   std::vector<std::string> screen_notes;
   std::vector<double> ex_tau;
   std::vector<std::string> ex_why;
-  AllanCovarianceSet used = set;
-  if (sc.num_excluded() > 0 && kept >= min_kept) {
-    used = DropScales(set, sc.excluded);
-    for (size_t k = 0; k < set.num_scales(); ++k) {
-      if (!sc.excluded[k]) continue;
-      ex_tau.push_back(set.tau_s(k));
-      ex_why.push_back(sc.reasons[k]);
+  // The set the fit uses under a screen, with its notes.
+  auto apply_screen = [&](const ScaleScreen& s) {
+    screen_notes.clear();
+    ex_tau.clear();
+    ex_why.clear();
+    const size_t kept = set.num_scales() - static_cast<size_t>(s.num_excluded());
+    AllanCovarianceSet used = set;
+    if (s.num_excluded() > 0 && kept >= min_kept) {
+      used = DropScales(set, s.excluded);
+      for (size_t k = 0; k < set.num_scales(); ++k) {
+        if (!s.excluded[k]) continue;
+        ex_tau.push_back(set.tau_s(k));
+        ex_why.push_back(s.reasons[k]);
+      }
+      std::ostringstream os;
+      os.precision(4);
+      os << "left out " << ex_tau.size() << " of " << set.num_scales() << " scales (tau = " << ex_tau.front() << " .. "
+         << ex_tau.back() << " s) biased by: " << s.reasons[static_cast<size_t>(
+                std::find(s.excluded.begin(), s.excluded.end(), true) - s.excluded.begin())];
+      screen_notes.push_back(os.str());
+    } else if (s.num_excluded() > 0) {
+      std::ostringstream os;
+      os << s.num_excluded() << " of " << set.num_scales()
+         << " scales are biased by lines or coloured noise, but too few would remain: all kept (" << s.reasons[0] << ")";
+      screen_notes.push_back(os.str());
     }
-    std::ostringstream os;
-    os.precision(4);
-    os << "left out " << ex_tau.size() << " of " << set.num_scales() << " scales (tau = " << ex_tau.front() << " .. "
-       << ex_tau.back() << " s) biased by: " << sc.reasons[static_cast<size_t>(
-              std::find(sc.excluded.begin(), sc.excluded.end(), true) - sc.excluded.begin())];
-    screen_notes.push_back(os.str());
-  } else if (sc.num_excluded() > 0) {
-    std::ostringstream os;
-    os << sc.num_excluded() << " of " << set.num_scales()
-       << " scales are biased by lines or coloured noise, but too few would remain: all kept (" << sc.reasons[0] << ")";
-    screen_notes.push_back(os.str());
+    for (const SpectralLine& l : s.lines) {
+      std::ostringstream os;
+      os.precision(4);
+      os << "spectral line on " << GyroNameOr(set.gyro_names, l.gyro)
+         << " at " << l.frequency_hz << " Hz, " << l.peak_ratio << "x the broadband level, amplitude "
+         << std::sqrt(2.0 * l.power_rad2_per_s2) << " rad/s";
+      screen_notes.push_back(os.str());
+    }
+    return used;
+  };
+  // With extra terms the first fit leaves out only the spectral lines' scales: the colour rule is
+  // applied after it, with the fitted terms' share of the first-difference autocovariance subtracted
+  // (below). A flicker floor correlates the differences at every lag, and leaving out the short scales
+  // it "colours" would take away what separates the white noise from the floor.
+  const bool terms_first = options.method == CalibrationMethod::kJoint && options.joint.extra_terms &&
+                           sc.num_excluded() > static_cast<int>(std::count(sc.excluded_by_lines.begin(),
+                                                                           sc.excluded_by_lines.end(), true));
+  ScaleScreen first = sc;
+  if (terms_first) {
+    first.excluded = sc.excluded_by_lines;
+    first.reasons = sc.line_reasons;
   }
-  for (const SpectralLine& l : sc.lines) {
-    std::ostringstream os;
-    os.precision(4);
-    os << "spectral line on " << GyroNameOr(set.gyro_names, l.gyro)
-       << " at " << l.frequency_hz << " Hz, " << l.peak_ratio << "x the broadband level, amplitude "
-       << std::sqrt(2.0 * l.power_rad2_per_s2) << " rad/s";
-    screen_notes.push_back(os.str());
-  }
+  AllanCovarianceSet used = apply_screen(first);
   VGYRO_ASSIGN_OR_RETURN(CalibrationResult out, CalibrateAllanSet(used, options));
+  if (terms_first) sc = std::move(first);
+  // Long-memory terms (flicker, a slow Gauss-Markov process, quantization) correlate the first
+  // differences at many lags, and the colour rule, which assumes short memory, reads that as short-tau
+  // colour. Once the fit has selected such terms, the screen is repeated with their autocovariance
+  // subtracted (RescreenWithTerms) and the fit redone on the scales it then keeps, until the set is
+  // stable (at most 3 rounds).
+  const int colour_excluded = sc.num_excluded() - static_cast<int>(std::count(
+                                  sc.excluded_by_lines.begin(), sc.excluded_by_lines.end(), true));
+  if (options.method == CalibrationMethod::kJoint && (colour_excluded > 0 || terms_first)) {
+    std::vector<std::string> rescreen_notes;
+    for (int round = 0; round < 3; ++round) {
+      std::vector<ExtraNoiseTerms> terms = out.model.extra_terms();
+      bool any = false;
+      for (const ExtraNoiseTerms& t : terms) any = any || t.any();
+      if (!any && !terms_first) break;
+      if (!any) terms.clear();  // no term selected: the colour rule as it is
+      VGYRO_ASSIGN_OR_RETURN(ScaleScreen again, RescreenWithTerms(sc, set, terms, options.screen));
+      if (again.excluded == sc.excluded) break;
+      const int before = sc.num_excluded();
+      const std::vector<std::string> kept_notes = screen_notes;
+      const std::vector<double> kept_tau = ex_tau;
+      const std::vector<std::string> kept_why = ex_why;
+      AllanCovarianceSet used2 = apply_screen(again);
+      StatusOr<CalibrationResult> refit = CalibrateAllanSet(used2, options);
+      if (!refit.ok()) {
+        // Keep the fit of the previous screen, and say why the repeated one was not used.
+        screen_notes = kept_notes;
+        ex_tau = kept_tau;
+        ex_why = kept_why;
+        rescreen_notes.push_back("scale screen repeated with the fitted extra terms subtracted, but the fit on its " +
+                                 std::to_string(again.num_excluded()) + " left-out scales failed (" +
+                                 refit.status().message() + "): the previous screen's fit is kept");
+        break;
+      }
+      std::ostringstream os;
+      if (any) {
+        os << "scale screen (colour rule) applied after the fit with the fitted extra terms' first-difference "
+              "autocovariance subtracted (they are long-memory or coloured noise the fit models): ";
+      } else {
+        os << "scale screen (colour rule) applied after the fit with extra terms; no term was selected, so nothing "
+              "was subtracted: ";
+      }
+      os << again.num_excluded() << " scales left out instead of " << before << ", fit redone";
+      rescreen_notes.push_back(os.str());
+      sc = std::move(again);
+      out = std::move(refit).value();
+    }
+    screen_notes.insert(screen_notes.end(), rescreen_notes.begin(), rescreen_notes.end());
+  }
   out.screen = std::move(sc);
   out.excluded_tau_s = ex_tau;
   out.excluded_reasons = ex_why;

@@ -28,7 +28,7 @@ namespace vgyro {
 namespace {
 
 using calib_internal::KernelMatrices;
-constexpr double kBiasInstabilityFactor = 0.44127218759708;  // 2 ln2 / pi
+constexpr double kBiasInstabilityFactor = 0.44127120030530317;  // 2 ln2 / pi
 
 struct Layout {
   int g = 0;
@@ -63,7 +63,7 @@ Layout MakeLayout(int g, bool full_r, std::vector<int> fam = {}, double gm_tc_sa
 double TermKernel(int fam, double m, double gm_tc_samples) {
   switch (fam) {
     case 0: return 1.0 / (m * m);
-    case 1: return 1.0;
+    case 1: return BiasInstabilityAllanShape(m);
     case 2: return GaussMarkovAllanShape(m / gm_tc_samples);
     default: return m * m;
   }
@@ -254,6 +254,33 @@ StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, co
   std::vector<Eigen::MatrixXd> yt(static_cast<size_t>(K));
   for (Eigen::Index k = 0; k < K; ++k) yt[k] = G * set.ac[k] * G.transpose();
 
+  // rho_i(k) >= 1: whitened component i's model mean with the current extra terms over its mean from R
+  // and Q alone. The kernels c_R, c_Q, c_X know R and Q only; a term raises the level of the Allan
+  // estimates, and the variance of a quadratic form of Gaussian data scales as the square of its level
+  // (Wishart), so each pair's scale k is weighted with sd scaled by sqrt(rho_i rho_j) (the rule of
+  // adequacy.cc). Without it the long scales, where a flicker floor or a ramp dominates, get the
+  // precision of the white noise and random walk alone and pull Q. Exact when a term has the Allan shape
+  // of R or Q, an approximation otherwise (it leaves out the cross-pair correlations the terms add).
+  Eigen::MatrixXd level = Eigen::MatrixXd::Ones(g, K);
+  if (state.e.size() > 0 && !state.e.isZero(0.0)) {
+    Eigen::VectorXd t(g);
+    const Eigen::MatrixXd g2 = G.cwiseAbs2();
+    for (Eigen::Index k = 0; k < K; ++k) {
+      const double md = static_cast<double>(set.m[k]);
+      t.setZero();
+      for (Eigen::Index f = 0; f < state.e.cols(); ++f) {
+        if (state.e.col(f).isZero(0.0)) continue;
+        t += state.e.col(f).cwiseMax(0.0) * TermKernel(static_cast<int>(f), md, state.gm_tc_samples);
+      }
+      const Eigen::VectorXd extra = g2 * t;
+      for (int i = 0; i < g; ++i) {
+        const double base = 1.0 / md + lambda(i) * md / 3.0;
+        if (base > 0.0 && extra(i) > 0.0 && std::isfinite(extra(i))) level(i, k) = 1.0 + extra(i) / base;
+      }
+    }
+  }
+  const bool leveled = !(level.array() == 1.0).all();
+
   const int P = lay.n_pairs;
   // Per pair: S_p = U' S^-1 U (T x T), t_p = U' S^-1 y_p.
   Eigen::MatrixXd S_all(P, T * T), t_all(P, T);
@@ -271,7 +298,11 @@ StatusOr<NormalEquations> BuildNormalEquations(const AllanCovarianceSet& set, co
       beta = 0.5 * lambda(i) * lambda(j);
       gamma = 0.25 * (lambda(i) + lambda(j));
     }
-    const Eigen::MatrixXd Sigma = alpha * km.c_r + beta * km.c_q + gamma * km.c_x;
+    Eigen::MatrixXd Sigma = alpha * km.c_r + beta * km.c_q + gamma * km.c_x;
+    if (leveled) {
+      const Eigen::VectorXd sd = (level.row(i).array() * level.row(j).array()).sqrt().transpose();
+      Sigma = sd.asDiagonal() * Sigma * sd.asDiagonal();
+    }
     Eigen::LLT<Eigen::MatrixXd> llt(Sigma);
     if (llt.info() != Eigen::Success) {
       return FailedPreconditionError("whitening: the covariance of the Allan estimates is not positive definite");
@@ -662,6 +693,11 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
       int lifted = 0;
       const Eigen::MatrixXd ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
       next.q_d = it == 0 ? ql : options.lifted_weights_damping * st->q_d + (1.0 - options.lifted_weights_damping) * ql;
+    }
+    if (lay.extra() && it > 0 && next.e.rows() == st->e.rows() && next.e.cols() == st->e.cols() &&
+        next.e.allFinite()) {
+      // The extra terms set the weights' levels (BuildNormalEquations): damped like Q, for the same reason.
+      next.e = options.lifted_weights_damping * st->e + (1.0 - options.lifted_weights_damping) * next.e;
     }
     if (!next.r_d.allFinite() || !next.q_d.allFinite() || (next.e.size() > 0 && !next.e.allFinite())) {
       return FailedPreconditionError("the reweighting reached a degenerate (non-finite) state");

@@ -9,6 +9,7 @@
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
 #include "vgyro/core/gyro_names.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
@@ -73,6 +74,85 @@ double ToneAvBound(double a2, double f, double tau) {
   return a2 / (x * x);
 }
 
+// The colour rule on each gyro's first-difference autocovariances (screen->colour[i].gamma_d), with the
+// autocovariance of terms[i] subtracted when given: sets rho_d, largest_lag, kappa and adds the
+// exclusions to screen->excluded / reasons.
+void ApplyColourRule(ScaleScreen* screen, const AllanCovarianceSet& set, const std::vector<double>& sd_rel,
+                     const std::vector<ExtraNoiseTerms>& terms, const ScaleScreenOptions& options,
+                     const std::vector<std::string>& names) {
+  const size_t K = set.num_scales();
+  const double T = set.sample_period_s;
+  const double sqn = std::sqrt(static_cast<double>(screen->num_differences));
+  for (size_t i = 0; i < screen->colour.size(); ++i) {
+    GyroColour& c = screen->colour[i];
+    c.rho_d.clear();
+    c.largest_lag = 0;
+    c.max_abs_z = 0.0;
+    c.kappa = 0.0;
+    c.terms_subtracted = false;
+    if (c.gamma_d.empty() || !(c.gamma_d[0] > 0.0)) continue;
+    const int L = static_cast<int>(c.gamma_d.size()) - 1;
+    // gam: the part of the autocovariance the fitted family (R, Q) must explain; the significance is
+    // measured against the whole variance gamma_d(0) (Bartlett), which the terms' part only raises.
+    std::vector<double> gam = c.gamma_d;
+    const bool has_terms = i < terms.size() && terms[i].any();
+    if (has_terms) {
+      for (int l = 0; l <= L; ++l) {
+        gam[static_cast<size_t>(l)] -= TermsDifferenceAutocovariance(terms[i], l, T);
+      }
+      c.terms_subtracted = true;
+    }
+    const double g0 = c.gamma_d[0];
+    // The white noise's share of the lag-0 variance sets the lag-1 expectation -1/2 (of that share).
+    const double w0 = has_terms ? std::max(gam[0], 0.0) : g0;
+    for (int l = 1; l <= L; ++l) {
+      const double rho = gam[static_cast<size_t>(l)] / g0;
+      c.rho_d.push_back(rho);
+      const double z =
+          l == 1 ? (rho + 0.5 * w0 / g0) * sqn / std::sqrt(0.5) : rho * sqn / std::sqrt(1.5);
+      c.max_abs_z = std::max(c.max_abs_z, std::fabs(z));
+      if (std::fabs(z) > options.z_threshold) c.largest_lag = l;
+    }
+    if (c.largest_lag == 0) continue;
+    double s2 = 0.0, s3 = 0.0;
+    for (int l = 1; l <= c.largest_lag + 1 && l <= L; ++l) {
+      const double gl = gam[static_cast<size_t>(l)], dl = l;
+      s2 += dl * dl * gl;
+      s3 += (dl * dl * dl - dl) * gl;
+    }
+    const double r_eff = -s2;                 // R_eff = -sum l^2 gamma_d(l)
+    const double sum_lgam = -s3 / 6.0;        // sum l gamma(l)
+    c.kappa = r_eff > 0.0 ? -3.0 * sum_lgam / r_eff : 0.0;
+    for (size_t k = 0; k < K; ++k) {
+      const double m = static_cast<double>(set.m[k]);
+      const bool short_m = m <= c.largest_lag;
+      if (short_m || std::fabs(c.kappa) / m > options.bias_fraction * sd_rel[k]) {
+        std::ostringstream os;
+        os.precision(3);
+        os << "short-tau coloured noise on " << names[i] << " (first-difference autocorrelation significant up to lag "
+           << c.largest_lag << (has_terms ? " after the fitted terms" : "") << ", relative AV bias " << c.kappa / m
+           << ")";
+        const std::string why = os.str();
+        if (!screen->excluded[k]) {
+          screen->excluded[k] = true;
+          screen->reasons[k] = why;
+        } else if (screen->reasons[k].find(why) == std::string::npos) {
+          screen->reasons[k] += "; " + why;
+        }
+      }
+    }
+  }
+}
+
+std::vector<double> RelativeWhiteSd(const AllanCovarianceSet& set) {
+  const calib_internal::KernelMatrices km = calib_internal::MakeKernelMatrices(set, false);
+  std::vector<double> sd_rel(set.num_scales());
+  for (size_t k = 0; k < sd_rel.size(); ++k) {
+    sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(km.c_r(k, k), 0.0));
+  }
+  return sd_rel;
+}
+
 }  // namespace
 
 Status ScaleScreenOptions::Validate() const {
@@ -127,10 +207,7 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
   ScaleScreen out;
   out.excluded.assign(K, false);
   out.reasons.assign(K, "");
-  const calib_internal::KernelMatrices km =
-      calib_internal::MakeKernelMatrices(set, false);
-  std::vector<double> sd_rel(K);
-  for (size_t k = 0; k < K; ++k) sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(km.c_r(k, k), 0.0));
+  const std::vector<double> sd_rel = RelativeWhiteSd(set);
   auto exclude = [&](size_t k, const std::string& why) {
     if (!out.excluded[k]) {
       out.excluded[k] = true;
@@ -201,8 +278,11 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
       }
     }
   }
+  out.excluded_by_lines = out.excluded;
+  out.line_reasons = out.reasons;
   // Coloured noise: lag autocorrelations of the first differences.
   const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
+  out.num_differences = n - 1;
   for (int i = 0; i < g; ++i) {
     GyroColour c;
     if (n > 4 * L + 2) {
@@ -229,42 +309,34 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
           gam[static_cast<size_t>(l)] = acc * df;
         }
       }
-      const double sqn = std::sqrt(static_cast<double>(nd));
-      if (gam[0] > 0.0) {
-        for (int l = 1; l <= L; ++l) {
-          const double rho = gam[static_cast<size_t>(l)] / gam[0];
-          c.rho_d.push_back(rho);
-          const double z = l == 1 ? (rho + 0.5) * sqn / std::sqrt(0.5) : rho * sqn / std::sqrt(1.5);
-          c.max_abs_z = std::max(c.max_abs_z, std::fabs(z));
-          if (std::fabs(z) > options.z_threshold) c.largest_lag = l;
-        }
-        if (c.largest_lag > 0) {
-          double s2 = 0.0, s3 = 0.0;
-          for (int l = 1; l <= c.largest_lag + 1 && l <= L; ++l) {
-            const double gl = gam[static_cast<size_t>(l)], dl = l;
-            s2 += dl * dl * gl;
-            s3 += (dl * dl * dl - dl) * gl;
-          }
-          const double r_eff = -s2;                 // R_eff = -sum l^2 gamma_d(l)
-          const double sum_lgam = -s3 / 6.0;        // sum l gamma(l)
-          c.kappa = r_eff > 0.0 ? -3.0 * sum_lgam / r_eff : 0.0;
-          for (size_t k = 0; k < K; ++k) {
-            const double m = static_cast<double>(set.m[k]);
-            const bool short_m = m <= c.largest_lag;
-            if (short_m || std::fabs(c.kappa) / m > options.bias_fraction * sd_rel[k]) {
-              std::ostringstream os;
-              os.precision(3);
-              os << "short-tau coloured noise on " << name(i) << " (first-difference autocorrelation significant up to lag "
-                 << c.largest_lag << ", relative AV bias " << c.kappa / m << ")";
-              exclude(k, os.str());
-            }
-          }
-        }
-      }
+      c.gamma_d = std::move(gam);
     }
     out.colour.push_back(std::move(c));
   }
+  std::vector<std::string> names(static_cast<size_t>(g));
+  for (int i = 0; i < g; ++i) names[static_cast<size_t>(i)] = name(i);
+  ApplyColourRule(&out, set, sd_rel, {}, options, names);
 
+  return out;
+}
+
+StatusOr<ScaleScreen> RescreenWithTerms(const ScaleScreen& screen, const AllanCovarianceSet& set,
+                                        const std::vector<ExtraNoiseTerms>& terms, const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  const size_t K = set.num_scales();
+  if (screen.excluded_by_lines.size() != K || screen.line_reasons.size() != K ||
+      screen.colour.size() != static_cast<size_t>(set.num_gyros())) {
+    return InvalidArgumentError("scale screen: the screen and the set differ in scales or gyros");
+  }
+  if (!terms.empty() && terms.size() != screen.colour.size()) {
+    return InvalidArgumentError("scale screen: one extra-terms set per gyro is needed");
+  }
+  ScaleScreen out = screen;
+  out.excluded = screen.excluded_by_lines;
+  out.reasons = screen.line_reasons;
+  std::vector<std::string> names(screen.colour.size());
+  for (size_t i = 0; i < names.size(); ++i) names[i] = GyroNameOr(set.gyro_names, static_cast<int>(i));
+  ApplyColourRule(&out, set, RelativeWhiteSd(set), terms, options, names);
   return out;
 }
 

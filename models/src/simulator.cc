@@ -7,6 +7,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
+#include "vgyro/models/theory.h"
+
 namespace vgyro {
 namespace {
 
@@ -234,23 +236,15 @@ ArraySimulator::ArraySimulator(const ArrayNoiseModel& model, const SimulatorOpti
   if (terms_.empty()) terms_.assign(static_cast<size_t>(g_), ExtraNoiseTerms{});
   quant_prev_ = Eigen::VectorXd::Zero(g_);
   // Flicker (bias instability) as a bank of Gauss-Markov poles, time constants 4^j T (j = 0..11),
-  // equal variances scaled so that the Allan variance at mid-band equals 2 ln2 B^2 / pi.
-  const int poles = 12;
+  // equal variances scaled so that the Allan variance at mid-band equals 2 ln2 B^2 / pi (the bank of
+  // BiasInstabilityAllanShape in theory.h, which the fit's kernel uses).
+  const int poles = kFlickerRelaxations;
   flicker_phi_.resize(poles);
   flicker_gain_.resize(poles);
-  double av_unit = 0.0;
-  const double tau_mid = T_ * std::pow(4.0, poles / 2.0);
+  const double flicker_var_per_pole = 2.0 * std::log(2.0) / 3.14159265358979323846 * FlickerRelaxationVariance();
   for (int j = 0; j < poles; ++j) {
     const double tc = T_ * std::pow(4.0, j);
     flicker_phi_(j) = std::exp(-T_ / tc);
-    ExtraNoiseTerms unit;
-    unit.gauss_markov_sigma_rad_s = 1.0;
-    unit.gauss_markov_tau_s = tc;
-    const double x = tau_mid / tc;
-    av_unit += 1.0 / (x * x) * (2.0 * x - 3.0 + 4.0 * std::exp(-x) - std::exp(-2.0 * x));
-  }
-  const double flicker_var_per_pole = 2.0 * std::log(2.0) / 3.14159265358979323846 / av_unit;
-  for (int j = 0; j < poles; ++j) {
     flicker_gain_(j) = std::sqrt(flicker_var_per_pole * (1.0 - flicker_phi_(j) * flicker_phi_(j)));
   }
   gm_state_ = Eigen::MatrixXd::Zero(g_, 1 + poles);

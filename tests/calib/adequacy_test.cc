@@ -9,6 +9,8 @@
 #include "vgyro/calib/adequacy.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/scale_screen.h"
+#include "vgyro/models/simulator.h"
 #include "vgyro/models/model_io.h"
 
 namespace vgyro {
@@ -148,6 +150,65 @@ TEST(ScaleScreen, KeepsEveryScaleOfTheFittedFamily) {
   ASSERT_TRUE(cal->screen.has_value());
   EXPECT_TRUE(cal->screen->lines.empty());
   EXPECT_TRUE(cal->excluded_tau_s.empty());
+}
+
+// Flicker (bias instability) is long-memory noise: its first differences are correlated at every lag
+// (theory.h, BiasInstabilityDifferenceAutocovariance), which the short-memory colour rule reads as
+// short-tau colour. At 1 Hz with a floor of 3e-4 rad/s on gyro 0 (ARW 1.5 deg/sqrt(h)), N = 2^20, the lag-2
+// correlation is about -8e-3 against a Bartlett sd of 1.2e-3 (z ~ 7 > 4.5): the screen flags gyro 0.
+// With the flicker's autocovariance subtracted (RescreenWithTerms) nothing is left on gyro 0 (what
+// remains is white: |z| < 4.5 with probability 1 - 7e-6 per lag). Gyro 1 carries genuine short-memory
+// colour, an MA(1) filter (y_k + y_{k-1}) / sqrt 2 (rho_d(1) = 0 against -1/2, rho_d(2) = -1/2: z in
+// the hundreds), which no fitted term explains: it stays flagged, with its scales.
+TEST(ScaleScreen, FittedFlickerIsNotReadAsShortTauColour) {
+  const double T = 1.0;
+  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(2, 2), Q = Eigen::MatrixXd::Zero(2, 2);
+  const double arw0 = 1.5 * M_PI / 180.0 / 60.0, arw1 = 1.2 * M_PI / 180.0 / 60.0;
+  const double rrw = 2.0 * M_PI / 180.0 / 3600.0 / 60.0;
+  R(0, 0) = arw0 * arw0;
+  R(1, 1) = arw1 * arw1;
+  Q(0, 0) = Q(1, 1) = rrw * rrw;
+  auto model = ArrayNoiseModel::Create(T, R, Q);
+  ASSERT_TRUE(model.ok());
+  std::vector<ExtraNoiseTerms> terms(2);
+  terms[0].bias_instability_rad_s = 3e-4;
+  SimulatorOptions so;
+  so.seed = 5;
+  so.extra_terms = terms;
+  auto sim = ArraySimulator::Create(*model, so);
+  ASSERT_TRUE(sim.ok());
+  const std::int64_t n = std::int64_t{1} << 20;
+  GyroRecord rec;
+  rec.samples.resize(2, n);
+  rec.sample_period_s = T;
+  rec.gyro_names = {"flicker", "coloured"};
+  sim->Generate(rec.samples);
+  for (std::int64_t k = n - 1; k >= 1; --k) rec.samples(1, k) = (rec.samples(1, k) + rec.samples(1, k - 1)) / std::sqrt(2.0);
+  auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
+  ASSERT_TRUE(m.ok());
+  auto set = ComputeAllanCovariance(rec, AllanEstimator::kOverlapping, *m, true);
+  ASSERT_TRUE(set.ok());
+  auto sc = ScreenScales(rec, *set);
+  ASSERT_TRUE(sc.ok()) << sc.status().message();
+  ASSERT_EQ(sc->colour.size(), 2u);
+  EXPECT_GT(sc->colour[0].largest_lag, 0) << "the flicker no longer looks like colour: the test cannot fail";
+  EXPECT_GT(sc->colour[1].largest_lag, 0);
+  auto again = RescreenWithTerms(*sc, *set, terms);
+  ASSERT_TRUE(again.ok()) << again.status().message();
+  EXPECT_TRUE(again->colour[0].terms_subtracted);
+  EXPECT_EQ(again->colour[0].largest_lag, 0) << "max |z| " << again->colour[0].max_abs_z;
+  EXPECT_GT(again->colour[1].largest_lag, 0);
+  EXPECT_FALSE(again->colour[1].terms_subtracted);
+  EXPECT_GT(again->num_excluded(), 0);
+  for (size_t k = 0; k < again->reasons.size(); ++k) {
+    EXPECT_EQ(again->reasons[k].find("flicker"), std::string::npos) << again->reasons[k];
+  }
+  // No terms: the screen as it was.
+  auto same = RescreenWithTerms(*sc, *set, {});
+  ASSERT_TRUE(same.ok());
+  EXPECT_EQ(same->excluded, sc->excluded);
+  EXPECT_EQ(same->reasons, sc->reasons);
+  EXPECT_FALSE(RescreenWithTerms(*sc, *set, std::vector<ExtraNoiseTerms>(3)).ok());
 }
 
 }  // namespace

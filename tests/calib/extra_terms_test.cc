@@ -82,7 +82,7 @@ std::vector<ExtraNoiseTerms> Terms(ExtraTermFamily f, const ArrayNoiseModel& m) 
         t[i].quantization_rad = std::sqrt(av(kT) * kT * kT / 3.0);
         break;
       case ExtraTermFamily::kBiasInstability:  // floor 0.44 B^2 = AV minimum
-        t[i].bias_instability_rad_s = std::sqrt(av(30.0) / 0.4412721876);
+        t[i].bias_instability_rad_s = std::sqrt(av(30.0) / (2.0 * std::log(2.0) / M_PI));
         break;
       case ExtraTermFamily::kGaussMarkov:  // Tc = 2 s; its AV peak (0.62 sigma^2 at 3.8 s) = the model's there
         t[i].gauss_markov_tau_s = 2.0;
@@ -162,15 +162,11 @@ INSTANTIATE_TEST_SUITE_P(Families, ExtraTermRecovery,
                                            ExtraTermFamily::kGaussMarkov),
                          [](const auto& info) { return std::string(ExtraTermFamilyName(info.param)); });
 
-// The rate ramp is selected in every record, but its estimate is biased low by about 35 % (mean z = -5 on
-// these seeds): the ramp and the random walk share the longest scales, whose Allan estimates have few
-// degrees of freedom, and the fit's weights (from R and Q alone) understate their variance once a ramp is
-// there. Known shortfall (docs/calibration.md, "Extra noise terms"); the recovery check is disabled until
-// the weights include the extra terms' contribution to the estimator covariance.
-TEST(ExtraTerms, RateRampIsSelected) { SelectAndRecover(ExtraTermFamily::kRateRamp, false); }
-TEST(ExtraTerms, DISABLED_RateRampIsRecoveredWithinTwoStandardErrors) {
-  SelectAndRecover(ExtraTermFamily::kRateRamp, true);
-}
+// The rate ramp shares the longest scales with the random walk, where the Allan estimates have few degrees
+// of freedom. With weights from R and Q alone it was biased low by about 35 % (z = -7.0, -4.3, -3.6 on these
+// seeds); the weights now carry the terms' level (BuildNormalEquations in fit_joint.cc), and the same seeds
+// give z = -1.2, -0.9, -2.2 (docs/calibration.md section 4).
+TEST(ExtraTerms, RateRampIsSelectedAndRecovered) { SelectAndRecover(ExtraTermFamily::kRateRamp, true); }
 
 TEST(ExtraTerms, PlainRecordSelectsNothingAndReportsBounds) {
   const ArrayNoiseModel model = BaseModel();

@@ -10,6 +10,16 @@
 //     relative error O(tau/Tc)) for tau << Tc, white noise of PSD 2 sigma^2 Tc (AV = 2 sigma^2 Tc / tau,
 //     relative error O(Tc/tau)) for tau >> Tc.
 //   TheoreticalVirtualAllanVariance: c'(R/tau + Q tau/3 [+ Q T^2/(6 tau)])c + sum c_i^2 extra_i(tau).
+//   SampledGaussMarkovAllanShape (AR(1) samples) against the Allan variance written as sums of the
+//     autocovariance phi^|k| (Var of a cluster sum minus the covariance of two adjacent ones, summed
+//     term by term), to 1e-12 relative, and 1e-3 on its slow-relaxation branch (m a < 1e-3: error O(m a)).
+//   BiasInstabilityAllanShape: the bank of relaxations summed from those brute-force sums (m <= 8), its
+//     floor (1 within 2e-3 at m = 4^6), and BiasInstabilityDifferenceAutocovariance(0) = 2 shape(1).
+//   TermsDifferenceAutocovariance: gamma_d(l) = 2 gamma(l) - gamma(l-1) - gamma(l+1) of each term's rate
+//     autocovariance gamma (Gauss-Markov sigma^2 phi^|l|, quantization (2, -1) q^2 / T^2 at lags 0, 1).
+//   The simulator's flicker against the shape: 8 records of 2^16 samples, AV at m = 1, 2, 4 and the
+//     differences' lag-1, 2 autocovariances, mean over records within 4 standard errors of the mean
+//     (the records' own spread), and the shape-free floor (the old flat kernel) more than 8 SE away at m = 1.
 // Simulator (no Allan code needed):
 //   quantization: the rate is (q_k - q_{k-1})/T with q_k ~ N(0, q^2) white, so T y_k is an MA(1) with
 //     variance 2 q^2 and lag-1 correlation -1/2, and the angle over any window telescopes to
@@ -103,7 +113,9 @@ TEST(Theory, VirtualAllanVarianceIsTheQuadraticForm) {
   for (double m : {1.0, 16.0, 4096.0}) {
     const double tau = m * T;
     const double base_av = c.dot((model.R_rad2_per_s() / tau + model.Q_rad2_per_s3() * tau / 3.0) * c);
-    const double extra = c(1) * c(1) * 3e-10 / (tau * tau) + c(4) * c(4) * 2 * std::log(2.0) / 3.14159265358979323846 * 4e-12;
+    // The flicker floor with its sampled shape (BiasInstabilityAllanShape, checked below).
+    const double extra = c(1) * c(1) * 3e-10 / (tau * tau) +
+                         c(4) * c(4) * 2 * std::log(2.0) / 3.14159265358979323846 * 4e-12 * BiasInstabilityAllanShape(m);
     EXPECT_NEAR(TheoreticalVirtualAllanVariance(model, c, m), base_av + extra, 1e-12 * (base_av + extra)) << m;
     TheoryOptions no_extra;
     no_extra.include_extra_terms = false;
@@ -188,4 +200,127 @@ TEST(SimulatorExtraTerms, GaussMarkovIsAStationaryAr1) {
 }
 
 }  // namespace
+
+namespace {
+
+// Allan variance of a unit-variance AR(1) (lag autocovariance phi^|k|) at cluster size m, by sums.
+double Ar1AllanVarianceBySums(int m, double tc) {
+  const double phi = std::exp(-1.0 / tc);
+  double var_sum = 0.0, cov_adjacent = 0.0;
+  for (int k = -(m - 1); k <= m - 1; ++k) var_sum += (m - std::abs(k)) * std::pow(phi, std::abs(k));
+  for (int k = 1; k <= 2 * m - 1; ++k) cov_adjacent += (m - std::abs(k - m)) * std::pow(phi, k);
+  return (var_sum - cov_adjacent) / (static_cast<double>(m) * m);
+}
+
+}  // namespace
+
+TEST(Theory, SampledGaussMarkovAllanShapeIsTheAllanVarianceOfItsSamples) {
+  for (double tc : {1.0, 4.0, 16.0, 100.0}) {
+    for (int m : {1, 2, 3, 7, 64, 200}) {
+      const double want = Ar1AllanVarianceBySums(m, tc);
+      EXPECT_NEAR(SampledGaussMarkovAllanShape(m, tc), want, 1e-12 * want) << "m " << m << " tc " << tc;
+    }
+  }
+  // Slow relaxations (m (1 - phi) < 1e-3): the random-walk branch.
+  for (int m : {1, 5, 20}) {
+    const double want = Ar1AllanVarianceBySums(m, 1e5);
+    EXPECT_NEAR(SampledGaussMarkovAllanShape(m, 1e5), want, 1e-3 * want) << m;
+  }
+  // Sampled vs averaged: the same for Tc >> m (x = m / Tc small, both tend to 2 x / 3 ... for m >> 1).
+  EXPECT_NEAR(SampledGaussMarkovAllanShape(4096.0, 64.0), GaussMarkovAllanShape(64.0), 0.02 * GaussMarkovAllanShape(64.0));
+}
+
+TEST(Theory, BiasInstabilityShapeIsItsBankOfRelaxations) {
+  const double v = FlickerRelaxationVariance();
+  for (int m : {1, 2, 4, 8}) {
+    double want = 0.0;
+    for (int j = 0; j < 12; ++j) want += v * Ar1AllanVarianceBySums(m, std::pow(4.0, j));
+    // Relaxations 12..39 add below 4^-12 m of the floor.
+    EXPECT_NEAR(BiasInstabilityAllanShape(m), want, 1e-6) << m;
+  }
+  EXPECT_NEAR(BiasInstabilityAllanShape(4096.0), 1.0, 2e-3);
+  EXPECT_LT(BiasInstabilityAllanShape(2.0), 0.95);  // the roll-off the flat floor misses
+  EXPECT_NEAR(BiasInstabilityDifferenceAutocovariance(0), 2.0 * BiasInstabilityAllanShape(1.0), 1e-12);
+  // The sampled extra-terms Allan variance carries the shape; the continuous-time one the floor.
+  ExtraNoiseTerms b;
+  b.bias_instability_rad_s = 1e-3;
+  const double floor = 2 * std::log(2.0) / 3.14159265358979323846 * 1e-6;
+  EXPECT_NEAR(ExtraTermsAllanVariance(b, 0.02, 0.01), floor * BiasInstabilityAllanShape(2.0), 1e-12 * floor);
+  EXPECT_NEAR(ExtraTermsAllanVariance(b, 0.02), floor, 1e-12 * floor);
+}
+
+TEST(Theory, TermsDifferenceAutocovarianceIsTheSecondDifferenceOfTheRateAutocovariance) {
+  const double T = 0.01;
+  ExtraNoiseTerms gm;
+  gm.gauss_markov_sigma_rad_s = 2e-3;
+  gm.gauss_markov_tau_s = 0.05;
+  const double phi = std::exp(-T / gm.gauss_markov_tau_s), s2 = 4e-6;
+  auto gam = [&](int l) { return s2 * std::pow(phi, std::abs(l)); };
+  for (int l = 0; l <= 6; ++l) {
+    const double want = 2 * gam(l) - gam(l - 1) - gam(l + 1);
+    EXPECT_NEAR(TermsDifferenceAutocovariance(gm, l, T), want, 1e-12 * s2) << l;
+  }
+  ExtraNoiseTerms q;
+  q.quantization_rad = 3e-6;
+  const double q2 = 9e-12 / (T * T);
+  auto gq = [&](int l) { return std::abs(l) == 0 ? 2 * q2 : std::abs(l) == 1 ? -q2 : 0.0; };
+  for (int l = 0; l <= 4; ++l) {
+    EXPECT_NEAR(TermsDifferenceAutocovariance(q, l, T), 2 * gq(l) - gq(l - 1) - gq(l + 1), 1e-12 * q2) << l;
+  }
+  ExtraNoiseTerms ramp;
+  ramp.rate_ramp_rad_s2 = 1e-4;
+  EXPECT_EQ(TermsDifferenceAutocovariance(ramp, 0, T), 0.0);
+}
+
+TEST(Simulator, FlickerFollowsTheSampledBiasInstabilityShape) {
+  ExtraNoiseTerms b;
+  b.bias_instability_rad_s = 1.0;
+  const double floor = 2 * std::log(2.0) / 3.14159265358979323846;
+  const int records = 8;
+  const Eigen::Index n = 1 << 16;
+  const int ms[3] = {1, 2, 4};
+  Eigen::MatrixXd av(records, 3), gd(records, 2);
+  for (int r = 0; r < records; ++r) {
+    const Eigen::VectorXd y = SimulateTermOnly(b, 1.0, n, 700 + static_cast<std::uint64_t>(r));
+    for (int a = 0; a < 3; ++a) {
+      const int m = ms[a];
+      // Overlapping Allan variance from cumulative sums.
+      Eigen::VectorXd c(n + 1);
+      c(0) = 0.0;
+      for (Eigen::Index k = 0; k < n; ++k) c(k + 1) = c(k) + y(k);
+      double acc = 0.0;
+      const Eigen::Index terms = n - 2 * m + 1;
+      for (Eigen::Index k = 0; k < terms; ++k) {
+        const double d = (c(k + 2 * m) - 2 * c(k + m) + c(k)) / m;
+        acc += d * d;
+      }
+      av(r, a) = acc / (2.0 * terms);
+    }
+    const Eigen::VectorXd d = y.tail(n - 1) - y.head(n - 1);
+    const double mean = d.mean();
+    for (int l = 1; l <= 2; ++l) {
+      gd(r, l - 1) = (d.head(n - 1 - l).array() - mean).matrix().dot((d.tail(n - 1 - l).array() - mean).matrix()) /
+                     static_cast<double>(n - 1);
+    }
+  }
+  auto mean_se = [&](const Eigen::MatrixXd& x, int col, double* se) {
+    const double mu = x.col(col).mean();
+    *se = std::sqrt((x.col(col).array() - mu).square().sum() / (records - 1) / records);
+    return mu;
+  };
+  for (int a = 0; a < 3; ++a) {
+    double se = 0.0;
+    const double mu = mean_se(av, a, &se);
+    EXPECT_NEAR(mu, floor * BiasInstabilityAllanShape(ms[a]), 4 * se) << "m = " << ms[a];
+    if (a == 0) {
+      EXPECT_GT(std::fabs(mu - floor), 8 * se) << "the flat floor would pass: the test cannot fail";
+    }
+  }
+  for (int l = 1; l <= 2; ++l) {
+    double se = 0.0;
+    const double mu = mean_se(gd, l - 1, &se);
+    EXPECT_NEAR(mu, floor * BiasInstabilityDifferenceAutocovariance(l), 4 * se) << "lag " << l;
+  }
+}
+
 }  // namespace vgyro

@@ -37,6 +37,7 @@
 #include "vgyro/allan/allan_types.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
 
 namespace vgyro {
 
@@ -62,6 +63,10 @@ struct GyroColour {
   double max_abs_z = 0.0;
   double kappa = 0.0;               // relative bias of AV(m) is kappa / m
   std::vector<double> rho_d;        // lag autocorrelations of the first differences, lags 1..max_lag
+  // The autocovariances of the first differences, lags 0..max_lag, (rad/s)^2 (from the line-cleaned
+  // periodogram when there is one), before any modelled term is subtracted.
+  std::vector<double> gamma_d;
+  bool terms_subtracted = false;    // rho_d, largest_lag and kappa are of the part the terms leave
 };
 
 struct ScaleScreen {
@@ -69,6 +74,11 @@ struct ScaleScreen {
   std::vector<std::string> reasons;  // per scale ("" when kept)
   std::vector<SpectralLine> lines;
   std::vector<GyroColour> colour;    // per gyro
+  // The spectral lines' part of excluded / reasons alone, and the number of first differences the
+  // autocovariances used (for RescreenWithTerms).
+  std::vector<bool> excluded_by_lines;
+  std::vector<std::string> line_reasons;
+  std::int64_t num_differences = 0;
   int num_excluded() const;
 };
 
@@ -76,6 +86,17 @@ struct ScaleScreen {
 // kInvalidArgument for mismatched sizes; a record too short for a periodogram segment skips the line test.
 StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options = {});
+
+// The colour test again, with the first-difference autocovariance that fitted extra terms explain
+// (TermsDifferenceAutocovariance in models/theory.h: bias instability, Gauss-Markov, quantization)
+// subtracted per gyro. A flicker floor or a slow Gauss-Markov process is long-memory noise: its
+// differences are correlated at every lag (about -1/l^2 for flicker), which the short-memory rule above
+// reads as short-tau colour with a negative bias kappa / m, and it would leave out scales that the
+// fitted terms describe. The spectral-line exclusions are kept as they are. terms: one per gyro of
+// the set (empty or all-zero: the original screen). No record is needed.
+StatusOr<ScaleScreen> RescreenWithTerms(const ScaleScreen& screen, const AllanCovarianceSet& set,
+                                        const std::vector<ExtraNoiseTerms>& terms,
+                                        const ScaleScreenOptions& options = {});
 
 // The set without the excluded scales (same estimator, N and gyros).
 AllanCovarianceSet DropScales(const AllanCovarianceSet& set, const std::vector<bool>& excluded);
