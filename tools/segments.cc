@@ -68,7 +68,25 @@ struct Window {
 };
 
 // Valid pieces: split at timestamp gaps and at epochs with a missing (NaN) gyro sample.
-std::vector<TimeInterval> ValidPieces(const GyroRecord& rec, const Eigen::VectorXd& t, std::int64_t* gaps,
+// The epoch times of EpochTimes(rec), one at a time: the time column where the record has one, else the same
+// LinSpaced expression evaluated at k (bit-identical to the materialized vector), so that the detector needs no
+// record-length array of times.
+class EpochClock {
+ public:
+  explicit EpochClock(const GyroRecord& rec)
+      : times_(rec.time_s),
+        given_(rec.time_s.size() == rec.num_epochs()),
+        grid_(Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0,
+                                         rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1))) {}
+  double operator()(std::int64_t k) const { return given_ ? times_(k) : grid_(k); }
+
+ private:
+  const Eigen::VectorXd& times_;
+  bool given_;
+  decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
+};
+
+std::vector<TimeInterval> ValidPieces(const GyroRecord& rec, const EpochClock& t, std::int64_t* gaps,
                                       std::int64_t* missing) {
   const std::int64_t N = rec.num_epochs();
   const double T = rec.sample_period_s;
@@ -93,6 +111,11 @@ std::vector<TimeInterval> ValidPieces(const GyroRecord& rec, const Eigen::Vector
 
 std::vector<Window> MakeWindows(const std::vector<TimeInterval>& pieces, std::int64_t w) {
   std::vector<Window> out;
+  size_t count = 0;  // reserved exactly: no growth by doubling
+  for (const auto& p : pieces) {
+    if (p.end - p.begin >= 2) count += static_cast<size_t>(std::max<std::int64_t>(1, (p.end - p.begin) / w));
+  }
+  out.reserve(count);
   for (const auto& p : pieces) {
     const std::int64_t L = p.end - p.begin;
     if (L < 2) continue;
@@ -315,7 +338,7 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   const std::int64_t N = rec.num_epochs();
   const double T = rec.sample_period_s;
   const int g = rec.num_gyros();
-  const Eigen::VectorXd t = EpochTimes(rec);
+  const EpochClock t(rec);
   SegmentFinding f;
   const std::vector<TimeInterval> pieces = ValidPieces(rec, t, &f.gaps, &f.missing_epochs);
 
@@ -323,13 +346,14 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
   std::vector<Window> win = MakeWindows(pieces, w);
   const size_t W = win.size();
-  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(W)), var(g, static_cast<Eigen::Index>(W));
+  // Two passes over the windows (the variances, then the means), so that only one g x W array is alive next to
+  // the record at a time; the same Stats call gives the same numbers in both.
+  Eigen::MatrixXd var(g, static_cast<Eigen::Index>(W));
   const int na = static_cast<int>(prep.accel.rows());
   Eigen::MatrixXd avar(na, static_cast<Eigen::Index>(W));
   for (size_t k = 0; k < W; ++k) {
     Eigen::VectorXd mu, v;
     Stats(rec.samples, win[k], &mu, &v);
-    mean.col(static_cast<Eigen::Index>(k)) = mu;
     var.col(static_cast<Eigen::Index>(k)) = v;
     if (na > 0) {
       Stats(prep.accel, win[k], &mu, &v);
@@ -359,6 +383,14 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
     win[k].rotation = win[k].v > 100.0;  // rms 10 sigma: not noise
     for (int i = 0; i < na; ++i) win[k].accel_v = std::max(win[k].accel_v, avar(i, kk) / afloor(i));
   }
+  var = Eigen::MatrixXd();
+  avar = Eigen::MatrixXd();
+  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(W));
+  for (size_t k = 0; k < W; ++k) {
+    Eigen::VectorXd mu, v;
+    Stats(rec.samples, win[k], &mu, &v);
+    mean.col(static_cast<Eigen::Index>(k)) = mu;
+  }
   // Local static level: median of the window means of the variance-static windows within +-min_segment.
   const std::int64_t reach = std::max<std::int64_t>(1, static_cast<std::int64_t>(args.min_segment_s / (w * T)));
   for (size_t k = 0; k < W; ++k) {
@@ -384,33 +416,34 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   }
 
   // Epochs usable: inside a valid piece; for auto, in a static window away from motion.
-  std::vector<char> keep(static_cast<size_t>(N), 0), start(static_cast<size_t>(N), 0);
-  for (const auto& p : pieces) std::fill(keep.begin() + p.begin, keep.begin() + p.end, 1);
+  std::vector<bool> keep(static_cast<size_t>(N), false), start(static_cast<size_t>(N), false);  // bits
+  for (const auto& p : pieces) std::fill(keep.begin() + p.begin, keep.begin() + p.end, true);
   const std::int64_t min_len = std::max<std::int64_t>(2, static_cast<std::int64_t>(std::ceil(args.min_segment_s / T - 1e-9)));
   if (args.segments == "auto") {
     const std::int64_t guard = static_cast<std::int64_t>(std::llround(args.guard_s / T));
     for (const auto& m : f.motion) {
       const std::int64_t b = std::max<std::int64_t>(0, m.begin - guard), e = std::min<std::int64_t>(N, m.end + guard);
-      std::fill(keep.begin() + b, keep.begin() + e, 0);
+      std::fill(keep.begin() + b, keep.begin() + e, false);
     }
   } else if (!args.segments.empty()) {
     VGYRO_ASSIGN_OR_RETURN(const auto given, ReadSegmentFile(args.segments));
-    std::vector<char> in(static_cast<size_t>(N), 0);
+    const Eigen::VectorXd times = EpochTimes(rec);  // searched (given segments only)
+    std::vector<bool> in(static_cast<size_t>(N), false);
     for (const auto& [b, e] : given) {
-      const std::int64_t kb = std::lower_bound(t.data(), t.data() + N, b) - t.data();
-      const std::int64_t ke = std::lower_bound(t.data(), t.data() + N, e) - t.data();
-      std::fill(in.begin() + kb, in.begin() + ke, 1);
+      const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, b) - times.data();
+      const std::int64_t ke = std::lower_bound(times.data(), times.data() + N, e) - times.data();
+      std::fill(in.begin() + kb, in.begin() + ke, true);
       if (kb == ke) {
         return OutOfRangeError(args.segments + ": the interval [" + Fixed(b, 3) + ", " + Fixed(e, 3) +
-                               ") s holds no epoch of the record (" + Fixed(t(0), 3) + " .. " + Fixed(t(N - 1), 3) +
+                               ") s holds no epoch of the record (" + Fixed(times(0), 3) + " .. " + Fixed(times(N - 1), 3) +
                                " s)");
       }
     }
-    for (std::int64_t k = 0; k < N; ++k) keep[static_cast<size_t>(k)] &= in[static_cast<size_t>(k)];
+    for (std::int64_t k = 0; k < N; ++k) keep[static_cast<size_t>(k)] = keep[static_cast<size_t>(k)] && in[static_cast<size_t>(k)];
     // Intervals that touch stay separate segments.
     for (const auto& iv : given) {
-      const std::int64_t kb = std::lower_bound(t.data(), t.data() + N, iv.first) - t.data();
-      if (kb < N) start[static_cast<size_t>(kb)] = 1;
+      const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, iv.first) - times.data();
+      if (kb < N) start[static_cast<size_t>(kb)] = true;
     }
   }
   std::int64_t k = 0;
@@ -470,7 +503,6 @@ std::string SegmentFinding::Summary(const Eigen::VectorXd& t, double T) const {
 }
 
 Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const RealRecordArgs& args) {
-  const Eigen::VectorXd t = EpochTimes(rec.gyro);
   const double T = rec.gyro.sample_period_s;
   std::vector<TimeInterval> hit;
   for (const auto& r : f.rotation) {
@@ -481,6 +513,7 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     }
   }
   if (!hit.empty()) {
+    const Eigen::VectorXd t = EpochTimes(rec.gyro);  // for the message only
     std::ostringstream os;
     os << "not static: the rates exceed the noise floor by far (window rms > 10 noise sd: rotation, not noise) in "
        << hit.size() << " interval" << (hit.size() > 1 ? "s" : "") << ": " << FormatIntervals(hit, t, T)
@@ -490,6 +523,7 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     return OutOfRangeError(os.str());
   }
   if (f.segments.empty()) {
+    const Eigen::VectorXd t = EpochTimes(rec.gyro);  // for the message only
     std::ostringstream os;
     os << "not static: no static segment of at least " << args.min_segment_s << " s";
     if (!f.motion.empty()) os << " (motion in " << FormatIntervals(f.motion, t, T) << ")";
@@ -502,14 +536,13 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
                                                 const CalibrationOptions& options, std::ostream* log) {
   if (rec.kind == InputKind::kAngle && !args.transforms() && args.segments.empty()) {
     // Angle input: the static check on the rates, then the unchanged path.
-    PreparedRecord p;
-    p.gyro = rec.AsRate();
-    VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, args));
-    if (f.gaps == 0) {
-      VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, args));
-      return CalibrateRecord(rec, options);
+    {
+      PreparedRecord p;  // released before the calibration's own workspace
+      p.gyro = rec.AsRate();
+      VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, args));
+      if (f.gaps == 0) VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, args));
     }
-    return CalibrateRecord(rec, options);
+    return CalibrateRecordConsuming(&rec, options);
   }
   VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(rec), args, rate_unit_factor));
   VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(prep, args));
@@ -525,7 +558,8 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
     // The times have served (gaps, segments): released before the calibration's own workspace.
     prep.gyro.time_s = Eigen::VectorXd();
     prep.accel = Eigen::MatrixXd();
-    return CalibrateRecord(prep.gyro, options);
+    // The record is not needed afterwards: the Allan statistics reuse its storage (peak ~1x the record).
+    return CalibrateRecordConsuming(&prep.gyro, options);
   }
   const Eigen::VectorXd t = EpochTimes(prep.gyro);
   if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "vgyro/calib/allan.h"
@@ -45,7 +46,13 @@ Status CalibrationOptions::Validate() const {
   return joint.Validate();
 }
 
-StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options) {
+namespace {
+
+// CalibrateRecord and CalibrateRecordConsuming (consume == &record: its storage is given to the Allan
+// statistics). Everything that reads the samples (the scale screen's periodograms and autocovariances) runs
+// before the Allan statistics; `record` is not read after them.
+StatusOr<CalibrationResult> CalibrateRecordImpl(const GyroRecord& record, GyroRecord* consume,
+                                                const CalibrationOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   VGYRO_RETURN_IF_ERROR(record.Validate());
   if (options.method == CalibrationMethod::kWhittle) return calib_internal::CalibrateRecordWhittle(record, options);
@@ -61,11 +68,19 @@ StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const Cali
        << AllanEstimatorName(estimator) << ")";
     Progress(options, os.str());
   }
-  VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeAllanCovariance(record, estimator, m, true));
   const bool screen = options.screen_scales.value_or(options.method == CalibrationMethod::kJoint);
+  // The screen's record statistics first (its error, if any, is reported after the Allan statistics', as when
+  // the screen ran after them).
+  std::optional<StatusOr<ScaleScreenRecordStats>> screen_stats;
+  if (screen) screen_stats = ScreenRecordStats(record, options.screen);
+  VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, consume != nullptr
+                                                     ? ComputeAllanCovarianceConsuming(consume, estimator, m, true)
+                                                     : ComputeAllanCovariance(record, estimator, m, true));
   if (!screen) return CalibrateAllanSet(set, options);
   Progress(options, "scale screen (spectral lines, short-tau coloured noise)");
-  VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(record, set, options.screen));
+  if (!screen_stats->ok()) return screen_stats->status();
+  VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(**screen_stats, set, options.screen));
+  screen_stats.reset();
   const size_t kept = set.num_scales() - static_cast<size_t>(sc.num_excluded());
   const size_t min_kept = options.joint.extra_terms ? 6 : 4;
   std::vector<std::string> screen_notes;
@@ -109,6 +124,20 @@ StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const Cali
   fi.adequacy.excluded_reasons = ex_why;
   fi.notes.insert(fi.notes.begin(), screen_notes.begin(), screen_notes.end());
   out.model.set_fit_info(std::move(fi));
+  return out;
+}
+
+}  // namespace
+
+StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options) {
+  return CalibrateRecordImpl(record, nullptr, options);
+}
+
+StatusOr<CalibrationResult> CalibrateRecordConsuming(GyroRecord* record, const CalibrationOptions& options) {
+  if (record == nullptr) return InvalidArgumentError("calibration: no record");
+  StatusOr<CalibrationResult> out = CalibrateRecordImpl(*record, record, options);
+  record->samples = Eigen::MatrixXd();  // released on every path (also when the Allan step was not reached)
+  record->time_s = Eigen::VectorXd();
   return out;
 }
 

@@ -107,22 +107,77 @@ AllanCovarianceSet DropScales(const AllanCovarianceSet& set, const std::vector<b
   return out;
 }
 
+StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  const int g = record.num_gyros();
+  const double T = record.sample_period_s, fs = 1.0 / T;
+  const bool angle = record.kind == InputKind::kAngle;
+  if (angle && record.num_epochs() < 2) return InvalidArgumentError("scale screen: record too short");
+  // Rate samples (angle records differenced, one gyro at a time: a row, not a copy of the record).
+  // Rate input is used where it lies (no copy of the record).
+  const std::int64_t n = angle ? record.num_epochs() - 1 : record.num_epochs();
+  ScaleScreenRecordStats rs;
+  rs.num_gyros = g;
+  rs.num_rate_samples = n;
+  rs.sample_period_s = T;
+  rs.gyro_names = record.gyro_names;
+  rs.segment_length = options.segment_length;
+  rs.max_lag = options.max_lag;
+  rs.psd.resize(static_cast<size_t>(g));
+  rs.psd_segments.assign(static_cast<size_t>(g), 0);
+  rs.gamma_d.resize(static_cast<size_t>(g));
+  const int seg = options.segment_length;
+  const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
+  Eigen::VectorXd differenced;
+  for (int i = 0; i < g; ++i) {
+    const size_t ii = static_cast<size_t>(i);
+    const double* x = record.samples.data() + i;
+    Eigen::Index stride = record.samples.rows();
+    if (angle) {
+      differenced = (record.samples.row(i).tail(n) - record.samples.row(i).head(n)).transpose() / T;
+      x = differenced.data();
+      stride = 1;
+    }
+    const Eigen::Map<const Eigen::VectorXd, 0, Eigen::InnerStride<>> rate(x, n, Eigen::InnerStride<>(stride));
+    if (n >= 2 * seg) rs.psd[ii] = WelchPsd(x, n, stride, fs, seg, &rs.psd_segments[ii]);
+    // The autocovariances of the first differences, needed where no usable periodogram replaces them.
+    const bool has_psd = !rs.psd[ii].empty() && rs.psd_segments[ii] >= 4;
+    if (n > 4 * L + 2 && !has_psd) {
+      Eigen::VectorXd d = rate.tail(n - 1) - rate.head(n - 1);
+      d.array() -= d.mean();
+      const Eigen::Index nd = d.size();
+      std::vector<double>& gam = rs.gamma_d[ii];
+      gam.resize(static_cast<size_t>(L + 1));
+      for (int l = 0; l <= L; ++l) gam[static_cast<size_t>(l)] = d.head(nd - l).dot(d.tail(nd - l)) / static_cast<double>(nd);
+    }
+  }
+  return rs;
+}
+
 StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
-  const int g = record.num_gyros();
-  if (g != set.num_gyros()) return InvalidArgumentError("scale screen: the record and the set differ in gyros");
-  const double T = record.sample_period_s, fs = 1.0 / T;
-  // Rate samples (angle records differenced).
-  // Rate input is used where it lies (no copy of the record).
-  Eigen::MatrixXd differenced;
-  if (record.kind == InputKind::kAngle) {
-    if (record.num_epochs() < 2) return InvalidArgumentError("scale screen: record too short");
-    differenced =
-        (record.samples.rightCols(record.num_epochs() - 1) - record.samples.leftCols(record.num_epochs() - 1)) / T;
+  if (record.num_gyros() != set.num_gyros()) {
+    return InvalidArgumentError("scale screen: the record and the set differ in gyros");
   }
-  const Eigen::MatrixXd& rate = record.kind == InputKind::kAngle ? differenced : record.samples;
-  const std::int64_t n = rate.cols();
+  VGYRO_ASSIGN_OR_RETURN(const ScaleScreenRecordStats rs, ScreenRecordStats(record, options));
+  return ScreenScales(rs, set, options);
+}
+
+StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const AllanCovarianceSet& set,
+                                   const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  const int g = rs.num_gyros;
+  if (g != set.num_gyros()) return InvalidArgumentError("scale screen: the record and the set differ in gyros");
+  const size_t gs = static_cast<size_t>(std::max(g, 0));
+  if (rs.psd.size() != gs || rs.psd_segments.size() != gs || rs.gamma_d.size() != gs) {
+    return InvalidArgumentError("scale screen: the record statistics have the wrong number of gyros");
+  }
+  if (rs.segment_length != options.segment_length || rs.max_lag != options.max_lag) {
+    return InvalidArgumentError("scale screen: the record statistics were computed with other options");
+  }
+  const double T = rs.sample_period_s, fs = 1.0 / T;
+  const std::int64_t n = rs.num_rate_samples;
   const size_t K = set.num_scales();
   ScaleScreen out;
   out.excluded.assign(K, false);
@@ -140,7 +195,7 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
     }
   };
   auto name = [&](int i) {
-    return GyroNameOr(record.gyro_names, i);
+    return GyroNameOr(rs.gyro_names, i);
   };
 
   // Spectral lines: Welch periodogram against its running median.
@@ -148,8 +203,8 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
   // Per gyro: the Welch PSD with its line bins replaced by the broadband level (empty: no PSD).
   std::vector<std::vector<double>> cleaned(static_cast<size_t>(g));
   for (int i = 0; i < g && n >= 2 * seg; ++i) {
-    int S = 0;
-    const std::vector<double> psd = WelchPsd(rate.data() + i, n, rate.rows(), fs, seg, &S);
+    const int S = rs.psd_segments[static_cast<size_t>(i)];
+    const std::vector<double>& psd = rs.psd[static_cast<size_t>(i)];
     if (psd.empty() || S < 4) continue;
     const int nb = static_cast<int>(psd.size()), w = options.median_half_width;
     const int first = std::max(w, 20);  // below ~20 bins the random walk's slope defeats a running median
@@ -206,11 +261,10 @@ StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarian
   for (int i = 0; i < g; ++i) {
     GyroColour c;
     if (n > 4 * L + 2) {
-      Eigen::VectorXd d = (rate.row(i).tail(n - 1) - rate.row(i).head(n - 1)).transpose();
-      d.array() -= d.mean();
-      const Eigen::Index nd = d.size();
-      std::vector<double> gam(static_cast<size_t>(L + 1));
-      for (int l = 0; l <= L; ++l) gam[static_cast<size_t>(l)] = d.head(nd - l).dot(d.tail(nd - l)) / static_cast<double>(nd);
+      const std::int64_t nd = n - 1;  // first differences
+      // Their autocovariances (ScreenRecordStats), replaced below when a periodogram exists.
+      std::vector<double> gam = rs.gamma_d[static_cast<size_t>(i)];
+      gam.resize(static_cast<size_t>(L + 1));
       // With a periodogram: the autocovariance of the differences from the line-cleaned PSD instead,
       // gamma_d(l) = int 4 sin^2(pi f T) P(f) cos(2 pi f l T) df (one-sided P, lines replaced by the
       // broadband level). A line is periodic in the lag: left in, it shows up as "coloured noise" at every

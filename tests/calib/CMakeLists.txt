@@ -1,6 +1,7 @@
 # One test executable per test file (calib_<name>). A new test file needs its line here.
 set(_calib_tests
   adequacy_test
+  calibrate_consuming_test
   extra_terms_test
   fit_joint_coverage_test
   fit_joint_test

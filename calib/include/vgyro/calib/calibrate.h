@@ -104,6 +104,11 @@ struct CalibrationResult {
 
 // From a record (rate or angle). kOutOfRange when it is too short (the message says what is needed).
 StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options);
+// The same for a caller that no longer needs the record: the Allan statistics reuse its storage
+// (ComputeAllanCovarianceConsuming: the overlapping estimator on rate input writes its cumulative sum over the
+// samples), after the scale screen has read what it needs from them. Peak memory ~1x the record instead of ~2x;
+// bit-identical results. record->samples and record->time_s are released on return, whatever the outcome.
+StatusOr<CalibrationResult> CalibrateRecordConsuming(GyroRecord* record, const CalibrationOptions& options);
 // From precomputed statistics (the set's estimator is used, options.estimator and taus are ignored).
 StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, const CalibrationOptions& options);
 

@@ -31,6 +31,7 @@
 #ifndef VGYRO_CALIB_SCALE_SCREEN_H_
 #define VGYRO_CALIB_SCALE_SCREEN_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -75,6 +76,26 @@ struct ScaleScreen {
 // record: the rate record the set was computed from (angle records are differenced to rates).
 // kInvalidArgument for mismatched sizes; a record too short for a periodogram segment skips the line test.
 StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
+                                   const ScaleScreenOptions& options = {});
+
+// What the screen needs from the record, so that a caller can compute it before the record is given up
+// (CalibrateRecordConsuming: the Allan statistics then reuse the record's storage). O(g) periodograms of
+// segment_length / 2 + 1 bins and O(g max_lag) autocovariances; one rate row of workspace at a time.
+// ScreenScales(ScreenRecordStats(record, o), set, o) == ScreenScales(record, set, o), bit for bit.
+struct ScaleScreenRecordStats {
+  int num_gyros = 0;
+  std::int64_t num_rate_samples = 0;         // n (angle records: epochs - 1)
+  double sample_period_s = 0.0;
+  std::vector<std::string> gyro_names;
+  int segment_length = 0, max_lag = 0;       // the options they were computed with
+  std::vector<std::vector<double>> psd;      // per gyro: Welch PSD (empty: record shorter than 2 segments)
+  std::vector<int> psd_segments;             // per gyro: Welch segments averaged
+  std::vector<std::vector<double>> gamma_d;  // per gyro: first-difference autocovariances, lags 0..L (empty:
+                                             // not needed, the periodogram gives them, or the record is too short)
+};
+StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, const ScaleScreenOptions& options = {});
+// kInvalidArgument when the statistics and the set differ in gyros or the options in segment_length / max_lag.
+StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& record_stats, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options = {});
 
 // The set without the excluded scales (same estimator, N and gyros).
