@@ -1,5 +1,6 @@
 // `vgyro calibrate`: fit the array noise model to a record (INTERFACES.md) and write the model JSON
 // with its "fit" block. Progress and the summary go to standard error; the model to -o.
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -132,16 +133,30 @@ int RunCalibrate(const CalibrateArgs& a) {
     std::cerr << "vgyro calibrate: " << (a.quiet ? "warning: " : "") << a.input << ": " << timing.Summary() << "\n";
   }
   {
-    // The record plus the calibration's largest workspace, one more record-sized array (the overlapping
-    // estimator's cumulative sum; the whittle method's rates): refused before it is allocated when the two
-    // exceed --max-memory (ReadRecord has already refused a record that alone exceeds it).
+    // The record plus the calibration's largest workspace, refused before it is allocated when the two exceed
+    // --max-memory (ReadRecord has already refused a record that alone exceeds it). The whole-record joint and
+    // paper fits work in place (CalibrateRecordConsuming): the workspace is the static detector's window
+    // statistics or one gyro row, whichever is larger. --segments, --map, --accel-columns and the whittle
+    // method and angle input hold one more record-sized array (the pooled segments' cumulative sums, the mapped
+    // copy, the rates).
+    const std::int64_t n = rec->samples.cols();
     const std::int64_t record_bytes = static_cast<std::int64_t>(rec->samples.size()) * 8;
-    const std::int64_t need = 2 * record_bytes + static_cast<std::int64_t>(rec->samples.rows()) * 8;
+    const std::int64_t times_bytes = static_cast<std::int64_t>(rec->time_s.size()) * 8;
+    const bool in_place = opt.method != CalibrationMethod::kWhittle && a.real.segments.empty() &&
+                          a.real.map.empty() && a.real.accel_columns.empty() && rec->kind == InputKind::kRate;
+    const std::int64_t workspace =
+        in_place
+            ? std::max<std::int64_t>(8 * n, StaticDetectorBytes(n, rec->samples.rows(), rec->sample_period_s, a.real))
+            : record_bytes + 8 * n;
+    const std::int64_t need = record_bytes + times_bytes + workspace;
+    const auto mib = [](std::int64_t bytes) { return std::to_string((bytes + (std::int64_t{1} << 20) - 1) >> 20); };
     if (need > ro.max_record_bytes) {
       return ReportError(OutOfRangeError(
-          a.input + ": calibrating this record needs about " + std::to_string(need >> 20) + " MiB (the record, " +
-          std::to_string(record_bytes >> 20) + " MiB, and one more array of its size for the Allan statistics), " +
-          "more than the limit of " + std::to_string(a.max_memory_mib) + " MiB (--max-memory MIB raises it)"));
+          a.input + ": calibrating this record needs about " + mib(need) + " MiB (the record, " +
+          mib(record_bytes + times_bytes) + " MiB, and " +
+          (in_place ? "the static detector's workspace, " : "one more array of its size for the Allan statistics, ") +
+          mib(workspace) + " MiB), more than the limit of " + std::to_string(a.max_memory_mib) +
+          " MiB (--max-memory MIB raises it)"));
     }
   }
   if (opt.method != CalibrationMethod::kWhittle) {
@@ -248,8 +263,9 @@ void RegisterCalibrate(CLI::App& app, int* result) {
                 "then carries the flag)");
   AddRealRecordOptions(cmd, &args->real);
   cmd->add_option("--max-memory", args->max_memory_mib,
-                  "MiB the record and the calibration's workspace (about 2x the record) may take; beyond it: exit 4 "
-                  "before allocating")
+                  "MiB the record and the calibration's workspace may take (the whole-record joint and paper fits: "
+                  "a fraction of the record; --segments, --map, --accel-columns, whittle: about 1x more); beyond it: "
+                  "exit 4 before allocating")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 30))
       ->capture_default_str();
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");

@@ -43,6 +43,7 @@ struct CompareArgs {
   bool allow_misfit = false;
   std::string match = "name";  // tools/column_match.h
   bool skip_noise_check = false;
+  std::int64_t max_memory_mib = ReadOptions().max_record_bytes >> 20;  // --max-memory
 };
 
 Status RunCompare(const CompareArgs& a) {
@@ -79,12 +80,30 @@ Status RunCompare(const CompareArgs& a) {
   }
   VGYRO_RETURN_IF_ERROR(opt.fuser.Validate());
   InputArgs in = a.in;
+  in.max_record_bytes = a.max_memory_mib << 20;  // the record alone (ReadRecord refuses it before reading)
   {
-    VGYRO_ASSIGN_OR_RETURN(ReadOptions ro, ToReadOptions(a.in));
+    VGYRO_ASSIGN_OR_RETURN(ReadOptions ro, ToReadOptions(in));
     VGYRO_RETURN_IF_ERROR(MatchColumnsToModel(a.input, model, a.match, &ro));
     in.columns = ro.columns;
   }
-  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, ReadInput(a.input, in, progress));
+  auto read = ReadInput(a.input, in, progress);
+  if (!read.ok()) return WithMemoryFlag(read.status());
+  GyroRecord record = std::move(*read);
+  {
+    // The record plus the comparison's largest workspace, one fused output of N + 1 doubles (its Allan
+    // statistics, and then the gyros', reuse their own storage): refused before it is allocated when the two
+    // exceed --max-memory (ReadRecord has already refused a record that alone exceeds it).
+    const std::int64_t record_bytes = static_cast<std::int64_t>(record.samples.size()) * 8;
+    const std::int64_t need = record_bytes + (static_cast<std::int64_t>(record.samples.cols()) + 1) * 8;
+    const auto mib = [](std::int64_t bytes) { return std::to_string((bytes + (std::int64_t{1} << 20) - 1) >> 20); };
+    if (need > in.max_record_bytes) {
+      return OutOfRangeError(a.input + ": comparing the fusers on this record needs about " +
+                             mib(need) + " MiB (the record, " + mib(record_bytes) + " MiB, and one fused output of " +
+                             mib((record.samples.cols() + 1) * 8) +
+                             " MiB), more than the limit of " + std::to_string(a.max_memory_mib) +
+                             " MiB (--max-memory MIB raises it)");
+    }
+  }
   {
     // The same rule and wording as `vgyro allan`: a grid that runs for minutes (--taus all on a long record)
     // is announced before the work, even with -q (scale_cost.h). compare runs the overlapping estimator.
@@ -95,7 +114,9 @@ Status RunCompare(const CompareArgs& a) {
     }
   }
   if (!a.skip_noise_check) VGYRO_RETURN_IF_ERROR(CheckNoiseLevel(record.samples, model, a.input));
-  VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep, CompareFusers(record, model, truth ? &*truth : nullptr, opt));
+  // The record is not needed afterwards: the gyros' Allan statistics reuse its storage (peak ~1 + 1/g x the record).
+  VGYRO_ASSIGN_OR_RETURN(ComparisonReport rep,
+                         CompareFusersConsuming(&record, model, truth ? &*truth : nullptr, opt));
   rep.model_override = ModelOverrideFlag(model);
 
   // The table goes to stdout unless the JSON does.
@@ -169,6 +190,11 @@ void RegisterCompare(CLI::App& app, int* result) {
       ->capture_default_str();
   sub->add_flag("--skip-noise-check", args->skip_noise_check,
                 "do not compare the record's white-noise level with the model's (> 10x off is an error)");
+  sub->add_option("--max-memory", args->max_memory_mib,
+                  "MiB the record and the comparison's workspace (one fused output, 1/g of the record) may take; "
+                  "beyond it: exit 4 before allocating")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 30))
+      ->capture_default_str();
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
   sub->callback([args, result]() {
     std::vector<NamedPath> outs = {{"--json", args->json}, {"--kalibr", args->kalibr}};

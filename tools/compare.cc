@@ -33,21 +33,41 @@ double RrwStderr(double q, double q_se) { return SqrtStderr(q, q_se, RrwPerSqrtP
 double Arw(double r) { return r >= 0 ? PsdToArwDegPerSqrtH(r) : kNaN; }
 double Rrw(double q) { return q >= 0 ? PsdToRrwDegPerHPerSqrtH(q) : kNaN; }
 
-// Runs one fuser over the record in chunks (progress), returns the fused rate.
-Status RunFuser(Fuser& fuser, const GyroRecord& rate, Eigen::VectorXd* fused, bool progress) {
+// Runs one fuser over the record in chunks (progress), returns the fused rate as a 1-gyro rate record (no
+// names: the Allan step then checks it as MeasureNoise's row does), whose storage its Allan statistics reuse.
+Status RunFuser(Fuser& fuser, const GyroRecord& rate, GyroRecord* fused, bool progress) {
   const Eigen::Index n = rate.num_epochs();
-  fused->resize(n);
+  fused->samples.resize(1, n);
+  fused->sample_period_s = rate.sample_period_s;
+  fused->kind = InputKind::kRate;
+  fused->gyro_names.clear();
   FuseBatch batch;
   Progress p("fusing with " + fuser.name(), n, progress);
   for (Eigen::Index start = 0; start < n; start += kChunk) {
     const Eigen::Index len = std::min(kChunk, n - start);
     VGYRO_RETURN_IF_ERROR(fuser.UpdateBatch(static_cast<double>(start) * rate.sample_period_s,
                                             rate.samples.middleCols(start, len), &batch));
-    fused->segment(start, len) = batch.rate_rad_s;
+    fused->samples.row(0).segment(start, len) = batch.rate_rad_s.transpose();
     p.Update(start + len);
   }
   p.Done();
   return OkStatus();
+}
+
+// The scales of `set` listed in `m` (a subset of set.m): the per-scale sums of the 1-gyro overlapping
+// estimator do not depend on the other scales, so this equals the set computed for `m` alone, bit for bit.
+AllanCovarianceSet SubsetOfScales(const AllanCovarianceSet& set, const std::vector<std::int64_t>& m) {
+  AllanCovarianceSet out = set;
+  out.m.clear();
+  out.ac.clear();
+  out.count.clear();
+  for (size_t k = 0; k < set.m.size(); ++k) {
+    if (std::find(m.begin(), m.end(), set.m[k]) == m.end()) continue;
+    out.m.push_back(set.m[k]);
+    out.ac.push_back(set.ac[k]);
+    if (k < set.count.size()) out.count.push_back(set.count[k]);
+  }
+  return out;
 }
 
 nlohmann::json Psd(const NoisePsd& p) {
@@ -72,6 +92,11 @@ StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& ra
   const Eigen::MatrixXd row = rate_rad_s.transpose();
   VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeAllanCovariance(row, sample_period_s, InputKind::kRate,
                                                                         AllanEstimator::kOverlapping, m, false));
+  return MeasureNoiseFromSet(set, table, adev);
+}
+
+StatusOr<MeasuredNoise> MeasureNoiseFromSet(AllanCovarianceSet set, const AllanKernelTable& table, AdevSeries* adev) {
+  const double sample_period_s = set.sample_period_s;
   set.gyro_names = {"fused"};
   VGYRO_ASSIGN_OR_RETURN(const MeasuredNoise out, FitWhiteAndRandomWalk(set, table));
   if (adev != nullptr) {
@@ -93,14 +118,27 @@ StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& ra
   return out;
 }
 
-StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
-                                         const ArrayNoiseModel* truth, const CompareOptions& options) {
+namespace {
+
+// CompareFusers and CompareFusersConsuming (consume == &record: after the fusers, the gyros' own Allan
+// statistics reuse its storage). The fusers run first and the gyros' Allan statistics (for the plot) last, so
+// that the record and one fused output (whose Allan statistics reuse its own storage) are the only large arrays
+// alive together. A record with a non-finite sample keeps the order of old (the gyros' Allan step first), so
+// that its error is the same.
+StatusOr<ComparisonReport> CompareFusersImpl(const GyroRecord& record, GyroRecord* consume,
+                                             const ArrayNoiseModel& model, const ArrayNoiseModel* truth,
+                                             const CompareOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   VGYRO_RETURN_IF_ERROR(record.Validate());
   // Rate input is used where it lies (no copy of the record).
+  const bool is_rate = record.kind == InputKind::kRate;
   GyroRecord differenced;
-  if (record.kind != InputKind::kRate) differenced = record.AsRate();
-  const GyroRecord& rate = record.kind == InputKind::kRate ? record : differenced;
+  if (!is_rate) {
+    differenced = record.AsRate();
+    if (consume != nullptr) *consume = GyroRecord();  // the angle record has served
+    consume = &differenced;                            // a copy of our own
+  }
+  const GyroRecord& rate = is_rate ? record : differenced;
   const int g = rate.num_gyros();
   if (g != model.num_gyros()) {
     return InvalidArgumentError("the record has " + std::to_string(g) + " gyros but the model has " +
@@ -129,17 +167,20 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     rep.true_bounds = NoisePsd{trb.ok() ? *trb : kNaN, tqb.ok() ? *tqb : kNaN};
   }
 
-  {
-    // The gyros themselves, for the plot: overlapping Allan variances with bounds under the model.
+  // The gyros themselves, for the plot: overlapping Allan variances with bounds under the model.
+  // consume: the record's storage is reused (it is not read afterwards).
+  auto gyro_adev = [&](GyroRecord* consumed) -> Status {
     Progress::Stage("Allan variance of the " + std::to_string(g) + " gyros", options.progress);
     VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> scales,
                            MakeScales(options.taus, rate.num_epochs(), AllanEstimator::kOverlapping));
     VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set,
-                           ComputeAllanCovariance(rate, AllanEstimator::kOverlapping, scales, false));
+                           consumed != nullptr
+                               ? ComputeAllanCovarianceConsuming(consumed, AllanEstimator::kOverlapping, scales, false)
+                               : ComputeAllanCovariance(rate, AllanEstimator::kOverlapping, scales, false));
     auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
     for (int i = 0; i < g; ++i) {
       AdevSeries s;
-      s.label = rate.gyro_names[static_cast<size_t>(i)];
+      s.label = rep.gyro_names[static_cast<size_t>(i)];
       for (size_t k = 0; k < set.num_scales(); ++k) {
         s.tau_s.push_back(set.tau_s(k));
         s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));
@@ -150,14 +191,23 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
       }
       rep.gyro_adev.push_back(std::move(s));
     }
-  }
+    return OkStatus();
+  };
+  const bool gyros_last = rate.samples.allFinite();
+  if (!gyros_last) VGYRO_RETURN_IF_ERROR(gyro_adev(nullptr));
 
   // Every fused output has the same length and scales: one table of exact estimator covariances
   // (the expensive part of the fits) serves them all.
   VGYRO_ASSIGN_OR_RETURN(const std::vector<std::int64_t> m,
                          MakeScales(options.taus, rate.num_epochs(), AllanEstimator::kOverlapping));
   const AllanKernelTable table = ComputeKernelTable(AllanEstimator::kOverlapping, rate.num_epochs(), m);
-  Eigen::VectorXd fused;
+  struct PendingCurve {
+    size_t fuser = 0;    // index in rep.fusers
+    double q_w = 0.0;
+    size_t note_at = 0;  // where its note goes in rep.notes (the order of the loop)
+  };
+  std::vector<PendingCurve> curves;
+  GyroRecord fused;
   for (FuserKind kind : options.kinds) {
     FuserOptions fo = options.fuser;
     fo.kind = kind;
@@ -176,7 +226,10 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     VGYRO_RETURN_IF_ERROR(RunFuser(f, rate, &fused, options.progress));
     c.fuse_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - fuse_start).count();
     c.adev.label = c.name;
-    VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoise(fused, rate.sample_period_s, m, table, &c.adev));
+    // The fused output's Allan statistics over its own storage (MeasureNoise's numbers, bit for bit).
+    VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet fused_set,
+                           ComputeAllanCovarianceConsuming(&fused, AllanEstimator::kOverlapping, m, false));
+    VGYRO_ASSIGN_OR_RETURN(c.measured, MeasureNoiseFromSet(fused_set, table, &c.adev));
     if (!c.measured.q_identified) {
       rep.notes.push_back(c.name + ": the record is too short to identify its rate random walk (Q < " +
                           FormatNumber("%.3g", c.measured.q_upper_bound_rad2_per_s3) + " rad^2/s^3)");
@@ -189,26 +242,8 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
       std::vector<int> all(static_cast<size_t>(g));
       for (int i = 0; i < g; ++i) all[static_cast<size_t>(i)] = i;
       auto ss = SolveKalmanSteadyState(model, q_w, all);
-      {
-        // The exact predicted curve of the steady-state filter (the ideal blend of the two bounds,
-        // sqrt(R_out/tau + Q_out tau/3), is optimistic near the Allan minimum): 8 scales per decade.
-        std::vector<std::int64_t> mc;
-        for (double lm = 0.0; std::pow(10.0, lm) <= 0.5 * static_cast<double>(rate.num_epochs()); lm += 0.125) {
-          const auto mm = static_cast<std::int64_t>(std::llround(std::pow(10.0, lm)));
-          if (mc.empty() || mm > mc.back()) mc.push_back(mm);
-        }
-        auto av = KalmanPredictedAllanVariance(model, q_w, all, mc);
-        if (av.ok()) {
-          for (size_t k = 0; k < mc.size(); ++k) {
-            if (!((*av)[k] > 0)) continue;
-            c.predicted_curve_tau_s.push_back(static_cast<double>(mc[k]) * rate.sample_period_s);
-            c.predicted_curve_adev_rad_s.push_back(std::sqrt((*av)[k]));
-          }
-        } else {
-          rep.notes.push_back("kalman: no exact predicted Allan curve (" + av.status().message() +
-                              "); the plot shows the blend of its ARW and RRW");
-        }
-      }
+      // Its exact predicted curve: after the loop, once the record has been given up.
+      curves.push_back({rep.fusers.size(), q_w, rep.notes.size()});
       if (ss.ok()) {
         const double tau_min_s = 4.0 * ss->slowest_time_constant_s;
         std::vector<std::int64_t> m_long;
@@ -218,7 +253,7 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
         if (m_long.size() >= 3) {
           const AllanKernelTable table_long = ComputeKernelTable(AllanEstimator::kOverlapping, rate.num_epochs(),
                                                                  m_long);
-          auto long_fit = MeasureNoise(fused, rate.sample_period_s, m_long, table_long, nullptr);
+          auto long_fit = MeasureNoiseFromSet(SubsetOfScales(fused_set, m_long), table_long, nullptr);
           if (long_fit.ok()) {
             c.measured.q_rad2_per_s3 = long_fit->q_rad2_per_s3;
             c.measured.q_stderr_rad2_per_s3 = long_fit->q_stderr_rad2_per_s3;
@@ -246,8 +281,49 @@ StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNo
     rep.fusers.push_back(std::move(c));
   }
   if (rep.fusers.empty()) return FailedPreconditionError("no fuser could be built from the model");
+  if (gyros_last) VGYRO_RETURN_IF_ERROR(gyro_adev(consume));
+  // The Kalman filter's exact predicted curve (the ideal blend of the two bounds, sqrt(R_out/tau + Q_out tau/3),
+  // is optimistic near the Allan minimum): 8 scales per decade. It needs two arrays of up to N doubles, so it
+  // runs here, after the record has been given up (consume); it depends on the model only.
+  for (auto it = curves.rbegin(); it != curves.rend(); ++it) {
+    FuserComparison& c = rep.fusers[it->fuser];
+    std::vector<int> all(static_cast<size_t>(g));
+    for (int i = 0; i < g; ++i) all[static_cast<size_t>(i)] = i;
+    std::vector<std::int64_t> mc;
+    for (double lm = 0.0; std::pow(10.0, lm) <= 0.5 * static_cast<double>(rep.num_samples); lm += 0.125) {
+      const auto mm = static_cast<std::int64_t>(std::llround(std::pow(10.0, lm)));
+      if (mc.empty() || mm > mc.back()) mc.push_back(mm);
+    }
+    auto av = KalmanPredictedAllanVariance(model, it->q_w, all, mc);
+    if (av.ok()) {
+      for (size_t k = 0; k < mc.size(); ++k) {
+        if (!((*av)[k] > 0)) continue;
+        c.predicted_curve_tau_s.push_back(static_cast<double>(mc[k]) * rep.sample_period_s);
+        c.predicted_curve_adev_rad_s.push_back(std::sqrt((*av)[k]));
+      }
+    } else {
+      rep.notes.insert(rep.notes.begin() + static_cast<std::ptrdiff_t>(it->note_at),
+                       "kalman: no exact predicted Allan curve (" + av.status().message() +
+                           "); the plot shows the blend of its ARW and RRW");
+    }
+  }
   rep.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return rep;
+}
+
+}  // namespace
+
+StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
+                                         const ArrayNoiseModel* truth, const CompareOptions& options) {
+  return CompareFusersImpl(record, nullptr, model, truth, options);
+}
+
+StatusOr<ComparisonReport> CompareFusersConsuming(GyroRecord* record, const ArrayNoiseModel& model,
+                                                  const ArrayNoiseModel* truth, const CompareOptions& options) {
+  if (record == nullptr) return InvalidArgumentError("compare: no record");
+  StatusOr<ComparisonReport> out = CompareFusersImpl(*record, record, model, truth, options);
+  *record = GyroRecord();  // released on every path
+  return out;
 }
 
 AllanPlotData ComparisonPlot(const ComparisonReport& rep, const ArrayNoiseModel& model, const std::string& title,

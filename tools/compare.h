@@ -88,12 +88,19 @@ struct CompareOptions {
 // cannot support is skipped with a note (e.g. OLC on an indefinite Q), not an error.
 StatusOr<ComparisonReport> CompareFusers(const GyroRecord& record, const ArrayNoiseModel& model,
                                          const ArrayNoiseModel* truth, const CompareOptions& options);
+// The same for a caller that no longer needs the record: after the fusers, the gyros' Allan statistics reuse
+// its storage. Peak memory: the record plus one fused output (N + 1 doubles), instead of ~2x the record.
+// The same report, bit for bit. *record is released on return, whatever the outcome.
+StatusOr<ComparisonReport> CompareFusersConsuming(GyroRecord* record, const ArrayNoiseModel& model,
+                                                  const ArrayNoiseModel* truth, const CompareOptions& options);
 
 // Measured R, Q of one signal (rate samples, rad/s): overlapping Allan variance at scales m, then
 // FitWhiteAndRandomWalk. adev (optional) receives its ADEV with 68 % bounds under the fitted model.
 StatusOr<MeasuredNoise> MeasureNoise(const Eigen::Ref<const Eigen::VectorXd>& rate_rad_s, double sample_period_s,
                                      const std::vector<std::int64_t>& m, const AllanKernelTable& table,
                                      AdevSeries* adev);
+// The same from the signal's overlapping Allan set (1 gyro, diagonal; its scales those of `table`).
+StatusOr<MeasuredNoise> MeasureNoiseFromSet(AllanCovarianceSet set, const AllanKernelTable& table, AdevSeries* adev);
 
 struct ComparisonPlotOptions {
   std::vector<std::string> fusers;  // the virtual gyros to draw, by name (empty: every one)

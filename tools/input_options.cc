@@ -27,6 +27,7 @@ StatusOr<ReadOptions> ToReadOptions(const InputArgs& args) {
   VGYRO_ASSIGN_OR_RETURN(o.rate_unit, ParseRateUnit(args.rate_unit));
   VGYRO_ASSIGN_OR_RETURN(o.input, ParseInputKind(args.input));
   o.columns = args.columns;
+  o.max_record_bytes = args.max_record_bytes;
   VGYRO_RETURN_IF_ERROR(o.Validate());
   return o;
 }
@@ -43,7 +44,17 @@ StatusOr<GyroRecord> ReadInput(const std::string& path, const InputArgs& args, b
     std::cerr << "vgyro: " << (progress ? "" : "warning: ") << path << ": " << timing.Summary() << "\n";
   }
   VGYRO_RETURN_IF_ERROR(rec.Validate());
-  if (rec.kind == InputKind::kAngle) return rec.AsRate();
+  if (rec.kind == InputKind::kAngle) {
+    // GyroRecord::AsRate's numbers, differenced in place (column k + 1 is still the angle when column k is
+    // written) and shrunk by one column: no second record-sized array.
+    const Eigen::Index n = rec.samples.cols();
+    if (n < 2) return rec.AsRate();
+    for (Eigen::Index k = 0; k + 1 < n; ++k) {
+      rec.samples.col(k) = (rec.samples.col(k + 1) - rec.samples.col(k)) / rec.sample_period_s;
+    }
+    rec.samples.conservativeResize(Eigen::NoChange, n - 1);
+    rec.kind = InputKind::kRate;
+  }
   return rec;
 }
 

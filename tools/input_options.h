@@ -9,6 +9,7 @@
 #ifndef VGYRO_TOOLS_INPUT_OPTIONS_H_
 #define VGYRO_TOOLS_INPUT_OPTIONS_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,7 @@ struct InputArgs {
   std::string rate_unit = "rad/s";
   std::string input = "rate";
   std::vector<std::string> columns;
+  std::int64_t max_record_bytes = ReadOptions().max_record_bytes;  // a command's --max-memory, where it has one
 };
 
 // Adds the four options to a subcommand; the values are checked by CLI11 (exit 2 when malformed).

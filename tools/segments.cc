@@ -333,6 +333,13 @@ Eigen::VectorXd EpochTimes(const GyroRecord& rec) {
   return Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0, rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1));
 }
 
+std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, double sample_period_s,
+                                 const RealRecordArgs& args) {
+  const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / sample_period_s)));
+  const std::int64_t windows = epochs / w + 1;
+  return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels);
+}
+
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
   const GyroRecord& rec = prep.gyro;
   const std::int64_t N = rec.num_epochs();
@@ -561,9 +568,13 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
     // The record is not needed afterwards: the Allan statistics reuse its storage (peak ~1x the record).
     return CalibrateRecordConsuming(&prep.gyro, options);
   }
-  const Eigen::VectorXd t = EpochTimes(prep.gyro);
-  if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
-  if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
+  {
+    const Eigen::VectorXd t = EpochTimes(prep.gyro);  // released before the calibration's own workspace
+    if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
+    if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
+  }
+  prep.gyro.time_s = Eigen::VectorXd();
+  prep.accel = Eigen::MatrixXd();
   GyroRecord clean = std::move(prep.gyro);
   for (Eigen::Index k = 0; k < clean.num_epochs(); ++k) {
     if (!clean.samples.col(k).allFinite()) clean.samples.col(k).setZero();  // excluded from every segment

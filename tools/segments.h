@@ -94,6 +94,10 @@ Eigen::VectorXd EpochTimes(const GyroRecord& rec);
 // docs/segments.md), split at gaps and missing epochs; "" : the whole record split at gaps and missing epochs
 // (and `rotation` filled, for the not-static diagnosis).
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& rec, const RealRecordArgs& args);
+// What FindSegments holds next to the record, bytes (an upper bound): its epoch masks (2 bits an epoch) and,
+// per window of max(8, window_s / T) epochs, its bounds and one statistic per channel at a time.
+std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, double sample_period_s,
+                                 const RealRecordArgs& args);
 
 // The "not static" check for a calibration: kOutOfRange (exit 4) naming the intervals when the segments
 // used contain rotation, or when nothing static is left.

@@ -12,7 +12,9 @@ StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, c
       options.estimator.value_or(options.method == CalibrationMethod::kPaper ? AllanEstimator::kNonOverlapping
                                                                               : AllanEstimator::kOverlapping);
   const bool angle = record.kind == InputKind::kAngle;
-  const GyroRecord rate = angle ? record.AsRate() : record;
+  GyroRecord differenced;  // rate input is used where it lies (no copy of the record)
+  if (angle) differenced = record.AsRate();
+  const GyroRecord& rate = angle ? differenced : record;
   std::vector<SampleSegment> segs;
   for (const auto& s : segments) {
     SampleSegment r = s;

@@ -1,4 +1,4 @@
-// --max-memory of `vgyro allan` and `vgyro calibrate` (docs/bad_input.md, "Exceptions and allocations sized by
+// --max-memory of `vgyro allan`, `vgyro calibrate` and `vgyro compare` (docs/bad_input.md, "Exceptions and allocations sized by
 // the input"): a record, or a record plus the calibration's workspace, beyond the limit is refused with exit 4
 // before the allocation, saying how much it needs and naming the option; no output is written.
 #include <cstdlib>
@@ -51,16 +51,66 @@ TEST_F(MemoryLimitCli, AllanRefusesARecordBeyondTheLimit) {
   EXPECT_EQ(RunVgyro("allan -q " + rec_.string() + " --max-memory 0 -o " + out.string(), dir_.string()).exit_code, 2);
 }
 
+// The record: 100 000 epochs x 6 gyros x 8 bytes = 4.58 MiB. The whole-record joint fit works in place
+// (CalibrateRecordConsuming): its workspace is the static detector's windows, 12 501 windows of 8 epochs (T = 1 s)
+// x (48 + 6 x 8) bytes + 2 bits an epoch = 1.17 MiB; 5.75 MiB in all, so 5 MiB is refused and 6 MiB is enough.
+// Before the reordering it needed 2 x 4.58 + 0.76 MiB and was refused at 8 MiB.
 TEST_F(MemoryLimitCli, CalibrateSaysWhatItNeedsBeforeTheWorkspace) {
   const fs::path out = dir_ / "m.json";
-  // The record fits in 8 MiB, the record and the Allan workspace (2 x 4.58 MiB) do not.
-  const RunResult r = RunVgyro("calibrate -q " + rec_.string() + " --max-memory 8 -o " + out.string(), dir_.string());
+  const RunResult r = RunVgyro("calibrate -q " + rec_.string() + " --max-memory 5 -o " + out.string(), dir_.string());
   EXPECT_EQ(r.exit_code, 4) << r.err;
-  EXPECT_NE(r.err.find("calibrating this record needs about 9 MiB (the record, 4 MiB, and one more array"),
+  EXPECT_NE(r.err.find("calibrating this record needs about 6 MiB (the record, 5 MiB, and the static detector's "
+                       "workspace, 2 MiB)"),
             std::string::npos)
       << r.err;
-  EXPECT_NE(r.err.find("more than the limit of 8 MiB (--max-memory MIB raises it)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("more than the limit of 5 MiB (--max-memory MIB raises it)"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(out));
+  const RunResult ok =
+      RunVgyro("calibrate -q --allow-unidentified " + rec_.string() + " --max-memory 6 -o " + out.string(),
+               dir_.string());
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(out));
+}
+
+// --segments pools per-segment cumulative sums: one more record-sized array (2 x 4.58 + 0.76 = 9.92 MiB).
+TEST_F(MemoryLimitCli, SegmentedCalibrationCountsItsSecondArray) {
+  const fs::path out = dir_ / "m.json";
+  const RunResult r = RunVgyro(
+      "calibrate -q " + rec_.string() + " --segments auto --max-memory 9 -o " + out.string(), dir_.string());
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("needs about 10 MiB (the record, 5 MiB, and one more array of its size for the Allan "
+                       "statistics, 6 MiB)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+// compare holds the record and one fused output (N + 1 doubles: 0.76 MiB; its Allan statistics and then the
+// gyros' reuse their own storage): 5.34 MiB in all, so 5 MiB is refused and 6 MiB is enough.
+TEST_F(MemoryLimitCli, CompareRefusesTheRecordOrItsWorkspaceBeyondTheLimit) {
+  const fs::path model = dir_ / "m.json", json = dir_ / "c.json";
+  ASSERT_EQ(RunVgyro("calibrate -q --allow-unidentified " + rec_.string() + " -o " + model.string(), dir_.string())
+                .exit_code,
+            0);
+  const std::string base = "compare -q " + rec_.string() + " --model " + model.string() + " --allow-misfit --json " +
+                           json.string() + " --fusers average,olc";
+  const RunResult tiny = RunVgyro(base + " --max-memory 1", dir_.string());
+  EXPECT_EQ(tiny.exit_code, 4) << tiny.err;
+  EXPECT_NE(tiny.err.find("reading the whole record needs at least 100000 epochs x 48 bytes = 5 MiB of memory"),
+            std::string::npos)
+      << tiny.err;
+  EXPECT_NE(tiny.err.find("(--max-memory MIB raises it)"), std::string::npos) << tiny.err;
+  const RunResult r = RunVgyro(base + " --max-memory 5", dir_.string());
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("comparing the fusers on this record needs about 6 MiB (the record, 5 MiB, and one fused "
+                       "output of 1 MiB), more than the limit of 5 MiB (--max-memory MIB raises it)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(json));
+  const RunResult ok = RunVgyro(base + " --max-memory 6", dir_.string());
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(json));
+  EXPECT_EQ(RunVgyro(base + " --max-memory 0", dir_.string()).exit_code, 2);
 }
 
 }  // namespace
