@@ -3,6 +3,10 @@
 // stream (plain or gzip) in byte_input.cc, the shared text helpers in record_text.cc.
 #include "vgyro/core/record_io.h"
 
+#include <sys/mman.h>
+
+#include <cstdint>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -92,6 +96,24 @@ StatusOr<std::unique_ptr<RecordReader>> RecordReader::Open(const std::string& pa
   return record_internal::OpenCsvReader(path, options);
 }
 
+namespace {
+
+// The whole record is written once and then streamed by the estimators: ask Linux for transparent huge pages
+// (512x fewer page faults when the samples are first written; a hint, ignored where unsupported).
+void AdviseHugePages(Eigen::MatrixXd* m) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(m->data());
+  const std::uintptr_t begin = (a + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t end = (a + static_cast<std::uintptr_t>(m->size()) * sizeof(double)) & ~(kHuge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)m;
+#endif
+}
+
+}  // namespace
+
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options, TimingReport* timing) {
   VGYRO_ASSIGN_OR_RETURN(auto reader, RecordReader::Open(path, options));
   const Eigen::Index g = reader->num_gyros();
@@ -120,6 +142,7 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
   if (capacity > options.max_record_bytes / per_epoch_bytes) return too_big(capacity);
   try {
     rec.samples.resize(g, capacity);
+    AdviseHugePages(&rec.samples);
     if (has_time) times.resize(capacity);
     Eigen::MatrixXd chunk;
     Eigen::VectorXd t;
@@ -131,6 +154,7 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
         if (want > options.max_record_bytes / per_epoch_bytes) return too_big(n_total + n);
         capacity = want;
         rec.samples.conservativeResize(g, capacity);
+        AdviseHugePages(&rec.samples);
         if (has_time) times.conservativeResize(capacity);
       }
       rec.samples.middleCols(n_total, n) = chunk.leftCols(n);
