@@ -99,7 +99,8 @@ StatusOr<std::unique_ptr<RecordReader>> RecordReader::Open(const std::string& pa
 namespace {
 
 // The whole record is written once and then streamed by the estimators: ask Linux for transparent huge pages
-// (512x fewer page faults when the samples are first written; a hint, ignored where unsupported).
+// (512x fewer page faults when the samples are first written; a hint, ignored where unsupported). Measured on
+// `vgyro allan`, 1e7 binary samples of one gyro: CPU 0.51 -> 0.29-0.43 s.
 void AdviseHugePages(Eigen::MatrixXd* m) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
@@ -142,7 +143,9 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
   if (capacity > options.max_record_bytes / per_epoch_bytes) return too_big(capacity);
   try {
     rec.samples.resize(g, capacity);
-    AdviseHugePages(&rec.samples);
+    // Only a record of known size: a growing one would have its untouched capacity made resident in 2 MiB pages
+    // (measured on a 1e6 x 6 CSV: peak RSS 1.27x -> 1.88x the record, CPU +50 %).
+    if (reader->epochs_hint() >= 0) AdviseHugePages(&rec.samples);
     if (has_time) times.resize(capacity);
     Eigen::MatrixXd chunk;
     Eigen::VectorXd t;
@@ -154,7 +157,6 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
         if (want > options.max_record_bytes / per_epoch_bytes) return too_big(n_total + n);
         capacity = want;
         rec.samples.conservativeResize(g, capacity);
-        AdviseHugePages(&rec.samples);
         if (has_time) times.conservativeResize(capacity);
       }
       rec.samples.middleCols(n_total, n) = chunk.leftCols(n);
