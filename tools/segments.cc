@@ -335,7 +335,8 @@ Eigen::VectorXd EpochTimes(const GyroRecord& rec) {
 
 std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, double sample_period_s,
                                  const RealRecordArgs& args) {
-  const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / sample_period_s)));
+  const std::int64_t w =
+      std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / sample_period_s)));
   const std::int64_t windows = epochs / w + 1;
   return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels);
 }
@@ -442,11 +443,11 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
       std::fill(in.begin() + kb, in.begin() + ke, true);
       if (kb == ke) {
         return OutOfRangeError(args.segments + ": the interval [" + Fixed(b, 3) + ", " + Fixed(e, 3) +
-                               ") s holds no epoch of the record (" + Fixed(times(0), 3) + " .. " + Fixed(times(N - 1), 3) +
-                               " s)");
+                               ") s holds no epoch of the record (" + Fixed(times(0), 3) + " .. " +
+                               Fixed(times(N - 1), 3) + " s)");
       }
     }
-    for (std::int64_t k = 0; k < N; ++k) keep[static_cast<size_t>(k)] = keep[static_cast<size_t>(k)] && in[static_cast<size_t>(k)];
+    for (size_t k = 0; k < static_cast<size_t>(N); ++k) keep[k] = keep[k] && in[k];
     // Intervals that touch stay separate segments.
     for (const auto& iv : given) {
       const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, iv.first) - times.data();

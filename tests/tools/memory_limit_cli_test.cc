@@ -1,6 +1,6 @@
-// --max-memory of `vgyro allan`, `vgyro calibrate` and `vgyro compare` (docs/bad_input.md, "Exceptions and allocations sized by
-// the input"): a record, or a record plus the calibration's workspace, beyond the limit is refused with exit 4
-// before the allocation, saying how much it needs and naming the option; no output is written.
+// --max-memory of `vgyro allan`, `vgyro calibrate` and `vgyro compare` (docs/bad_input.md, "Exceptions and
+// allocations sized by the input"): a record, or a record plus the command's workspace, beyond the limit is
+// refused with exit 4 before the allocation, saying how much it needs and naming the option; no output is written.
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
