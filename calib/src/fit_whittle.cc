@@ -20,13 +20,15 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Parameter layout: [Q parameters][R parameters].
 //   Q full:    vech(Q_d)
-//   Q factor:  F (g x r lower trapezoid, column by column, rows k..g-1 of column k), then log D (g)
+//   Q factor:  F (g x r lower trapezoid, column by column, rows k..g-1 of column k), then delta (g),
+//              D = d_floor + exp(delta)
 //   R diagonal: log r (g);  R full: vech(R_d)
 struct Structure {
   int g = 0;
   bool factor = false;
   int rank = 0;
   bool full_r = false;
+  Eigen::VectorXd d_floor;  // factor: D_i = d_floor_i + exp(delta_i) (the resolution floor; zeros allowed)
   int nq() const { return factor ? g * rank - rank * (rank - 1) / 2 + g : g * (g + 1) / 2; }
   int nr() const { return full_r ? g * (g + 1) / 2 : g; }
   int n() const { return nq() + nr(); }
@@ -35,6 +37,7 @@ struct Structure {
 struct Unpacked {
   Eigen::MatrixXd q, r, f;  // f: factor loadings (factor only)
   Eigen::VectorXd d;        // specific variances (factor only)
+  Eigen::VectorXd de;       // exp(delta) = D - d_floor = dD/ddelta (factor only)
 };
 
 Unpacked Unpack(const Structure& st, const Eigen::VectorXd& th) {
@@ -46,7 +49,8 @@ Unpacked Unpack(const Structure& st, const Eigen::VectorXd& th) {
     for (int k = 0; k < st.rank; ++k) {
       for (int i = k; i < g; ++i) u.f(i, k) = th(p++);
     }
-    u.d = th.segment(p, g).array().exp();
+    u.de = th.segment(p, g).array().exp();
+    u.d = st.d_floor + u.de;
     p += g;
     u.q = u.f * u.f.transpose();
     u.q.diagonal() += u.d;
@@ -94,7 +98,7 @@ void TransformedDerivatives(const Structure& st, const Eigen::VectorXd& th, cons
       }
     }
     for (int i = 0; i < g; ++i) {
-      sym_outer(U.col(i), U.col(i), u.d(i), true, row.data());
+      sym_outer(U.col(i), U.col(i), u.de(i), true, row.data());
       put(xq, p++);
     }
   } else {
@@ -136,7 +140,7 @@ void VechJacobians(const Structure& st, const Eigen::VectorXd& th, const Unpacke
         ++p;
       }
     }
-    for (int i = 0; i < g; ++i) (*jq)(VechIndex(i, i, g), p++) = u.d(i);
+    for (int i = 0; i < g; ++i) (*jq)(VechIndex(i, i, g), p++) = u.de(i);
   } else {
     for (int v = 0; v < P; ++v) (*jq)(v, v) = 1.0;
   }
@@ -157,13 +161,21 @@ struct Data {
   std::vector<Eigen::MatrixXd> i0;  // L0^-1 I_b L0^-T
 };
 
-double Nll(const Data& data, const Unpacked& u) {
+double Nll(const Data& data, const Structure& st, const Unpacked& u) {
   const int g = data.g;
-  // Q must be positive definite: with single-ordinate bins (rank-2 periodograms) and g > 2 the Whittle
-  // likelihood of an indefinite Q is unbounded below (S_1 = Q + a_1 R can approach singularity in a
-  // direction the lowest bin does not see while every other S_b stays positive definite).
-  Eigen::LLT<Eigen::MatrixXd> qllt(u.q);
-  if (qllt.info() != Eigen::Success) return kInf;
+  // An unstructured Q must be positive definite: with single-ordinate bins (rank-2 periodograms) and
+  // g > 2 the Whittle likelihood of an indefinite Q is unbounded below (S_1 = Q + a_1 R can approach
+  // singularity in a direction the lowest bin does not see while every other S_b stays positive
+  // definite). A factor Q = F F' + diag(D), D = exp(delta), is positive semi-definite by construction,
+  // so S_b >= a_b R stays positive definite and the likelihood bounded; a Cholesky test of F F' + D
+  // would fail to rounding when some D_i is far below the factor variance, which is a legitimate
+  // (if poorly determined) point, not an invalid one.
+  if (st.factor) {
+    if (!u.d.allFinite() || !(u.d.minCoeff() > 0.0)) return kInf;
+  } else {
+    Eigen::LLT<Eigen::MatrixXd> qllt(u.q);
+    if (qllt.info() != Eigen::Success) return kInf;
+  }
   double total = 0.0;
   Eigen::MatrixXd s(g, g);
   for (int b = 0; b < data.nb; ++b) {
@@ -231,11 +243,12 @@ bool GradientAndFisher(const Data& data, const Structure& st, const Eigen::Vecto
   return w->grad.allFinite() && w->fisher.allFinite();
 }
 
-// Solves F x = v with Jacobi scaling and a tiny ridge (a factor model can make F singular).
-Eigen::VectorXd SolveFisher(const Eigen::MatrixXd& f, const Eigen::VectorXd& v) {
+// Solves (F + mu diag F) x = v with Jacobi scaling and a tiny ridge (a factor model can make F
+// singular); mu > 0 is Levenberg-Marquardt damping.
+Eigen::VectorXd SolveFisher(const Eigen::MatrixXd& f, const Eigen::VectorXd& v, double mu = 0.0) {
   const Eigen::VectorXd d = f.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
   Eigen::MatrixXd fs = d.asDiagonal() * f * d.asDiagonal();
-  fs.diagonal().array() += 1e-10;
+  fs.diagonal().array() += 1e-10 + mu;
   Eigen::LDLT<Eigen::MatrixXd> ldlt(fs);
   return d.asDiagonal() * ldlt.solve(d.asDiagonal() * v);
 }
@@ -263,7 +276,7 @@ struct FitOutcome {
 FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, const WhittleOptions& opt) {
   FitOutcome out;
   out.st = st;
-  double nll = Nll(data, Unpack(st, th));
+  double nll = Nll(data, st, Unpack(st, th));
   ScoringWork w;
   for (int it = 0; it < opt.max_iterations && std::isfinite(nll); ++it) {
     out.iterations = it + 1;
@@ -278,14 +291,31 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
     }
     double t = 1.0;
     bool accepted = false;
-    for (int h = 0; h < 40; ++h, t *= 0.5) {
+    for (int h = 0; h < 30; ++h, t *= 0.5) {
       const Eigen::VectorXd cand = th + t * step;
-      const double v = Nll(data, Unpack(st, cand));
+      const double v = Nll(data, st, Unpack(st, cand));
       if (v <= nll) {
         th = cand;
         nll = v;
         accepted = true;
         break;
+      }
+    }
+    // Step halving failed: the scoring direction is poor (a nearly singular Fisher block, e.g. a
+    // specific variance at its floor or a loading column near zero). Levenberg-Marquardt damping
+    // turns the step towards the (Jacobi-scaled) gradient; mu grows tenfold per try.
+    for (double mu = 1e-3; !accepted && mu <= 1e4; mu *= 10.0) {
+      const Eigen::VectorXd dstep = -SolveFisher(w.fisher, w.grad, mu);
+      double td = 1.0;
+      for (int h = 0; h < 6; ++h, td *= 0.5) {
+        const Eigen::VectorXd cand = th + td * dstep;
+        const double v = Nll(data, st, Unpack(st, cand));
+        if (v < nll) {
+          th = cand;
+          nll = v;
+          accepted = true;
+          break;
+        }
       }
     }
     if (!accepted) {
@@ -420,7 +450,7 @@ Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, co
   for (int c = 0; c < k; ++c) {
     for (int i = c; i < g; ++i) th(p++) = f(i, c);
   }
-  for (int i = 0; i < g; ++i) th(p++) = std::log(d(i));
+  for (int i = 0; i < g; ++i) th(p++) = std::log(std::max(d(i) - st.d_floor(i), 1e-2 * d(i)));
   if (st.full_r) {
     for (int j = 0; j < g; ++j) {
       for (int i = j; i < g; ++i) th(p++) = r(i, j);
@@ -428,6 +458,35 @@ Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, co
   } else {
     for (int i = 0; i < g; ++i) th(p++) = std::log(r(i, i));
   }
+  return th;
+}
+
+// Warm start of rank r + 1 from a rank-r fit: its loadings plus the leading eigenvector of the
+// full-Q start's residual Q0 - (F F' + D) (at least a small column: a zero column is a saddle of the
+// likelihood), its R; then rotated to lower-trapezoidal form. With the same parameters plus one
+// column, the rank-(r+1) likelihood starts at (nearly) the rank-r optimum, so nested fits cannot
+// end above each other.
+Eigen::VectorXd PackFactorFrom(const Structure& st, const FitOutcome& prev, const Eigen::MatrixXd& qfull) {
+  const int g = st.g, k = st.rank;
+  const Unpacked u = Unpack(prev.st, prev.th);
+  Eigen::MatrixXd m = qfull - u.q;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (m + m.transpose()));
+  const double l = std::max(es.eigenvalues()(g - 1), 0.1 * u.de.mean());
+  Eigen::MatrixXd f(g, k);
+  if (k > 1) f.leftCols(k - 1) = u.f;
+  f.col(k - 1) = es.eigenvectors().col(g - 1) * std::sqrt(l);
+  Eigen::VectorXd d = u.d - f.col(k - 1).cwiseAbs2();
+  d = d.cwiseMax(st.d_floor + 0.5 * u.de);
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(f.transpose());
+  const Eigen::MatrixXd rr = qr.matrixQR().triangularView<Eigen::Upper>();
+  f = rr.transpose().leftCols(k);
+  Eigen::VectorXd th(st.n());
+  int p = 0;
+  for (int c = 0; c < k; ++c) {
+    for (int i = c; i < g; ++i) th(p++) = f(i, c);
+  }
+  for (int i = 0; i < g; ++i) th(p++) = std::log(std::max(d(i) - st.d_floor(i), 1e-2 * u.de(i)));
+  th.tail(st.nr()) = prev.th.tail(prev.st.nr());
   return th;
 }
 
@@ -479,6 +538,15 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     data.i0.push_back(l.triangularView<Eigen::Lower>().solve(t.transpose()));
   }
 
+  // Resolution floor of the specific variances: D_i >= specific_floor * a_min * R_ii (R from the
+  // start, which the high-frequency bins determine to a fraction of a per cent). a_min R_ii is gyro
+  // i's white-noise level in the lowest Fourier ordinate; a specific variance well below it changes no
+  // expected periodogram entry, so the record cannot tell it from zero. Without the floor the maximum
+  // likelihood often sits on that boundary (a Heywood case, D_i -> 0: measured on 28-gyro factor
+  // arrays, half the D_i at 1e-296 of the truth with a likelihood p/2 below the truth's, i.e. a
+  // genuine optimum), and the OLC weights of such a Q put unbounded weight on those gyros.
+  const double a_min = *std::min_element(sp.a.begin(), sp.a.end());
+  const Eigen::VectorXd d_floor = options.specific_floor * a_min * r0.diagonal();
   const double log_n = std::log(static_cast<double>(std::max<std::int64_t>(sp.num_frequencies, 2)));
   WhittleFitResult res;
   std::vector<FitOutcome> fits;
@@ -493,13 +561,18 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     c.iterations = fo.iterations;
     c.converged = fo.converged;
     if (std::isfinite(fo.nll)) {
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Unpack(fo.st, fo.th).q, Eigen::EigenvaluesOnly);
-      c.q_positive_definite = es.eigenvalues().minCoeff() > 0.0;
+      const Unpacked u = Unpack(fo.st, fo.th);
+      if (fo.st.factor) {
+        c.q_positive_definite = u.d.allFinite() && u.d.minCoeff() > 0.0;
+      } else {
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(u.q, Eigen::EigenvaluesOnly);
+        c.q_positive_definite = es.eigenvalues().minCoeff() > 0.0;
+      }
     }
     res.candidates.push_back(c);
     fits.push_back(fo);
   };
-  Structure full_st{g, false, 0, options.full_r};
+  Structure full_st{g, false, 0, options.full_r, Eigen::VectorXd()};
   Eigen::MatrixXd q_base = q0, r_base = r0;
   const bool want_full = options.q_structure != QStructure::kFactor || options.factor_rank < 0;
   if (want_full) {
@@ -519,9 +592,20 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     }
     double best_bic = kInf;
     int worse = 0;
+    const FitOutcome* prev = nullptr;
+    FitOutcome prev_store;
     for (int r = r_lo; r <= r_hi; ++r) {
-      Structure st{g, true, r, options.full_r};
-      FitOutcome fo = Score(data, st, PackFactor(st, q_base, r_base), options);
+      Structure st{g, true, r, options.full_r, d_floor};
+      // Two starts (principal factors of the full-Q start; the rank r - 1 fit plus a column): the one
+      // with the lower likelihood is scored.
+      Eigen::VectorXd th0 = PackFactor(st, q_base, r_base);
+      if (prev != nullptr && r > 0) {
+        Eigen::VectorXd th1 = PackFactorFrom(st, *prev, q_base);
+        if (Nll(data, st, Unpack(st, th1)) < Nll(data, st, Unpack(st, th0))) th0 = th1;
+      }
+      FitOutcome fo = Score(data, st, th0, options);
+      prev_store = fo;
+      prev = &prev_store;
       add_candidate(fo);
       const double bic = res.candidates.back().aic;
       if (bic < best_bic) {

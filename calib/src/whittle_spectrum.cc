@@ -65,6 +65,9 @@ Status WhittleOptions::Validate() const {
   }
   if (frequency_bins < 8) return InvalidArgumentError("whittle: at least 8 frequency bins are needed");
   if (threads < 1) return InvalidArgumentError("whittle: threads must be >= 1");
+  if (!(specific_floor >= 0.0) || !std::isfinite(specific_floor)) {
+    return InvalidArgumentError("whittle: specific_floor must be finite and >= 0");
+  }
   if (max_factor_rank < 0) return InvalidArgumentError("whittle: max_factor_rank must be >= 0");
   if (max_iterations < 1) return InvalidArgumentError("whittle: max_iterations must be >= 1");
   if (!(tolerance > 0.0)) return InvalidArgumentError("whittle: tolerance must be > 0");

@@ -364,7 +364,7 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     if (std::getenv("TAPER")) opt.whittle.taper_fraction = std::atof(std::getenv("TAPER"));
     double t_spec = 0.0;
     opt.progress = [&](const std::string& m) {
-      if (m.rfind("whittle fit", 0) == 0) t_spec = Seconds(t0);
+      if (t_spec == 0.0 && m.rfind("whittle fit", 0) == 0) t_spec = Seconds(t0);
     };
     auto cal = vgyro::CalibrateRecord(rec, opt);
     const double tw1 = Seconds(t0);
@@ -384,6 +384,12 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
                 static_cast<unsigned long long>(seed), ew.back(), pw.back(), cal->whittle->q_structure.c_str(),
                 cal->whittle->factor_rank, cal->summary.chi2_per_dof, tw1, t_spec);
     if (std::getenv("VERBOSE")) {
+      const vgyro::WhittleFitResult& wf = *cal->whittle;
+      if (wf.q_structure == "factor") {
+        // Specific variances against the diagonal of Q (a Heywood case shows as a tiny ratio).
+        const Eigen::ArrayXd ratio = wf.specific_d.array() / wf.q_d.diagonal().array();
+        std::printf("\n   D_i / Q_ii: min %.3g max %.3g", ratio.minCoeff(), ratio.maxCoeff());
+      }
       for (const auto& c : cal->whittle->candidates) {
         std::printf("\n   %s r=%d nll %.3f p %d bic %.2f aic %.2f it %d conv %d pd %d", c.structure.c_str(), c.rank,
                     c.nll, c.num_parameters, c.bic, c.aic, c.iterations, c.converged ? 1 : 0,

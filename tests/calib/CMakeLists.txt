@@ -8,13 +8,14 @@ set(_calib_tests
   paper_test
   segmented_adequacy_test
   segmented_allan_test
+  whittle_factor_test
   whittle_test
 )
 list(TRANSFORM _calib_tests APPEND .cc OUTPUT_VARIABLE _calib_test_files)
 vgyro_check_listed("*_test.cc" ${_calib_test_files})
 # Monte-Carlo tests that take more than ~20 s in Release (excluded from the ASan run: -LE slow).
 # extra_terms_test takes ~5 s in Release, several times that under ASan.
-set(_slow fit_joint_coverage_test adequacy_test segmented_adequacy_test extra_terms_test)
+set(_slow fit_joint_coverage_test adequacy_test segmented_adequacy_test extra_terms_test whittle_factor_test)
 foreach(_stem ${_calib_tests})
   if(_stem IN_LIST _slow)
     vgyro_add_test(calib_${_stem} SOURCES ${_stem}.cc LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock

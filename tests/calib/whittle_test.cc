@@ -6,7 +6,6 @@
 #include <Eigen/Cholesky>
 #include <gtest/gtest.h>
 
-#include "factor_array.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/whittle.h"
@@ -104,30 +103,6 @@ TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
     // heavy tails make it approximate: a generous +-0.3.
     EXPECT_NEAR(fit->summary.chi2_per_dof, 1.0, 0.3);
   }
-}
-
-// Two-factor 10-gyro array: the selection picks rank 2 with lower-triangular loadings.
-// DISABLED: on the factor arrays the factor fits still run into Heywood cases (docs/calibration.md
-// section 7, "Large arrays: not working yet"); enable when that is fixed.
-TEST(Whittle, DISABLED_SelectsTheFactorRankOfATwoFactorArray) {
-  const TwoFactorArray fa(10);
-  const ArrayNoiseModel model = fa.Model();
-  const GyroRecord rec = SimulateModel(model, 1 << 19, 21);
-  WhittleOptions o;
-  o.q_structure = QStructure::kAuto;
-  auto sp = ComputeWhittleSpectrum(rec, o);
-  ASSERT_TRUE(sp.ok());
-  auto fit = FitWhittle(*sp, o);
-  ASSERT_TRUE(fit.ok()) << fit.status().message();
-  EXPECT_EQ(fit->q_structure, "factor");
-  EXPECT_EQ(fit->factor_rank, 2);
-  ASSERT_GE(fit->candidates.size(), 3u);
-  EXPECT_EQ(fit->factor_loadings_d.cols(), 2);
-  // Lower-triangular loadings (rotation fixed).
-  EXPECT_EQ(fit->factor_loadings_d(0, 1), 0.0);
-  const Eigen::MatrixXd qf = fit->factor_loadings_d * fit->factor_loadings_d.transpose() +
-                             Eigen::MatrixXd(fit->specific_d.asDiagonal());
-  EXPECT_LT((qf - fit->q_d).norm(), 1e-12 * fit->q_d.norm());
 }
 
 // PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C).

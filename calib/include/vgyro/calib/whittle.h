@@ -48,7 +48,10 @@ struct WhittleOptions {
   int threads = 2;               // FFTs and cross-periodograms (std::thread)
   QStructure q_structure = QStructure::kAuto;
   int factor_rank = -1;          // kFactor: this rank; < 0: selected by BIC over 0..max_factor_rank
-  int max_factor_rank = 6;       // also capped by the Ledermann bound (g - r)^2 >= g + r
+  int max_factor_rank = 6;
+  // Factor models: D_i >= specific_floor * a_min * R_ii, a_min the lowest bin's a(w) (the white-noise
+  // level of gyro i in the lowest Fourier ordinate, below which D_i is not resolved); 0: D_i > 0 only.
+  double specific_floor = 1.0;       // also capped by the Ledermann bound (g - r)^2 >= g + r
   double lrt_alpha = 0.01;       // level of the reported likelihood-ratio tests
   bool full_r = false;           // full white-noise matrix instead of a diagonal one
   int max_iterations = 200;      // Fisher-scoring iterations per fit
