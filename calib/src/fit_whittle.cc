@@ -270,10 +270,15 @@ struct FitOutcome {
   double nll = kInf;
   int iterations = 0;
   bool converged = false;
+  bool abandoned = false;  // stopped early: it could no longer beat the best AIC (see Score)
   double decrement = 0.0;
 };
 
-FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, const WhittleOptions& opt) {
+// aic_to_beat: a candidate whose AIC, even after a further decrease of 10 times the current Newton
+// decrement (the quadratic model's prediction of what is left), stays above this value by more than 10
+// is abandoned (ranks that do not fit took 50-200 iterations to converge to a worse AIC).
+FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, const WhittleOptions& opt,
+                 double aic_to_beat = kInf) {
   FitOutcome out;
   out.st = st;
   double nll = Nll(data, st, Unpack(st, th));
@@ -287,6 +292,11 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
     if (!std::isfinite(dec)) break;
     if (dec < opt.tolerance) {
       out.converged = true;
+      break;
+    }
+    if (it >= 5 && std::isfinite(aic_to_beat) &&
+        2.0 * (nll - 10.0 * dec) / data.sp->variance_inflation + 2.0 * st.n() > aic_to_beat + 10.0) {
+      out.abandoned = true;
       break;
     }
     double t = 1.0;
@@ -560,6 +570,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     c.aic = 2.0 * fo.nll / sp.variance_inflation + 2.0 * c.num_parameters;
     c.iterations = fo.iterations;
     c.converged = fo.converged;
+    c.abandoned = fo.abandoned;
     if (std::isfinite(fo.nll)) {
       const Unpacked u = Unpack(fo.st, fo.th);
       if (fo.st.factor) {
@@ -603,7 +614,8 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
         Eigen::VectorXd th1 = PackFactorFrom(st, *prev, q_base);
         if (Nll(data, st, Unpack(st, th1)) < Nll(data, st, Unpack(st, th0))) th0 = th1;
       }
-      FitOutcome fo = Score(data, st, th0, options);
+      // AIC here is relative (the NLL is relative to the start's reference), as in add_candidate.
+      FitOutcome fo = Score(data, st, th0, options, best_bic);
       prev_store = fo;
       prev = &prev_store;
       add_candidate(fo);
@@ -672,7 +684,11 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
         os << " LR " << c.lrt_statistic << "/" << c.lrt_critical << " (" << c.lrt_dof << ")";
       }
       os << ";";
-      if (!c.converged) os << " (not converged)";
+      if (c.abandoned) {
+        os << " (abandoned: its AIC could not reach the best)";
+      } else if (!c.converged) {
+        os << " (not converged)";
+      }
       if (!c.q_positive_definite) os << " (Q not positive definite: not eligible)";
     }
     res.notes.push_back(os.str());

@@ -32,6 +32,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 
 #include "factor_array.h"
 #include "vgyro/calib/allan.h"
@@ -170,7 +171,7 @@ vgyro::GyroRecord SimulateFactorArray(int g, std::int64_t n, std::uint64_t seed)
 // The designed 28-gyro array (docs/calibration.md §7): two common drift factors dominating the
 // individual drifts, ARW 0.7-1.7 deg/sqrt(h), white noise correlated through one common term
 // (20 % of each gyro's white-noise variance); T = 0.01 s.
-vgyro::ArrayNoiseModel DesignedArray(int g) {
+vgyro::ArrayNoiseModel DesignedArray(int g, Eigen::MatrixXd* f_out = nullptr, Eigen::VectorXd* d_out = nullptr) {
   vgyro::NormalRng rng(2026);
   const double T = 0.01, deg = M_PI / 180.0;
   Eigen::VectorXd arw(g), rrw_f0(g), rrw_f1(g), rrw_ind(g);
@@ -191,6 +192,8 @@ vgyro::ArrayNoiseModel DesignedArray(int g) {
   F.col(1) = rrw_f1 * std::sqrt(rrw_to_psd);
   Eigen::MatrixXd Q = F * F.transpose();
   Q.diagonal() += rrw_ind.array().square().matrix() * rrw_to_psd;
+  if (f_out != nullptr) *f_out = F;
+  if (d_out != nullptr) *d_out = rrw_ind.array().square().matrix() * rrw_to_psd;
   auto m = vgyro::ArrayNoiseModel::Create(T, R, Q);
   if (!m.ok()) std::abort();
   return *m;
@@ -341,6 +344,113 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
 }
 
 
+// The information limit of a factor-model fit at the truth: E[eff] ~ 1 - s tr(M Cov(Q c)) with Cov
+// the inverse Fisher information of (F lower trapezoidal, D, R full or diagonal) for the Whittle
+// likelihood of N samples (the default taper and bins, without a record: E I_b = S_b). Any regular
+// estimator of the factor model has at least this loss to first order; a value far from 1 (or
+// negative) says the record is too short for the asymptotics, i.e. for any method.
+double FactorInformationLimit(std::int64_t n, const Eigen::MatrixXd& f0, const Eigen::VectorXd& d,
+                              const Eigen::MatrixXd& r, bool full_r) {
+  const int g = static_cast<int>(f0.rows()), k = static_cast<int>(f0.cols());
+  const std::int64_t L = n - 1, K = (L - 1) / 2;
+  const double tf = vgyro::WhittleOptions().taper_fraction;
+  const int bins = vgyro::WhittleOptions().frequency_bins;
+  std::vector<double> h(static_cast<size_t>(L), 1.0);
+  const std::int64_t w = static_cast<std::int64_t>(std::floor(tf * static_cast<double>(L) / 2.0));
+  for (std::int64_t t = 0; t < w; ++t) {
+    const double sn = std::sin(M_PI * (t + 0.5) / (2.0 * w));
+    h[t] = h[L - 1 - t] = sn * sn;
+  }
+  double s2 = 0, s4 = 0, d2 = h[0] * h[0] + h[L - 1] * h[L - 1];
+  for (std::int64_t t = 0; t < L; ++t) {
+    s2 += h[t] * h[t];
+    s4 += h[t] * h[t] * h[t] * h[t];
+    if (t + 1 < L) d2 += (h[t + 1] - h[t]) * (h[t + 1] - h[t]);
+  }
+  const double omr = d2 / (2 * s2), kappa = static_cast<double>(L) * s4 / (s2 * s2);
+  std::vector<std::int64_t> edges{1};
+  const double lk = std::log(static_cast<double>(K) + 1.0);
+  for (int j = 1; j <= bins; ++j) {
+    const auto e = static_cast<std::int64_t>(std::llround(std::exp(lk * j / bins)));
+    if (e > edges.back()) edges.push_back(std::min<std::int64_t>(e, K + 1));
+  }
+  if (edges.back() != K + 1) edges.push_back(K + 1);
+  std::vector<double> cnt, a;
+  for (size_t b = 0; b + 1 < edges.size(); ++b) {
+    double sa = 0;
+    for (std::int64_t q = edges[b]; q < edges[b + 1]; ++q) {
+      const double sk = std::sin(M_PI * static_cast<double>(q) / static_cast<double>(L));
+      sa += 2 * omr + 4 * (1 - omr) * sk * sk;
+    }
+    cnt.push_back(static_cast<double>(edges[b + 1] - edges[b]));
+    a.push_back(sa / cnt.back());
+  }
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(f0.transpose());
+  const Eigen::MatrixXd F = Eigen::MatrixXd(qr.matrixQR().triangularView<Eigen::Upper>()).transpose().leftCols(k);
+  Eigen::MatrixXd Q = F * F.transpose();
+  Q.diagonal() += d;
+  std::vector<Eigen::MatrixXd> dq, dr;
+  const Eigen::MatrixXd z = Eigen::MatrixXd::Zero(g, g);
+  for (int c = 0; c < k; ++c) {
+    for (int i = c; i < g; ++i) {
+      Eigen::MatrixXd m = z;
+      m.row(i) += F.col(c).transpose();
+      m.col(i) += F.col(c);
+      dq.push_back(m);
+      dr.push_back(z);
+    }
+  }
+  for (int i = 0; i < g; ++i) {
+    Eigen::MatrixXd m = z;
+    m(i, i) = 1;
+    dq.push_back(m);
+    dr.push_back(z);
+  }
+  const int nq = static_cast<int>(dq.size());
+  for (int j = 0; j < g; ++j) {
+    for (int i = j; i < g; ++i) {
+      if (!full_r && i != j) continue;
+      Eigen::MatrixXd m = z;
+      m(i, j) = m(j, i) = 1;
+      dr.push_back(m);
+      dq.push_back(z);
+    }
+  }
+  const int np = static_cast<int>(dq.size());
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(Q, r);
+  const Eigen::MatrixXd V = ges.eigenvectors();
+  const Eigen::VectorXd lam = ges.eigenvalues();
+  Eigen::ArrayXXd c0 = Eigen::ArrayXXd::Zero(g, g), c1 = c0, c2 = c0;
+  for (size_t b = 0; b < cnt.size(); ++b) {
+    const Eigen::VectorXd si = (lam.array() + a[b]).inverse().matrix();
+    const Eigen::ArrayXXd wt = cnt[b] * (si * si.transpose()).array();
+    c0 += wt;
+    c1 += a[b] * wt;
+    c2 += a[b] * a[b] * wt;
+  }
+  std::vector<Eigen::ArrayXXd> tq, tr;
+  for (int p = 0; p < np; ++p) {
+    tq.push_back((V.transpose() * dq[p] * V).array());
+    tr.push_back((V.transpose() * dr[p] * V).array());
+  }
+  Eigen::MatrixXd fi(np, np);
+  for (int p = 0; p < np; ++p) {
+    for (int q = p; q < np; ++q) {
+      fi(p, q) = fi(q, p) = (c0 * tq[p] * tq[q] + c1 * (tq[p] * tr[q] + tr[p] * tq[q]) + c2 * tr[p] * tr[q]).sum();
+    }
+  }
+  const Eigen::MatrixXd cov = kappa * fi.ldlt().solve(Eigen::MatrixXd::Identity(np, np));
+  const int P = g * (g + 1) / 2;
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(P, nq);
+  for (int p = 0; p < nq; ++p) {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) J(vgyro::VechIndex(i, j, g), p) = dq[p](i, j);
+    }
+  }
+  auto pe = vgyro::PredictedDriftEfficiency(Q, J * cov.topLeftCorner(nq, nq) * J.transpose());
+  return pe.ok() ? *pe : std::nan("");
+}
+
 // Whittle (spectral ML) against the joint fit on the same records: efficiency, predicted E[eff], time.
 // ARRAY: "six" (MATH.md 8), "factor" (tests/factor_array.h), "design" (DesignedArray below).
 int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds, bool with_joint) {
@@ -348,6 +458,23 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
       array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
   g = model.num_gyros();
   const Eigen::MatrixXd Q = model.Q_per_sample();
+  if (array != "six") {
+    // Per-sample F = F sqrt(T), D = D T.
+    Eigen::MatrixXd f;
+    Eigen::VectorXd d;
+    if (array == "design") {
+      DesignedArray(g, &f, &d);
+    } else {
+      const vgyro::TwoFactorArray fa(g);
+      f = fa.f;
+      d = fa.d;
+    }
+    const double T = model.sample_period_s();
+    const bool full_r = std::getenv("FULLR") != nullptr && std::atoi(std::getenv("FULLR")) != 0;
+    std::printf("information limit of the rank-2 factor model at the truth, N = %lld (%s R): E[eff] ~ %.4f\n",
+                static_cast<long long>(n), full_r ? "full" : "diagonal",
+                FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r));
+  }
   std::vector<double> ew, ej, pw, tw, tj, spec_t;
   std::vector<int> ranks;
   for (int s = 0; s < seeds; ++s) {

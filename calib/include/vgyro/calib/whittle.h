@@ -96,6 +96,7 @@ struct WhittleCandidate {
   int lrt_dof = 0;
   int iterations = 0;
   bool converged = false;
+  bool abandoned = false;  // scoring stopped once it could no longer beat the best AIC by the decrement bound
   bool q_positive_definite = false;  // only these are eligible (an unstructured ML fit can be indefinite)
 };
 
