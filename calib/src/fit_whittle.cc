@@ -28,7 +28,8 @@ struct Structure {
   bool factor = false;
   int rank = 0;
   bool full_r = false;
-  Eigen::VectorXd d_floor;  // factor: D_i = d_floor_i + exp(delta_i) (the resolution floor; zeros allowed)
+  Eigen::VectorXd d_floor;    // factor: D_i = d_floor_i + exp(delta_i) (the resolution floor; zeros allowed)
+  Eigen::VectorXd delta_min;  // factor: lower bound of delta_i
   int nq() const { return factor ? g * rank - rank * (rank - 1) / 2 + g : g * (g + 1) / 2; }
   int nr() const { return full_r ? g * (g + 1) / 2 : g; }
   int n() const { return nq() + nr(); }
@@ -274,6 +275,16 @@ struct FitOutcome {
   double decrement = 0.0;
 };
 
+// Factor models: delta_i >= delta_min_i (exp(delta) below 1e-6 of the resolution level a_min R_ii is
+// immaterial next to the floor, and keeps exp(2 delta) in the Fisher information from underflowing).
+Eigen::VectorXd Clamp(const Structure& st, Eigen::VectorXd th) {
+  if (st.factor) {
+    const int off = st.nq() - st.g;
+    for (int i = 0; i < st.g; ++i) th(off + i) = std::max(th(off + i), st.delta_min(i));
+  }
+  return th;
+}
+
 // aic_to_beat: a candidate whose AIC, even after a further decrease of 10 times the current Newton
 // decrement (the quadratic model's prediction of what is left), stays above this value by more than 10
 // is abandoned (ranks that do not fit took 50-200 iterations to converge to a worse AIC).
@@ -281,11 +292,27 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
                  double aic_to_beat = kInf) {
   FitOutcome out;
   out.st = st;
+  th = Clamp(st, th);
   double nll = Nll(data, st, Unpack(st, th));
   ScoringWork w;
   for (int it = 0; it < opt.max_iterations && std::isfinite(nll); ++it) {
     out.iterations = it + 1;
     if (!GradientAndFisher(data, st, th, &w)) break;
+    if (st.factor) {
+      // Active lower bounds: a delta_i at delta_min_i that the gradient pushes further down is held
+      // fixed for this step (its Fisher row ~ exp(2 delta_i) underflows; the Jacobi-scaled solve would
+      // otherwise send it to +-1e6 and stall the line search, measured on the 28-gyro design array).
+      const int off = st.nq() - st.g;
+      for (int i = 0; i < st.g; ++i) {
+        const int p = off + i;
+        if (th(p) <= st.delta_min(i) + 1e-9 && w.grad(p) > 0.0) {
+          w.fisher.row(p).setZero();
+          w.fisher.col(p).setZero();
+          w.fisher(p, p) = 1.0;
+          w.grad(p) = 0.0;
+        }
+      }
+    }
     const Eigen::VectorXd step = -SolveFisher(w.fisher, w.grad);
     const double dec = -0.5 * w.grad.dot(step);  // expected NLL decrease of the full step
     out.decrement = dec;
@@ -302,7 +329,7 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
     double t = 1.0;
     bool accepted = false;
     for (int h = 0; h < 30; ++h, t *= 0.5) {
-      const Eigen::VectorXd cand = th + t * step;
+      const Eigen::VectorXd cand = Clamp(st, th + t * step);
       const double v = Nll(data, st, Unpack(st, cand));
       if (v <= nll) {
         th = cand;
@@ -318,7 +345,7 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
       const Eigen::VectorXd dstep = -SolveFisher(w.fisher, w.grad, mu);
       double td = 1.0;
       for (int h = 0; h < 6; ++h, td *= 0.5) {
-        const Eigen::VectorXd cand = th + td * dstep;
+        const Eigen::VectorXd cand = Clamp(st, th + td * dstep);
         const double v = Nll(data, st, Unpack(st, cand));
         if (v < nll) {
           th = cand;
@@ -557,6 +584,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
   // genuine optimum), and the OLC weights of such a Q put unbounded weight on those gyros.
   const double a_min = *std::min_element(sp.a.begin(), sp.a.end());
   const Eigen::VectorXd d_floor = options.specific_floor * a_min * r0.diagonal();
+  const Eigen::VectorXd delta_min = (1e-6 * a_min * r0.diagonal()).array().log().matrix();
   const double log_n = std::log(static_cast<double>(std::max<std::int64_t>(sp.num_frequencies, 2)));
   WhittleFitResult res;
   std::vector<FitOutcome> fits;
@@ -583,7 +611,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     res.candidates.push_back(c);
     fits.push_back(fo);
   };
-  Structure full_st{g, false, 0, options.full_r, Eigen::VectorXd()};
+  Structure full_st{g, false, 0, options.full_r, Eigen::VectorXd(), Eigen::VectorXd()};
   Eigen::MatrixXd q_base = q0, r_base = r0;
   const bool want_full = options.q_structure != QStructure::kFactor || options.factor_rank < 0;
   if (want_full) {
@@ -606,7 +634,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     const FitOutcome* prev = nullptr;
     FitOutcome prev_store;
     for (int r = r_lo; r <= r_hi; ++r) {
-      Structure st{g, true, r, options.full_r, d_floor};
+      Structure st{g, true, r, options.full_r, d_floor, delta_min};
       // Two starts (principal factors of the full-Q start; the rank r - 1 fit plus a column): the one
       // with the lower likelihood is scored.
       Eigen::VectorXd th0 = PackFactor(st, q_base, r_base);
