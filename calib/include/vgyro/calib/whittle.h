@@ -8,7 +8,8 @@
 // rho1 = sum h_t h_{t+1} / sum h_t^2, 1 - rho1 = sum (h_{t+1} - h_t)^2 / (2 sum h_t^2) (cancellation
 // free). The Fourier frequencies 0 < w < pi are averaged in log-spaced bins (frequency_bins); the
 // negative log-likelihood is sum_b n_b [log det S_b + tr(S_b^-1 I_b)], S_b = Q_d + a_b R_d.
-// Q_d is full (vech) or a factor model F F' + diag(D) (F lower triangular, g x r, D > 0); R_d is
+// Q_d is full (vech) or a factor model F F' + diag(D) (F lower triangular, g x r, D at or above a
+// resolution floor, WhittleOptions::specific_floor: no Heywood case D_i -> 0); R_d is
 // diagonal (positive) or full. Fisher scoring with step halving; every iteration works in the basis
 // G with G R_d G' = I, G Q_d G' = diag(lambda), where each S_b is diagonal. The factor rank (and with
 // QStructure::kAuto, factor against unstructured) is chosen by AIC = 2 NLL / kappa + 2 p; BIC and a
