@@ -8,7 +8,8 @@
 // rho1 = sum h_t h_{t+1} / sum h_t^2, 1 - rho1 = sum (h_{t+1} - h_t)^2 / (2 sum h_t^2) (cancellation
 // free). The Fourier frequencies 0 < w < pi are averaged in log-spaced bins (frequency_bins); the
 // negative log-likelihood is sum_b n_b [log det S_b + tr(S_b^-1 I_b)], S_b = Q_d + a_b R_d.
-// Q_d is full (vech) or a factor model F F' + diag(D) (F lower triangular, g x r, D > 0); R_d is
+// Q_d is full (vech) or a factor model F F' + diag(D) (F lower triangular, g x r, D at or above a
+// resolution floor, WhittleOptions::specific_floor: no Heywood case D_i -> 0); R_d is
 // diagonal (positive) or full. Fisher scoring with step halving; every iteration works in the basis
 // G with G R_d G' = I, G Q_d G' = diag(lambda), where each S_b is diagonal. The factor rank (and with
 // QStructure::kAuto, factor against unstructured) is chosen by AIC = 2 NLL / kappa + 2 p; BIC and a
@@ -48,7 +49,10 @@ struct WhittleOptions {
   int threads = 2;               // FFTs and cross-periodograms (std::thread)
   QStructure q_structure = QStructure::kAuto;
   int factor_rank = -1;          // kFactor: this rank; < 0: selected by BIC over 0..max_factor_rank
-  int max_factor_rank = 6;       // also capped by the Ledermann bound (g - r)^2 >= g + r
+  int max_factor_rank = 6;
+  // Factor models: D_i >= specific_floor * a_min * R_ii, a_min the lowest bin's a(w) (the white-noise
+  // level of gyro i in the lowest Fourier ordinate, below which D_i is not resolved); 0: D_i > 0 only.
+  double specific_floor = 1.0;       // also capped by the Ledermann bound (g - r)^2 >= g + r
   double lrt_alpha = 0.01;       // level of the reported likelihood-ratio tests
   bool full_r = false;           // full white-noise matrix instead of a diagonal one
   int max_iterations = 200;      // Fisher-scoring iterations per fit
@@ -93,6 +97,7 @@ struct WhittleCandidate {
   int lrt_dof = 0;
   int iterations = 0;
   bool converged = false;
+  bool abandoned = false;  // scoring stopped once it could no longer beat the best AIC by the decrement bound
   bool q_positive_definite = false;  // only these are eligible (an unstructured ML fit can be indefinite)
 };
 
