@@ -6,6 +6,13 @@ set(_vgyro_calib_src
   src/efficiency.cc
   src/fit_internal.cc
   src/fit_joint.cc
+  src/fit_joint_errors.cc
+  src/fit_joint_init.cc
+  src/fit_joint_lift.cc
+  src/fit_joint_model.cc
+  src/fit_joint_normal.cc
+  src/fit_joint_solve.cc
+  src/fit_joint_terms.cc
   src/fit_whittle.cc
   src/paper.cc
   src/scale_screen.cc
