@@ -7,6 +7,7 @@ set(_vgyro_calib_src
   src/fit_internal.cc
   src/fit_joint.cc
   src/fit_joint_errors.cc
+  src/fit_joint_factor.cc
   src/fit_joint_init.cc
   src/fit_joint_lift.cc
   src/fit_joint_model.cc

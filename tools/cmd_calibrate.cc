@@ -38,8 +38,8 @@ struct CalibrateArgs {
   bool full_r = false;
   bool extra_terms = false;
   std::vector<std::string> terms;    // --terms: these extra terms, each required
-  std::string q_structure = "auto";  // whittle: full | factor | auto
-  int factor_rank = -1;              // whittle, factor: fixed rank (< 0: by BIC)
+  std::string q_structure;           // full | factor | auto; empty: the method's default (joint full, whittle auto)
+  int factor_rank = -1;              // factor: fixed rank (< 0: selected)
   double taper_fraction = 0.03;      // whittle
   bool allow_unidentified = false;
   bool allow_misfit = false;
@@ -109,13 +109,19 @@ int RunCalibrate(const CalibrateArgs& a) {
   opt.whittle.full_r = a.full_r;
   opt.whittle.factor_rank = a.factor_rank;
   opt.whittle.taper_fraction = a.taper_fraction;
-  {
+  opt.joint.factor_rank = a.factor_rank;
+  if (!a.q_structure.empty()) {
     auto qs = ParseQStructure(a.q_structure);
     if (!qs.ok()) {
       std::cerr << "vgyro calibrate: --q-structure: " << qs.status().message() << "\n";
       return kExitUsage;
     }
     opt.whittle.q_structure = *qs;
+    opt.joint.q_structure = *qs;
+  }
+  if (a.factor_rank >= 0 && a.q_structure != "factor") {
+    std::cerr << "vgyro calibrate: --factor-rank needs --q-structure factor\n";
+    return kExitUsage;
   }
   if (opt.method != CalibrationMethod::kJoint && opt.joint.extra_terms) {
     std::cerr << "vgyro calibrate: --extra-terms and --terms need --method joint\n";
@@ -225,11 +231,10 @@ void RegisterCalibrate(CLI::App& app, int* result) {
   cmd->add_option("--columns", args->columns, "gyro columns to use, by name")->delimiter(',');
   cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint, whittle)");
   cmd->add_option("--q-structure", args->q_structure,
-                  "whittle: Q unstructured (full), a factor model F F' + D with its rank chosen by BIC (factor), "
-                  "or the better of the two by BIC (auto)")
-      ->check(CLI::IsMember({"full", "factor", "auto"}))
-      ->capture_default_str();
-  cmd->add_option("--factor-rank", args->factor_rank, "whittle, --q-structure factor: this rank instead of BIC")
+                  "joint, whittle: Q unstructured (full), a factor model F F' + D with its rank selected (factor), "
+                  "or the better of the two (auto); default: full for joint, auto for whittle")
+      ->check(CLI::IsMember({"full", "factor", "auto"}));
+  cmd->add_option("--factor-rank", args->factor_rank, "joint, whittle, --q-structure factor: this rank instead of the selection")
       ->check(CLI::Range(0, 64));
   cmd->add_option("--taper-fraction", args->taper_fraction, "whittle: Tukey taper fraction")
       ->check(CLI::Range(0.0, 1.0))

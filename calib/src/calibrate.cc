@@ -412,7 +412,15 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   }
   fi.predicted_efficiency = out.predicted_efficiency;
   fi.record_duration_s = out.record_duration_s;
-  if (out.joint) fi.q_structure = "full";
+  if (out.joint) {
+    fi.q_structure = out.joint->q_structure;
+    if (out.joint->q_structure == "factor") {
+      // Q = Q_d / T: F scales by 1/sqrt(T), D by 1/T.
+      const double T = set.sample_period_s;
+      fi.q_factors = out.joint->factor_loadings_d / std::sqrt(T);
+      fi.q_specific = out.joint->specific_d / T;
+    }
+  }
   if (!out.summary.q_is_psd) fi.notes.push_back("Q is NOT positive semidefinite (paper Algorithm 2, returned as is)");
   for (const auto& n : out.notes) fi.notes.push_back(n);
   out.model.set_fit_info(std::move(fi));

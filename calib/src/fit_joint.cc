@@ -61,6 +61,8 @@ Status JointFitOptions::Validate() const {
   if (!(term_selection_alpha > 0.0) || term_selection_alpha >= 1.0) {
     return InvalidArgumentError("term_selection_alpha must be in (0, 1)");
   }
+  if (factor_rank < -1 || factor_rank > 64) return InvalidArgumentError("factor_rank must be in -1..64");
+  if (max_factor_rank < 0) return InvalidArgumentError("max_factor_rank must be >= 0");
   for (const auto* list : {&extra_term_candidates, &required_terms}) {
     for (ExtraTermFamily f : *list) {
       const int id = static_cast<int>(f);
@@ -140,6 +142,8 @@ StatusOr<JointFitResult> FitJoint(const AllanCovarianceSet& set, const JointFitO
   Layout lay = lay0;
   const ReweightContext ctx{set, km, options, sc};
   VGYRO_RETURN_IF_ERROR(joint_internal::ReweightStages(ctx, &lay, &th, &st, &sum, &ne, &out));
+  // Q = F F' + diag(D) (q_structure factor | auto): the rank by BIC, then reweighted.
+  VGYRO_RETURN_IF_ERROR(joint_internal::SelectQStructure(ctx, &lay, &th, &st, &sum, &ne, &out));
 
   // Final chi^2 under the final weights, the parameter covariance, and (extra terms) the nested test.
   ceres::Problem problem;

@@ -18,11 +18,11 @@ namespace vgyro::joint_internal {
 // are those of the blocks: two (n/2)^3 decompositions instead of one n^3 (a full SVD of dphi was
 // 10 % of the g = 24 fit). Falls back to the whole matrix if an entry lies outside the blocks.
 double MapConditionNumber(const Eigen::MatrixXd& dphi, const Layout& lay) {
-  const int nq = lay.n_q(), nr = lay.n_r(), ne = lay.n_e();
+  const int nq = lay.n_q(), nr = lay.n_r(), ne = lay.n_e(), ntq = lay.n_tq();
   Eigen::MatrixXd rest = dphi;
-  rest.block(lay.off_q(), 0, nq, nq).setZero();
-  rest.block(0, nq, nr, nr).setZero();
-  if (ne > 0) rest.block(lay.off_e(), nq + nr, ne, ne).setZero();
+  rest.block(lay.off_q(), 0, nq, ntq).setZero();
+  rest.block(0, ntq, nr, nr).setZero();
+  if (ne > 0) rest.block(lay.off_e(), ntq + nr, ne, ne).setZero();
   double smin = std::numeric_limits<double>::infinity(), smax = 0.0;
   auto add = [&](const Eigen::MatrixXd& b) {
     if (b.size() == 0) return;
@@ -33,9 +33,9 @@ double MapConditionNumber(const Eigen::MatrixXd& dphi, const Layout& lay) {
   if (!rest.isZero(0.0)) {
     add(dphi);
   } else {
-    add(dphi.block(lay.off_q(), 0, nq, nq));
-    add(dphi.block(0, nq, nr, nr));
-    if (ne > 0) add(dphi.block(lay.off_e(), nq + nr, ne, ne));
+    add(dphi.block(lay.off_q(), 0, nq, ntq));
+    add(dphi.block(0, ntq, nr, nr));
+    if (ne > 0) add(dphi.block(lay.off_e(), ntq + nr, ne, ne));
   }
   return smin / std::max(smax, 1e-300);
 }
@@ -68,7 +68,7 @@ Eigen::MatrixXd StandardErrors(const ReweightContext& c, const Layout& lay, Thet
     const double cond = MapConditionNumber(dphi, lay);
     Eigen::MatrixXd cov_n;
     bool have = false;
-    if (cond > 1e-6) {
+    if (cond > 1e-6 || lay.factor()) {  // a factor model has no PSD boundary (D > 0)
       // cov_theta = (J'J)^+ with J = Uc dphi, as ceres::Covariance (DENSE_SVD, null_space_rank -1)
       // computes it: eigenvalues of J'J below 1e-14 of the largest are dropped. When none is dropped,
       // dphi (J'J)^-1 dphi' = H^-1 exactly (dphi invertible), and H^-1 from the factor Uc is used
@@ -77,7 +77,9 @@ Eigen::MatrixXd StandardErrors(const ReweightContext& c, const Layout& lay, Thet
       const Eigen::MatrixXd J = ne.uc.triangularView<Eigen::Upper>() * dphi;
       const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(J).singularValues();
       const double smax = sv.maxCoeff(), smin = sv.minCoeff();
-      if (smax > 0.0 && smin * smin >= kMinReciprocalCondition * smax * smax) {
+      // A factor Q has fewer parameters than entries (dphi is not square): always the delta method,
+      // cov_phi = dphi (J'J)^+ dphi', the SEs of Q from the Jacobian of F F' + diag(D).
+      if (!lay.factor() && smax > 0.0 && smin * smin >= kMinReciprocalCondition * smax * smax) {
         cov_n = ne.h_inverse();
         have = true;
       } else {
@@ -89,7 +91,8 @@ Eigen::MatrixXd StandardErrors(const ReweightContext& c, const Layout& lay, Thet
         ceres::Covariance cov(co);
         have = cov.Compute(blocks, &problem);
         if (have) {
-          Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> ct(n, n);
+          const int nt = lay.n_theta();  // = n unless Q is a factor model
+          Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> ct(nt, nt);
           have = cov.GetCovarianceMatrix(blocks, ct.data());
           if (have) cov_n = dphi * Eigen::MatrixXd(ct) * dphi.transpose();
         }

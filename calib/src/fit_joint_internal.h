@@ -4,6 +4,7 @@
 //   fit_joint_normal.cc  the whitened GLS normal equations under the current weights
 //   fit_joint_init.cc    the initial point (the paper fit projected onto the PSD cone) and scales
 //   fit_joint_solve.cc   Ceres solves, the reweighting loop, the stages with extra terms, the final solve
+//   fit_joint_factor.cc  the Q structure: factor model F F' + diag(D), its rank by BIC
 //   fit_joint_lift.cc    the reported Q: posterior-mean lift of unresolved directions, correlation shrinkage
 //   fit_joint_errors.cc  standard errors, the OLC drift and its SE, identifiability per gyro
 //   fit_joint_terms.cc   the extra-term families: selection by backward elimination, their report
@@ -45,9 +46,15 @@ struct Layout {
   double gm_tc_samples = 0.0;  // the Gauss-Markov correlation time (samples) when it is active
   int n_pairs = 0;           // g(g+1)/2
   std::vector<std::pair<int, int>> pairs;  // (i, j), i <= j, row order
+  // Q = F F' + diag(D) of this rank when >= 0 (theta's Q block: F's lower trapezoid column by column,
+  // rows k..g-1 of column k, then log D); < 0: Q = L L' (theta: L by rows).
+  int q_rank = -1;
+  bool factor() const { return q_rank >= 0; }
   bool extra() const { return !fam.empty(); }
   int n_r() const { return full_r ? n_pairs : g; }
-  int n_q() const { return n_pairs; }
+  int n_q() const { return n_pairs; }   // Q entries in phi
+  int n_tq() const { return factor() ? g * q_rank - q_rank * (q_rank - 1) / 2 + g : n_pairs; }  // Q's theta
+  int n_theta() const { return n_tq() + n_r() + n_e(); }
   int n_e() const { return static_cast<int>(fam.size()) * g; }
   int n_phi() const { return n_r() + n_q() + n_e(); }
   int off_q() const { return n_r(); }
@@ -66,6 +73,17 @@ std::vector<double> MatrixToTri(const Eigen::MatrixXd& L);
 
 // vech(L L') in pair order and its Jacobian d vech / d tri (n_pairs x n_pairs).
 void CholeskyMap(const double* x, const Layout& lay, double* out, double* jac /* row-major, may be null */);
+
+// The factor map: vech(F F' + diag(exp(delta))) in pair order and its Jacobian (n_pairs x n_tq,
+// row-major, may be null); x = [F lower trapezoid by columns | delta] (Layout::q_rank).
+void FactorMap(const double* x, const Layout& lay, double* out, double* jac);
+// Index of F_ik (k <= i) in the factor block.
+inline int FactorIndex(int i, int k, int g) { return k * g - k * (k - 1) / 2 + (i - k); }
+// F (g x r) and D (g) of a factor block.
+void FactorFromTheta(const double* x, const Layout& lay, Eigen::MatrixXd* f, Eigen::VectorXd* d);
+// A factor block of rank lay.q_rank approximating q (principal-factor iterations, F rotated to
+// lower-trapezoidal form with a non-negative diagonal, D floored at 1e-3 of diag q).
+std::vector<double> FactorThetaFromQ(const Eigen::MatrixXd& q, const Layout& lay);
 
 // Symmetric projection onto {eigenvalues >= floor}.
 Eigen::MatrixXd ClipEigenvalues(const Eigen::MatrixXd& M, double floor);
@@ -189,6 +207,14 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
 // lay: in the layout without extra terms, out the final layout; ne: the last normal equations.
 Status ReweightStages(const ReweightContext& c, Layout* lay, Theta* th, ModelState* st, FitSummary* sum,
                       NormalEquations* ne, JointFitResult* out);
+
+// fit_joint_factor.cc: with q_structure factor | auto, the factor ranks (and the full Q) fitted under
+// the full fit's final weights, the least BIC chosen (evidence in out->q_candidates and a note), and
+// a chosen factor model reweighted under its own weights (lay->q_rank set). kFull: nothing.
+Status SelectQStructure(const ReweightContext& c, Layout* lay, Theta* th, ModelState* st, FitSummary* sum,
+                        NormalEquations* ne, JointFitResult* out);
+// The largest factor rank r with (g - r)^2 >= g + r (more parameters would not be identified).
+int LedermannBound(int g);
 
 // The full solve under the final weights (the reweightings' solves are capped), chi^2 and the
 // parameter counts in sum. problem: empty on entry; holds the final problem (pointers into th) on exit.

@@ -104,6 +104,42 @@ void ReportQ(const ReweightContext& c, const Layout& lay, const Theta& th, const
   out.q_d = out.q_d_fit;
   out.r_d_stderr = Eigen::MatrixXd::Zero(g, g);
   out.q_d_stderr = Eigen::MatrixXd::Zero(g, g);
+  if (lay.factor()) {
+    // The factor model is reported as fitted: Q = F F' + diag(D) exactly, positive definite (D > 0);
+    // the structure is the regularization, so neither the lift nor the shrinkage applies.
+    Eigen::VectorXd d;
+    FactorFromTheta(th.lq.data(), lay, &out.factor_loadings_d, &d);
+    out.factor_loadings_d *= std::sqrt(sc.q);
+    out.specific_d = sc.q * d;
+    if (options.lift_unresolved) {
+      // A specific variance driven to ~0 (a Heywood case) would make Q nearly singular and put the OLC
+      // weights on a combination whose drift the data do not show: each D_i is replaced by
+      // E[D | D >= 0] under N(D_i, se_i^2), se_i the GLS standard error of Q_ii (unstructured).
+      Eigen::MatrixXd q_gls, cov_q;
+      GlsQ(ne, lay, sc.q, &q_gls, &cov_q);
+      int lifted = 0;
+      for (int i = 0; i < g; ++i) {
+        int p = 0;
+        while (lay.pairs[p] != std::make_pair(i, i)) ++p;
+        const double se = std::sqrt(std::max(0.0, cov_q(p, p)));
+        if (out.specific_d(i) < 2.0 * se) ++lifted;
+        out.specific_d(i) = TruncatedNormalMean(out.specific_d(i), se);
+      }
+      out.q_unresolved_directions = lifted;
+      out.q_d = out.factor_loadings_d * out.factor_loadings_d.transpose();
+      out.q_d.diagonal() += out.specific_d;
+      if (lifted > 0) {
+        std::ostringstream os;
+        os << lifted << " of " << g
+           << " specific variances D_i of the factor Q are below 2 standard errors of Q_ii: reported at their "
+              "posterior mean on D >= 0";
+        out.notes.push_back(os.str());
+      }
+    }
+    out.q_structure = "factor";
+    out.factor_rank = lay.q_rank;
+    return;
+  }
   if (options.lift_unresolved) {
     int lifted = 0;
     out.q_d = LiftedQ(ne, lay, sc.q, out.r_d, &lifted);

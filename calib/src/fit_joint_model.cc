@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 
 #include "fit_joint_internal.h"
 #include "vgyro/models/theory.h"
@@ -60,10 +61,80 @@ void CholeskyMap(const double* x, const Layout& lay, double* out, double* jac /*
   }
 }
 
+void FactorFromTheta(const double* x, const Layout& lay, Eigen::MatrixXd* f, Eigen::VectorXd* d) {
+  const int g = lay.g, r = lay.q_rank;
+  f->setZero(g, r);
+  for (int k = 0; k < r; ++k) {
+    for (int i = k; i < g; ++i) (*f)(i, k) = x[FactorIndex(i, k, g)];
+  }
+  const int off = lay.n_tq() - g;
+  d->resize(g);
+  for (int i = 0; i < g; ++i) (*d)(i) = std::exp(x[off + i]);
+}
+
+void FactorMap(const double* x, const Layout& lay, double* out, double* jac) {
+  const int g = lay.g, r = lay.q_rank, ntq = lay.n_tq(), off = ntq - g;
+  Eigen::MatrixXd f;
+  Eigen::VectorXd d;
+  FactorFromTheta(x, lay, &f, &d);
+  const int n = lay.n_pairs;
+  if (jac != nullptr) std::fill(jac, jac + static_cast<size_t>(n) * ntq, 0.0);
+  for (int p = 0; p < n; ++p) {
+    const int i = lay.pairs[p].first, j = lay.pairs[p].second;  // i <= j: F_ik = 0 for k > i
+    double s = i == j ? d(i) : 0.0;
+    const int kmax = std::min(i, r - 1);
+    for (int k = 0; k <= kmax; ++k) s += f(i, k) * f(j, k);
+    out[p] = s;
+    if (jac != nullptr) {
+      double* row = jac + static_cast<size_t>(p) * ntq;
+      for (int k = 0; k <= kmax; ++k) {
+        row[FactorIndex(i, k, g)] += f(j, k);
+        row[FactorIndex(j, k, g)] += f(i, k);
+      }
+      if (i == j) row[off + i] = d(i);
+    }
+  }
+}
+
+std::vector<double> FactorThetaFromQ(const Eigen::MatrixXd& q, const Layout& lay) {
+  const int g = lay.g, r = lay.q_rank;
+  const Eigen::MatrixXd qs = 0.5 * (q + q.transpose());
+  const Eigen::VectorXd dq = qs.diagonal().cwiseMax(1e-300);
+  Eigen::VectorXd d = 0.5 * dq;
+  Eigen::MatrixXd f = Eigen::MatrixXd::Zero(g, r);
+  for (int it = 0; it < (r > 0 ? 30 : 0); ++it) {  // principal factors: F from the top eigenpairs of Q - D
+    Eigen::MatrixXd m = qs;
+    m.diagonal() -= d;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m);
+    for (int k = 0; k < r; ++k) {
+      const int c = g - 1 - k;
+      f.col(k) = es.eigenvectors().col(c) * std::sqrt(std::max(es.eigenvalues()(c), 0.0));
+    }
+    d = (dq - f.rowwise().squaredNorm()).cwiseMax(1e-3 * dq);
+  }
+  if (r == 0) d = dq;
+  if (r > 0) {
+    // F' = Qh Rh (Householder): F Qh = Rh' is lower trapezoidal and F F' is unchanged.
+    Eigen::HouseholderQR<Eigen::MatrixXd> qr(f.transpose());
+    Eigen::MatrixXd rh = qr.matrixQR().triangularView<Eigen::Upper>();
+    f = rh.topRows(r).transpose();
+    for (int k = 0; k < r; ++k) {
+      if (f(k, k) < 0.0) f.col(k) = -f.col(k);
+    }
+  }
+  std::vector<double> x(static_cast<size_t>(lay.n_tq()));
+  for (int k = 0; k < r; ++k) {
+    for (int i = k; i < g; ++i) x[FactorIndex(i, k, g)] = f(i, k);
+  }
+  const int off = lay.n_tq() - g;
+  for (int i = 0; i < g; ++i) x[off + i] = std::log(d(i));
+  return x;
+}
+
 NormalEquationCost::NormalEquationCost(const Layout& lay, const Eigen::MatrixXd& uc, const Eigen::VectorXd& w)
     : lay_(lay), uc_(uc), w_(w) {
   set_num_residuals(lay.n_phi());
-  mutable_parameter_block_sizes()->push_back(lay.n_q());
+  mutable_parameter_block_sizes()->push_back(lay.n_tq());
   mutable_parameter_block_sizes()->push_back(lay.n_r());
   if (lay.extra()) mutable_parameter_block_sizes()->push_back(lay.n_e());
 }
@@ -71,24 +142,29 @@ NormalEquationCost::NormalEquationCost(const Layout& lay, const Eigen::MatrixXd&
 // phin and its Jacobian (n_phi x n_theta, blocks in parameter-block order).
 void NormalEquationCost::Map(double const* const* params, Eigen::VectorXd* phin, Eigen::MatrixXd* dphi) const {
   const int nr = lay_.n_r(), nq = lay_.n_q(), ne = lay_.n_e();
+  const int ntq = lay_.n_tq();  // = nq for the Cholesky map
   phin->resize(lay_.n_phi());
-  if (dphi != nullptr) dphi->setZero(lay_.n_phi(), nq + nr + ne);
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> jq(nq, nq);
-  CholeskyMap(params[0], lay_, phin->data() + lay_.off_q(), dphi ? jq.data() : nullptr);
-  if (dphi != nullptr) dphi->block(lay_.off_q(), 0, nq, nq) = jq;
+  if (dphi != nullptr) dphi->setZero(lay_.n_phi(), ntq + nr + ne);
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> jq(nq, ntq);
+  if (lay_.factor()) {
+    FactorMap(params[0], lay_, phin->data() + lay_.off_q(), dphi ? jq.data() : nullptr);
+  } else {
+    CholeskyMap(params[0], lay_, phin->data() + lay_.off_q(), dphi ? jq.data() : nullptr);
+  }
+  if (dphi != nullptr) dphi->block(lay_.off_q(), 0, nq, ntq) = jq;
   if (lay_.full_r) {
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> jr(nr, nr);
     CholeskyMap(params[1], lay_, phin->data(), dphi ? jr.data() : nullptr);
-    if (dphi != nullptr) dphi->block(0, nq, nr, nr) = jr;
+    if (dphi != nullptr) dphi->block(0, ntq, nr, nr) = jr;
   } else {
     for (int i = 0; i < nr; ++i) {
       (*phin)(i) = std::exp(params[1][i]);
-      if (dphi != nullptr) (*dphi)(i, nq + i) = (*phin)(i);
+      if (dphi != nullptr) (*dphi)(i, ntq + i) = (*phin)(i);
     }
   }
   for (int e = 0; e < ne; ++e) {
     (*phin)(lay_.off_e() + e) = params[2][e];
-    if (dphi != nullptr) (*dphi)(lay_.off_e() + e, nq + nr + e) = 1.0;
+    if (dphi != nullptr) (*dphi)(lay_.off_e() + e, ntq + nr + e) = 1.0;
   }
 }
 
@@ -108,7 +184,7 @@ bool NormalEquationCost::Evaluate(double const* const* params, double* residuals
         if (v != 0.0) J.col(t) += v * uc_.col(p);
       }
     }
-    const int sizes[3] = {lay_.n_q(), lay_.n_r(), lay_.n_e()};
+    const int sizes[3] = {lay_.n_tq(), lay_.n_r(), lay_.n_e()};
     int col = 0;
     for (int b = 0; b < (lay_.extra() ? 3 : 2); ++b) {
       if (jacobians[b] != nullptr) {
@@ -135,8 +211,16 @@ Eigen::MatrixXd ModelMean(const ModelState& s, std::int64_t m) {
 ModelState StateFromTheta(const Theta& th, const Layout& lay, const Scales& sc) {
   ModelState s;
   const int g = lay.g;
-  const Eigen::MatrixXd Lq = TriToMatrix(th.lq.data(), g);
-  s.q_d = sc.q * Lq * Lq.transpose();
+  if (lay.factor()) {
+    Eigen::MatrixXd f;
+    Eigen::VectorXd d;
+    FactorFromTheta(th.lq.data(), lay, &f, &d);
+    s.q_d = sc.q * (f * f.transpose());
+    s.q_d.diagonal() += sc.q * d;
+  } else {
+    const Eigen::MatrixXd Lq = TriToMatrix(th.lq.data(), g);
+    s.q_d = sc.q * Lq * Lq.transpose();
+  }
   if (lay.full_r) {
     const Eigen::MatrixXd Lr = TriToMatrix(th.r.data(), g);
     s.r_d = sc.r * Lr * Lr.transpose();

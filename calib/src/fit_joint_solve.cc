@@ -65,7 +65,7 @@ SolveOutcome Solve(ceres::Problem* problem, int max_iterations, double chi2_tole
 }
 
 bool InteriorGlsSolve(const NormalEquations& ne, const Layout& lay, Theta* th, SolveOutcome* so) {
-  if (lay.extra()) return false;
+  if (lay.extra() || lay.factor()) return false;
   const int g = lay.g;
   const Eigen::VectorXd phin = ne.phin_gls();
   if (!phin.allFinite()) return false;
@@ -146,7 +146,7 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
       return OkStatus();
     }
     ModelState next = StateFromTheta(*th, lay, c.sc);
-    if (options.lift_unresolved && options.lifted_weights) {
+    if (options.lift_unresolved && options.lifted_weights && !lay.factor()) {
       // The next reweighting's weights use the lifted Q (positive definite, consistent with what the
       // data resolves), averaged with the previous state so that the iteration cannot cycle.
       int lifted = 0;
@@ -269,7 +269,7 @@ Status FinalSolve(const ReweightContext& c, const Layout& lay, Theta* th_io, Mod
   const int P = lay.n_pairs;
   sum.num_residuals = P * static_cast<int>(set.m.size());
   // The profiled Gauss-Markov correlation time is one more parameter.
-  sum.num_parameters = lay.n_phi() + (std::find(lay.fam.begin(), lay.fam.end(), 2) != lay.fam.end() ? 1 : 0);
+  sum.num_parameters = lay.n_theta() + (std::find(lay.fam.begin(), lay.fam.end(), 2) != lay.fam.end() ? 1 : 0);
   const int dof = std::max(1, sum.num_residuals - sum.num_parameters);
   sum.chi2_per_dof = sum.chi2 / dof;
   return OkStatus();

@@ -6,6 +6,9 @@
 //                                           G-gyro array (G = 6: the reference; else a 2-factor array)
 //   calib_montecarlo --factor-mc G N SEEDS  efficiency of paper / projected paper / joint variants on
 //                                           the 2-factor array over SEEDS seeds (100, 101, ...)
+//   calib_montecarlo --joint-factor-mc ARRAY G N SEEDS [auto|factor]  the joint fit with a factor Q
+//                                           against the joint full-Q fit on the same records (ARRAY:
+//                                           six | factor | design)
 //   calib_montecarlo --diagnose G N SEED    one 2-factor record: eigenvalues of the fitted Q against the
 //                                           truth, and the fit started and weighted at the truth
 // Environment: VGYRO_ORACLE=1 makes the accuracy table's joint row use oracle weights (the estimator
@@ -424,6 +427,83 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
   return 0;
 }
 
+// The joint fit with a factor-structured Q (JointFitOptions::q_structure = QSTRUCT, default auto)
+// against the joint full-Q fit on the same records and the same Allan covariances: efficiency, the
+// chosen structure, and the CPU time of each fit. ARRAY as for --whittle-mc.
+int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds, const std::string& qs) {
+  const vgyro::ArrayNoiseModel model =
+      array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
+  g = model.num_gyros();
+  const Eigen::MatrixXd Q = model.Q_per_sample();
+  auto structure = vgyro::ParseQStructure(qs);
+  if (!structure.ok()) return 2;
+  std::vector<double> ef, ej, tf, tj, pf_eff, pj_eff;
+  for (int s = 0; s < seeds; ++s) {
+    const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
+    const vgyro::GyroRecord rec = array == "six" ? Simulate(model, n, seed)
+                                  : array == "design" ? SimulateDesignedArray(model, n, seed)
+                                                      : SimulateFactorArray(g, n, seed);
+    auto set = vgyro::ComputeAllanCovariance(rec, AllanEstimator::kOverlapping,
+                                             *vgyro::MakeScales("octave", n, AllanEstimator::kOverlapping));
+    if (!set.ok()) return 1;
+    auto pf = vgyro::FitPaper(*set);
+    if (!pf.ok()) return 1;
+    auto fit = [&](vgyro::QStructure q, double* cpu) {
+      vgyro::JointFitOptions jo;
+      jo.q_structure = q;
+      if (q != vgyro::QStructure::kFull && std::getenv("RANK")) jo.factor_rank = std::atoi(std::getenv("RANK"));
+      if (q != vgyro::QStructure::kFull && std::getenv("FREW")) jo.factor_reweight = std::atoi(std::getenv("FREW")) != 0;
+      const std::clock_t c0 = std::clock();
+      auto jf = vgyro::FitJoint(*set, jo, &*pf);
+      *cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+      return jf;
+    };
+    double cj = 0.0, cf = 0.0;
+    auto jfull = fit(vgyro::QStructure::kFull, &cj);
+    auto jfac = fit(*structure, &cf);
+    if (!jfull.ok() || !jfac.ok()) {
+      std::printf("seed %llu: fit failed: %s\n", static_cast<unsigned long long>(seed),
+                  (!jfull.ok() ? jfull.status() : jfac.status()).message().c_str());
+      continue;
+    }
+    auto e1 = vgyro::DriftEfficiency(jfull->q_d, Q);
+    auto e2 = vgyro::DriftEfficiency(jfac->q_d, Q);
+    ej.push_back(e1.ok() ? *e1 : 0.0);
+    ef.push_back(e2.ok() ? *e2 : 0.0);
+    tj.push_back(cj);
+    tf.push_back(cf);
+    pj_eff.push_back(jfull->predicted_efficiency);
+    pf_eff.push_back(jfac->predicted_efficiency);
+    std::printf("seed %llu joint full eff %.4f (pred %.4f, %.2f s CPU)  joint %s eff %.4f (pred %.4f, %s r=%d, %.2f s CPU)\n",
+                static_cast<unsigned long long>(seed), ej.back(), pj_eff.back(), cj, qs.c_str(), ef.back(),
+                pf_eff.back(), jfac->q_structure.c_str(), jfac->factor_rank, cf);
+    if (std::getenv("VERBOSE")) {
+      for (const auto& note : jfac->notes) std::printf("   note: %s\n", note.c_str());
+      std::printf("   %s\n", jfac->summary.BriefReport().c_str());
+    }
+    std::fflush(stdout);
+  }
+  auto summary = [](const char* name, const std::vector<double>& v) {
+    if (v.empty()) return;
+    double m = 0, ss = 0;
+    for (double x : v) m += x;
+    m /= static_cast<double>(v.size());
+    for (double x : v) ss += (x - m) * (x - m);
+    const double se = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1) / v.size()) : 0.0;
+    std::printf("  %-26s mean %.4f (se %.4f)  min %.4f  max %.4f\n", name, m, se, *std::min_element(v.begin(), v.end()),
+                *std::max_element(v.begin(), v.end()));
+  };
+  std::printf("array %s g = %d, N = %lld, %d seeds, joint q_structure %s vs full\n", array.c_str(), g,
+              static_cast<long long>(n), seeds, qs.c_str());
+  summary("joint full efficiency", ej);
+  summary("joint full predicted", pj_eff);
+  summary("joint full fit CPU s", tj);
+  summary("joint factor efficiency", ef);
+  summary("joint factor predicted", pf_eff);
+  summary("joint factor fit CPU s", tf);
+  return 0;
+}
+
 long MaxRssMb() {
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
@@ -503,6 +583,12 @@ int main(int argc, char** argv) {
     return WhittleMonteCarlo(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 28,
                              argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 1000000,
                              argc > 5 ? std::atoi(argv[5]) : 4, argc > 6 && std::string(argv[6]) == "joint");
+  }
+  if (argc >= 2 && std::string(argv[1]) == "--joint-factor-mc") {
+    // --joint-factor-mc ARRAY G N SEEDS [auto|factor]
+    return JointFactorMonteCarlo(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 12,
+                                 argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 1000000,
+                                 argc > 5 ? std::atoi(argv[5]) : 4, argc > 6 ? argv[6] : "auto");
   }
   if (argc >= 2 && std::string(argv[1]) == "--diagnose") {
     const int g = argc > 2 ? std::atoi(argv[2]) : 28;

@@ -3,6 +3,7 @@ set(_calib_tests
   adequacy_test
   extra_terms_test
   fit_joint_coverage_test
+  fit_joint_factor_test
   fit_joint_test
   paper_options_test
   paper_test

@@ -53,6 +53,12 @@ const char* ExtraTermFamilyName(ExtraTermFamily f);
 // Parses one of those names (also "bi", "gm", "ramp", "q").
 StatusOr<ExtraTermFamily> ParseExtraTermFamily(const std::string& name);
 
+// Structure of Q: unstructured (vech), a factor model F F' + diag(D) of a given or selected rank, or
+// the better of the two (the joint fit: by BIC; whittle: by AIC, vgyro/calib/whittle.h).
+enum class QStructure { kFull, kFactor, kAuto };
+StatusOr<QStructure> ParseQStructure(const std::string& text);  // "full" | "factor" | "auto"
+const char* QStructureName(QStructure s);
+
 struct JointFitOptions {
   bool full_r = false;             // full (Cholesky) white-noise matrix instead of a diagonal one
   // Also fit extra per-gyro noise terms, chosen from extra_term_candidates by backward elimination:
@@ -66,6 +72,17 @@ struct JointFitOptions {
                                                         ExtraTermFamily::kGaussMarkov, ExtraTermFamily::kRateRamp};
   std::vector<ExtraTermFamily> required_terms;  // terms the user asks for: not selected -> CalibrateArray exit 4
   double term_selection_alpha = 0.01;
+  // Q = F F' + diag(D) (docs/calibration.md §2b): F g x r lower trapezoidal (F_ik = 0 for k > i; fixes
+  // the rotation), D = s_Q exp(delta) > 0, so Q is positive definite by construction. kFactor: the rank
+  // 0..max_factor_rank (and the Ledermann bound (g - r)^2 >= g + r) with the least BIC; kAuto: the full
+  // Q is a candidate too; factor_rank >= 0 (kFactor) fixes it. BIC = chi^2 + p ln(n_eff) on the whitened
+  // chi^2 of every candidate under the same weights (those of the full fit), n_eff = the number of
+  // whitened residuals g(g+1)/2 x K; the likelihood ratio against the full Q is reported beside it.
+  // The chosen factor model is then reweighted under its own weights.
+  QStructure q_structure = QStructure::kFull;
+  int factor_rank = -1;
+  int max_factor_rank = 6;
+  bool factor_reweight = false;  // also reweight the chosen factor model under its own weights (default: the full fit's)
   int max_reweightings = 20;       // outer iterations (covariance recomputed at each)
   double reweight_tolerance = 1e-4;  // relative change of the model Allan covariances that stops them
   int max_solver_iterations = 100;   // Ceres iterations of the final solve (under the final weights)
@@ -137,6 +154,19 @@ struct ExtraTermSelection {
   std::string note;                // why it is not a candidate, when it is not
 };
 
+// One candidate of the Q-structure selection (q_structure factor or auto), all under the same weights.
+struct JointQCandidate {
+  std::string structure;     // "full" | "factor"
+  int rank = 0;              // factor rank (full: g)
+  bool ok = false;           // the solve succeeded
+  double chi2 = 0.0;         // whitened residual sum of squares
+  int num_parameters = 0;    // parameters of Q (factor: g r - r(r-1)/2 + g; full: g(g+1)/2)
+  double bic = 0.0;          // chi2 + num_parameters ln(n_eff): the criterion
+  double lrt_statistic = 0.0;  // chi2 - chi2(full) (factor only), chi-square with lrt_dof under H0
+  int lrt_dof = 0;
+  double lrt_p_value = 1.0;
+};
+
 struct JointFitResult {
   // g x g, (rad/s)^2 per sample. q_d is positive definite: with lift_unresolved, in the basis X with
   // X' R X = I, X' Q_gls X = diag(l) (Q_gls the unconstrained GLS estimate under the final weights),
@@ -172,6 +202,14 @@ struct JointFitResult {
   bool standard_errors_available = false;
   std::vector<bool> q_identified;                // per gyro: Q_ii > 2 standard errors and the AV turns up
   std::vector<double> q_d_upper_bound;           // per gyro: Q_ii + 2 SE (or the paper bound)
+  // The Q structure: "full", or "factor" with q_d = F F' + diag(D) exactly (no lift, no shrinkage:
+  // the structure is the regularization, and D > 0 keeps Q positive definite).
+  std::string q_structure = "full";
+  int factor_rank = 0;
+  Eigen::MatrixXd factor_loadings_d;             // g x r, F in rad/s (per-sample units, Q_d = F F' + diag(D))
+  Eigen::VectorXd specific_d;                    // D, (rad/s)^2 per sample
+  std::vector<JointQCandidate> q_candidates;     // the selection evidence (empty for QStructure::kFull)
+  double q_selection_n_eff = 0.0;                // n_eff of the BIC
   FitSummary summary;
   PaperFitResult initial;                        // the paper-mode fit used to start
   std::vector<std::string> notes;

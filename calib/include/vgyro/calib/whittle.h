@@ -36,11 +36,7 @@
 
 namespace vgyro {
 
-// Structure of Q: unstructured (vech), a factor model of a given or selected rank, or the better of
-// the two by BIC.
-enum class QStructure { kFull, kFactor, kAuto };
-StatusOr<QStructure> ParseQStructure(const std::string& text);  // "full" | "factor" | "auto"
-const char* QStructureName(QStructure s);
+// QStructure (full | factor | auto) and its parser are in vgyro/calib/fit.h (shared with the joint fit).
 
 struct WhittleOptions {
   double taper_fraction = 0.03;  // Tukey (split cosine bell): this fraction of the record is tapered
