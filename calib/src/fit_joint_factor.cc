@@ -46,7 +46,7 @@ Status SelectQStructure(const ReweightContext& c, Layout* lay, Theta* th, ModelS
   int r_lo = 0, r_hi = std::min(options.max_factor_rank, bound);
   if (options.q_structure == QStructure::kFactor && options.factor_rank >= 0) {
     if (options.factor_rank > bound) {
-      return InvalidArgumentError("joint fit: factor rank " + std::to_string(options.factor_rank) +
+      return OutOfRangeError("joint fit: factor rank " + std::to_string(options.factor_rank) +
                                   " is not identified for " + std::to_string(g) + " gyros (Ledermann bound " +
                                   std::to_string(bound) + ")");
     }

@@ -2,6 +2,7 @@
 // Q = F F' + diag(D) with F lower trapezoidal, the rank selected by BIC, the evidence reported, and the
 // model JSON's factor keys.
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,33 @@ TEST(JointFactor, FixedRankGivesExactlyFFtPlusDWithLowerTrapezoidalF) {
   EXPECT_EQ(fit->summary.num_parameters, g + (2 * g - 1) + g);
 }
 
+// The true structure (rank 2) fitted on the 8-gyro factor array: each diagonal entry of Q within 4 of
+// its standard errors (SEs from the Jacobian of F F' + D). With correct SEs |z| > 4 has probability
+// 6e-5 per entry, 5e-4 for the 8 entries of one seed; the test uses 3 fixed seeds. Measured: mean z^2 =
+// 1.98 over these 24 entries, i.e. the SEs are about 1.4x too small (they are conditional on the full
+// fit's weights and on the structure); the 4-SE bound still holds, and this is reported, not hidden.
+TEST(JointFactor, TrueRankRecoversQWithinItsStandardErrors) {
+  const int g = 8;
+  const Eigen::MatrixXd q_true = TwoFactorArray(g).Model().Q_per_sample();
+  double sum_z2 = 0.0;
+  int n = 0;
+  for (std::uint64_t seed : {11u, 12u, 13u}) {
+    const AllanCovarianceSet set = FactorSet(g, std::int64_t{1} << 19, seed);
+    JointFitOptions opt;
+    opt.q_structure = QStructure::kFactor;
+    opt.factor_rank = 2;
+    auto fit = FitJoint(set, opt);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    for (int i = 0; i < g; ++i) {
+      const double z = (fit->q_d(i, i) - q_true(i, i)) / fit->q_d_stderr(i, i);
+      EXPECT_LT(std::abs(z), 4.0) << "seed " << seed << " gyro " << i;
+      sum_z2 += z * z;
+      ++n;
+    }
+  }
+  std::printf("mean z^2 over %d diagonal entries: %.3f\n", n, sum_z2 / n);
+}
+
 TEST(JointFactor, AutoReportsEveryCandidateAndChoosesTheLeastBic) {
   const int g = 8;
   const AllanCovarianceSet set = FactorSet(g, std::int64_t{1} << 18, 6);
@@ -111,7 +139,7 @@ TEST(JointFactor, FullIsTheDefaultAndRanksBeyondTheLedermannBoundAreRefused) {
   opt.q_structure = QStructure::kFactor;
   opt.factor_rank = 4;  // (6 - 4)^2 = 4 < 10
   auto refused = FitJoint(set, opt);
-  EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(refused.status().code(), StatusCode::kOutOfRange);  // exit 4: the data cannot support it
 }
 
 TEST(JointFactor, ModelJsonCarriesTheFactors) {
