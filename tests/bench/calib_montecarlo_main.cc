@@ -429,7 +429,8 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
 
 // The joint fit with a factor-structured Q (JointFitOptions::q_structure = QSTRUCT, default auto)
 // against the joint full-Q fit on the same records and the same Allan covariances: efficiency, the
-// chosen structure, and the CPU time of each fit. ARRAY as for --whittle-mc.
+// chosen structure, and the CPU time of each fit. ARRAY as for --whittle-mc. Environment: FULLR=1 both
+// fits with a full R; RANK=R the factor fit at this rank (QSTRUCT factor); FREW=1 factor_reweight.
 int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds, const std::string& qs) {
   const vgyro::ArrayNoiseModel model =
       array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
@@ -451,6 +452,7 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
     auto fit = [&](vgyro::QStructure q, double* cpu) {
       vgyro::JointFitOptions jo;
       jo.q_structure = q;
+      if (std::getenv("FULLR")) jo.full_r = std::atoi(std::getenv("FULLR")) != 0;
       if (q != vgyro::QStructure::kFull && std::getenv("RANK")) jo.factor_rank = std::atoi(std::getenv("RANK"));
       if (q != vgyro::QStructure::kFull && std::getenv("FREW")) jo.factor_reweight = std::atoi(std::getenv("FREW")) != 0;
       const std::clock_t c0 = std::clock();
