@@ -63,6 +63,7 @@ Status JointFitOptions::Validate() const {
   }
   if (factor_rank < -1 || factor_rank > 64) return InvalidArgumentError("factor_rank must be in -1..64");
   if (max_factor_rank < 0) return InvalidArgumentError("max_factor_rank must be >= 0");
+  if (!(q_rank_alpha > 0.0) || q_rank_alpha >= 1.0) return InvalidArgumentError("q_rank_alpha must be in (0, 1)");
   for (const auto* list : {&extra_term_candidates, &required_terms}) {
     for (ExtraTermFamily f : *list) {
       const int id = static_cast<int>(f);

@@ -92,14 +92,36 @@ Status SelectQStructure(const ReweightContext& c, Layout* lay, Theta* th, ModelS
     cands.push_back(q);
     thetas.push_back(std::move(t));
   }
+  const size_t first_factor = options.q_structure == QStructure::kAuto ? 1 : 0;
+  for (size_t k = first_factor; k + 1 < cands.size(); ++k) {
+    JointQCandidate& a = cands[k];
+    const JointQCandidate& b = cands[k + 1];
+    if (!a.ok || !b.ok) continue;
+    a.step_lrt_statistic = std::max(0.0, a.chi2 - b.chi2);
+    a.step_lrt_p_value = ChiSquareSurvival(a.step_lrt_statistic, b.num_parameters - a.num_parameters);
+  }
   int best = -1;
-  for (size_t k = 0; k < cands.size(); ++k) {
-    if (cands[k].ok && (best < 0 || cands[k].bic < cands[static_cast<size_t>(best)].bic)) best = static_cast<int>(k);
+  const bool lrt = options.q_rank_criterion == JointFitOptions::QRankCriterion::kSequentialLrt;
+  if (!lrt) {
+    for (size_t k = 0; k < cands.size(); ++k) {
+      if (cands[k].ok && (best < 0 || cands[k].bic < cands[static_cast<size_t>(best)].bic)) best = static_cast<int>(k);
+    }
+  } else {
+    size_t k = first_factor;
+    while (k < cands.size() && !cands[k].ok) ++k;
+    while (k + 1 < cands.size() && cands[k + 1].ok && cands[k].step_lrt_p_value < options.q_rank_alpha) ++k;
+    if (k < cands.size() && cands[k].ok) best = static_cast<int>(k);
+    if (first_factor == 1 && cands[0].ok && (best < 0 || cands[static_cast<size_t>(best)].lrt_p_value < options.q_rank_alpha)) {
+      best = 0;
+    }
   }
   std::ostringstream os;
   os.precision(6);
-  os << "Q structure (" << QStructureName(options.q_structure) << ", BIC = chi2 + p ln n_eff, n_eff = "
-     << static_cast<long long>(n_eff) << " whitened residuals; under the full fit's weights):";
+  os << "Q structure (" << QStructureName(options.q_structure) << ", "
+     << (lrt ? "sequential likelihood-ratio test at alpha = " + std::to_string(options.q_rank_alpha) + "; "
+             : std::string())
+     << "BIC = chi2 + p ln n_eff, n_eff = " << static_cast<long long>(n_eff)
+     << " whitened residuals; under the full fit's weights):";
   for (const JointQCandidate& q : cands) {
     os << " " << (q.structure == "full" ? std::string("full") : "r=" + std::to_string(q.rank));
     if (!q.ok) {
@@ -108,7 +130,9 @@ Status SelectQStructure(const ReweightContext& c, Layout* lay, Theta* th, ModelS
     }
     os << " chi2 " << q.chi2 << " p " << q.num_parameters << " BIC " << q.bic;
     if (q.structure == "factor" && q.lrt_dof > 0) {
-      os << " (LR vs full " << q.lrt_statistic << " for " << q.lrt_dof << ", p = " << q.lrt_p_value << ")";
+      os << " (LR vs full " << q.lrt_statistic << " for " << q.lrt_dof << ", p = " << q.lrt_p_value;
+      if (q.step_lrt_statistic > 0.0) os << "; vs rank " << q.rank + 1 << " " << q.step_lrt_statistic << ", p = " << q.step_lrt_p_value;
+      os << ")";
     }
     os << ";";
   }

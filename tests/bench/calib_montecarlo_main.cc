@@ -427,10 +427,11 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
   return 0;
 }
 
-// The joint fit with a factor-structured Q (JointFitOptions::q_structure = QSTRUCT, default auto)
+// The joint fit with a factor-structured Q (JointFitOptions::q_structure = the last argument, default auto)
 // against the joint full-Q fit on the same records and the same Allan covariances: efficiency, the
 // chosen structure, and the CPU time of each fit. ARRAY as for --whittle-mc. Environment: FULLR=1 both
-// fits with a full R; RANK=R the factor fit at this rank (QSTRUCT factor); FREW=1 factor_reweight.
+// fits with a full R; RANK=R the factor fit at this rank (QSTRUCT factor); FREW=1 factor_reweight; QLRT=1 the
+// sequential likelihood-ratio rank criterion.
 int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds, const std::string& qs) {
   const vgyro::ArrayNoiseModel model =
       array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
@@ -452,6 +453,7 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
     auto fit = [&](vgyro::QStructure q, double* cpu) {
       vgyro::JointFitOptions jo;
       jo.q_structure = q;
+      if (std::getenv("QLRT")) jo.q_rank_criterion = vgyro::JointFitOptions::QRankCriterion::kSequentialLrt;
       if (std::getenv("FULLR")) jo.full_r = std::atoi(std::getenv("FULLR")) != 0;
       if (q != vgyro::QStructure::kFull && std::getenv("RANK")) jo.factor_rank = std::atoi(std::getenv("RANK"));
       if (q != vgyro::QStructure::kFull && std::getenv("FREW")) jo.factor_reweight = std::atoi(std::getenv("FREW")) != 0;

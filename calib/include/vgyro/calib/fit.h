@@ -79,6 +79,13 @@ struct JointFitOptions {
   // chi^2 of every candidate under the same weights (those of the full fit), n_eff = the number of
   // whitened residuals g(g+1)/2 x K; the likelihood ratio against the full Q is reported beside it.
   // The chosen factor model is then reweighted under its own weights.
+  // Rank criterion: kBic as above; kSequentialLrt: from the lowest rank up, rank r + 1 is taken while
+  // the likelihood ratio chi^2_r - chi^2_{r+1} exceeds the chi-square (g - r dof) upper
+  // q_rank_alpha quantile; with kAuto the full Q replaces the result when its LR against the full Q is
+  // significant at q_rank_alpha.
+  enum class QRankCriterion { kBic, kSequentialLrt };
+  QRankCriterion q_rank_criterion = QRankCriterion::kBic;
+  double q_rank_alpha = 0.01;
   QStructure q_structure = QStructure::kFull;
   int factor_rank = -1;
   int max_factor_rank = 6;
@@ -165,6 +172,9 @@ struct JointQCandidate {
   double lrt_statistic = 0.0;  // chi2 - chi2(full) (factor only), chi-square with lrt_dof under H0
   int lrt_dof = 0;
   double lrt_p_value = 1.0;
+  // Factor rank r against rank r + 1 (the sequential test): chi2_r - chi2_{r+1}, its p-value at g - r dof.
+  double step_lrt_statistic = 0.0;
+  double step_lrt_p_value = 1.0;
 };
 
 struct JointFitResult {
