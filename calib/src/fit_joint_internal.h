@@ -35,7 +35,7 @@
 namespace vgyro::joint_internal {
 
 using calib_internal::KernelMatrices;
-inline constexpr double kBiasInstabilityFactor = 0.44127218759708;  // 2 ln2 / pi
+inline constexpr double kBiasInstabilityFactor = 0.44127120030530317;  // 2 ln2 / pi
 
 // ---- fit_joint_model.cc: the parametrization ----
 

@@ -28,7 +28,7 @@ Layout MakeLayout(int g, bool full_r, std::vector<int> fam, double gm_tc_samples
 double TermKernel(int fam, double m, double gm_tc_samples) {
   switch (fam) {
     case 0: return 1.0 / (m * m);
-    case 1: return 1.0;
+    case 1: return BiasInstabilityAllanShape(m);
     case 2: return GaussMarkovAllanShape(m / gm_tc_samples);
     default: return m * m;
   }

@@ -153,6 +153,11 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
       const Eigen::MatrixXd ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
       next.q_d = it == 0 ? ql : options.lifted_weights_damping * st->q_d + (1.0 - options.lifted_weights_damping) * ql;
     }
+    if (lay.extra() && it > 0 && next.e.rows() == st->e.rows() && next.e.cols() == st->e.cols() &&
+        next.e.allFinite()) {
+      // The extra terms set the weights' levels (BuildNormalEquations): damped like Q, for the same reason.
+      next.e = options.lifted_weights_damping * st->e + (1.0 - options.lifted_weights_damping) * next.e;
+    }
     if (!next.r_d.allFinite() || !next.q_d.allFinite() || (next.e.size() > 0 && !next.e.allFinite())) {
       return FailedPreconditionError("the reweighting reached a degenerate (non-finite) state");
     }

@@ -31,12 +31,14 @@
 #ifndef VGYRO_CALIB_SCALE_SCREEN_H_
 #define VGYRO_CALIB_SCALE_SCREEN_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
 #include "vgyro/allan/allan_types.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
 
 namespace vgyro {
 
@@ -62,6 +64,10 @@ struct GyroColour {
   double max_abs_z = 0.0;
   double kappa = 0.0;               // relative bias of AV(m) is kappa / m
   std::vector<double> rho_d;        // lag autocorrelations of the first differences, lags 1..max_lag
+  // The autocovariances of the first differences, lags 0..max_lag, (rad/s)^2 (from the line-cleaned
+  // periodogram when there is one), before any modelled term is subtracted.
+  std::vector<double> gamma_d;
+  bool terms_subtracted = false;    // rho_d, largest_lag and kappa are of the part the terms leave
 };
 
 struct ScaleScreen {
@@ -69,6 +75,11 @@ struct ScaleScreen {
   std::vector<std::string> reasons;  // per scale ("" when kept)
   std::vector<SpectralLine> lines;
   std::vector<GyroColour> colour;    // per gyro
+  // The spectral lines' part of excluded / reasons alone, and the number of first differences the
+  // autocovariances used (for RescreenWithTerms).
+  std::vector<bool> excluded_by_lines;
+  std::vector<std::string> line_reasons;
+  std::int64_t num_differences = 0;
   int num_excluded() const;
 };
 
@@ -76,6 +87,37 @@ struct ScaleScreen {
 // kInvalidArgument for mismatched sizes; a record too short for a periodogram segment skips the line test.
 StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options = {});
+
+// What the screen needs from the record, so that a caller can compute it before the record is given up
+// (CalibrateRecordConsuming: the Allan statistics then reuse the record's storage). O(g) periodograms of
+// segment_length / 2 + 1 bins and O(g max_lag) autocovariances; one rate row of workspace at a time.
+// ScreenScales(ScreenRecordStats(record, o), set, o) == ScreenScales(record, set, o), bit for bit.
+struct ScaleScreenRecordStats {
+  int num_gyros = 0;
+  std::int64_t num_rate_samples = 0;         // n (angle records: epochs - 1)
+  double sample_period_s = 0.0;
+  std::vector<std::string> gyro_names;
+  int segment_length = 0, max_lag = 0;       // the options they were computed with
+  std::vector<std::vector<double>> psd;      // per gyro: Welch PSD (empty: record shorter than 2 segments)
+  std::vector<int> psd_segments;             // per gyro: Welch segments averaged
+  std::vector<std::vector<double>> gamma_d;  // per gyro: first-difference autocovariances, lags 0..L (empty:
+                                             // not needed, the periodogram gives them, or the record is too short)
+};
+StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, const ScaleScreenOptions& options = {});
+// kInvalidArgument when the statistics and the set differ in gyros or the options in segment_length / max_lag.
+StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& record_stats, const AllanCovarianceSet& set,
+                                   const ScaleScreenOptions& options = {});
+
+// The colour test again, with the first-difference autocovariance that fitted extra terms explain
+// (TermsDifferenceAutocovariance in models/theory.h: bias instability, Gauss-Markov, quantization)
+// subtracted per gyro. A flicker floor or a slow Gauss-Markov process is long-memory noise: its
+// differences are correlated at every lag (about -1/l^2 for flicker), which the short-memory rule above
+// reads as short-tau colour with a negative bias kappa / m, and it would leave out scales that the
+// fitted terms describe. The spectral-line exclusions are kept as they are. terms: one per gyro of
+// the set (empty or all-zero: the original screen). No record is needed.
+StatusOr<ScaleScreen> RescreenWithTerms(const ScaleScreen& screen, const AllanCovarianceSet& set,
+                                        const std::vector<ExtraNoiseTerms>& terms,
+                                        const ScaleScreenOptions& options = {});
 
 // The set without the excluded scales (same estimator, N and gyros).
 AllanCovarianceSet DropScales(const AllanCovarianceSet& set, const std::vector<bool>& excluded);
