@@ -122,7 +122,9 @@ TEST(JointFactor, AutoReportsEveryCandidateAndChoosesTheLeastBic) {
   }
   const JointQCandidate& chosen = fit->q_candidates[static_cast<size_t>(best)];
   EXPECT_EQ(fit->q_structure, chosen.structure);
-  if (chosen.structure == "factor") EXPECT_EQ(fit->factor_rank, chosen.rank);
+  if (chosen.structure == "factor") {
+    EXPECT_EQ(fit->factor_rank, chosen.rank);
+  }
   bool noted = false;
   for (const auto& n : fit->notes) noted = noted || n.find("Q structure (auto, BIC") != std::string::npos;
   EXPECT_TRUE(noted);

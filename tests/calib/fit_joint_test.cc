@@ -10,6 +10,7 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include "simulate_record.h"
 #include "factor_array.h"
 #include "test_util.h"
 #include "vgyro/calib/allan.h"
@@ -21,20 +22,7 @@
 namespace vgyro {
 namespace {
 
-GyroRecord Simulate(const ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed,
-                    std::vector<ExtraNoiseTerms> terms = {}) {
-  SimulatorOptions so;
-  so.seed = seed;
-  so.extra_terms = std::move(terms);
-  auto sim = ArraySimulator::Create(model, so);
-  EXPECT_TRUE(sim.ok()) << sim.status().message();
-  GyroRecord rec;
-  rec.samples.resize(model.num_gyros(), n);
-  rec.sample_period_s = model.sample_period_s();
-  rec.gyro_names = model.gyro_names();
-  sim->Generate(rec.samples);
-  return rec;
-}
+using testing::SimulateRecord;
 
 StatusOr<AllanCovarianceSet> Stats(const GyroRecord& rec, AllanEstimator est) {
   VGYRO_ASSIGN_OR_RETURN(auto m, MakeScales("octave", rec.num_epochs(), est));
@@ -56,7 +44,7 @@ class JointFitReference : public ::testing::TestWithParam<AllanEstimator> {};
 
 TEST_P(JointFitReference, RecoversTheSixGyroArray) {
   const ArrayNoiseModel truth = ReferenceSixGyroModel();
-  const GyroRecord rec = Simulate(truth, std::int64_t{1} << 19, 11);
+  const GyroRecord rec = SimulateRecord(truth, std::int64_t{1} << 19, 11);
   auto set = Stats(rec, GetParam());
   ASSERT_TRUE(set.ok()) << set.status().message();
   auto fit = FitJoint(*set, {});
@@ -107,7 +95,7 @@ TEST(JointFit, CorrelationShrinkageVanishesAsTheRecordGrows) {
   const ArrayNoiseModel truth = ReferenceSixGyroModel();
   double alpha[2] = {0.0, 0.0};
   for (int k = 0; k < 2; ++k) {
-    const GyroRecord rec = Simulate(truth, std::int64_t{1} << (19 + 2 * k), 31);
+    const GyroRecord rec = SimulateRecord(truth, std::int64_t{1} << (19 + 2 * k), 31);
     auto set = Stats(rec, AllanEstimator::kOverlapping);
     ASSERT_TRUE(set.ok()) << set.status().message();
     JointFitOptions opt;
@@ -136,7 +124,7 @@ TEST(JointFit, FullWhiteNoiseMatrix) {
   Q << 2e-8, 1e-8, 0, 1e-8, 3e-8, 0, 0, 0, 1e-8;
   auto truth = ArrayNoiseModel::Create(0.1, R, Q);
   ASSERT_TRUE(truth.ok());
-  const GyroRecord rec = Simulate(*truth, std::int64_t{1} << 18, 5);
+  const GyroRecord rec = SimulateRecord(*truth, std::int64_t{1} << 18, 5);
   auto set = Stats(rec, AllanEstimator::kOverlapping);
   ASSERT_TRUE(set.ok());
   JointFitOptions opt;
@@ -157,7 +145,7 @@ TEST(JointFit, RateRandomWalkNotIdentifiedGivesABoundNotNaN) {
   Q << 0, 0, 0, 1e-5;
   auto truth = ArrayNoiseModel::Create(1.0, R, Q, {"a", "b"});
   ASSERT_TRUE(truth.ok());
-  const GyroRecord rec = Simulate(*truth, std::int64_t{1} << 16, 3);
+  const GyroRecord rec = SimulateRecord(*truth, std::int64_t{1} << 16, 3);
   CalibrationOptions opt;
   auto cal = CalibrateRecord(rec, opt);
   ASSERT_TRUE(cal.ok()) << cal.status().message();
@@ -178,7 +166,7 @@ TEST(JointFit, RateRandomWalkNotIdentifiedGivesABoundNotNaN) {
   Q(1, 1) = 0;
   auto white = ArrayNoiseModel::Create(1.0, R, Q, {"a", "b"});
   ASSERT_TRUE(white.ok());
-  auto refused = CalibrateRecord(Simulate(*white, 4096, 4), opt);
+  auto refused = CalibrateRecord(SimulateRecord(*white, 4096, 4), opt);
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), StatusCode::kOutOfRange);
   EXPECT_NE(refused.status().message().find("upper bounds"), std::string::npos) << refused.status().message();
@@ -193,7 +181,7 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
   ASSERT_TRUE(truth.ok());
   std::vector<ExtraNoiseTerms> terms(2);
   terms[0].bias_instability_rad_s = 1.5e-3;
-  const GyroRecord rec = Simulate(*truth, std::int64_t{1} << 20, 9, terms);
+  const GyroRecord rec = SimulateRecord(*truth, std::int64_t{1} << 20, 9, terms);
   auto set = Stats(rec, AllanEstimator::kOverlapping);
   ASSERT_TRUE(set.ok());
   JointFitOptions opt;
@@ -245,7 +233,7 @@ TEST(JointFit, ExtraTermsReportBiasInstability) {
 // unresolved eigenvalues) and say how many directions were unresolved.
 TEST(JointFit, UnresolvedDirectionsOfACorrelatedArrayDoNotCollapseTheWeights) {
   const ArrayNoiseModel truth = TwoFactorArray(12).Model();
-  const GyroRecord rec = Simulate(truth, std::int64_t{1} << 20, 21);
+  const GyroRecord rec = SimulateRecord(truth, std::int64_t{1} << 20, 21);
   auto set = Stats(rec, AllanEstimator::kOverlapping);
   ASSERT_TRUE(set.ok()) << set.status().message();
   JointFitOptions opt;

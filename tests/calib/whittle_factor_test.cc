@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "simulate_record.h"
 #include "factor_array.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/whittle.h"
@@ -15,18 +16,7 @@
 namespace vgyro {
 namespace {
 
-GyroRecord SimulateModel(const ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed) {
-  SimulatorOptions so;
-  so.seed = seed;
-  auto sim = ArraySimulator::Create(model, so);
-  EXPECT_TRUE(sim.ok());
-  GyroRecord rec;
-  rec.samples.resize(model.num_gyros(), n);
-  rec.sample_period_s = model.sample_period_s();
-  rec.gyro_names = model.gyro_names();
-  sim->Generate(rec.samples);
-  return rec;
-}
+using testing::SimulateRecord;
 
 // Two-factor 10-gyro array (tests/factor_array.h), N = 2^21, fixed seed 22.
 // - Ranks 0 and 1 are rejected: the evidence for the second factor is large. This record gives
@@ -44,7 +34,7 @@ GyroRecord SimulateModel(const ArrayNoiseModel& model, std::int64_t n, std::uint
 TEST(WhittleFactor, SelectsTheFactorRankOfATwoFactorArray) {
   const TwoFactorArray fa(10);
   const ArrayNoiseModel model = fa.Model();
-  const GyroRecord rec = SimulateModel(model, 1 << 21, 22);
+  const GyroRecord rec = SimulateRecord(model, 1 << 21, 22);
   WhittleOptions o;
   o.q_structure = QStructure::kAuto;
   auto sp = ComputeWhittleSpectrum(rec, o);
@@ -89,7 +79,7 @@ TEST(WhittleFactor, SelectsTheFactorRankOfATwoFactorArray) {
 // factor candidate must keep D_i above its floor and give a positive-definite Q with OLC weights.
 TEST(WhittleFactor, FactorFitsOnAShortLargeArrayStayPositiveDefinite) {
   const TwoFactorArray fa(28);
-  const GyroRecord rec = SimulateModel(fa.Model(), 1 << 18, 5);
+  const GyroRecord rec = SimulateRecord(fa.Model(), 1 << 18, 5);
   WhittleOptions o;
   o.q_structure = QStructure::kFactor;
   auto sp = ComputeWhittleSpectrum(rec, o);

@@ -6,6 +6,7 @@
 #include <Eigen/Cholesky>
 #include <gtest/gtest.h>
 
+#include "simulate_record.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/whittle.h"
@@ -15,18 +16,7 @@
 namespace vgyro {
 namespace {
 
-GyroRecord SimulateModel(const ArrayNoiseModel& model, std::int64_t n, std::uint64_t seed) {
-  SimulatorOptions so;
-  so.seed = seed;
-  auto sim = ArraySimulator::Create(model, so);
-  EXPECT_TRUE(sim.ok());
-  GyroRecord rec;
-  rec.samples.resize(model.num_gyros(), n);
-  rec.sample_period_s = model.sample_period_s();
-  rec.gyro_names = model.gyro_names();
-  sim->Generate(rec.samples);
-  return rec;
-}
+using testing::SimulateRecord;
 
 // White noise only: E[I_b] = a_b sigma^2 exactly (the taper's lag-1 term included). The bin means over
 // the K = 2^17 - 1 frequencies, pooled with weights n_b, have relative standard error
@@ -59,7 +49,7 @@ TEST(Whittle, ExpectedPeriodogramOfWhiteNoiseIsExact) {
 // Angle input gives the same spectrum as its rate (the second difference / T is the differenced rate).
 TEST(Whittle, AngleInputMatchesRateInput) {
   const ArrayNoiseModel model = ReferenceSixGyroModel();
-  GyroRecord rate = SimulateModel(model, 1 << 14, 3);
+  GyroRecord rate = SimulateRecord(model, 1 << 14, 3);
   GyroRecord angle = rate;
   angle.kind = InputKind::kAngle;
   angle.samples.resize(6, rate.num_epochs() + 1);
@@ -80,7 +70,7 @@ TEST(Whittle, AngleInputMatchesRateInput) {
 // efficiency is a number in (0, 1).
 TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
   const ArrayNoiseModel model = ReferenceSixGyroModel();
-  const GyroRecord rec = SimulateModel(model, 1 << 18, 11);
+  const GyroRecord rec = SimulateRecord(model, 1 << 18, 11);
   for (QStructure qs : {QStructure::kFull, QStructure::kAuto}) {
     WhittleOptions o;
     o.q_structure = qs;
