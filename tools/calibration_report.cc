@@ -33,8 +33,16 @@ std::string AdequacyMarkdown(const CalibrationResult& cal, bool have_plot) {
      << " degrees of freedom (" << a.num_entries << " independent Allan entries - " << a.num_parameters
      << " parameters), chi²/dof = " << a.chi2 / a.dof << ", p = " << a.p_value << " (misfit below " << a.significance
      << "). Residuals whitened with the " << a.covariance << ".";
+  if (a.covariance_replicates > 0) {
+    os << " With the fitted extra terms the covariance's scale was calibrated on " << a.covariance_replicates
+       << " records simulated from the fitted model: c = " << a.covariance_scale << " ± " << a.covariance_scale_stderr
+       << ", chi² = (uncalibrated " << a.chi2_uncalibrated << ") / c.";
+  }
   if (!a.adequate) {
-    os << " Every standard error above is inflated by sqrt(chi²/dof) = " << a.se_inflation << ".";
+    os << " Every standard error above is inflated by " << (a.covariance_replicates > 0 ? "sqrt(c chi²/dof)" : "sqrt(chi²/dof)")
+       << " = " << a.se_inflation << ".";
+  } else if (a.se_inflation > 1.0) {
+    os << " Every standard error above is multiplied by sqrt(c) = " << a.se_inflation << ".";
   }
   os << "\n\n";
   std::vector<std::vector<std::string>> rows;

@@ -12,6 +12,7 @@
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
 #include "vgyro/core/gyro_names.h"
+#include "vgyro/models/simulator.h"
 #include "vgyro/models/theory.h"
 
 namespace vgyro {
@@ -36,6 +37,10 @@ Status AdequacyOptions::Validate() const {
     return InvalidArgumentError("adequacy: significance must be in (0, 1)");
   }
   if (worst_count < 0) return InvalidArgumentError("adequacy: worst_count must be >= 0");
+  if (term_replicates < -1 || term_replicates > 100000) {
+    return InvalidArgumentError("adequacy: term_replicates must be -1 (automatic), 0 (off) or 1..100000");
+  }
+  if (max_replicate_bytes < 0) return InvalidArgumentError("adequacy: max_replicate_bytes must be >= 0");
   return OkStatus();
 }
 
@@ -49,7 +54,13 @@ std::string AdequacyResult::Summary(const std::vector<std::string>& gyro_names) 
     for (int i : worst_gyros) os << " " << Name(gyro_names, i) << " (mean z^2 " << gyro_mean_z2(i) << ")";
     os << "; worst scales:";
     for (int k : worst_scales) os << " tau = " << tau_s[static_cast<size_t>(k)] << " s (mean z^2 " << scale_mean_z2(k) << ")";
-    os << "; standard errors inflated by sqrt(chi2/dof) = " << se_inflation;
+    os << "; standard errors inflated by " << (covariance_replicates > 0 ? "sqrt(c chi2/dof)" : "sqrt(chi2/dof)")
+       << " = " << se_inflation;
+  }
+  if (covariance_replicates > 0) {
+    os << "; covariance scale with the extra terms c = " << covariance_scale << " +- " << covariance_scale_stderr
+       << " (" << covariance_replicates << " simulated records)";
+    if (adequate && se_inflation > 1.0) os << ", standard errors multiplied by sqrt(c) = " << se_inflation;
   }
   return os.str();
 }
@@ -115,12 +126,13 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   for (Eigen::Index k = 0; k < K; ++k) out.tau_s.push_back(set.tau_s(static_cast<size_t>(k)));
 
   // Residuals in the original and the whitening basis.
-  std::vector<Eigen::MatrixXd> resid(static_cast<size_t>(K));
+  std::vector<Eigen::MatrixXd> mean(static_cast<size_t>(K)), resid(static_cast<size_t>(K));
   for (Eigen::Index k = 0; k < K; ++k) {
     const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
-    Eigen::MatrixXd mean = R / md + Qm * (md / 3.0);
-    for (int i = 0; i < static_cast<int>(terms.size()); ++i) mean(i, i) += ExtraTermsAllanVariance(terms[i], md * T, T);
-    resid[static_cast<size_t>(k)] = set.ac[static_cast<size_t>(k)] - mean;
+    Eigen::MatrixXd& mk = mean[static_cast<size_t>(k)];
+    mk = R / md + Qm * (md / 3.0);
+    for (int i = 0; i < static_cast<int>(terms.size()); ++i) mk(i, i) += ExtraTermsAllanVariance(terms[i], md * T, T);
+    resid[static_cast<size_t>(k)] = set.ac[static_cast<size_t>(k)] - mk;
   }
   for (int i = 0; i < g; ++i) {
     for (int j = i; j < g; ++j) out.pairs.emplace_back(i, j);
@@ -148,10 +160,11 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
     }
   }
   const int P = static_cast<int>(out.pairs.size());
-  out.z.resize(P, K);
-  double chi2 = 0.0;
+  // Each pair's K x K block of W in the whitening basis, eigen-decomposed once: its eigenvectors and the
+  // reciprocals of its eigenvalues above 1e-10 of the largest (0 for the numerical null space).
+  std::vector<Eigen::MatrixXd> block_vectors(static_cast<size_t>(P));
+  std::vector<Eigen::VectorXd> block_inverse(static_cast<size_t>(P));
   int rank = 0;
-  Eigen::VectorXd y(K);
   for (int p = 0; p < P; ++p) {
     const int i = out.pairs[p].first, j = out.pairs[p].second;
     const double alpha = i == j ? 1.0 : 0.5;
@@ -163,38 +176,123 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
       // variance of a quadratic form of Gaussian data scales as the square of its level (Wishart), so
       // each scale's row and column are scaled by sqrt(rho_i rho_j), rho_i(k) = whitened mean with the
       // terms over the mean without them. Exact when the terms' Allan shape is that of R and Q; an
-      // approximation otherwise (it ignores the cross-pair correlations the terms add).
+      // approximation otherwise (it ignores the cross-pair correlations the terms add), whose overall
+      // scale is calibrated by simulation below.
       Eigen::VectorXd s(K);
       for (Eigen::Index k = 0; k < K; ++k) {
         s(k) = std::sqrt(term_ratio(i, k) * term_ratio(j, k));
       }
       sigma = s.asDiagonal() * sigma * s.asDiagonal();
     }
-    for (Eigen::Index k = 0; k < K; ++k) y(k) = (V.transpose() * resid[static_cast<size_t>(k)] * V)(i, j);
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(sigma);
     if (es.info() != Eigen::Success) return FailedPreconditionError("adequacy: eigen-decomposition failed");
     const double top = es.eigenvalues().maxCoeff();
-    const Eigen::VectorXd proj = es.eigenvectors().transpose() * y;
+    Eigen::VectorXd inv = Eigen::VectorXd::Zero(K);
     for (Eigen::Index k = 0; k < K; ++k) {
       const double ev = es.eigenvalues()(k);
       if (ev > 1e-10 * top && ev > 0.0) {
-        chi2 += proj(k) * proj(k) / ev;
+        inv(k) = 1.0 / ev;
         ++rank;
       }
     }
+    block_vectors[static_cast<size_t>(p)] = es.eigenvectors();
+    block_inverse[static_cast<size_t>(p)] = inv;
+  }
+  // e' W^+ e for a set of Allan covariance matrices (the record's, or a replicate's) at the fitted mean.
+  auto statistic = [&](const std::vector<Eigen::MatrixXd>& ac) {
+    std::vector<Eigen::MatrixXd> white(static_cast<size_t>(K));
+    for (Eigen::Index k = 0; k < K; ++k) {
+      white[static_cast<size_t>(k)] = V.transpose() * (ac[static_cast<size_t>(k)] - mean[static_cast<size_t>(k)]) * V;
+    }
+    double sum = 0.0;
+    Eigen::VectorXd y(K);
+    for (int p = 0; p < P; ++p) {
+      const int i = out.pairs[p].first, j = out.pairs[p].second;
+      for (Eigen::Index k = 0; k < K; ++k) y(k) = white[static_cast<size_t>(k)](i, j);
+      const Eigen::VectorXd proj = block_vectors[static_cast<size_t>(p)].transpose() * y;
+      sum += proj.cwiseAbs2().dot(block_inverse[static_cast<size_t>(p)]);
+    }
+    return sum;
+  };
+  const double chi2_raw = statistic(set.ac);
+
+  // Calibration of W's scale with extra terms (header comment): B records simulated from the fitted model
+  // with its terms, the statistic at the fitted model on each (no parameter fitted: nominal mean = rank).
+  double scale = 1.0;
+  const bool any_terms = std::any_of(terms.begin(), terms.end(), [](const ExtraNoiseTerms& t) { return t.any(); });
+  if (any_terms && options.term_replicates != 0 && rank > 0) {
+    const double bytes = 8.0 * static_cast<double>(g) * static_cast<double>(set.num_samples);
+    auto model = ArrayNoiseModel::Create(T, R_cov * T, Qc / T);
+    if (!set.segment_lengths.empty()) {
+      out.covariance += "; with extra terms its scale is NOT calibrated by simulation (segment-pooled set)";
+    } else if (bytes > static_cast<double>(options.max_replicate_bytes)) {
+      out.covariance += "; with extra terms its scale is NOT calibrated by simulation (a simulated record would take " +
+                        std::to_string(static_cast<std::int64_t>(bytes / 1048576.0)) +
+                        " MiB, above AdequacyOptions::max_replicate_bytes)";
+    } else if (!model.ok()) {
+      out.covariance += "; with extra terms its scale is NOT calibrated by simulation (" +
+                        std::string(model.status().message()) + ")";
+    } else {
+      const int replicates =
+          options.term_replicates > 0
+              ? options.term_replicates
+              : std::clamp(static_cast<int>(std::ceil(2000.0 / static_cast<double>(rank))), 3, 40);
+      Eigen::MatrixXd samples(g, set.num_samples);
+      std::vector<double> stats;
+      for (int b = 0; b < replicates; ++b) {
+        SimulatorOptions so;
+        so.seed = options.replicate_seed + static_cast<std::uint64_t>(b);
+        so.extra_terms = terms;
+        auto sim = ArraySimulator::Create(*model, so);
+        if (!sim.ok()) break;
+        sim->Generate(samples);
+        auto rep = ComputeAllanCovariance(samples, T, InputKind::kRate, set.estimator, set.m);
+        if (!rep.ok() || rep->ac.size() != set.ac.size()) break;
+        const double st = statistic(rep->ac);
+        if (!std::isfinite(st)) break;
+        stats.push_back(st);
+      }
+      if (static_cast<int>(stats.size()) == replicates) {
+        const double n_b = static_cast<double>(replicates);
+        const double avg = std::accumulate(stats.begin(), stats.end(), 0.0) / n_b;
+        double var = 0.0;
+        for (double st : stats) var += (st - avg) * (st - avg);
+        var /= std::max(1.0, n_b - 1.0);
+        scale = avg / static_cast<double>(rank);
+        out.covariance_scale = scale;
+        out.covariance_scale_stderr = std::sqrt(var / n_b) / static_cast<double>(rank);
+        out.covariance_replicates = replicates;
+        std::ostringstream os;
+        os.precision(3);
+        os << "; with extra terms its scale is calibrated by simulation: c = " << scale << " +- "
+           << out.covariance_scale_stderr << " (mean statistic over " << replicates
+           << " records simulated from the fitted model with its terms, over rank W = " << rank
+           << "); chi2 = e' W^+ e / c";
+        out.covariance += os.str();
+      } else {
+        out.covariance += "; with extra terms its scale is NOT calibrated by simulation (a replicate failed)";
+      }
+    }
+  }
+  const double sqrt_scale = std::sqrt(scale);
+  const double chi2 = chi2_raw / scale;
+  out.z.resize(P, K);
+  for (int p = 0; p < P; ++p) {
+    const int i = out.pairs[p].first, j = out.pairs[p].second;
     // Marginal standardization in the original basis.
     for (Eigen::Index k = 0; k < K; ++k) {
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
       const double var = AllanEntryCovariance(kern, R_cov, Qc, i, j, i, j) * LevelRatio(i, k) * LevelRatio(j, k);
-      out.z(p, k) = var > 0.0 ? resid[static_cast<size_t>(k)](i, j) / std::sqrt(var) : 0.0;
+      out.z(p, k) = var > 0.0 ? resid[static_cast<size_t>(k)](i, j) / (std::sqrt(var) * sqrt_scale) : 0.0;
     }
   }
   out.chi2 = chi2;
+  out.chi2_uncalibrated = chi2_raw;
   out.num_entries = rank;
   out.dof = std::max(1, rank - num_parameters);
   out.p_value = ChiSquareSurvival(chi2, out.dof);
   out.adequate = !(out.p_value < options.significance);
-  out.se_inflation = out.adequate ? 1.0 : std::max(1.0, std::sqrt(chi2 / out.dof));
+  out.se_inflation = out.adequate ? std::max(1.0, sqrt_scale) : std::max(1.0, std::sqrt(scale * chi2 / out.dof));
 
   out.gyro_mean_z2 = Eigen::VectorXd::Zero(g);
   out.scale_mean_z2 = Eigen::VectorXd::Zero(K);
@@ -222,7 +320,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
       const double md = static_cast<double>(set.m[static_cast<size_t>(k)]);
       const CovarianceKernel kern{km.c_r(k, k), km.c_q(k, k), km.c_x(k, k)};
       const double sd =
-          std::sqrt(std::max(AllanEntryCovariance(kern, R_cov, Qc, i, i, i, i), 0.0)) * LevelRatio(i, k);
+          std::sqrt(std::max(AllanEntryCovariance(kern, R_cov, Qc, i, i, i, i), 0.0)) * LevelRatio(i, k) * sqrt_scale;
       bound = std::min(bound, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + 2.0 * sd) / md);
       simultaneous =
           std::min(simultaneous, 3.0 * (std::max(set.ac[static_cast<size_t>(k)](i, i), 0.0) + z_sim * sd) / md);

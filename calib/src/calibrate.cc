@@ -271,6 +271,10 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     const bool joint = out.joint.has_value();
     const Eigen::MatrixXd mean_q = joint ? out.joint->q_d_fit : q_d;
     const std::vector<ExtraNoiseTerms> no_terms;
+    if (joint && std::any_of(out.joint->terms.begin(), out.joint->terms.end(),
+                             [](const ExtraNoiseTerms& t) { return t.any(); })) {
+      Progress(options, "model adequacy: calibrating the covariance with the fitted extra terms on simulated records");
+    }
     auto ad = AssessAdequacy(set, r_d, mean_q, joint ? out.joint->terms : no_terms, out.summary.num_parameters,
                              options.adequacy);
     if (ad.ok()) {
@@ -291,8 +295,15 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
         q_se *= f;
         std::ostringstream os;
         os.precision(4);
-        os << "the model does not fit the Allan covariances (" << a.Summary(set.gyro_names)
-           << "): every standard error is multiplied by sqrt(chi2/dof) = " << f;
+        if (a.adequate) {
+          os << "the estimator covariance with the fitted extra terms was calibrated by simulation (c = "
+             << a.covariance_scale << " +- " << a.covariance_scale_stderr << ", " << a.covariance_replicates
+             << " records): every standard error is multiplied by sqrt(c) = " << f;
+        } else {
+          os << "the model does not fit the Allan covariances (" << a.Summary(set.gyro_names)
+             << "): every standard error is multiplied by "
+             << (a.covariance_replicates > 0 ? "sqrt(c chi2/dof) = " : "sqrt(chi2/dof) = ") << f;
+        }
         out.notes.push_back(os.str());
       }
       for (int i = 0; i < g; ++i) {
@@ -481,6 +492,10 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     ad.p_value = a.p_value;
     ad.significance = a.significance;
     ad.se_inflation = a.se_inflation;
+    ad.chi2_uncalibrated = a.chi2_uncalibrated;
+    ad.covariance_scale = a.covariance_scale;
+    ad.covariance_scale_stderr = a.covariance_scale_stderr;
+    ad.covariance_replicates = a.covariance_replicates;
     for (int i : a.worst_gyros) ad.worst_gyros.push_back(GyroName(set, i));
     for (int k : a.worst_scales) ad.worst_tau_s.push_back(a.tau_s[static_cast<size_t>(k)]);
     ad.residual_tau_s = a.tau_s;

@@ -243,6 +243,17 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
         ad.p_value = a.value("p_value", 1.0);
         ad.significance = a.value("significance", 0.01);
         ad.se_inflation = a.value("se_inflation", 1.0);
+        if (a.contains("covariance_calibration") && a.at("covariance_calibration").is_object()) {
+          const json& c = a.at("covariance_calibration");
+          ad.covariance_replicates = c.value("replicates", 0);
+          ad.covariance_scale = c.value("scale", 1.0);
+          ad.covariance_scale_stderr = c.value("scale_stderr", 0.0);
+          ad.chi2_uncalibrated = c.value("chi2_uncalibrated", 0.0);
+          if (ad.covariance_replicates < 0 || !(ad.covariance_scale > 0.0) || !std::isfinite(ad.covariance_scale)) {
+            return InvalidArgumentError(source + ": \"fit.adequacy.covariance_calibration\" needs replicates >= 0 and a "
+                                        "finite scale > 0");
+          }
+        }
         if (a.contains("worst_gyros")) ad.worst_gyros = a.at("worst_gyros").get<std::vector<std::string>>();
         if (a.contains("worst_tau_s")) ad.worst_tau_s = a.at("worst_tau_s").get<std::vector<double>>();
         if (a.contains("standardized_residuals") && a.at("standardized_residuals").is_object()) {
@@ -367,6 +378,12 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
                               {"standardized_residuals",
                                {{"tau_s", ad.residual_tau_s}, {"pairs", ad.residual_pairs}, {"z", ad.residual_z}}},
                               {"excluded_scales", excluded}};
+      if (ad.covariance_replicates > 0) {
+        j["fit"]["adequacy"]["covariance_calibration"] = {{"replicates", ad.covariance_replicates},
+                                                          {"scale", ad.covariance_scale},
+                                                          {"scale_stderr", ad.covariance_scale_stderr},
+                                                          {"chi2_uncalibrated", ad.chi2_uncalibrated}};
+      }
     }
     if (!f.identified.empty()) {
       json ids = json::array();

@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include "vgyro/allan/allan.h"
+#include "vgyro/core/chi_square.h"
 #include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/models/array_noise_model.h"
@@ -214,6 +215,80 @@ TEST(ExtraTerms, AdequacyAtTheTruthWithADominantBiasInstability) {
     alarms += ad->adequate ? 0 : 1;
   }
   EXPECT_LE(alarms, 2);
+}
+
+// With a dominant flicker floor (its Allan floor ~100x the white/random-walk minimum on every gyro) the
+// level-scaled covariance has the wrong shape: at the true model the uncalibrated statistic averages
+// ~1.4 per dof at N = 2^20 (measured: 1.42 over 6 seeds). The simulation-calibrated statistic
+// (AdequacyOptions::term_replicates) must average 1 per dof at the truth. The model and the replicate
+// seeds being fixed, c is the same for every record: it is computed once (by AssessAdequacy, default
+// replicates) and the other records' calibrated statistic is their e' W^+ e / c. Tolerance: over S
+// seeds the mean of chi2/dof has sd sqrt(2 / (rank S)) from the data, plus the calibration's own error
+// c_se / c (common to all seeds); 3 sd of both. The uncalibrated mean must be farther from 1 than that,
+// so that this test can fail.
+TEST(ExtraTerms, CalibratedAdequacyAtTheTruthWithAFlickerFloorOnEveryGyro) {
+  const ArrayNoiseModel model = BaseModel();
+  std::vector<ExtraNoiseTerms> truth = Terms(ExtraTermFamily::kBiasInstability, model);
+  for (auto& t : truth) t.bias_instability_rad_s *= 10.0;
+  constexpr int kSeeds = 12;
+  const std::int64_t n = std::int64_t{1} << 20;
+  double sum = 0.0, sum_raw = 0.0, c = 0.0, c_se = 0.0;
+  int rank = 0, alarms = 0;
+  for (int s = 0; s < kSeeds; ++s) {
+    const AllanCovarianceSet set = SimulatedSet(model, n, 1300 + static_cast<std::uint64_t>(s), truth);
+    AdequacyOptions opt;
+    if (s > 0) opt.term_replicates = 0;
+    auto ad = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, /*num_parameters=*/0, opt);
+    ASSERT_TRUE(ad.ok()) << ad.status().message();
+    if (s == 0) {
+      ASSERT_GT(ad->covariance_replicates, 0) << ad->covariance;
+      EXPECT_NEAR(ad->chi2 * ad->covariance_scale, ad->chi2_uncalibrated, 1e-9 * ad->chi2_uncalibrated);
+      c = ad->covariance_scale;
+      c_se = ad->covariance_scale_stderr;
+      rank = ad->num_entries;
+    }
+    const double chi2 = ad->chi2_uncalibrated / c;
+    const double p = ChiSquareSurvival(chi2, ad->dof);
+    std::printf("  seed %d: chi2/dof %.4g (uncalibrated %.4g), c = %.4g +- %.2g, p %.3g\n", s, chi2 / ad->dof,
+                ad->chi2_uncalibrated / ad->dof, c, c_se, p);
+    sum += chi2 / ad->dof;
+    sum_raw += ad->chi2_uncalibrated / ad->dof;
+    alarms += p < 0.01 ? 1 : 0;
+  }
+  const double mean = sum / kSeeds, mean_raw = sum_raw / kSeeds;
+  const double tol = 3.0 * std::sqrt(2.0 / (rank * kSeeds) + (c_se / c) * (c_se / c));
+  EXPECT_NEAR(mean, 1.0, tol);
+  EXPECT_GT(std::abs(mean_raw - 1.0), tol) << "the uncalibrated statistic is already calibrated: the test cannot fail";
+  // Alarms at 1 %: 3 or more of 12 has probability 2e-4 for a calibrated test.
+  EXPECT_LE(alarms, 2);
+}
+
+// Off (term_replicates = 0) and for a model without terms: nothing is simulated, chi2 is e' W^+ e.
+TEST(ExtraTerms, CovarianceCalibrationOnlyWithTerms) {
+  const ArrayNoiseModel model = BaseModel();
+  const AllanCovarianceSet set = SimulatedSet(model, std::int64_t{1} << 14, 31, {});
+  auto plain = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), {}, 0);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->covariance_replicates, 0);
+  EXPECT_EQ(plain->chi2, plain->chi2_uncalibrated);
+  std::vector<ExtraNoiseTerms> truth = Terms(ExtraTermFamily::kBiasInstability, model);
+  AdequacyOptions off;
+  off.term_replicates = 0;
+  auto unc = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, off);
+  ASSERT_TRUE(unc.ok());
+  EXPECT_EQ(unc->covariance_replicates, 0);
+  EXPECT_EQ(unc->covariance_scale, 1.0);
+  AdequacyOptions few;
+  few.term_replicates = 3;
+  auto cal = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, few);
+  ASSERT_TRUE(cal.ok());
+  EXPECT_EQ(cal->covariance_replicates, 3);
+  EXPECT_GT(cal->covariance_scale, 0.0);
+  EXPECT_NE(cal->covariance.find("calibrated by simulation"), std::string::npos) << cal->covariance;
+  EXPECT_DOUBLE_EQ(cal->chi2_uncalibrated, unc->chi2_uncalibrated);
+  AdequacyOptions bad;
+  bad.term_replicates = -2;
+  EXPECT_FALSE(AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, bad).ok());
 }
 
 // A fit can leave a gyro's white noise at 0 (bias instability dominating every scale it kept). The test is

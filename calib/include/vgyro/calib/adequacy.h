@@ -25,8 +25,16 @@
 // so that each one reads as "this many standard deviations off" at its pair and scale.
 // Worst gyros: mean z^2 over the scales of each gyro's Allan variance (diagonal entries); worst scales:
 // mean z^2 over all pairs at that scale; both ranked, the top few named.
+// Extra terms (quantization, bias instability, Gauss-Markov, rate ramp): the kernels know R and Q only,
+// so each pair's block is scaled by sqrt(rho_i rho_j), rho = the terms' level (an approximation with the
+// white/random-walk shape). Its overall scale is then calibrated by simulation (parametric bootstrap):
+// B records are simulated from the fitted model with its terms (same N, scales and estimator), the
+// statistic e' W^+ e is computed on each at the fitted model, and c = mean / rank(W) (its nominal mean
+// when no parameter is fitted). The test uses chi2 = e' W^+ e / c, the z's are divided by sqrt(c) and
+// the RRW bounds' sd multiplied by it (docs/calibration.md §7). Not done for segment-pooled sets.
 // Standard-error inflation (quasi-likelihood / Birge-ratio rule): when misfit, every standard error of
-// the fit is multiplied by sqrt(chi2/dof) (> 1); when adequate it is left as is (factor 1).
+// the fit is multiplied by sqrt(c chi2/dof) (> 1); when adequate, by sqrt(c) when c > 1 (the fit's
+// weights share W's approximation), else 1.
 // RRW bound from the longest scales: Q_d,ii m/3 cannot exceed AV_ii(m) + 2 sd(AV_ii(m)) at any scale m
 // at or beyond the gyro's Allan minimum (sd from W); q_d_longest_tau_bound is the smallest such
 // 3 (AV + 2 sd)/m, and rrw_exceeds_bound says the fitted Q_d,ii is above it.
@@ -38,6 +46,7 @@
 #ifndef VGYRO_CALIB_ADEQUACY_H_
 #define VGYRO_CALIB_ADEQUACY_H_
 
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -55,18 +64,29 @@ namespace vgyro {
 struct AdequacyOptions {
   double significance = 0.01;  // misfit when p < significance
   int worst_count = 3;         // how many gyros and scales are named
+  // Replicates of the simulation that calibrates W's scale when extra terms are fitted: -1 automatic
+  // (ceil(2000 / rank W), clamped to [3, 40]: c to about 3 %), 0 off, else that many.
+  int term_replicates = -1;
+  std::uint64_t replicate_seed = 20261222;  // replicate b uses seed replicate_seed + b
+  // The replicates are skipped (and `covariance` says so) when one simulated record (g x N doubles)
+  // would exceed this many bytes.
+  std::int64_t max_replicate_bytes = std::int64_t{4} << 30;
   Status Validate() const;
 };
 
 struct AdequacyResult {
-  double chi2 = 0.0;
+  double chi2 = 0.0;            // the statistic tested: e' W^+ e / covariance_scale
+  double chi2_uncalibrated = 0.0;  // e' W^+ e
+  double covariance_scale = 1.0;   // c (1 when not calibrated)
+  double covariance_scale_stderr = 0.0;
+  int covariance_replicates = 0;   // B (0: not calibrated)
   int num_entries = 0;          // independent Allan entries (rank of W)
   int num_parameters = 0;
   int dof = 0;                  // num_entries - num_parameters (>= 1)
   double p_value = 1.0;         // upper tail of chi-square(dof) at chi2
   double significance = 0.01;
   bool adequate = true;
-  double se_inflation = 1.0;    // sqrt(chi2/dof) when misfit, else 1
+  double se_inflation = 1.0;    // sqrt(c chi2/dof) when misfit, else max(1, sqrt(c))
   std::vector<double> tau_s;                 // K scales
   std::vector<std::pair<int, int>> pairs;    // P pairs (i <= j), row order
   Eigen::MatrixXd z;                         // P x K standardized residuals

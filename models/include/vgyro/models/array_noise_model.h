@@ -48,6 +48,11 @@ struct ModelAdequacyInfo {
   double p_value = 1.0;
   double significance = 0.01;
   double se_inflation = 1.0;         // factor applied to every standard error (1 when adequate)
+  // With extra terms, W's scale calibrated by simulation (calib/adequacy.h): chi2 = chi2_uncalibrated / c.
+  double chi2_uncalibrated = 0.0;
+  double covariance_scale = 1.0;     // c (1 when not calibrated)
+  double covariance_scale_stderr = 0.0;
+  int covariance_replicates = 0;     // simulated records (0: not calibrated)
   std::vector<std::string> worst_gyros;
   std::vector<double> worst_tau_s;
   // Standardized residuals z[p][k] of pair pairs[p] = {i, j} at residual_tau_s[k].
