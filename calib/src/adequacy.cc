@@ -236,7 +236,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
       const int replicates =
           options.term_replicates > 0
               ? options.term_replicates
-              : std::clamp(static_cast<int>(std::ceil(2000.0 / static_cast<double>(rank))), 3, 40);
+              : std::clamp(static_cast<int>(std::ceil(2000.0 / static_cast<double>(rank))), 6, 40);
       Eigen::MatrixXd samples(g, set.num_samples);
       std::vector<double> stats;
       for (int b = 0; b < replicates; ++b) {

@@ -127,6 +127,7 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
                 NormalEquations* ne) {
   const JointFitOptions& options = c.options;
   sum->termination = FitTermination::kMaxReweightings;
+  double previous_change = std::numeric_limits<double>::infinity();
   for (int it = 0; it < options.max_reweightings; ++it) {
     VGYRO_ASSIGN_OR_RETURN(*ne, BuildNormalEquations(c.set, c.km, lay, c.sc, *st));
     SolveOutcome so;
@@ -146,22 +147,32 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
       return OkStatus();
     }
     ModelState next = StateFromTheta(*th, lay, c.sc);
-    if (options.lift_unresolved && options.lifted_weights && !lay.factor()) {
+    const bool lift = options.lift_unresolved && options.lifted_weights && !lay.factor();
+    Eigen::MatrixXd ql;
+    if (lift) {
       // The next reweighting's weights use the lifted Q (positive definite, consistent with what the
       // data resolves), averaged with the previous state so that the iteration cannot cycle.
       int lifted = 0;
-      const Eigen::MatrixXd ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
-      next.q_d = it == 0 ? ql : options.lifted_weights_damping * st->q_d + (1.0 - options.lifted_weights_damping) * ql;
+      ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
+      next.q_d = ql;
     }
-    if (lay.extra() && it > 0 && next.e.rows() == st->e.rows() && next.e.cols() == st->e.cols() &&
+    // Damping (Q lifted, and the extra terms, which set the weights' levels in BuildNormalEquations).
+    // Without extra terms: always after the first reweighting. With them: only when the undamped step
+    // does not contract (its change is not below 0.9 of the previous one). Damping always made the
+    // iteration with terms converge linearly at ~0.7 per reweighting and stop at max_reweightings
+    // (3 gyros with a dominant flicker floor: change 5e-3 after 20); undamped it converges in ~10.
+    const double d = options.lifted_weights_damping;
+    const bool damp = it > 0 && (!lay.extra() || !(RelativeChange(c.set, *st, next) < 0.9 * previous_change));
+    if (lift && damp) next.q_d = d * st->q_d + (1.0 - d) * ql;
+    if (lay.extra() && damp && next.e.rows() == st->e.rows() && next.e.cols() == st->e.cols() &&
         next.e.allFinite()) {
-      // The extra terms set the weights' levels (BuildNormalEquations): damped like Q, for the same reason.
-      next.e = options.lifted_weights_damping * st->e + (1.0 - options.lifted_weights_damping) * next.e;
+      next.e = d * st->e + (1.0 - d) * next.e;
     }
     if (!next.r_d.allFinite() || !next.q_d.allFinite() || (next.e.size() > 0 && !next.e.allFinite())) {
       return FailedPreconditionError("the reweighting reached a degenerate (non-finite) state");
     }
     sum->last_relative_change = RelativeChange(c.set, *st, next);
+    previous_change = sum->last_relative_change;
     *st = next;
     if (sum->last_relative_change < options.reweight_tolerance) {
       sum->termination = FitTermination::kConverged;

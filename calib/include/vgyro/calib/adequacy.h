@@ -65,7 +65,7 @@ struct AdequacyOptions {
   double significance = 0.01;  // misfit when p < significance
   int worst_count = 3;         // how many gyros and scales are named
   // Replicates of the simulation that calibrates W's scale when extra terms are fitted: -1 automatic
-  // (ceil(2000 / rank W), clamped to [3, 40]: c to about 3 %), 0 off, else that many.
+  // (ceil(2000 / rank W), clamped to [6, 40]), 0 off, else that many.
   int term_replicates = -1;
   std::uint64_t replicate_seed = 20261222;  // replicate b uses seed replicate_seed + b
   // The replicates are skipped (and `covariance` says so) when one simulated record (g x N doubles)
