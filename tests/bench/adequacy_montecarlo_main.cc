@@ -6,7 +6,13 @@
 //     SEEDS 100, LOG2N 20, GYROS 2, METHOD joint|paper, TERM all|none|gm|bi|tone, SIZES "0.05,0.1,0.2,0.4",
 //     SCREEN 0|1 (the scale screen; default 0: the test's own power)
 // Prints one line per (term, size): rejections / seeds, the rate and its binomial standard error, and the
-// mean chi2/dof.
+// mean chi2/dof. Then the noise-free prediction: the same fit and test on the record's expected Allan
+// covariances (the model's plus the term's exact sampled Allan variance) give chi2 = lambda, the
+// noncentrality of the statistic under that alternative (what of the term R and Q cannot absorb, in units
+// of the estimator covariance), the power lambda predicts for the test (noncentral chi-square on its dof at
+// its level) and for a one-sided test aimed at that term's shape, Phi(sqrt(lambda) - z_(1 - alpha)) (in the
+// Gaussian approximation, the most powerful level-alpha test of these Allan covariances against that
+// alternative: no test of them can do better).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +22,9 @@
 #include <vector>
 
 #include "adequacy_sim.h"
+#include "vgyro/allan/allan.h"
+#include "vgyro/core/chi_square.h"
+#include "vgyro/models/theory.h"
 
 using vgyro::testing::OutsideTerm;
 
@@ -49,6 +58,58 @@ Tally Run(const vgyro::ArrayNoiseModel& model, std::int64_t n, int seeds, vgyro:
   return t;
 }
 
+// The Allan covariances a record of n samples with the term has on average (overlapping octave scales).
+vgyro::AllanCovarianceSet ExpectedSet(const vgyro::ArrayNoiseModel& model, std::int64_t n,
+                                      const vgyro::testing::OutsideTermSpec& spec) {
+  const double T = model.sample_period_s();
+  const double size = vgyro::testing::OutsideTermSize(model, n, spec);
+  vgyro::AllanCovarianceSet set;
+  set.estimator = vgyro::AllanEstimator::kOverlapping;
+  set.sample_period_s = T;
+  set.num_samples = n;
+  set.gyro_names = model.gyro_names();
+  set.m = *vgyro::MakeScales("octave", n, set.estimator);
+  for (std::int64_t m : set.m) {
+    const double md = static_cast<double>(m);
+    // The simulator integrates the random walk over each interval: E[AC] = R / tau + Q tau / 3 exactly.
+    Eigen::MatrixXd ac = model.R_rad2_per_s() / (md * T) + model.Q_rad2_per_s3() * (md * T / 3.0);
+    double extra = 0.0;
+    switch (spec.kind) {
+      case OutsideTerm::kNone: break;
+      case OutsideTerm::kGaussMarkov:  // AR(1) samples
+        extra = size * size * vgyro::SampledGaussMarkovAllanShape(md, spec.tc_s / T);
+        break;
+      case OutsideTerm::kBiasInstability: {  // the simulator's bank of kFlickerRelaxations relaxations
+        double sum = 0.0, tc = 1.0;
+        for (int j = 0; j < vgyro::kFlickerRelaxations; ++j, tc *= 4.0) sum += vgyro::SampledGaussMarkovAllanShape(md, tc);
+        extra = 2.0 * std::log(2.0) / M_PI * size * size * vgyro::FlickerRelaxationVariance() * sum;
+        break;
+      }
+      case OutsideTerm::kTone: {  // sampled sinusoid, averaged over the phase: A^2 sin^4(m w/2) / (m sin(w/2))^2
+        const double w = 2.0 * M_PI * spec.freq_hz * T, s = std::sin(md * w / 2.0), d = md * std::sin(w / 2.0);
+        extra = size * size * s * s * s * s / (d * d);
+        break;
+      }
+    }
+    ac(0, 0) += extra;
+    set.ac.push_back(ac);
+    set.count.push_back(n - 2 * m + 1);
+  }
+  return set;
+}
+
+// P(X > x) for X noncentral chi-square (nu, lambda): the Poisson(lambda / 2) mixture of central ones, summed
+// over the Poisson terms within 12 sd of the mean (the rest weigh below 1e-30).
+double NoncentralChiSquareSurvival(double x, double nu, double lambda) {
+  const double h = 0.5 * lambda, spread = 12.0 * std::sqrt(h) + 12.0;
+  double sum = 0.0;
+  for (int j = static_cast<int>(std::max(0.0, h - spread)); j <= static_cast<int>(h + spread); ++j) {
+    const double log_w = -h + (j > 0 ? j * std::log(h) : 0.0) - std::lgamma(j + 1.0);
+    sum += std::exp(log_w) * vgyro::ChiSquareSurvival(x, nu + 2.0 * j);
+  }
+  return std::min(sum, 1.0);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -70,7 +131,8 @@ int main(int argc, char** argv) {
   const vgyro::ArrayNoiseModel model = vgyro::testing::AdequacyTestModel(g);
   std::printf("adequacy Monte Carlo: %d gyros, N = 2^%d, %d seeds, %s fit, significance 0.01, scale screen %s\n", g,
               log2n, seeds, method_s.c_str(), screen ? "on" : "off");
-  std::printf("%-18s %6s %10s %8s %8s %12s\n", "term", "size", "rejected", "rate", "se", "chi2/dof");
+  std::printf("%-18s %6s %10s %8s %8s %12s %9s %6s %8s %9s\n", "term", "size", "rejected", "rate", "se", "chi2/dof",
+              "lambda", "dof", "pred", "bound");
   std::vector<OutsideTerm> terms;
   if (term_s == "all" || term_s == "none") terms.push_back(OutsideTerm::kNone);
   if (term_s == "all" || term_s == "gm") terms.push_back(OutsideTerm::kGaussMarkov);
@@ -85,9 +147,26 @@ int main(int argc, char** argv) {
       spec.relative_change = size;
       const Tally t = Run(model, n, seeds, method, spec, screen);
       const double rate = t.runs ? static_cast<double>(t.rejected) / t.runs : 0.0;
-      std::printf("%-18s %6.3f %5d/%-4d %8.3f %8.3f %12.3f%s\n", vgyro::testing::OutsideTermName(term), size,
-                  t.rejected, t.runs, rate, std::sqrt(rate * (1 - rate) / std::max(t.runs, 1)),
-                  t.runs ? t.chi2_per_dof_sum / t.runs : 0.0,
+      // The noise-free prediction (joint fit on the expected set; the scale screen needs samples).
+      double lambda = NAN, dof = NAN, pred = NAN, pred1 = NAN;
+      {
+        vgyro::CalibrationOptions opt;
+        opt.method = vgyro::CalibrationMethod::kJoint;
+        opt.require_identified_q = false;
+        auto cal = vgyro::CalibrateAllanSet(ExpectedSet(model, n, spec), opt);
+        if (cal.ok() && cal->adequacy) {
+          lambda = cal->adequacy->chi2;
+          dof = cal->adequacy->dof;
+          const double alpha = cal->adequacy->significance;
+          pred = NoncentralChiSquareSurvival(vgyro::ChiSquareUpperQuantile(alpha, dof), dof, lambda);
+          const double z_alpha = std::sqrt(vgyro::ChiSquareUpperQuantile(2.0 * alpha, 1.0));
+          pred1 = 0.5 * std::erfc(-(std::sqrt(lambda) - z_alpha) / std::sqrt(2.0));
+        }
+      }
+      std::printf("%-18s %6.3f %5d/%-4d %8.3f %8.3f %12.3f %9.3g %6.0f %8.3f %9.3f%s\n",
+                  vgyro::testing::OutsideTermName(term), size, t.rejected, t.runs, rate,
+                  std::sqrt(rate * (1 - rate) / std::max(t.runs, 1)), t.runs ? t.chi2_per_dof_sum / t.runs : 0.0,
+                  lambda, dof, pred, pred1,
                   t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
       std::fflush(stdout);
     }
