@@ -3,8 +3,11 @@
 // floor, tone on gyro 0) as a function of its size (max relative change of gyro 0's Allan variance).
 //
 //   adequacy_montecarlo [SEEDS [LOG2N [GYROS [METHOD [TERM [SIZES]]]]]]
-//     SEEDS 100, LOG2N 20, GYROS 2, METHOD joint|paper, TERM all|none|gm|bi|tone, SIZES "0.05,0.1,0.2,0.4",
+//     SEEDS 100, LOG2N 20, GYROS 2, METHOD joint|paper|joint-bi, TERM all|none|gm|bi|tone, SIZES "0.05,0.1,0.2,0.4",
 //     SCREEN 0|1 (the scale screen; default 0: the test's own power)
+// joint-bi: the joint fit with --extra-terms and the bias instability as the only candidate; the line then
+// also counts the records where the floor was selected (its likelihood-ratio test, fit.h) and supported
+// on gyro 0 at 2 standard errors (the adequacy verdict of such a fit is the lead's open issue 12 item 2).
 // Prints one line per (term, size): rejections / seeds, the rate and its binomial standard error, and the
 // mean chi2/dof. Then the noise-free prediction: the same fit and test on the record's expected Allan
 // covariances (the model's plus the term's exact sampled Allan variance) give chi2 = lambda, the
@@ -32,11 +35,12 @@ namespace {
 
 struct Tally {
   int rejected = 0, runs = 0, failed = 0;
+  int floor_selected = 0;  // joint-bi: bias instability selected and supported on gyro 0
   double chi2_per_dof_sum = 0.0;
 };
 
 Tally Run(const vgyro::ArrayNoiseModel& model, std::int64_t n, int seeds, vgyro::CalibrationMethod method,
-          const vgyro::testing::OutsideTermSpec& spec, bool screen) {
+          bool fit_floor, const vgyro::testing::OutsideTermSpec& spec, bool screen) {
   Tally t;
   for (int s = 0; s < seeds; ++s) {
     const vgyro::GyroRecord rec = vgyro::testing::SimulateWithOutsideTerm(model, n, 5000 + static_cast<std::uint64_t>(s), spec);
@@ -46,6 +50,10 @@ Tally Run(const vgyro::ArrayNoiseModel& model, std::int64_t n, int seeds, vgyro:
     // The scale screen (on by default for the joint fit) would leave out the short scales a short-memory
     // term biases, and so hide it from the test; the power of the test itself is measured without it.
     opt.screen_scales = screen;
+    if (fit_floor) {
+      opt.joint.extra_terms = true;
+      opt.joint.extra_term_candidates = {vgyro::ExtraTermFamily::kBiasInstability};
+    }
     auto cal = vgyro::CalibrateRecord(rec, opt);
     if (!cal.ok() || !cal->adequacy) {
       ++t.failed;
@@ -54,6 +62,14 @@ Tally Run(const vgyro::ArrayNoiseModel& model, std::int64_t n, int seeds, vgyro:
     ++t.runs;
     t.rejected += cal->adequacy->adequate ? 0 : 1;
     t.chi2_per_dof_sum += cal->adequacy->chi2 / cal->adequacy->dof;
+    if (fit_floor && cal->joint) {
+      const auto& j = *cal->joint;
+      bool selected = false;
+      for (const auto& sel : j.term_selection) {
+        selected = selected || (sel.family == vgyro::ExtraTermFamily::kBiasInstability && sel.selected);
+      }
+      if (selected && !j.term_support.empty() && j.term_support[0].bias_instability_supported) ++t.floor_selected;
+    }
   }
   return t;
 }
@@ -122,6 +138,7 @@ int main(int argc, char** argv) {
   const bool screen = argc > 7 ? std::atoi(argv[7]) != 0 : false;
   const std::int64_t n = std::int64_t{1} << log2n;
   const auto method = method_s == "paper" ? vgyro::CalibrationMethod::kPaper : vgyro::CalibrationMethod::kJoint;
+  const bool fit_floor = method_s == "joint-bi";
   std::vector<double> sizes;
   {
     std::stringstream ss(sizes_s);
@@ -133,6 +150,8 @@ int main(int argc, char** argv) {
               log2n, seeds, method_s.c_str(), screen ? "on" : "off");
   std::printf("%-18s %6s %10s %8s %8s %12s %9s %6s %8s %9s\n", "term", "size", "rejected", "rate", "se", "chi2/dof",
               "lambda", "dof", "pred", "bound");
+  std::printf("%-18s %6s %10s %8s %8s %12s %9s %6s %8s %9s %s\n", "", "", "", "", "", "", "", "", "", "",
+              fit_floor ? "Q00/true floor-selected" : "Q00/true");
   std::vector<OutsideTerm> terms;
   if (term_s == "all" || term_s == "none") terms.push_back(OutsideTerm::kNone);
   if (term_s == "all" || term_s == "gm") terms.push_back(OutsideTerm::kGaussMarkov);
@@ -145,10 +164,10 @@ int main(int argc, char** argv) {
       vgyro::testing::OutsideTermSpec spec;
       spec.kind = term;
       spec.relative_change = size;
-      const Tally t = Run(model, n, seeds, method, spec, screen);
+      const Tally t = Run(model, n, seeds, method, fit_floor, spec, screen);
       const double rate = t.runs ? static_cast<double>(t.rejected) / t.runs : 0.0;
       // The noise-free prediction (joint fit on the expected set; the scale screen needs samples).
-      double lambda = NAN, dof = NAN, pred = NAN, pred1 = NAN;
+      double lambda = NAN, dof = NAN, pred = NAN, pred1 = NAN, q_bias = NAN;
       {
         vgyro::CalibrationOptions opt;
         opt.method = vgyro::CalibrationMethod::kJoint;
@@ -161,12 +180,15 @@ int main(int argc, char** argv) {
           pred = NoncentralChiSquareSurvival(vgyro::ChiSquareUpperQuantile(alpha, dof), dof, lambda);
           const double z_alpha = std::sqrt(vgyro::ChiSquareUpperQuantile(2.0 * alpha, 1.0));
           pred1 = 0.5 * std::erfc(-(std::sqrt(lambda) - z_alpha) / std::sqrt(2.0));
+          // How much of the term the fitted random walk took: gyro 0's fitted Q over its true Q.
+          q_bias = cal->joint->q_d_fit(0, 0) / (model.Q_rad2_per_s3()(0, 0) * model.sample_period_s());
         }
       }
-      std::printf("%-18s %6.3f %5d/%-4d %8.3f %8.3f %12.3f %9.3g %6.0f %8.3f %9.3f%s\n",
+      std::printf("%-18s %6.3f %5d/%-4d %8.3f %8.3f %12.3f %9.3g %6.0f %8.3f %9.3f %8.3f%s%s\n",
                   vgyro::testing::OutsideTermName(term), size, t.rejected, t.runs, rate,
                   std::sqrt(rate * (1 - rate) / std::max(t.runs, 1)), t.runs ? t.chi2_per_dof_sum / t.runs : 0.0,
-                  lambda, dof, pred, pred1,
+                  lambda, dof, pred, pred1, q_bias,
+                  fit_floor ? (" " + std::to_string(t.floor_selected) + "/" + std::to_string(t.runs)).c_str() : "",
                   t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
       std::fflush(stdout);
     }

@@ -56,7 +56,7 @@ TEST(ModelAdequacy, FalseAlarmRateOnTheFittedFamily) {
 
 // A first-order Gauss-Markov process on gyro 0 (correlation time 1 s), sized to
 // raise gyro 0's Allan variance by 20 % at its most affected octave scale: flagged in >= 95 of 100
-// records. Tolerance: measured 100/100 with the bench program (docs/calibration.md §7); if the true
+// records. Tolerance: measured 99/100 with the bench program (2026-12-22) (docs/calibration.md §7); if the true
 // power were 0.99, fewer than 95 detections would have probability 3e-3.
 TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
   const ArrayNoiseModel model = testing::AdequacyTestModel(2);
@@ -81,6 +81,37 @@ TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
     }
   }
   EXPECT_GE(detected, 95);
+}
+
+// A flicker floor (bias instability, the simulator's bank of relaxations) on gyro 0. Over the record's
+// scales a floor is close to a combination of R / tau and Q tau / 3, so much of it is absorbed into R and
+// Q: at size 0.2 (20 % of gyro 0's Allan minimum) the test flags 6 of 100 records and no test of these
+// Allan covariances at the 1 % level could reach 95 % (docs/calibration.md §7, "What the test cannot see").
+// At size 0.6 what the fit cannot absorb is as large as a 0.2 Gauss-Markov term (noncentrality 73 against
+// 69): measured 98/100 with the bench program. Tolerance: if the true power were 0.98, fewer than 94
+// detections in 100 would have probability 4e-3 (binomial tail).
+TEST(ModelAdequacy, PowerAgainstAFlickerFloor) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  const std::int64_t n = std::int64_t{1} << 20;
+  OutsideTermSpec spec;
+  spec.kind = OutsideTerm::kBiasInstability;
+  spec.relative_change = 0.6;
+  int detected = 0;
+  for (std::uint64_t seed = 5000; seed < 5100; ++seed) {
+    const GyroRecord rec = testing::SimulateWithOutsideTerm(model, n, seed, spec);
+    CalibrationOptions opt;
+    opt.require_identified_q = false;
+    opt.screen_scales = false;
+    auto cal = CalibrateRecord(rec, opt);
+    ASSERT_TRUE(cal.ok()) << cal.status().message();
+    ASSERT_TRUE(cal->adequacy.has_value());
+    if (!cal->adequacy->adequate) {
+      ++detected;
+      EXPECT_EQ(cal->adequacy->worst_gyros.front(), 0);
+      EXPECT_GT(cal->adequacy->se_inflation, 1.0);
+    }
+  }
+  EXPECT_GE(detected, 94);
 }
 
 // The verdict and the residuals reach the model file and come back.
