@@ -8,6 +8,7 @@
 // joint-bi: the joint fit with --extra-terms and the bias instability as the only candidate; the line then
 // also counts the records where the floor was selected (its likelihood-ratio test, fit.h) and supported
 // on gyro 0 at 2 standard errors (the adequacy verdict of such a fit is the lead's open issue 12 item 2).
+// rec-Q00/true: the mean over the records of gyro 0's reported Q (the model file's) over its true value.
 // Prints one line per (term, size): rejections / seeds, the rate and its binomial standard error, and the
 // mean chi2/dof. Then the noise-free prediction: the same fit and test on the record's expected Allan
 // covariances (the model's plus the term's exact sampled Allan variance) give chi2 = lambda, the
@@ -36,6 +37,7 @@ namespace {
 struct Tally {
   int rejected = 0, runs = 0, failed = 0;
   int floor_selected = 0;  // joint-bi: bias instability selected and supported on gyro 0
+  double q_ratio_sum = 0.0;  // gyro 0's reported Q (the model's) over its true Q
   double chi2_per_dof_sum = 0.0;
 };
 
@@ -62,6 +64,7 @@ Tally Run(const vgyro::ArrayNoiseModel& model, std::int64_t n, int seeds, vgyro:
     ++t.runs;
     t.rejected += cal->adequacy->adequate ? 0 : 1;
     t.chi2_per_dof_sum += cal->adequacy->chi2 / cal->adequacy->dof;
+    t.q_ratio_sum += cal->model.Q_rad2_per_s3()(0, 0) / model.Q_rad2_per_s3()(0, 0);
     if (fit_floor && cal->joint) {
       const auto& j = *cal->joint;
       bool selected = false;
@@ -151,7 +154,7 @@ int main(int argc, char** argv) {
   std::printf("%-18s %6s %10s %8s %8s %12s %9s %6s %8s %9s\n", "term", "size", "rejected", "rate", "se", "chi2/dof",
               "lambda", "dof", "pred", "bound");
   std::printf("%-18s %6s %10s %8s %8s %12s %9s %6s %8s %9s %s\n", "", "", "", "", "", "", "", "", "", "",
-              fit_floor ? "Q00/true floor-selected" : "Q00/true");
+              fit_floor ? "Q00/true rec-Q00/true floor-selected" : "Q00/true rec-Q00/true");
   std::vector<OutsideTerm> terms;
   if (term_s == "all" || term_s == "none") terms.push_back(OutsideTerm::kNone);
   if (term_s == "all" || term_s == "gm") terms.push_back(OutsideTerm::kGaussMarkov);
@@ -184,10 +187,10 @@ int main(int argc, char** argv) {
           q_bias = cal->joint->q_d_fit(0, 0) / (model.Q_rad2_per_s3()(0, 0) * model.sample_period_s());
         }
       }
-      std::printf("%-18s %6.3f %5d/%-4d %8.3f %8.3f %12.3f %9.3g %6.0f %8.3f %9.3f %8.3f%s%s\n",
+      std::printf("%-18s %6.3f %5d/%-4d %8.3f %8.3f %12.3f %9.3g %6.0f %8.3f %9.3f %8.3f %8.3f%s%s\n",
                   vgyro::testing::OutsideTermName(term), size, t.rejected, t.runs, rate,
                   std::sqrt(rate * (1 - rate) / std::max(t.runs, 1)), t.runs ? t.chi2_per_dof_sum / t.runs : 0.0,
-                  lambda, dof, pred, pred1, q_bias,
+                  lambda, dof, pred, pred1, q_bias, t.runs ? t.q_ratio_sum / t.runs : NAN,
                   fit_floor ? (" " + std::to_string(t.floor_selected) + "/" + std::to_string(t.runs)).c_str() : "",
                   t.failed ? (" (" + std::to_string(t.failed) + " failed)").c_str() : "");
       std::fflush(stdout);
