@@ -2,12 +2,13 @@
 // records simulated from the fitted family, and power against a term outside it (Gauss-Markov, flicker
 // floor, tone on gyro 0) as a function of its size (max relative change of gyro 0's Allan variance).
 //
-//   adequacy_montecarlo [SEEDS [LOG2N [GYROS [METHOD [TERM [SIZES]]]]]]
+//   adequacy_montecarlo [SEEDS [LOG2N [GYROS [METHOD [TERM [SIZES [SCREEN]]]]]]]
 //     SEEDS 100, LOG2N 20, GYROS 2, METHOD joint|paper|joint-bi, TERM all|none|gm|bi|tone, SIZES "0.05,0.1,0.2,0.4",
 //     SCREEN 0|1 (the scale screen; default 0: the test's own power)
 // joint-bi: the joint fit with --extra-terms and the bias instability as the only candidate; the line then
 // also counts the records where the floor was selected (its likelihood-ratio test, fit.h) and supported
-// on gyro 0 at 2 standard errors (the adequacy verdict of such a fit is the lead's open issue 12 item 2).
+// on gyro 0 at 2 standard errors (the adequacy covariance of a fit with extra terms is being revised).
+// SEEDS 0 prints the noise-free prediction only.
 // rec-Q00/true: the mean over the records of gyro 0's reported Q (the model file's) over its true value.
 // Prints one line per (term, size): rejections / seeds, the rate and its binomial standard error, and the
 // mean chi2/dof. Then the noise-free prediction: the same fit and test on the record's expected Allan
