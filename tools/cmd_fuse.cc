@@ -5,6 +5,7 @@
 // rate - true rate), gyros_used (count), gyros_used_mask (bit i = model gyro i), status
 // (all | subset | fallback | none). With --allow-missing, NaN gyro cells are missing samples (the
 // fusers' dropout handling, docs/fusion.md); without it they are an error, as for every other command.
+#include <algorithm>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -46,7 +47,7 @@ struct FuseArgs {
   int pinv_drop = 1;
   double regularization = 1e-3;
   double target_tau_s = 0.0;   // olc-tau: the design averaging time, s
-  std::int64_t chunk = 65536;
+  std::int64_t chunk = 0;      // 0: DefaultFuseChunk(g) (the option itself takes >= 1)
   int precision = 17;
   bool quiet = false;
   bool allow_missing = false;
@@ -59,6 +60,14 @@ struct FuseArgs {
   double fdi_false_alarm = 1e-6;
   int fdi_window = 16;
 };
+
+// The default step: about 512 KiB of working memory per step (the g samples, the time and the fused outputs
+// of each epoch, ~8 g + 72 bytes), so that an epoch's data is still in cache from its reading to its
+// writing; between 256 and 65536 epochs (4369 for 6 gyros). The output does not depend on the step.
+std::int64_t DefaultFuseChunk(int g) {
+  const std::int64_t epoch_bytes = 8 * static_cast<std::int64_t>(g) + 72;
+  return std::clamp<std::int64_t>((std::int64_t{512} << 10) / epoch_bytes, 256, 65536);
+}
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -131,7 +140,7 @@ int RunFuse(const FuseArgs& a) {
     ia.fuser.regularization = a.regularization;
     ia.sample_rate_hz = a.sample_rate_hz;
     ia.rate_unit = a.rate_unit;
-    ia.chunk = a.chunk;
+    ia.chunk = a.chunk > 0 ? a.chunk : 65536;
     ia.precision = a.precision;
     ia.quiet = a.quiet;
     ia.allow_missing = a.allow_missing;
@@ -178,7 +187,8 @@ int RunFuse(const FuseArgs& a) {
   if (!reader.ok()) return ReportError(reader.status());
   RecordReader& rd = **reader;
   const int g = model->num_gyros();
-  if (Status c = CheckChunkMemory("--chunk", a.chunk, g); !c.ok()) {
+  const std::int64_t chunk_epochs = a.chunk > 0 ? a.chunk : DefaultFuseChunk(g);
+  if (Status c = CheckChunkMemory("--chunk", chunk_epochs, g); !c.ok()) {
     std::cerr << "vgyro fuse: error: " << c.message() << "\n";
     return kExitUsage;
   }
@@ -257,7 +267,7 @@ int RunFuse(const FuseArgs& a) {
   };
   while (true) {
     if (const int sig = InterruptSignal(); sig != 0) return interrupted(sig);
-    auto n = rd.Next(&chunk, static_cast<Eigen::Index>(a.chunk), &times);
+    auto n = rd.Next(&chunk, static_cast<Eigen::Index>(chunk_epochs), &times);
     if (!n.ok()) return ReportError(n.status());
     if (*n == 0) break;
     const bool has_time = rd.timing().has_time_column && times.size() >= *n;
@@ -276,37 +286,56 @@ int RunFuse(const FuseArgs& a) {
       last_angle = chunk.col(*n - 1);
       have_last = true;
       if (m == 0) continue;
+    } else if (has_time) {
+      t_rate = times.head(m);
     } else {
-      rates = chunk.leftCols(m);
-      t_rate = has_time ? Eigen::VectorXd(times.head(m))
-                        : Eigen::VectorXd(Eigen::VectorXd::LinSpaced(m, 0, static_cast<double>(m - 1)).array() * T +
-                                          static_cast<double>(k_rate) * T);
+      t_rate.resize(m);   // the times k T from the first epoch, in a buffer reused across chunks
+      t_rate = (Eigen::VectorXd::LinSpaced(m, 0, static_cast<double>(m - 1)).array() * T +
+                static_cast<double>(k_rate) * T).matrix();
     }
+    // Rate input is fused where the reader put it (the chunk's first m columns), angle input from its differences.
+    const Eigen::Ref<const Eigen::MatrixXd> y = ro.input == InputKind::kAngle
+                                                    ? Eigen::Ref<const Eigen::MatrixXd>(rates)
+                                                    : Eigen::Ref<const Eigen::MatrixXd>(chunk.leftCols(m));
     if (a.allow_missing) {
       for (Eigen::Index k = 0; k < m; ++k) {
-        for (int i = 0; i < g; ++i) missing[static_cast<size_t>(i)] += std::isnan(rates(i, k)) ? 1 : 0;
+        for (int i = 0; i < g; ++i) missing[static_cast<size_t>(i)] += std::isnan(y(i, k)) ? 1 : 0;
       }
     }
-    Status s = f.UpdateBatch(t_rate, rates, &out);
+    Status s = f.UpdateBatch(t_rate, y, &out);
     if (!s.ok()) return ReportError(s.WithPrefix(a.input + ": "));
-    if (bin_out) bin_block.resize(4, m);
+    for (const FuseStatus st : out.status) {
+      subset_epochs += st == FuseStatus::kSubset ? 1 : 0;
+      fallback_epochs += st == FuseStatus::kFallback ? 1 : 0;
+    }
+    if (bin_out) {
+      // The four columns interleaved epoch by epoch (the file's layout), straight from the batch's arrays.
+      bin_block.resize(4, m);
+      double* b = bin_block.data();
+      std::uint64_t last_mask = 0;
+      int last_used = 0;
+      for (Eigen::Index k = 0; k < m; ++k, b += 4) {
+        const std::uint64_t mask = out.gyros_used_mask[static_cast<size_t>(k)];
+        if (mask != last_mask) {   // a popcount per change of the used set, not per epoch
+          last_mask = mask;
+          last_used = PopCount(mask);
+        }
+        b[0] = out.rate_rad_s(k);
+        b[1] = out.variance_rad2_per_s2(k);
+        b[2] = static_cast<double>(last_used);
+        b[3] = static_cast<double>(mask);
+      }
+      if (Status w = bin_out->Append(bin_block); !w.ok()) return ReportError(w);
+      k_rate += m;
+      continue;
+    }
     for (Eigen::Index k = 0; k < m; ++k) {
       const FuseResult r = out.At(k);
-      if (r.status == FuseStatus::kSubset) ++subset_epochs;
-      if (r.status == FuseStatus::kFallback) ++fallback_epochs;
-      if (bin_out) {
-        bin_block.col(k) << r.rate_rad_s, r.variance_rad2_per_s2, static_cast<double>(r.gyros_used),
-            static_cast<double>(r.gyros_used_mask);
-        continue;
-      }
       fmt.Row(t_rate(k), r.rate_rad_s, r.variance_rad2_per_s2, r.gyros_used, r.gyros_used_mask,
               FuseStatusName(r.status), &text_out->buffer());
       if (text_out->buffer().size() >= OutputFile::kFlushBytes) {
         if (Status w = text_out->Flush(); !w.ok()) return ReportError(w);
       }
-    }
-    if (bin_out) {
-      if (Status w = bin_out->Append(bin_block); !w.ok()) return ReportError(w);
     }
     k_rate += m;
   }
@@ -390,9 +419,10 @@ void RegisterFuse(CLI::App& app, int* result) {
                   "olc-tau: averaging time, s, at which the weights minimize the output's Allan variance under the "
                   "model (>= the sample period; required by olc-tau; very long is olc)")
       ->check(FinitePositive);
-  cmd->add_option("--chunk", args->chunk, "epochs read and fused per step")
-      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24))
-      ->capture_default_str();
+  cmd->add_option("--chunk", args->chunk,
+                  "epochs read and fused per step (default: about 512 KiB of working memory, 4369 epochs for 6 "
+                  "gyros; --array: 65536)")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24));
   cmd->add_option("--precision", args->precision, "CSV significant digits")->check(CLI::Range(1, 17))
       ->capture_default_str();
   cmd->add_flag("--allow-missing", args->allow_missing,

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <sstream>
+#include <vector>
 
 namespace vgyro::tools {
 namespace {
@@ -58,22 +60,55 @@ Status MatchColumnsToModel(const std::string& path, const ArrayNoiseModel& model
   return OkStatus();
 }
 
-Status CheckNoiseLevel(const Eigen::Ref<const Eigen::MatrixXd>& y, const ArrayNoiseModel& model,
-                       const std::string& what) {
-  const int g = static_cast<int>(y.rows());
-  if (g < 2 || g != model.num_gyros() || y.cols() < 100) return OkStatus();
+namespace {
+
+// For each neighbour pair (i, i + 1): the sum of the squared epoch-to-epoch changes of y_i - y_{i+1} and their
+// count, the non-finite ones skipped. Fed block by block (the last epoch carried over), in epoch order, so that
+// the sums are the same as over the whole record at once.
+class PairDifferenceSums {
+ public:
+  explicit PairDifferenceSums(int g)
+      : g_(g), s_(static_cast<size_t>(std::max(g - 1, 0)), 0.0), n_(s_.size(), 0), last_(g) {}
+
+  void Add(const Eigen::Ref<const Eigen::MatrixXd>& y) {
+    if (y.cols() == 0) return;
+    for (int i = 0; i + 1 < g_; ++i) {
+      const int j = i + 1;
+      double s = s_[static_cast<size_t>(i)];
+      std::int64_t n = n_[static_cast<size_t>(i)];
+      for (Eigen::Index k = epochs_ > 0 ? 0 : 1; k < y.cols(); ++k) {
+        const double d = (y(i, k) - y(j, k)) - (k > 0 ? y(i, k - 1) - y(j, k - 1) : last_(i) - last_(j));
+        if (!std::isfinite(d)) continue;
+        s += d * d;
+        ++n;
+      }
+      s_[static_cast<size_t>(i)] = s;
+      n_[static_cast<size_t>(i)] = n;
+    }
+    last_ = y.col(y.cols() - 1);
+    epochs_ += y.cols();
+  }
+
+  std::int64_t epochs() const { return epochs_; }
+  double sum(int i) const { return s_[static_cast<size_t>(i)]; }
+  std::int64_t count(int i) const { return n_[static_cast<size_t>(i)]; }
+
+ private:
+  int g_;
+  std::vector<double> s_;
+  std::vector<std::int64_t> n_;
+  Eigen::VectorXd last_;
+  std::int64_t epochs_ = 0;
+};
+
+// The verdict of CheckNoiseLevel from the pair sums of the record's (first) epochs.
+Status NoiseLevelVerdict(const PairDifferenceSums& sums, int g, const ArrayNoiseModel& model, const std::string& what) {
   const Eigen::MatrixXd R = model.R_per_sample();
   std::vector<double> ratio;
   for (int i = 0; i + 1 < g; ++i) {
     const int j = i + 1;
-    double s = 0.0;
-    std::int64_t n = 0;
-    for (Eigen::Index k = 1; k < y.cols(); ++k) {
-      const double d = (y(i, k) - y(j, k)) - (y(i, k - 1) - y(j, k - 1));
-      if (!std::isfinite(d)) continue;
-      s += d * d;
-      ++n;
-    }
+    const double s = sums.sum(i);
+    const std::int64_t n = sums.count(i);
     const double pred = R(i, i) + R(j, j) - 2.0 * R(i, j);
     if (n < 50 || !(pred > 0.0)) continue;
     ratio.push_back(std::sqrt(s / (2.0 * static_cast<double>(n)) / pred));
@@ -111,12 +146,33 @@ Status CheckNoiseLevel(const Eigen::Ref<const Eigen::MatrixXd>& y, const ArrayNo
   return InvalidArgumentError(os.str());
 }
 
+}  // namespace
+
+Status CheckNoiseLevel(const Eigen::Ref<const Eigen::MatrixXd>& y, const ArrayNoiseModel& model,
+                       const std::string& what) {
+  const int g = static_cast<int>(y.rows());
+  if (g < 2 || g != model.num_gyros() || y.cols() < 100) return OkStatus();
+  PairDifferenceSums sums(g);
+  sums.Add(y);
+  return NoiseLevelVerdict(sums, g, model, what);
+}
+
 Status CheckRecordNoiseLevel(const std::string& path, const ReadOptions& options, const ArrayNoiseModel& model) {
   if (path == "-") return OkStatus();
   VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<RecordReader> probe, RecordReader::Open(path, options));
-  Eigen::MatrixXd head;
-  VGYRO_ASSIGN_OR_RETURN(const Eigen::Index n, probe->Next(&head, 65536));
-  return CheckNoiseLevel(head.leftCols(n), model, path);
+  // The first 65536 epochs, read in blocks that stay in cache (no 65536-epoch buffer to fault in).
+  constexpr Eigen::Index kHeadEpochs = 65536, kBlockEpochs = 4096;
+  const int g = probe->num_gyros();
+  PairDifferenceSums sums(g);
+  Eigen::MatrixXd block;
+  while (sums.epochs() < kHeadEpochs) {
+    const Eigen::Index want = std::min(kBlockEpochs, kHeadEpochs - sums.epochs());
+    VGYRO_ASSIGN_OR_RETURN(const Eigen::Index n, probe->Next(&block, want));
+    sums.Add(block.leftCols(n));
+    if (n < want) break;  // the end of the record
+  }
+  if (g < 2 || g != model.num_gyros() || sums.epochs() < 100) return OkStatus();
+  return NoiseLevelVerdict(sums, g, model, path);
 }
 
 }  // namespace vgyro::tools

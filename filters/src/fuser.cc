@@ -1,12 +1,37 @@
 #include "vgyro/filters/fuser.h"
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <sstream>
 
 #include "vgyro/filters/kalman_fuser.h"
 #include "vgyro/filters/static_fuser.h"
 
 namespace vgyro {
+namespace {
+
+// rates.allFinite() in one pass that vectorizes: Inf and NaN have every exponent bit set, and only they carry
+// into bit 63 when one more unit of the exponent is added (AND, ADD and OR on the bits).
+bool AllFiniteRates(const Eigen::Ref<const Eigen::MatrixXd>& rates) {
+  constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL, kExponentUnit = 0x0010000000000000ULL;
+  std::uint64_t bad = 0;
+  const auto scan = [&](const double* p, Eigen::Index n) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      std::uint64_t u;
+      std::memcpy(&u, p + i, 8);
+      bad |= (u & kExponent) + kExponentUnit;
+    }
+  };
+  if (rates.outerStride() == rates.rows()) {
+    scan(rates.data(), rates.size());
+  } else {
+    for (Eigen::Index k = 0; k < rates.cols(); ++k) scan(rates.data() + k * rates.outerStride(), rates.rows());
+  }
+  return (bad >> 63) == 0;
+}
+
+}  // namespace
 
 const char* FuserKindName(FuserKind kind) {
   switch (kind) {
@@ -130,6 +155,17 @@ StatusOr<FuseResult> Fuser::Update(double t_s, const Eigen::Ref<const Eigen::Vec
   return r;
 }
 
+bool Fuser::TimesAreValid(const double* t, Eigen::Index n) const {
+  // What ValidateTime checks epoch by epoch, without branches: finite, and after the previous epoch.
+  bool ok = true;
+  double prev = has_last_t_ ? last_t_s_ : -std::numeric_limits<double>::infinity();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    ok &= std::isfinite(t[k]) & (t[k] > prev);
+    prev = t[k];
+  }
+  return ok;
+}
+
 Status Fuser::BatchPrologue(const TimeAxis& time, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out,
                             bool* all_finite) const {
   if (out == nullptr) return InvalidArgumentError(name_ + ": UpdateBatch needs an output");
@@ -141,7 +177,7 @@ Status Fuser::BatchPrologue(const TimeAxis& time, const Eigen::Ref<const Eigen::
   const Eigen::Index n = rates.cols();
   if (time.t == nullptr) {
     if (n > 0) VGYRO_RETURN_IF_ERROR(ValidateTime(time.t0, last_t_s_, has_last_t_, epochs_));
-  } else {
+  } else if (!TimesAreValid(time.t, n)) {   // a fast scan first; the first bad epoch is then looked up
     double prev = last_t_s_;
     bool has_prev = has_last_t_;
     for (Eigen::Index k = 0; k < n; ++k) {
@@ -150,7 +186,7 @@ Status Fuser::BatchPrologue(const TimeAxis& time, const Eigen::Ref<const Eigen::
       has_prev = true;
     }
   }
-  *all_finite = rates.allFinite();
+  *all_finite = AllFiniteRates(rates);
   if (!*all_finite) {
     for (Eigen::Index k = 0; k < n; ++k) {
       for (int i = 0; i < g; ++i) {

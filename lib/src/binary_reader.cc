@@ -169,11 +169,16 @@ class BinaryReader final : public RecordReader {
     while (n < max_epochs) {
       const size_t want_epochs = static_cast<size_t>(std::min<Eigen::Index>(max_epochs - n, kBlockEpochs));
       const size_t want = want_epochs * epoch_bytes;
-      if (raw_.size() < want) raw_.resize(want);
+      // With every gyro in file order on a little-endian machine the file's epochs are the chunk's columns:
+      // the bytes are read straight into the chunk and checked (and scaled) in place, without the copy
+      // through raw_. Otherwise they are read into raw_ and picked out from there.
+      char* const dst = in_place_ ? reinterpret_cast<char*>(chunk->data() + n * g) : nullptr;
+      char* const buf = in_place_ ? dst : (raw_.size() < want ? (raw_.resize(want), raw_.data()) : raw_.data());
       size_t have = carry_;
+      if (have > 0 && in_place_) std::memcpy(buf, raw_.data(), have);
       carry_ = 0;
       if (have < want && !eof_) {
-        auto got = in_->Read(raw_.data() + have, want - have);
+        auto got = in_->Read(buf + have, want - have);
         if (!got.ok()) return error_ = got.status();
         if (have + *got < want) eof_ = true;
         have += *got;
@@ -186,7 +191,8 @@ class BinaryReader final : public RecordReader {
                                       " bytes left over (the size must be a multiple of 8 * " +
                                       std::to_string(file_gyros_) + " = " + std::to_string(epoch_bytes) + " bytes)");
       }
-      Status s = Convert(epochs, chunk->data() + n * g, timing_.epochs + n);
+      Status s = in_place_ ? CheckInPlace(epochs, chunk->data() + n * g, timing_.epochs + n)
+                           : Convert(epochs, chunk->data() + n * g, timing_.epochs + n);
       if (!s.ok()) return error_ = s;
       n += static_cast<Eigen::Index>(epochs);
       if (epochs < want_epochs) break;  // end of data
@@ -240,6 +246,9 @@ class BinaryReader final : public RecordReader {
       for (int i = 0; i < file_gyros_; ++i) id[static_cast<size_t>(i)] = i;
       return id;
     }();
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    in_place_ = identity_;
+#endif
     if (options_.sample_rate_hz > 0) {
       sample_period_s_ = 1.0 / options_.sample_rate_hz;
       if (sc.sample_period_s > 0) {
@@ -278,6 +287,52 @@ class BinaryReader final : public RecordReader {
     if (got == 0) return OutOfRangeError(name_ + ": empty file (no epochs)");
     carry_ = got;
     if (got < epoch_bytes) eof_ = true;
+    return OkStatus();
+  }
+
+  // The in-place path (in_place_): out holds the file's bytes of `epochs` epochs, which are its doubles (every
+  // gyro, file order, little-endian). A block of finite values is only scaled (not even that for rad/s); a
+  // block with a non-finite value is redone epoch by epoch as in Convert, each epoch checked before it is scaled.
+  Status CheckInPlace(size_t epochs, double* out, Eigen::Index first_epoch) {
+    const size_t g = cols_.size();
+    const size_t count = epochs * g;
+    // Inf and NaN have every exponent bit set, and only they carry into bit 63 when one more unit of the
+    // exponent is added: the test of std::isfinite on the bits, with AND, ADD and OR only, so that it vectorizes.
+    constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL, kExponentUnit = 0x0010000000000000ULL;
+    std::uint64_t bad = 0;
+    for (size_t i = 0; i < count; ++i) {
+      std::uint64_t u;
+      std::memcpy(&u, out + i, 8);
+      bad |= (u & kExponent) + kExponentUnit;
+    }
+    if ((bad >> 63) == 0) {
+      if (scale_ != 1.0) {
+        for (size_t i = 0; i < count; ++i) out[i] *= scale_;
+      }
+      return OkStatus();
+    }
+    for (size_t k = 0; k < epochs; ++k) {
+      double* row = out + k * g;
+      bool finite = true;
+      for (size_t i = 0; i < g; ++i) finite &= std::isfinite(row[i]);
+      if (!finite) {
+        for (size_t i = 0; i < g; ++i) {
+          const double v = row[i];
+          if (options_.allow_missing && std::isnan(v)) {
+            ++timing_.missing_samples;
+            continue;
+          }
+          if (!std::isfinite(v)) {
+            const std::int64_t epoch = first_epoch + static_cast<std::int64_t>(k);
+            return InvalidArgumentError(name_ + ": epoch " + std::to_string(epoch) + " (byte " +
+                                        std::to_string(epoch * static_cast<std::int64_t>(g) * 8 +
+                                                       static_cast<std::int64_t>(i) * 8) +
+                                        "), gyro '" + names_[i] + "': non-finite value " + FormatDouble(v));
+          }
+        }
+      }
+      for (size_t i = 0; i < g; ++i) row[i] *= scale_;
+    }
     return OkStatus();
   }
 
@@ -328,6 +383,7 @@ class BinaryReader final : public RecordReader {
   std::int64_t expected_epochs_ = -1;  // the sidecar's "epochs" (-1: absent)
   std::vector<int> cols_;
   bool identity_ = true;
+  bool in_place_ = false;  // identity_ on a little-endian machine: bytes read straight into the chunk
   double scale_ = 1.0;
   std::vector<char> raw_;
   size_t carry_ = 0;

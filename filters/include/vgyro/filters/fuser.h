@@ -196,6 +196,8 @@ class Fuser {
   virtual StatusOr<PredictedNoise> DoPredictedForSubset(std::uint64_t mask) = 0;
 
   Status ValidateTime(double t_s, double previous_t_s, bool has_previous, Eigen::Index epoch) const;
+  // True when ValidateTime would pass every epoch of t[0..n) after the last one seen.
+  bool TimesAreValid(const double* t, Eigen::Index n) const;
   void CountEmptyEpochs(const FuseBatch& out);
   Status BatchPrologue(const TimeAxis& time, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out,
                        bool* all_finite) const;
