@@ -67,35 +67,70 @@ struct Window {
   bool rotation = false;
 };
 
-// Valid pieces: split at timestamp gaps and at epochs with a missing (NaN) gyro sample.
-// The epoch times of EpochTimes(rec), one at a time: the time column where the record has one, else the same
+// The rate samples the detector reads: the record's own for rate input; for angle input the rates of
+// GyroRecord::AsRate(), (theta_{k+1} - theta_k) / T stamped at the later epoch, formed where they are read (a
+// window, an epoch: the same expression, so bit-identical) instead of as a second record-sized array.
+class RateSamples {
+ public:
+  explicit RateSamples(const GyroRecord& rec) : rec_(rec), angle_(rec.kind == InputKind::kAngle) {}
+  std::int64_t epochs() const {
+    return angle_ ? std::max<std::int64_t>(rec_.num_epochs() - 1, 0) : rec_.num_epochs();
+  }
+  // Epochs [begin, begin + n), g x n.
+  Eigen::MatrixXd Columns(std::int64_t begin, std::int64_t n) const {
+    if (!angle_) return rec_.samples.middleCols(begin, n);
+    return (rec_.samples.middleCols(begin + 1, n) - rec_.samples.middleCols(begin, n)) / rec_.sample_period_s;
+  }
+  bool Finite(std::int64_t k) const {
+    if (!angle_) return rec_.samples.col(k).allFinite();
+    return ((rec_.samples.col(k + 1) - rec_.samples.col(k)) / rec_.sample_period_s).allFinite();
+  }
+  // The rate epochs' time column (AsRate: the angle record's from its second epoch); null when there is none.
+  double sample_period_s() const { return rec_.sample_period_s; }
+  const double* times() const {
+    if (rec_.time_s.size() != rec_.num_epochs() || epochs() == 0) return nullptr;
+    return rec_.time_s.data() + (angle_ ? 1 : 0);
+  }
+
+ private:
+  const GyroRecord& rec_;
+  bool angle_;
+};
+
+// The epoch times of RateEpochTimes(rec), one at a time: the time column where the record has one, else the same
 // LinSpaced expression evaluated at k (bit-identical to the materialized vector), so that the detector needs no
 // record-length array of times.
 class EpochClock {
  public:
-  explicit EpochClock(const GyroRecord& rec)
-      : times_(rec.time_s),
-        given_(rec.time_s.size() == rec.num_epochs()),
-        grid_(Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0,
-                                         rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1))) {}
-  double operator()(std::int64_t k) const { return given_ ? times_(k) : grid_(k); }
+  explicit EpochClock(const RateSamples& x)
+      : times_(x.times()),
+        grid_(Eigen::VectorXd::LinSpaced(x.epochs(), 0.0,
+                                         x.sample_period_s() * static_cast<double>(x.epochs() - 1))) {}
+  double operator()(std::int64_t k) const { return times_ != nullptr ? times_[k] : grid_(k); }
 
  private:
-  const Eigen::VectorXd& times_;
-  bool given_;
+  const double* times_;
   decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
 };
 
-std::vector<TimeInterval> ValidPieces(const GyroRecord& rec, const EpochClock& t, std::int64_t* gaps,
+// EpochTimes of the rate samples (for angle input: of rec.AsRate()).
+Eigen::VectorXd RateEpochTimes(const GyroRecord& rec) {
+  const RateSamples x(rec);
+  const std::int64_t n = x.epochs();
+  if (x.times() != nullptr) return Eigen::Map<const Eigen::VectorXd>(x.times(), n);
+  return Eigen::VectorXd::LinSpaced(n, 0.0, rec.sample_period_s * static_cast<double>(n - 1));
+}
+
+// Valid pieces: split at timestamp gaps and at epochs with a missing (NaN) gyro sample.
+std::vector<TimeInterval> ValidPieces(const RateSamples& x, const EpochClock& t, double T, std::int64_t* gaps,
                                       std::int64_t* missing) {
-  const std::int64_t N = rec.num_epochs();
-  const double T = rec.sample_period_s;
+  const std::int64_t N = x.epochs();
   std::vector<TimeInterval> out;
   std::int64_t start = -1;
   *gaps = 0;
   *missing = 0;
   for (std::int64_t k = 0; k < N; ++k) {
-    const bool bad = !rec.samples.col(k).allFinite();
+    const bool bad = !x.Finite(k);
     const bool gap = k > 0 && t(k) - t(k - 1) > 1.5 * T;
     if (gap) ++*gaps;
     if (bad) ++*missing;
@@ -130,8 +165,7 @@ std::vector<Window> MakeWindows(const std::vector<TimeInterval>& pieces, std::in
   return out;
 }
 
-void Stats(const Eigen::MatrixXd& x, const Window& w, Eigen::VectorXd* mean, Eigen::VectorXd* var) {
-  const Eigen::MatrixXd b = x.middleCols(w.begin, w.end - w.begin);
+void Stats(const Eigen::MatrixXd& b, Eigen::VectorXd* mean, Eigen::VectorXd* var) {
   *mean = b.rowwise().mean();
   const double n = static_cast<double>(b.cols());
   *var = (b.colwise() - *mean).rowwise().squaredNorm() / std::max(1.0, n - 1.0);
@@ -281,12 +315,33 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
   g.kind = rec.kind;
   g.time_s = std::move(rec.time_s);
   if (!map.empty()) {
-    g.samples.resize(static_cast<Eigen::Index>(map.size()), N);
+    std::vector<int> source(map.size());
     for (size_t i = 0; i < map.size(); ++i) {
-      const int k = FindName(rec.gyro_names, map[i].source);
-      if (k < 0) return NotFoundError("--map: no column '" + map[i].source + "' in the record");
-      g.samples.row(static_cast<Eigen::Index>(i)) = map[i].sign * rec.samples.row(k);
+      source[i] = FindName(rec.gyro_names, map[i].source);
+      if (source[i] < 0) return NotFoundError("--map: no column '" + map[i].source + "' in the record");
       g.gyro_names.push_back(map[i].name);
+    }
+    std::vector<int> sorted = source;
+    std::sort(sorted.begin(), sorted.end());
+    const bool permutation = static_cast<Eigen::Index>(map.size()) == rec.samples.rows() &&
+                             std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
+    if (permutation) {
+      // Every column of the record once (AdjustReadOptions read only the sources): the signed permutation
+      // epoch by epoch in the record's own storage instead of a second record-sized array.
+      const Eigen::Index m = static_cast<Eigen::Index>(map.size());
+      Eigen::VectorXd col(m);
+      for (Eigen::Index k = 0; k < N; ++k) {
+        for (Eigen::Index i = 0; i < m; ++i) {
+          col(i) = map[static_cast<size_t>(i)].sign * rec.samples(source[static_cast<size_t>(i)], k);
+        }
+        rec.samples.col(k) = col;
+      }
+      g.samples = std::move(rec.samples);
+    } else {
+      g.samples.resize(static_cast<Eigen::Index>(map.size()), N);
+      for (size_t i = 0; i < map.size(); ++i) {
+        g.samples.row(static_cast<Eigen::Index>(i)) = map[i].sign * rec.samples.row(source[i]);
+      }
     }
   } else {
     std::vector<Eigen::Index> rows;
@@ -343,12 +398,13 @@ std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, dou
 
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
   const GyroRecord& rec = prep.gyro;
-  const std::int64_t N = rec.num_epochs();
+  const RateSamples x(rec);   // angle input: its rates, difference by difference
+  const std::int64_t N = x.epochs();
   const double T = rec.sample_period_s;
   const int g = rec.num_gyros();
-  const EpochClock t(rec);
+  const EpochClock t(x);
   SegmentFinding f;
-  const std::vector<TimeInterval> pieces = ValidPieces(rec, t, &f.gaps, &f.missing_epochs);
+  const std::vector<TimeInterval> pieces = ValidPieces(x, t, T, &f.gaps, &f.missing_epochs);
 
   // Windows and their statistics.
   const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
@@ -361,10 +417,10 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   Eigen::MatrixXd avar(na, static_cast<Eigen::Index>(W));
   for (size_t k = 0; k < W; ++k) {
     Eigen::VectorXd mu, v;
-    Stats(rec.samples, win[k], &mu, &v);
+    Stats(x.Columns(win[k].begin, win[k].end - win[k].begin), &mu, &v);
     var.col(static_cast<Eigen::Index>(k)) = v;
     if (na > 0) {
-      Stats(prep.accel, win[k], &mu, &v);
+      Stats(prep.accel.middleCols(win[k].begin, win[k].end - win[k].begin), &mu, &v);
       avar.col(static_cast<Eigen::Index>(k)) = v;
     }
   }
@@ -396,7 +452,7 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(W));
   for (size_t k = 0; k < W; ++k) {
     Eigen::VectorXd mu, v;
-    Stats(rec.samples, win[k], &mu, &v);
+    Stats(x.Columns(win[k].begin, win[k].end - win[k].begin), &mu, &v);
     mean.col(static_cast<Eigen::Index>(k)) = mu;
   }
   // Local static level: median of the window means of the variance-static windows within +-min_segment.
@@ -435,7 +491,7 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
     }
   } else if (!args.segments.empty()) {
     VGYRO_ASSIGN_OR_RETURN(const auto given, ReadSegmentFile(args.segments));
-    const Eigen::VectorXd times = EpochTimes(rec);  // searched (given segments only)
+    const Eigen::VectorXd times = RateEpochTimes(rec);  // searched (given segments only)
     std::vector<bool> in(static_cast<size_t>(N), false);
     for (const auto& [b, e] : given) {
       const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, b) - times.data();
@@ -521,7 +577,7 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     }
   }
   if (!hit.empty()) {
-    const Eigen::VectorXd t = EpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd t = RateEpochTimes(rec.gyro);  // for the message only
     std::ostringstream os;
     os << "not static: the rates exceed the noise floor by far (window rms > 10 noise sd: rotation, not noise) in "
        << hit.size() << " interval" << (hit.size() > 1 ? "s" : "") << ": " << FormatIntervals(hit, t, T)
@@ -531,7 +587,7 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     return OutOfRangeError(os.str());
   }
   if (f.segments.empty()) {
-    const Eigen::VectorXd t = EpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd t = RateEpochTimes(rec.gyro);  // for the message only
     std::ostringstream os;
     os << "not static: no static segment of at least " << args.min_segment_s << " s";
     if (!f.motion.empty()) os << " (motion in " << FormatIntervals(f.motion, t, T) << ")";
@@ -543,14 +599,13 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
 StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor,
                                                 const CalibrationOptions& options, std::ostream* log) {
   if (rec.kind == InputKind::kAngle && !args.transforms() && args.segments.empty()) {
-    // Angle input: the static check on the rates, then the unchanged path.
-    {
-      PreparedRecord p;  // released before the calibration's own workspace
-      p.gyro = rec.AsRate();
-      VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, args));
-      if (f.gaps == 0) VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, args));
-    }
-    return CalibrateRecordConsuming(&rec, options);
+    // Angle input: the static check on the rates (read from the angles difference by difference, without a
+    // second record-sized array), then the unchanged path.
+    PreparedRecord p;
+    p.gyro = std::move(rec);
+    VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, args));
+    if (f.gaps == 0) VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, args));
+    return CalibrateRecordConsuming(&p.gyro, options);
   }
   VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(rec), args, rate_unit_factor));
   VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(prep, args));
