@@ -244,7 +244,13 @@ int RunFuse(const FuseArgs& a) {
     text_out = std::move(*o);
     text_out->buffer() += "t_s,rate_rad_s,variance_rad2_per_s2,gyros_used,gyros_used_mask,status\n";
   }
-  Eigen::MatrixXd bin_block;
+  Eigen::MatrixXd bin_block;   // binary output: epochs waiting to be written (4 x bin_used of its columns)
+  Eigen::Index bin_used = 0;
+  std::uint64_t last_mask = 0;
+  int last_used = 0;
+  if (bin_out) {
+    bin_block.resize(4, static_cast<Eigen::Index>(OutputFile::kFlushBytes / 32));   // 1 MiB
+  }
 
   const auto start = std::chrono::steady_clock::now();
   Eigen::MatrixXd chunk, rates;
@@ -309,23 +315,25 @@ int RunFuse(const FuseArgs& a) {
       fallback_epochs += st == FuseStatus::kFallback ? 1 : 0;
     }
     if (bin_out) {
-      // The four columns interleaved epoch by epoch (the file's layout), straight from the batch's arrays.
-      bin_block.resize(4, m);
-      double* b = bin_block.data();
-      std::uint64_t last_mask = 0;
-      int last_used = 0;
-      for (Eigen::Index k = 0; k < m; ++k, b += 4) {
+      // The four columns interleaved epoch by epoch (the file's layout), straight from the batch's arrays,
+      // into a block of OutputFile::kFlushBytes that is written directly when full (no copy through the
+      // output's buffer).
+      for (Eigen::Index k = 0; k < m; ++k) {
+        if (bin_used == bin_block.cols()) {
+          if (Status w = bin_out->Append(bin_block); !w.ok()) return ReportError(w);
+          bin_used = 0;
+        }
         const std::uint64_t mask = out.gyros_used_mask[static_cast<size_t>(k)];
         if (mask != last_mask) {   // a popcount per change of the used set, not per epoch
           last_mask = mask;
           last_used = PopCount(mask);
         }
+        double* b = bin_block.data() + 4 * bin_used++;
         b[0] = out.rate_rad_s(k);
         b[1] = out.variance_rad2_per_s2(k);
         b[2] = static_cast<double>(last_used);
         b[3] = static_cast<double>(mask);
       }
-      if (Status w = bin_out->Append(bin_block); !w.ok()) return ReportError(w);
       k_rate += m;
       continue;
     }
@@ -341,6 +349,9 @@ int RunFuse(const FuseArgs& a) {
   }
   if (const int sig = InterruptSignal(); sig != 0) return interrupted(sig);  // e.g. while waiting for the end
   if (k_rate == 0) return ReportError(OutOfRangeError(a.input + ": no epochs to fuse"));
+  if (bin_out && bin_used > 0) {
+    if (Status w = bin_out->Append(bin_block.leftCols(bin_used)); !w.ok()) return ReportError(w);
+  }
   if (Status w = text_out ? text_out->Commit() : bin_out->Close(); !w.ok()) return ReportError(w);
   if (rd.timing().gaps > 0 || rd.timing().rate_changes > 0) {
     // Never silent, not even with -q: gaps and rate changes change what the output means.
