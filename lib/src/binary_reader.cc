@@ -316,20 +316,7 @@ class BinaryReader final : public RecordReader {
       bool finite = true;
       for (size_t i = 0; i < g; ++i) finite &= std::isfinite(row[i]);
       if (!finite) {
-        for (size_t i = 0; i < g; ++i) {
-          const double v = row[i];
-          if (options_.allow_missing && std::isnan(v)) {
-            ++timing_.missing_samples;
-            continue;
-          }
-          if (!std::isfinite(v)) {
-            const std::int64_t epoch = first_epoch + static_cast<std::int64_t>(k);
-            return InvalidArgumentError(name_ + ": epoch " + std::to_string(epoch) + " (byte " +
-                                        std::to_string(epoch * static_cast<std::int64_t>(g) * 8 +
-                                                       static_cast<std::int64_t>(i) * 8) +
-                                        "), gyro '" + names_[i] + "': non-finite value " + FormatDouble(v));
-          }
-        }
+        VGYRO_RETURN_IF_ERROR(CheckEpoch(first_epoch + static_cast<std::int64_t>(k), [&](size_t i) { return row[i]; }));
       }
       for (size_t i = 0; i < g; ++i) row[i] *= scale_;
     }
@@ -358,19 +345,29 @@ class BinaryReader final : public RecordReader {
         }
       }
       if (!finite) {
-        for (size_t i = 0; i < g; ++i) {
-          const double v = LoadLittleEndianDouble(row + static_cast<size_t>(cols_[i]) * 8);
-          if (options_.allow_missing && std::isnan(v)) {
-            ++timing_.missing_samples;
-            continue;
-          }
-          if (!std::isfinite(v)) {
-            const std::int64_t epoch = first_epoch + static_cast<std::int64_t>(k);
-            return InvalidArgumentError(name_ + ": epoch " + std::to_string(epoch) + " (byte " +
-                                        std::to_string(epoch * static_cast<std::int64_t>(fg) * 8 + cols_[i] * 8) +
-                                        "), gyro '" + names_[i] + "': non-finite value " + FormatDouble(v));
-          }
-        }
+        VGYRO_RETURN_IF_ERROR(CheckEpoch(first_epoch + static_cast<std::int64_t>(k), [&](size_t i) {
+          return LoadLittleEndianDouble(row + static_cast<size_t>(cols_[i]) * 8);
+        }));
+      }
+    }
+    return OkStatus();
+  }
+
+  // An epoch with a non-finite value, value(i) being its selected gyro i as read (before scaling): its NaN
+  // counted as missing samples (ReadOptions::allow_missing), or the first other non-finite value named with
+  // its byte offset in the file.
+  template <typename Value>
+  Status CheckEpoch(std::int64_t epoch, const Value& value) {
+    for (size_t i = 0; i < cols_.size(); ++i) {
+      const double v = value(i);
+      if (options_.allow_missing && std::isnan(v)) {
+        ++timing_.missing_samples;
+        continue;
+      }
+      if (!std::isfinite(v)) {
+        return InvalidArgumentError(name_ + ": epoch " + std::to_string(epoch) + " (byte " +
+                                    std::to_string(epoch * static_cast<std::int64_t>(file_gyros_) * 8 + cols_[i] * 8) +
+                                    "), gyro '" + names_[i] + "': non-finite value " + FormatDouble(v));
       }
     }
     return OkStatus();
