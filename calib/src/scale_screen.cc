@@ -4,6 +4,8 @@
 #include <cmath>
 #include <complex>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
@@ -14,53 +16,96 @@
 namespace vgyro {
 namespace {
 
-// In-place iterative radix-2 FFT (n a power of two).
-void Fft(std::vector<std::complex<double>>& a) {
-  const size_t n = a.size();
-  for (size_t i = 1, j = 0; i < n; ++i) {
-    size_t bit = n >> 1;
-    for (; j & bit; bit >>= 1) j ^= bit;
-    j ^= bit;
-    if (i < j) std::swap(a[i], a[j]);
-  }
-  for (size_t len = 2; len <= n; len <<= 1) {
-    const double ang = -2.0 * M_PI / static_cast<double>(len);
-    const std::complex<double> wl(std::cos(ang), std::sin(ang));
-    for (size_t i = 0; i < n; i += len) {
+// In-place iterative radix-2 FFT (n a power of two), planned once per length: the bit-reversal swaps
+// and, per stage, the twiddles w_k from the recurrence w_0 = 1, w_{k+1} = w_k wl of the unplanned
+// transform (same values, so the same result bit for bit), instead of recomputing them per block.
+class FftPlan {
+ public:
+  explicit FftPlan(size_t n) : n_(n) {
+    for (size_t i = 1, j = 0; i < n; ++i) {
+      size_t bit = n >> 1;
+      for (; j & bit; bit >>= 1) j ^= bit;
+      j ^= bit;
+      if (i < j) swaps_.emplace_back(i, j);
+    }
+    for (size_t len = 2; len <= n; len <<= 1) {
+      const double ang = -2.0 * M_PI / static_cast<double>(len);
+      const std::complex<double> wl(std::cos(ang), std::sin(ang));
       std::complex<double> w(1.0, 0.0);
       for (size_t k = 0; k < len / 2; ++k) {
-        const std::complex<double> u = a[i + k], v = a[i + k + len / 2] * w;
-        a[i + k] = u + v;
-        a[i + k + len / 2] = u - v;
+        twiddles_.push_back(w);
         w *= wl;
       }
     }
   }
-}
+  void Run(std::complex<double>* a) const {
+    for (const auto& [i, j] : swaps_) std::swap(a[i], a[j]);
+    const std::complex<double>* tw = twiddles_.data();
+    for (size_t len = 2; len <= n_; len <<= 1) {
+      const size_t h = len / 2;
+      for (size_t i = 0; i < n_; i += len) {
+        std::complex<double>* lo = a + i;
+        std::complex<double>* hi = a + i + h;
+        for (size_t k = 0; k < h; ++k) {
+          const std::complex<double> u = lo[k], v = hi[k] * tw[k];
+          lo[k] = u + v;
+          hi[k] = u - v;
+        }
+      }
+      tw += h;
+    }
+  }
 
-// One-sided Welch PSD ((unit)^2/Hz) of x (n samples at fs), Hann window, 50 % overlap, segment L.
-std::vector<double> WelchPsd(const double* x, std::int64_t n, std::int64_t stride, double fs, int L, int* segments) {
-  std::vector<double> w(static_cast<size_t>(L)), psd(static_cast<size_t>(L / 2 + 1), 0.0);
+ private:
+  size_t n_;
+  std::vector<std::pair<size_t, size_t>> swaps_;
+  std::vector<std::complex<double>> twiddles_;
+};
+
+// One-sided Welch PSDs ((unit)^2/Hz), Hann window, 50 % overlap, segment L, of the g series
+// x[t * stride + i] (i < g, t < n; stride >= g), at fs. The segments are taken in record order and
+// all g series of a segment are transformed together, so a column-major record (stride = g) is read
+// block by block, not once per gyro with stride g. psd[i] empty (segments 0) when n < L.
+void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
+               std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
+  std::vector<double> w(static_cast<size_t>(L));
   double w2 = 0.0;
   for (int i = 0; i < L; ++i) {
     w[static_cast<size_t>(i)] = 0.5 - 0.5 * std::cos(2.0 * M_PI * i / L);
     w2 += w[static_cast<size_t>(i)] * w[static_cast<size_t>(i)];
   }
+  const FftPlan plan(static_cast<size_t>(L));
   std::vector<std::complex<double>> buf(static_cast<size_t>(L));
+  for (int j = 0; j < g; ++j) (*psd)[static_cast<size_t>(j)].assign(static_cast<size_t>(L / 2 + 1), 0.0);
+  // The segment of all g series, series by series (one sequential read of the record's block).
+  std::vector<double> blk(static_cast<size_t>(g) * static_cast<size_t>(L));
   int s = 0;
   for (std::int64_t start = 0; start + L <= n; start += L / 2, ++s) {
-    double mean = 0.0;
-    for (int i = 0; i < L; ++i) mean += x[(start + i) * stride];
-    mean /= L;
-    for (int i = 0; i < L; ++i) buf[static_cast<size_t>(i)] = (x[(start + i) * stride] - mean) * w[static_cast<size_t>(i)];
-    Fft(buf);
-    for (int k = 0; k <= L / 2; ++k) psd[static_cast<size_t>(k)] += std::norm(buf[static_cast<size_t>(k)]);
+    for (int i = 0; i < L; ++i) {
+      const double* xt = x + (start + i) * stride;
+      for (int j = 0; j < g; ++j) blk[static_cast<size_t>(j) * L + i] = xt[j];
+    }
+    for (int j = 0; j < g; ++j) {
+      const double* xj = blk.data() + static_cast<size_t>(j) * L;
+      double mean = 0.0;
+      for (int i = 0; i < L; ++i) mean += xj[i];
+      mean /= L;
+      for (int i = 0; i < L; ++i) buf[static_cast<size_t>(i)] = (xj[i] - mean) * w[static_cast<size_t>(i)];
+      plan.Run(buf.data());
+      std::vector<double>& p = (*psd)[static_cast<size_t>(j)];
+      for (int k = 0; k <= L / 2; ++k) p[static_cast<size_t>(k)] += std::norm(buf[static_cast<size_t>(k)]);
+    }
   }
-  *segments = s;
-  if (s == 0) return {};
-  const double scale = 2.0 / (fs * w2 * s);
-  for (auto& p : psd) p *= scale;
-  return psd;
+  for (int j = 0; j < g; ++j) {
+    std::vector<double>& p = (*psd)[static_cast<size_t>(j)];
+    (*segments)[static_cast<size_t>(j)] = s;
+    if (s == 0) {
+      p.clear();
+      continue;
+    }
+    const double scale = 2.0 / (fs * w2 * s);
+    for (auto& v : p) v *= scale;
+  }
 }
 
 // Upper bound of the AV of a tone A sin(2 pi f t) over tau >= the given one: A^2 sin^4(x)/x^2 with
@@ -209,6 +254,11 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
   const int seg = options.segment_length;
   const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
   Eigen::VectorXd differenced;
+  // Rate records: all gyros' periodograms in one pass over the record (WelchPsds); angle records: one
+  // differenced row at a time.
+  if (!angle && n >= 2 * seg) {
+    WelchPsds(record.samples.data(), g, n, record.samples.rows(), fs, seg, &rs.psd, &rs.psd_segments);
+  }
   for (int i = 0; i < g; ++i) {
     const size_t ii = static_cast<size_t>(i);
     const double* x = record.samples.data() + i;
@@ -219,7 +269,13 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
       stride = 1;
     }
     const Eigen::Map<const Eigen::VectorXd, 0, Eigen::InnerStride<>> rate(x, n, Eigen::InnerStride<>(stride));
-    if (n >= 2 * seg) rs.psd[ii] = WelchPsd(x, n, stride, fs, seg, &rs.psd_segments[ii]);
+    if (angle && n >= 2 * seg) {
+      std::vector<std::vector<double>> one(1);
+      std::vector<int> one_segments(1, 0);
+      WelchPsds(x, 1, n, stride, fs, seg, &one, &one_segments);
+      rs.psd[ii] = std::move(one[0]);
+      rs.psd_segments[ii] = one_segments[0];
+    }
     // The autocovariances of the first differences, needed where no usable periodogram replaces them.
     const bool has_psd = !rs.psd[ii].empty() && rs.psd_segments[ii] >= 4;
     if (n > 4 * L + 2 && !has_psd) {
