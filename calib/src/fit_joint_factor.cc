@@ -22,9 +22,7 @@ namespace {
 bool SolveUnder(const ReweightContext& c, const NormalEquations& ne, const Layout& lay, Theta* t, double* chi2) {
   SolveOutcome so;
   if (!InteriorGlsSolve(ne, lay, t, &so)) {
-    ceres::Problem problem;
-    SetupProblem(&problem, lay, t, ne);
-    so = Solve(&problem, c.options.max_solver_iterations, c.options.chi2_tolerance);
+    so = SolveLayout(ne, lay, t, c.options.max_solver_iterations, c.options.chi2_tolerance);
   }
   if (!so.ok || !std::isfinite(so.final_cost)) return false;
   *chi2 = 2.0 * so.final_cost + ne.constant;

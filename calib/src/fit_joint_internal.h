@@ -180,6 +180,15 @@ struct SolveOutcome {
 
 void SetupProblem(ceres::Problem* problem, const Layout& lay, Theta* th, const NormalEquations& ne);
 SolveOutcome Solve(ceres::Problem* problem, int max_iterations, double chi2_tolerance = 0.0);
+// The same minimizer as Solve (Ceres's Levenberg-Marquardt with Solve's options) for a layout without
+// extra terms, theta updated in place; its steps solved with J's block structure (R's rows of the
+// residual hold both blocks, Q's rows only Q's parameters): two Householder QRs of about half the
+// flops of Ceres's DENSE_QR of the whole augmented Jacobian.
+SolveOutcome SolveStructured(const NormalEquations& ne, const Layout& lay, Theta* th, int max_iterations,
+                             double chi2_tolerance = 0.0);
+// SolveStructured without extra terms, else Solve on a problem set up for the layout.
+SolveOutcome SolveLayout(const NormalEquations& ne, const Layout& lay, Theta* th, int max_iterations,
+                         double chi2_tolerance = 0.0);
 
 // The residual is linear in phi: without extra terms, when the unconstrained GLS solution H^-1 b has
 // R and Q positive definite, it is the solve's exact minimum (zero residual) and theta is its

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/QR>
+
 #include "fit_joint_internal.h"
 
 namespace vgyro::joint_internal {
@@ -62,6 +64,227 @@ SolveOutcome Solve(ceres::Problem* problem, int max_iterations, double chi2_tole
   out.final_cost = s.final_cost;
   out.message = s.message;
   return out;
+}
+
+namespace {
+
+// Ceres's Levenberg-Marquardt as Solve runs it (TRUST_REGION, LEVENBERG_MARQUARDT, DENSE_QR, Jacobi
+// scaling, default trust-region constants, Solve's tolerances and the chi^2 callback), for the layouts
+// without extra terms (no bounds), with the step's linear least-squares problem
+// min |J y - r|^2 + |D y|^2 solved by two smaller Householder QRs that use J's block structure:
+// J = Uc dphi with Uc upper triangular and dphi block diagonal (R's entries depend on R's parameters
+// only, Q's on Q's), so in phi's row order [R entries | Q entries] and theta's column order
+// [Q block | R block] the rows of Q's entries have no R columns. The R columns are eliminated first
+// (QR of the n_r + n_r rows that hold them), then the Q columns (QR of the remaining n_r + n_q + n_tq
+// rows): about half the flops of the QR of the whole (n + n) x n augmented matrix.
+constexpr double kLmInitialRadius = 1e4;
+constexpr double kLmMaxRadius = 1e16;
+constexpr double kLmMinRadius = 1e-32;
+constexpr double kLmMinDiagonal = 1e-6;
+constexpr double kLmMaxDiagonal = 1e32;
+constexpr double kLmMinRelativeDecrease = 1e-3;
+constexpr int kLmMaxConsecutiveInvalidSteps = 5;
+constexpr double kFunctionTolerance = 1e-12;
+constexpr double kGradientTolerance = 1e-14;
+constexpr double kParameterTolerance = 1e-12;
+
+class StructuredLm {
+ public:
+  StructuredLm(const NormalEquations& ne, const Layout& lay)
+      : cost_(lay, ne.uc, ne.w), uc_(ne.uc), w_ref_(ne.w), nq_(lay.n_tq()), nr_(lay.n_r()), n_(lay.n_phi()) {}
+
+  // r and J (unscaled, columns [Q block | R block], as NormalEquationCost::Evaluate forms it) at x;
+  // false when not finite. The workspaces are kept (large blocks: no allocation per iteration).
+  bool Evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* r, Eigen::MatrixXd* jac) {
+    const double* p[2] = {x.data(), x.data() + nq_};
+    r->resize(n_);
+    if (jac == nullptr) return cost_.Evaluate(p, r->data(), nullptr) && r->allFinite();
+    cost_.Map(p, &phin_, &dphi_);
+    if (!phin_.allFinite()) return false;
+    *r = uc_ * phin_ - cost_w();
+    jac->setZero(n_, dphi_.cols());
+    for (Eigen::Index t = 0; t < dphi_.cols(); ++t) {
+      for (Eigen::Index q = 0; q < dphi_.rows(); ++q) {
+        const double v = dphi_(q, t);
+        if (v != 0.0) jac->col(t) += v * uc_.col(q);
+      }
+    }
+    return r->allFinite() && jac->allFinite();
+  }
+
+  // y = argmin |J y - r|^2 + |diag(d) y|^2 (J scaled); false when not finite.
+  bool StepSolve(const Eigen::MatrixXd& J, const Eigen::VectorXd& r, const Eigen::VectorXd& d, Eigen::VectorXd* y) {
+    const Eigen::Index a = nr_;        // rows of R's entries
+    const Eigen::Index b = n_ - nr_;   // rows of Q's entries
+    // 1. The R columns: rows [R entries; D_r].
+    m1_.setZero(2 * a, nr_);
+    m1_.topRows(a) = J.block(0, nq_, a, nr_);
+    m1_.bottomRows(nr_).diagonal() = d.tail(nr_);
+    qr1_.compute(m1_);
+    // Q1' applied to the Q columns and the right-hand side of those rows.
+    z_.setZero(2 * a, nq_ + 1);
+    z_.block(0, 0, a, nq_) = J.block(0, 0, a, nq_);
+    z_.block(0, nq_, a, 1) = r.head(a);
+    z_.applyOnTheLeft(qr1_.householderQ().adjoint());
+    // 2. The Q columns: rows [what step 1 leaves; Q entries; D_q].
+    m2_.setZero(a + b + nq_, nq_);
+    rhs2_.setZero(a + b + nq_);
+    m2_.topRows(a) = z_.block(nr_, 0, a, nq_);
+    rhs2_.head(a) = z_.block(nr_, nq_, a, 1);
+    m2_.middleRows(a, b) = J.block(a, 0, b, nq_);
+    rhs2_.segment(a, b) = r.tail(b);
+    m2_.bottomRows(nq_).diagonal() = d.head(nq_);
+    qr2_.compute(m2_);
+    y->resize(nq_ + nr_);
+    y->head(nq_) = qr2_.solve(rhs2_);
+    // 3. Back substitution for the R columns.
+    const Eigen::VectorXd t = z_.block(0, nq_, nr_, 1) - z_.block(0, 0, nr_, nq_) * y->head(nq_);
+    y->tail(nr_) = qr1_.matrixQR().topRows(nr_).triangularView<Eigen::Upper>().solve(t);
+    return y->allFinite();
+  }
+
+ private:
+  const Eigen::VectorXd& cost_w() const { return w_ref_; }
+  NormalEquationCost cost_;
+  const Eigen::MatrixXd& uc_;
+  const Eigen::VectorXd& w_ref_;
+  Eigen::Index nq_, nr_, n_;
+  Eigen::VectorXd phin_, rhs2_;
+  Eigen::MatrixXd dphi_, m1_, z_, m2_;
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr1_, qr2_;
+};
+
+}  // namespace
+
+SolveOutcome SolveStructured(const NormalEquations& ne, const Layout& lay, Theta* th, int max_iterations,
+                             double chi2_tolerance) {
+  SolveOutcome out;
+  StructuredLm lm(ne, lay);
+  const Eigen::Index nq = lay.n_tq(), nr = lay.n_r(), np = nq + nr;
+  Eigen::VectorXd x(np);
+  for (Eigen::Index i = 0; i < nq; ++i) x(i) = th->lq[static_cast<size_t>(i)];
+  for (Eigen::Index i = 0; i < nr; ++i) x(nq + i) = th->r[static_cast<size_t>(i)];
+  Eigen::VectorXd r, r_new, y, diag;
+  Eigen::MatrixXd J;
+  if (!lm.Evaluate(x, &r, &J)) {
+    out.message = "Residual and Jacobian evaluation failed";
+    return out;
+  }
+  double cost = 0.5 * r.squaredNorm();
+  out.initial_cost = cost;
+  out.final_cost = cost;
+  Eigen::VectorXd gradient = J.transpose() * r;
+  const Eigen::VectorXd scale = (1.0 / (1.0 + J.colwise().norm().array())).matrix().transpose();
+  J.array().rowwise() *= scale.transpose().array();
+  auto write_back = [&] {
+    for (Eigen::Index i = 0; i < nq; ++i) th->lq[static_cast<size_t>(i)] = x(i);
+    for (Eigen::Index i = 0; i < nr; ++i) th->r[static_cast<size_t>(i)] = x(nq + i);
+  };
+  out.ok = true;
+  out.iterations = 1;  // iteration 0, as Ceres counts
+  if (gradient.lpNorm<Eigen::Infinity>() <= kGradientTolerance) {
+    out.message = "Gradient tolerance reached";
+    return out;
+  }
+  double radius = kLmInitialRadius, decrease_factor = 2.0;
+  bool reuse_diagonal = false;
+  int invalid = 0;
+  for (int iteration = 1;; ++iteration) {
+    if (iteration > max_iterations) {
+      out.message = "Maximum number of iterations reached";
+      break;
+    }
+    if (!reuse_diagonal) {
+      diag = J.colwise().squaredNorm().transpose();
+      diag = diag.cwiseMax(kLmMinDiagonal).cwiseMin(kLmMaxDiagonal);
+    }
+    const Eigen::VectorXd d = (diag / radius).cwiseSqrt();
+    bool valid = lm.StepSolve(J, r, d, &y);
+    double model_cost_change = 0.0;
+    Eigen::VectorXd step;
+    if (valid) {
+      step = -y;
+      const Eigen::VectorXd model_residuals = J * step;
+      model_cost_change = -model_residuals.dot(r + model_residuals / 2.0);
+      valid = model_cost_change > 0.0;
+    }
+    bool successful = false;
+    double cost_change = 0.0;
+    if (!valid) {
+      if (++invalid >= kLmMaxConsecutiveInvalidSteps) {
+        out.ok = false;
+        out.message = "Number of consecutive invalid steps more than the limit";
+        write_back();
+        return out;
+      }
+      radius /= decrease_factor;
+      decrease_factor *= 2.0;
+      reuse_diagonal = true;
+    } else {
+      invalid = 0;
+      const Eigen::VectorXd delta = step.cwiseProduct(scale);
+      const Eigen::VectorXd x_new = x + delta;
+      double new_cost = std::numeric_limits<double>::max();
+      if (lm.Evaluate(x_new, &r_new, nullptr)) new_cost = 0.5 * r_new.squaredNorm();
+      if (delta.norm() <= kParameterTolerance * (x.norm() + kParameterTolerance)) {
+        out.message = "Parameter tolerance reached";
+        break;
+      }
+      cost_change = cost - new_cost;
+      if (std::abs(cost_change) <= kFunctionTolerance * cost) {
+        out.message = "Function tolerance reached";
+        break;
+      }
+      const double relative_decrease = new_cost >= std::numeric_limits<double>::max()
+                                           ? std::numeric_limits<double>::lowest()
+                                           : cost_change / model_cost_change;
+      successful = relative_decrease > kLmMinRelativeDecrease;
+      if (successful) {
+        x = x_new;
+        if (!lm.Evaluate(x, &r, &J)) {
+          out.ok = false;
+          out.message = "Residual and Jacobian evaluation failed";
+          write_back();
+          return out;
+        }
+        cost = 0.5 * r.squaredNorm();
+        gradient = J.transpose() * r;
+        J.array().rowwise() *= scale.transpose().array();
+        radius = std::min(kLmMaxRadius,
+                          radius / std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * relative_decrease - 1.0, 3)));
+        decrease_factor = 2.0;
+        reuse_diagonal = false;
+      } else {
+        radius /= decrease_factor;
+        decrease_factor *= 2.0;
+        reuse_diagonal = true;
+      }
+    }
+    ++out.iterations;
+    if (chi2_tolerance > 0.0 && successful && 2.0 * std::abs(cost_change) < chi2_tolerance) {
+      out.message = "User callback returned SOLVER_TERMINATE_SUCCESSFULLY";
+      break;
+    }
+    if (successful && gradient.lpNorm<Eigen::Infinity>() <= kGradientTolerance) {
+      out.message = "Gradient tolerance reached";
+      break;
+    }
+    if (radius < kLmMinRadius) {
+      out.message = "Minimum trust region radius reached";
+      break;
+    }
+  }
+  write_back();
+  out.final_cost = cost;
+  return out;
+}
+
+SolveOutcome SolveLayout(const NormalEquations& ne, const Layout& lay, Theta* th, int max_iterations,
+                         double chi2_tolerance) {
+  if (!lay.extra()) return SolveStructured(ne, lay, th, max_iterations, chi2_tolerance);
+  ceres::Problem problem;
+  SetupProblem(&problem, lay, th, ne);
+  return Solve(&problem, max_iterations, chi2_tolerance);
 }
 
 bool InteriorGlsSolve(const NormalEquations& ne, const Layout& lay, Theta* th, SolveOutcome* so) {
@@ -131,10 +354,8 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
     VGYRO_ASSIGN_OR_RETURN(*ne, BuildNormalEquations(c.set, c.km, lay, c.sc, *st));
     SolveOutcome so;
     if (!InteriorGlsSolve(*ne, lay, th, &so)) {
-      ceres::Problem problem;
-      SetupProblem(&problem, lay, th, *ne);
-      so = Solve(&problem, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
-                 options.chi2_tolerance);
+      so = SolveLayout(*ne, lay, th, std::min(options.max_solver_iterations, options.reweighting_solver_iterations),
+                       options.chi2_tolerance);
     }
     ++sum->reweightings;
     sum->solver_iterations += so.iterations;
@@ -183,9 +404,7 @@ FixedFit SolveFixed(const ReweightContext& c, const Layout& lay, const Theta& th
   r.ne = std::move(*ne);
   r.th = th0;
   r.th.e = ThetaExtra(start, lay, c.sc);
-  ceres::Problem problem;
-  SetupProblem(&problem, lay, &r.th, r.ne);
-  const SolveOutcome so = Solve(&problem, c.options.max_solver_iterations, c.options.chi2_tolerance);
+  const SolveOutcome so = SolveLayout(r.ne, lay, &r.th, c.options.max_solver_iterations, c.options.chi2_tolerance);
   if (!so.ok || !std::isfinite(so.final_cost)) {
     r.message = so.message;
     return r;
@@ -251,7 +470,10 @@ Status FinalSolve(const ReweightContext& c, const Layout& lay, Theta* th_io, Mod
   if (sum.termination != FitTermination::kSolverFailure) {
     // The full solve under the final weights (the reweightings' solves are capped).
     SolveOutcome so;
-    if (!InteriorGlsSolve(ne, lay, &th, &so)) so = Solve(&problem, options.max_solver_iterations, options.chi2_tolerance);
+    if (!InteriorGlsSolve(ne, lay, &th, &so)) {
+      so = lay.extra() ? Solve(&problem, options.max_solver_iterations, options.chi2_tolerance)
+                       : SolveStructured(ne, lay, &th, options.max_solver_iterations, options.chi2_tolerance);
+    }
     sum.solver_iterations += so.iterations;
     sum.initial_cost = so.initial_cost;
     if (!so.ok) {
