@@ -5,6 +5,7 @@ set(_calib_tests
   extra_terms_test
   fit_joint_coverage_test
   fit_joint_factor_test
+  fit_joint_solver_test
   fit_joint_test
   paper_options_test
   paper_test
@@ -26,3 +27,6 @@ foreach(_stem ${_calib_tests})
     vgyro_add_test(calib_${_stem} SOURCES ${_stem}.cc LIBS vgyro::calib vgyro::models vgyro::io vgyro::core GTest::gmock)
   endif()
 endforeach()
+# Internal test of the joint fit's solver against Ceres (calib/src/fit_joint_internal.h).
+target_include_directories(calib_fit_joint_solver_test PRIVATE ${PROJECT_SOURCE_DIR}/calib/src)
+target_link_libraries(calib_fit_joint_solver_test PRIVATE Ceres::ceres)
