@@ -54,33 +54,40 @@ TEST(ModelAdequacy, FalseAlarmRateOnTheFittedFamily) {
   EXPECT_NEAR(chi2_per_dof / runs, 1.0, 0.15);
 }
 
-// A first-order Gauss-Markov process on gyro 0 (correlation time 1 s), sized to
-// raise gyro 0's Allan variance by 20 % at its most affected octave scale: flagged in >= 95 of 100
-// records. Tolerance: measured 99/100 with the bench program (2026-12-22) (docs/calibration.md §7); if the true
-// power were 0.99, fewer than 95 detections would have probability 3e-3.
-TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
+// Records 5000..5099 of the 2-gyro test array with `spec` on gyro 0, each calibrated with the default joint
+// fit and the scale screen off (the screen would leave the biased short scales out; tested separately):
+// how many are flagged. Every flagged record names gyro 0 as the worst and inflates the standard errors.
+int CountMisfits(const OutsideTermSpec& spec) {
   const ArrayNoiseModel model = testing::AdequacyTestModel(2);
   const std::int64_t n = std::int64_t{1} << 20;
-  OutsideTermSpec spec;
-  spec.kind = OutsideTerm::kGaussMarkov;
-  spec.relative_change = 0.2;
   int detected = 0;
   for (std::uint64_t seed = 5000; seed < 5100; ++seed) {
     const GyroRecord rec = testing::SimulateWithOutsideTerm(model, n, seed, spec);
     CalibrationOptions opt;
     opt.require_identified_q = false;
-    opt.screen_scales = false;  // the screen would leave the biased short scales out (tested separately)
+    opt.screen_scales = false;
     auto cal = CalibrateRecord(rec, opt);
-    ASSERT_TRUE(cal.ok()) << cal.status().message();
-    ASSERT_TRUE(cal->adequacy.has_value());
-    if (!cal->adequacy->adequate) {
+    EXPECT_TRUE(cal.ok()) << cal.status().message();
+    if (!cal.ok()) continue;
+    EXPECT_TRUE(cal->adequacy.has_value());
+    if (cal->adequacy && !cal->adequacy->adequate) {
       ++detected;
-      // The misfit names gyro 0 as the worst and inflates the standard errors.
       EXPECT_EQ(cal->adequacy->worst_gyros.front(), 0);
       EXPECT_GT(cal->adequacy->se_inflation, 1.0);
     }
   }
-  EXPECT_GE(detected, 95);
+  return detected;
+}
+
+// A first-order Gauss-Markov process on gyro 0 (correlation time 1 s), sized to
+// raise gyro 0's Allan variance by 20 % at its most affected octave scale: flagged in >= 95 of 100
+// records. Tolerance: measured 99/100 with the bench program (2026-12-22) (docs/calibration.md §7); if the true
+// power were 0.99, fewer than 95 detections would have probability 3e-3.
+TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
+  OutsideTermSpec spec;
+  spec.kind = OutsideTerm::kGaussMarkov;
+  spec.relative_change = 0.2;
+  EXPECT_GE(CountMisfits(spec), 95);
 }
 
 // A flicker floor (bias instability, the simulator's bank of relaxations) on gyro 0. Over the record's
@@ -91,27 +98,10 @@ TEST(ModelAdequacy, PowerAgainstAGaussMarkovTerm) {
 // 69): measured 98/100 with the bench program. Tolerance: if the true power were 0.98, fewer than 94
 // detections in 100 would have probability 4e-3 (binomial tail).
 TEST(ModelAdequacy, PowerAgainstAFlickerFloor) {
-  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
-  const std::int64_t n = std::int64_t{1} << 20;
   OutsideTermSpec spec;
   spec.kind = OutsideTerm::kBiasInstability;
   spec.relative_change = 0.6;
-  int detected = 0;
-  for (std::uint64_t seed = 5000; seed < 5100; ++seed) {
-    const GyroRecord rec = testing::SimulateWithOutsideTerm(model, n, seed, spec);
-    CalibrationOptions opt;
-    opt.require_identified_q = false;
-    opt.screen_scales = false;
-    auto cal = CalibrateRecord(rec, opt);
-    ASSERT_TRUE(cal.ok()) << cal.status().message();
-    ASSERT_TRUE(cal->adequacy.has_value());
-    if (!cal->adequacy->adequate) {
-      ++detected;
-      EXPECT_EQ(cal->adequacy->worst_gyros.front(), 0);
-      EXPECT_GT(cal->adequacy->se_inflation, 1.0);
-    }
-  }
-  EXPECT_GE(detected, 94);
+  EXPECT_GE(CountMisfits(spec), 94);
 }
 
 // The verdict and the residuals reach the model file and come back.

@@ -272,23 +272,22 @@ TEST(ExtraTerms, CovarianceCalibrationOnlyWithTerms) {
   EXPECT_EQ(plain->covariance_replicates, 0);
   EXPECT_EQ(plain->chi2, plain->chi2_uncalibrated);
   std::vector<ExtraNoiseTerms> truth = Terms(ExtraTermFamily::kBiasInstability, model);
-  AdequacyOptions off;
-  off.term_replicates = 0;
-  auto unc = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, off);
+  auto with_replicates = [&](int replicates) {
+    AdequacyOptions o;
+    o.term_replicates = replicates;
+    return AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, o);
+  };
+  auto unc = with_replicates(0);
   ASSERT_TRUE(unc.ok());
   EXPECT_EQ(unc->covariance_replicates, 0);
   EXPECT_EQ(unc->covariance_scale, 1.0);
-  AdequacyOptions few;
-  few.term_replicates = 3;
-  auto cal = AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, few);
+  auto cal = with_replicates(3);
   ASSERT_TRUE(cal.ok());
   EXPECT_EQ(cal->covariance_replicates, 3);
   EXPECT_GT(cal->covariance_scale, 0.0);
   EXPECT_NE(cal->covariance.find("calibrated by simulation"), std::string::npos) << cal->covariance;
   EXPECT_DOUBLE_EQ(cal->chi2_uncalibrated, unc->chi2_uncalibrated);
-  AdequacyOptions bad;
-  bad.term_replicates = -2;
-  EXPECT_FALSE(AssessAdequacy(set, model.R_per_sample(), model.Q_per_sample(), truth, 0, bad).ok());
+  EXPECT_FALSE(with_replicates(-2).ok());
 }
 
 // A fit can leave a gyro's white noise at 0 (bias instability dominating every scale it kept). The test is
