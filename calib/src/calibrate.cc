@@ -245,7 +245,7 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     out.summary.num_residuals = g * (g + 1) / 2 * static_cast<int>(set.m.size());
     out.summary.num_parameters = g + g * (g + 1) / 2;
   } else {
-    Progress(options, "joint fit (Ceres, reweighted)");
+    Progress(options, "joint fit (reweighted Levenberg-Marquardt: Ceres with extra terms, the structured solver without)");
     JointFitOptions jopt = options.joint;
     jopt.paper = options.paper;
     VGYRO_ASSIGN_OR_RETURN(JointFitResult jf, FitJoint(set, jopt, &out.paper));
@@ -261,6 +261,14 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     if (!out.paper.q_is_psd) out.notes.push_back("(the paper-mode start was not PSD and was projected onto the PSD cone)");
     out.joint = std::move(jf);
     Progress(options, out.summary.BriefReport());
+    if (out.summary.termination == FitTermination::kMaxReweightings) {
+      std::ostringstream os;
+      os.precision(3);
+      os << "joint fit: the reweighting stopped at max_reweightings (" << out.summary.reweightings
+         << " in all stages) with the model's Allan covariances still changing by " << out.summary.last_relative_change
+         << " (relative) per reweighting, above reweight_tolerance; the estimates are those under the last weights";
+      out.notes.push_back(os.str());
+    }
   }
 
   std::string adequacy_error;
