@@ -52,6 +52,9 @@ const char* FitTerminationName(FitTermination t) {
 Status JointFitOptions::Validate() const {
   if (max_reweightings < 1) return InvalidArgumentError("max_reweightings must be >= 1");
   if (!(reweight_tolerance > 0.0)) return InvalidArgumentError("reweight_tolerance must be > 0");
+  if (reweighting_acceleration_memory < 0 || reweighting_acceleration_memory > 20) {
+    return InvalidArgumentError("reweighting_acceleration_memory must be in [0, 20]");
+  }
   if (max_solver_iterations < 1) return InvalidArgumentError("max_solver_iterations must be >= 1");
   if (!(psd_floor_fraction > 0.0) || psd_floor_fraction >= 1.0) {
     return InvalidArgumentError("psd_floor_fraction must be in (0, 1)");

@@ -6,8 +6,11 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 
+#include "anderson_mixing.h"
 #include "fit_joint_internal.h"
 
 namespace vgyro::joint_internal {
@@ -344,6 +347,53 @@ double RelativeChange(const AllanCovarianceSet& set, const ModelState& a, const 
   return worst;
 }
 
+// The reweighting state as one vector for AndersonMixing: the upper triangles of Q_d and R_d and the
+// extra-term levels, each divided by its scale (Scales) so that the entries are O(1).
+Eigen::VectorXd PackState(const ModelState& s, const Scales& sc) {
+  const Eigen::Index g = s.q_d.rows();
+  Eigen::VectorXd v(g * (g + 1) + s.e.size());
+  Eigen::Index k = 0;
+  for (Eigen::Index j = 0; j < g; ++j) {
+    for (Eigen::Index i = 0; i <= j; ++i) v(k++) = s.q_d(i, j) / sc.q;
+  }
+  for (Eigen::Index j = 0; j < g; ++j) {
+    for (Eigen::Index i = 0; i <= j; ++i) v(k++) = s.r_d(i, j) / sc.r;
+  }
+  for (Eigen::Index j = 0; j < s.e.cols(); ++j) {
+    for (Eigen::Index i = 0; i < s.e.rows(); ++i) v(k++) = s.e(i, j) / sc.e[j];
+  }
+  return v;
+}
+
+// The inverse of PackState into `like`'s shapes; false when the state is not admissible: R_d or Q_d not
+// positive definite (Q_d positive semidefinite when not lifted), a term level negative or a term that is
+// absent in `like` present.
+bool UnpackState(const Eigen::VectorXd& v, const Scales& sc, bool q_definite, const ModelState& like,
+                 ModelState* out) {
+  if (!v.allFinite()) return false;
+  *out = like;
+  const Eigen::Index g = like.q_d.rows();
+  Eigen::Index k = 0;
+  for (Eigen::Index j = 0; j < g; ++j) {
+    for (Eigen::Index i = 0; i <= j; ++i) out->q_d(i, j) = out->q_d(j, i) = v(k++) * sc.q;
+  }
+  for (Eigen::Index j = 0; j < g; ++j) {
+    for (Eigen::Index i = 0; i <= j; ++i) out->r_d(i, j) = out->r_d(j, i) = v(k++) * sc.r;
+  }
+  for (Eigen::Index j = 0; j < like.e.cols(); ++j) {
+    for (Eigen::Index i = 0; i < like.e.rows(); ++i) {
+      const double e = v(k++) * sc.e[j];
+      if (like.e(i, j) == 0.0) continue;
+      if (!(e > 0.0)) return false;
+      out->e(i, j) = e;
+    }
+  }
+  if (Eigen::LLT<Eigen::MatrixXd>(out->r_d).info() != Eigen::Success) return false;
+  if (q_definite) return Eigen::LLT<Eigen::MatrixXd>(out->q_d).info() == Eigen::Success;
+  const Eigen::VectorXd ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(out->q_d, Eigen::EigenvaluesOnly).eigenvalues();
+  return ev(0) >= -1e-12 * std::max(std::abs(ev(g - 1)), 1e-300);
+}
+
 }  // namespace
 
 Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelState* st, FitSummary* sum,
@@ -351,6 +401,7 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
   const JointFitOptions& options = c.options;
   sum->termination = FitTermination::kMaxReweightings;
   double previous_change = std::numeric_limits<double>::infinity();
+  AndersonMixing mixing(options.reweighting_acceleration_memory);
   for (int it = 0; it < options.max_reweightings; ++it) {
     VGYRO_ASSIGN_OR_RETURN(*ne, BuildNormalEquations(c.set, c.km, lay, c.sc, *st));
     SolveOutcome so;
@@ -372,25 +423,36 @@ Status Reweight(const ReweightContext& c, const Layout& lay, Theta* th, ModelSta
     Eigen::MatrixXd ql;
     if (lift) {
       // The next reweighting's weights use the lifted Q (positive definite, consistent with what the
-      // data resolves), averaged with the previous state so that the iteration cannot cycle.
+      // data resolves).
       int lifted = 0;
       ql = LiftedQ(*ne, lay, c.sc.q, next.r_d, &lifted);
       next.q_d = ql;
     }
-    // Damping (Q lifted, and the extra terms, which set the weights' levels in BuildNormalEquations).
-    // Without extra terms: always after the first reweighting. With them: only when the undamped step
-    // does not contract (its change is not below 0.9 of the previous one). Damping always made the
-    // iteration with terms converge linearly at ~0.7 per reweighting and stop at max_reweightings
-    // (3 gyros with a dominant flicker floor: change 5e-3 after 20); undamped it converges in ~10.
-    const double d = options.lifted_weights_damping;
-    const bool damp = it > 0 && (!lay.extra() || !(RelativeChange(c.set, *st, next) < 0.9 * previous_change));
-    if (lift && damp) next.q_d = d * st->q_d + (1.0 - d) * ql;
-    if (lay.extra() && damp && next.e.rows() == st->e.rows() && next.e.cols() == st->e.cols() &&
-        next.e.allFinite()) {
-      next.e = d * st->e + (1.0 - d) * next.e;
-    }
     if (!next.r_d.allFinite() || !next.q_d.allFinite() || (next.e.size() > 0 && !next.e.allFinite())) {
       return FailedPreconditionError("the reweighting reached a degenerate (non-finite) state");
+    }
+    // The next state: `next` is one step of the fixed-point map (weights -> GLS solution, Q lifted).
+    // It converges linearly, slowly where Q is unresolved (0.77-0.88 per damped step on real and
+    // factor-structured arrays), so the step is Anderson-accelerated (anderson_mixing.h) when the
+    // proposal keeps R, Q and the terms admissible. Otherwise (the first two steps, after a restart or an
+    // inadmissible proposal) the step is damped as before the acceleration: the lifted Q (and the extra
+    // terms) averaged with the previous state so that the iteration cannot cycle; without extra terms
+    // after the first step, with them only when the undamped step does not contract (its change is not
+    // below 0.9 of the previous one: damping always made the iteration with terms converge at ~0.7 per
+    // step and stop at max_reweightings; undamped it converged in ~10).
+    bool extrapolated = false;
+    const Eigen::VectorXd proposal = mixing.Propose(PackState(*st, c.sc), PackState(next, c.sc), &extrapolated);
+    ModelState accelerated;
+    if (extrapolated && UnpackState(proposal, c.sc, lift, next, &accelerated)) {
+      next = std::move(accelerated);
+    } else {
+      if (extrapolated) mixing.Restart();
+      const double d = options.lifted_weights_damping;
+      const bool damp = it > 0 && (!lay.extra() || !(RelativeChange(c.set, *st, next) < 0.9 * previous_change));
+      if (lift && damp) next.q_d = d * st->q_d + (1.0 - d) * ql;
+      if (lay.extra() && damp && next.e.rows() == st->e.rows() && next.e.cols() == st->e.cols()) {
+        next.e = d * st->e + (1.0 - d) * next.e;
+      }
     }
     sum->last_relative_change = RelativeChange(c.set, *st, next);
     previous_change = sum->last_relative_change;

@@ -6,8 +6,11 @@
 #include <cmath>
 
 #include <Eigen/Core>
+#include <Eigen/LU>
+#include <Eigen/QR>
 #include <gtest/gtest.h>
 
+#include "anderson_mixing.h"
 #include "fit_joint_internal.h"
 #include "vgyro/models/simulator.h"
 
@@ -96,6 +99,45 @@ TEST(SolveStructured, SameMinimizerAsCeres) {
                                       << c.target_rank << " max_iterations " << c.max_iterations);
     RunCase(c, seed++);
   }
+}
+
+// Anderson acceleration on a linear contraction x <- A x + b (A symmetric, eigenvalues 0.5..0.97): the
+// plain iteration needs ln(1e-10) / ln(0.97) ~ 760 steps for 1e-10; the accelerated one, with the
+// memory the reweighting uses, must reach the exact fixed point (I - A)^-1 b far sooner (measured: 748
+// plain, 92 accelerated; memory 5: 43). The bound (a quarter of the plain count) is loose: it fails when
+// the extrapolation does not work (a proposal equal to G(x) gives the plain count).
+TEST(AndersonMixing, AcceleratesALinearContractionToItsFixedPoint) {
+  const int n = 8;
+  Eigen::MatrixXd u = Eigen::MatrixXd::Identity(n, n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) u(i, j) += 0.1 * std::sin(1.0 + 3 * i + 7 * j);
+  }
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(u);
+  const Eigen::MatrixXd v = qr.householderQ();
+  Eigen::VectorXd lambda(n);
+  for (int i = 0; i < n; ++i) lambda(i) = 0.5 + 0.47 * i / (n - 1);
+  const Eigen::MatrixXd a = v * lambda.asDiagonal() * v.transpose();
+  Eigen::VectorXd b(n);
+  for (int i = 0; i < n; ++i) b(i) = std::cos(0.3 * i);
+  const Eigen::VectorXd fixed = (Eigen::MatrixXd::Identity(n, n) - a).lu().solve(b);
+  auto steps = [&](int memory) {
+    AndersonMixing mixing(memory);
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(n);
+    for (int k = 1; k <= 5000; ++k) {
+      bool extrapolated = false;
+      x = mixing.Propose(x, a * x + b, &extrapolated);
+      if (memory == 0) {
+        EXPECT_FALSE(extrapolated);
+      }
+      if ((x - fixed).norm() < 1e-10 * fixed.norm()) return k;
+    }
+    return 5001;
+  };
+  const int plain = steps(0);
+  const int accelerated = steps(3);
+  EXPECT_GT(plain, 600);
+  EXPECT_LT(plain, 900);
+  EXPECT_LT(accelerated, plain / 4) << "plain " << plain;
 }
 
 }  // namespace

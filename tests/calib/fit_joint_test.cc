@@ -288,6 +288,44 @@ TEST(JointFit, UnresolvedDirectionsOfACorrelatedArrayDoNotCollapseTheWeights) {
               *e_fit, e_plain.ok() ? *e_plain : 0.0, fit->q_unresolved_directions);
 }
 
+// The Anderson acceleration of the reweighting (JointFitOptions::reweighting_acceleration_memory) reaches
+// the fixed point of the plain damped iteration in fewer reweightings. Both runs are given enough
+// reweightings to converge (relative change < 1e-4); the two end points may then differ by what that
+// tolerance leaves, which must be a small fraction of the estimates' standard errors (0.25 SE: the
+// acceleration must not change what is reported).
+TEST(JointFit, AcceleratedReweightingReachesTheSameFixedPointSooner) {
+  const ArrayNoiseModel truth = ReferenceSixGyroModel();
+  int plain_total = 0, accelerated_total = 0;
+  for (int seed = 0; seed < 4; ++seed) {
+    const GyroRecord rec = SimulateRecord(truth, std::int64_t{1} << 18, 300 + static_cast<std::uint64_t>(seed));
+    auto set = Stats(rec, AllanEstimator::kOverlapping);
+    ASSERT_TRUE(set.ok()) << set.status().message();
+    JointFitOptions plain_opt;
+    plain_opt.max_reweightings = 80;
+    plain_opt.reweighting_acceleration_memory = 0;
+    JointFitOptions accelerated_opt = plain_opt;
+    accelerated_opt.reweighting_acceleration_memory = 3;
+    auto plain = FitJoint(*set, plain_opt);
+    auto accelerated = FitJoint(*set, accelerated_opt);
+    ASSERT_TRUE(plain.ok() && accelerated.ok());
+    ASSERT_EQ(plain->summary.termination, FitTermination::kConverged) << plain->summary.BriefReport();
+    ASSERT_EQ(accelerated->summary.termination, FitTermination::kConverged) << accelerated->summary.BriefReport();
+    plain_total += plain->summary.reweightings;
+    accelerated_total += accelerated->summary.reweightings;
+    ASSERT_TRUE(plain->standard_errors_available);
+    for (int i = 0; i < 6; ++i) {
+      for (int j = 0; j < 6; ++j) {
+        EXPECT_LT(std::abs(plain->q_d(i, j) - accelerated->q_d(i, j)), 0.25 * plain->q_d_stderr(i, j))
+            << "seed " << seed << " Q " << i << "," << j;
+      }
+      EXPECT_LT(std::abs(plain->r_d(i, i) - accelerated->r_d(i, i)), 0.25 * plain->r_d_stderr(i, i))
+          << "seed " << seed << " R " << i;
+    }
+  }
+  std::printf("reweightings over 4 records: plain %d, accelerated %d\n", plain_total, accelerated_total);
+  EXPECT_LT(accelerated_total, plain_total);
+}
+
 TEST(JointFit, DriftEfficiencyIsOneAtTheTruth) {
   const Eigen::MatrixXd Q = ReferenceSixGyroModel().Q_per_sample();
   auto e = DriftEfficiency(Q, Q);

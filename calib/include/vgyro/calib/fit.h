@@ -94,6 +94,11 @@ struct JointFitOptions {
   double reweight_tolerance = 1e-4;  // relative change of the model Allan covariances that stops them
   int max_solver_iterations = 100;   // Ceres iterations of the final solve (under the final weights)
   int reweighting_solver_iterations = 10;  // Ceres iterations per intermediate reweighting
+  // Anderson acceleration of the reweighting (memory: the last reweighting_acceleration_memory steps;
+  // 0 = off, the plain damped iteration). The reweighting is a fixed-point iteration that converges
+  // only linearly where Q is poorly resolved; the acceleration extrapolates from the last steps and is
+  // used whenever the proposal keeps R and Q admissible (docs/calibration.md, "Reweighting").
+  int reweighting_acceleration_memory = 3;
   // A Ceres solve also stops once a step lowers chi^2 by less than this: on the boundary of the PSD
   // cone (a rank-deficient Cholesky factor) the solver converges only sublinearly, and chi^2 changes
   // far below 1 do not matter statistically.
