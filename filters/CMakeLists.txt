@@ -3,6 +3,7 @@ set(_vgyro_filters_src
   src/fuser.cc
   src/imu_fdi.cc
   src/imu_fuser.cc
+  src/imu_kalman_allan.cc
   src/kalman_allan.cc
   src/kalman_fuser.cc
   src/static_fuser.cc

@@ -372,6 +372,9 @@ StatusOr<ImuKalmanSteadyState> SolveImuKalmanSteadyState(const ArrayNoiseModel& 
   // Increment of w - Gamma z_S: (I - Gamma H_S) u_w - Gamma u_b,S.
   ss.noise.rrw_psd_rad2_per_s3 = q_w * I_GH * I_GH.transpose() + ss.static_drift_psd;
   ss.noise.arw_psd_rad2_per_s = T * ss.nyquist_weights * R_d * ss.nyquist_weights.transpose();
+  ss.mode_gains = d.matrix();
+  ss.mode_to_z = LU;
+  ss.z_to_mode = LtinvU.transpose();
   const double dmin = d.minCoeff();
   const double conv = dmin > 0 ? std::ceil(10.0 / dmin) : static_cast<double>(kMaxKalmanWarmupEpochs);
   ss.convergence_epochs = static_cast<std::int64_t>(std::min(conv, static_cast<double>(kMaxKalmanWarmupEpochs)));

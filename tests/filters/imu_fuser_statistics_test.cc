@@ -1,6 +1,8 @@
 // Monte-Carlo check of the virtual IMU's predicted 3 x 3 noise (slow label): on a simulated 8 x 3 array with
 // random mountings (and the 6-gyro dodecahedron), the measured drift and white noise of every static 3-axis
-// fuser match W Q W' and W R W', and the Kalman filter's drift matches Gamma Q Gamma'.
+// fuser match W Q W' and W R W', and the Kalman filter's drift matches Gamma Q Gamma'; the Kalman filter's
+// white level and drift together, as its 3 x 3 Allan covariance at five scales, match the exact prediction
+// of imu_kalman_allan.h (KalmanAllanCovarianceMatchesExactPrediction, its own tolerance below).
 //
 // Estimators (point-sampled record y_k = H w_k + b_k + v_k, error e_k = w_hat_k - w_k):
 //   lag 1:   d_k = e_{k+1} - e_k,                Cov(d) = W (2 R_d + Q_d) W'       (R_d = R/T, Q_d = Q T)
@@ -18,6 +20,7 @@
 
 #include "filters/imu_array_util.h"
 #include "vgyro/filters/imu_fuser.h"
+#include "vgyro/filters/imu_kalman_allan.h"
 
 namespace vgyro {
 namespace {
@@ -99,6 +102,95 @@ TEST(ImuFuserStatistics, RandomlyMounted8x3ArrayMatchesPredictedCovariances) {
 
 TEST(ImuFuserStatistics, DodecahedronMatchesPredictedCovariances) {
   CheckArray(DodecahedronH(), ImuArrayModel(6, 1e-6, 1e-6, 2026), "dodecahedron");
+}
+
+// The Kalman filter's 3 x 3 Allan covariance (its white level and its drift at every scale) against the
+// exact prediction of imu_kalman_allan.h: its output is not white + random walk, so the ARW-and-RRW blend
+// N R N'/tau + rrw tau/3 is not its Allan covariance (printed for comparison, and shown to fail the same
+// test at some scale, so that this test fails if the exact covariance were replaced by the blend).
+// n_rec independent records (seeds 900..), N samples each, point-sampled random walk, the steady-state
+// filter after 10 convergence times; the overlapping Allan covariance at m = 1, 8, 64, 512, 4096 (tau =
+// 0.01 .. 41 s; the OLC crossover sqrt(3R/Q) is ~1.7 s).
+// Tolerance: per scale and entry the records give n_rec independent estimates; their mean's standard error
+// is s/sqrt(n_rec) (s the sample standard deviation), so t = (mean - predicted)/SE is Student-t with
+// n_rec - 1 = 23 dof; |t| < 4.5 (two-sided 1.6e-4; 5 scales x 6 entries = 30 comparisons, family-wise
+// ~0.5 % with the seeds fixed). N/m >= 64 Allan differences per record at the largest scale.
+TEST(ImuFuserStatistics, KalmanAllanCovarianceMatchesExactPrediction) {
+  const Eigen::MatrixXd H = RandomImuArrayH(8, 2024);
+  const ArrayNoiseModel model = ImuArrayModel(24, 1e-6, 1e-6, 2025);
+  const int m = model.num_gyros();
+  const double T = model.sample_period_s();
+  const int n_rec = 24;
+  const Eigen::Index N = Eigen::Index{1} << 18;
+  const std::vector<std::int64_t> scales = {1, 8, 64, 512, 4096};
+  FuserOptions opt;
+  opt.kind = FuserKind::kKalman;
+  opt.kalman_steady_state = true;
+  auto f = MakeImuFuser(opt, model, H);
+  ASSERT_TRUE(f.ok()) << f.status().message();
+  const auto* kf = dynamic_cast<const KalmanImuFuser*>(f->get());
+  const ImuKalmanSteadyState& ss = kf->full_steady_state();
+  ImuKalmanAllanOptions point;
+  point.sampling = RandomWalkSampling::kPoint;
+  auto pred = ImuKalmanPredictedAllanCovariance(ss, model, scales, point);
+  ASSERT_TRUE(pred.ok()) << pred.status().message();
+  const Eigen::Index skip = 10 * ss.convergence_epochs;
+  ASSERT_LT(skip, N / 4);
+  std::vector<std::vector<Eigen::Matrix3d>> est(scales.size());
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(N, 0.0, static_cast<double>(N - 1) * T);
+  Eigen::MatrixXd y(m, N);
+  for (int r = 0; r < n_rec; ++r) {
+    SimulatorOptions so;
+    so.seed = 900 + static_cast<std::uint64_t>(r);
+    so.sampling = RandomWalkSampling::kPoint;
+    auto sim = ArraySimulator::Create(model, so);
+    sim->Generate(y);
+    (*f)->Reset();
+    ImuFuseBatch out;
+    ASSERT_TRUE((*f)->UpdateBatch(t, y, &out).ok());
+    ASSERT_TRUE(kf->using_steady_gain());
+    const Eigen::Index n = N - skip;
+    // Cumulative sums (from the first kept sample) give the cluster means.
+    Eigen::MatrixXd cs(3, n + 1);
+    cs.col(0).setZero();
+    const Eigen::Vector3d ref = out.rate_rad_s.col(skip);
+    for (Eigen::Index k = 0; k < n; ++k) cs.col(k + 1) = cs.col(k) + (out.rate_rad_s.col(skip + k) - ref);
+    for (size_t j = 0; j < scales.size(); ++j) {
+      const Eigen::Index mm = scales[j];
+      const Eigen::Index nd = n - 2 * mm + 1;
+      Eigen::Matrix3d acc = Eigen::Matrix3d::Zero();
+      for (Eigen::Index k = 0; k < nd; ++k) {
+        const Eigen::Vector3d d = (cs.col(k + 2 * mm) - 2.0 * cs.col(k + mm) + cs.col(k)) / static_cast<double>(mm);
+        acc.noalias() += d * d.transpose();
+      }
+      est[j].push_back(0.5 * acc / static_cast<double>(nd));
+    }
+  }
+  double blend_tmax = 0.0;
+  for (size_t j = 0; j < scales.size(); ++j) {
+    Eigen::Matrix3d mean = Eigen::Matrix3d::Zero(), sq = Eigen::Matrix3d::Zero();
+    for (const Eigen::Matrix3d& e : est[j]) mean += e / n_rec;
+    for (const Eigen::Matrix3d& e : est[j]) sq += (e - mean).cwiseAbs2() / (n_rec - 1);
+    const Eigen::Matrix3d se = (sq / n_rec).cwiseSqrt();
+    const Eigen::Matrix3d& P = (*pred)[j];
+    const double tau = static_cast<double>(scales[j]) * T;
+    const Eigen::Matrix3d blend = ss.noise.arw_psd_rad2_per_s / tau + ss.noise.rrw_psd_rad2_per_s3 * tau / 3.0;
+    double tmax = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      for (int b = a; b < 3; ++b) {
+        const double tt = (mean(a, b) - P(a, b)) / se(a, b);
+        tmax = std::max(tmax, std::abs(tt));
+        blend_tmax = std::max(blend_tmax, std::abs(mean(a, b) - blend(a, b)) / se(a, b));
+        EXPECT_LT(std::abs(tt), 4.5) << "m = " << scales[j] << " (" << a << "," << b << "): measured " << mean(a, b)
+                                     << " +- " << se(a, b) << ", predicted " << P(a, b);
+      }
+    }
+    std::cout << "kalman 8x3 tau = " << tau << " s: trace measured " << mean.trace() << " predicted " << P.trace()
+              << " (ratio " << mean.trace() / P.trace() << ", max |t| " << tmax << "); ARW/RRW blend "
+              << blend.trace() << " (ratio measured/blend " << mean.trace() / blend.trace() << ")\n";
+  }
+  // The test can tell the exact covariance from the blend (which is 15-20 % low near the Allan minimum).
+  EXPECT_GT(blend_tmax, 4.5);
 }
 
 }  // namespace

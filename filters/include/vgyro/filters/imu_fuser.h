@@ -180,6 +180,12 @@ struct ImuKalmanSteadyState {
   Eigen::Matrix3d static_drift_psd;        // Gamma Q_SS Gamma' (drift of the output on static data)
   ImuPredictedNoise noise;                 // arw = N R N', rrw = (I - Gamma H)q_w(I - Gamma H)' + Gamma Q Gamma'
   std::int64_t convergence_epochs = 0;
+  // The gain of z = H_S w + b_S in its modes: K_z = mode_to_z diag(mode_gains) z_to_mode (s x s each,
+  // z_to_mode = mode_to_z^-1), so I - K_z has the real poles 1 - mode_gains (in (0, 1)). Used by the exact
+  // Allan covariance of the output (imu_kalman_allan.h).
+  Eigen::VectorXd mode_gains;
+  Eigen::MatrixXd mode_to_z;
+  Eigen::MatrixXd z_to_mode;
 };
 
 StatusOr<ImuKalmanSteadyState> SolveImuKalmanSteadyState(const ArrayNoiseModel& model, const Eigen::MatrixXd& H,
