@@ -138,6 +138,7 @@ int RunFuse(const FuseArgs& a) {
     ia.fuser.kalman_q_w_rad2_per_s3 = a.q_w;
     ia.fuser.kalman_steady_state = a.steady_state;
     ia.fuser.regularization = a.regularization;
+    ia.fuser.target_tau_s = a.target_tau_s;
     ia.sample_rate_hz = a.sample_rate_hz;
     ia.rate_unit = a.rate_unit;
     ia.chunk = a.chunk > 0 ? a.chunk : 65536;

@@ -46,6 +46,13 @@ std::string Mat3(const Eigen::Matrix3d& M) {
   return os.str();
 }
 
+std::string Vec3(const Eigen::Vector3d& v) {
+  std::ostringstream os;
+  os.precision(4);
+  os << '[' << v(0) << ' ' << v(1) << ' ' << v(2) << ']';
+  return os.str();
+}
+
 // The signed axis permutation nearest to C, e.g. "[-y, -x, -z]", and its angle from C (deg).
 std::string NearestAxes(const Eigen::Matrix3d& C, double* angle_deg) {
   Eigen::Matrix3d P = Eigen::Matrix3d::Zero();
@@ -236,6 +243,19 @@ int RunFuseImu(const ImuFuseArgs& a) {
               << " s\nvgyro fuse: predicted ARW PSD (rad^2/s) " << Mat3(p.arw_psd_rad2_per_s) << ", RRW PSD (rad^2/s^3) "
               << Mat3(p.rrw_psd_rad2_per_s3) << "\nvgyro fuse: rank-deficient epochs (fewer than 3 axes left) "
               << rank_deficient << "\n";
+    if (a.fuser.kind == FuserKind::kOlcTau) {
+      // What the design buys at its tau: the output's Allan deviation per axis there, against the 3-axis OLC.
+      const auto* st = dynamic_cast<const StaticImuFuser*>(&f);
+      FuserOptions olc_opt = a.fuser;
+      olc_opt.kind = FuserKind::kOlc;
+      auto olc = StaticImuFuser::Create(olc_opt, *model, geo->H());
+      if (st != nullptr) {
+        std::cerr << "vgyro fuse: predicted ADEV at tau = " << a.fuser.target_tau_s << " s per axis (rad/s) "
+                  << Vec3(st->PredictedAllanCovarianceAtTarget().diagonal().cwiseSqrt());
+        if (olc.ok()) std::cerr << " (olc " << Vec3((*olc)->PredictedAllanCovarianceAtTarget().diagonal().cwiseSqrt()) << ")";
+        std::cerr << "\n";
+      }
+    }
     if (!model_flag.empty()) std::cerr << "vgyro fuse: model_override = " << model_flag << " (--allow-misfit)\n";
     if (fdi) {
       std::cerr << "vgyro fuse: fdi: " << alarms << " alarm epochs at a false-alarm rate of " << a.fdi_false_alarm

@@ -9,6 +9,7 @@
 #include <Eigen/SVD>
 
 #include "vgyro/filters/kalman_fuser.h"
+#include "vgyro/filters/target_tau_weights.h"
 
 namespace vgyro {
 namespace {
@@ -177,11 +178,14 @@ StatusOr<std::unique_ptr<StaticImuFuser>> StaticImuFuser::Create(const FuserOpti
   if (options.kind == FuserKind::kOlcPinv) {
     return InvalidArgumentError("olc-pinv has no 3-axis form (use olc or olc-reg)");
   }
-  if (options.kind == FuserKind::kOlcTau) {
-    return InvalidArgumentError("olc-tau has no 3-axis form yet (use olc or olc-reg)");
-  }
   if (options.kind == FuserKind::kKalman) return InvalidArgumentError("kalman is not a static combiner");
+  if (options.kind == FuserKind::kOlcTau && !(options.target_tau_s > 0.0)) {
+    return InvalidArgumentError("olc-tau needs target_tau_s > 0 (the design averaging time, s)");
+  }
   std::unique_ptr<StaticImuFuser> f(new StaticImuFuser(options, model, H));
+  if (options.target_tau_s > 0.0) {
+    VGYRO_ASSIGN_OR_RETURN(f->allan_cov_, TargetTauAllanCovariance(model, options.target_tau_s));
+  }
   f->full_mask_ = FullGyroMask(model.num_gyros());
   f->full_ = f->MakeCombination(f->full_mask_);
   if (!f->full_.ok) return FailedPreconditionError(std::string(FuserKindName(options.kind)) + " (3-axis): " + f->full_.why);
@@ -210,6 +214,7 @@ StaticImuFuser::Combination StaticImuFuser::MakeCombination(std::uint64_t mask) 
       M = Qs;
       M.diagonal().array() += options_.regularization * Qs.trace() / static_cast<double>(s);
       break;
+    case FuserKind::kOlcTau: M = Sub(allan_cov_, c.gyros, c.gyros); break;
     default: M = Qs; break;
   }
   auto W = MinimumVarianceUnbiasedWeights(M, Hs);
@@ -252,6 +257,20 @@ StatusOr<Eigen::MatrixXd> StaticImuFuser::SubsetWeights(std::uint64_t mask) {
   Eigen::MatrixXd W = Eigen::MatrixXd::Zero(3, num_gyros());
   for (size_t a = 0; a < c.gyros.size(); ++a) W.col(c.gyros[a]) = c.W.col(static_cast<Eigen::Index>(a));
   return W;
+}
+
+std::string StaticImuFuser::Describe() const {
+  std::ostringstream os;
+  os << name_ << " (3-axis";
+  if (options_.kind == FuserKind::kOlcRegularized) os << ", lambda = " << options_.regularization;
+  if (options_.kind == FuserKind::kOlcTau) os << ", minimum Allan variance at tau = " << options_.target_tau_s << " s";
+  os << ")";
+  return os.str();
+}
+
+Eigen::Matrix3d StaticImuFuser::PredictedAllanCovarianceAtTarget() const {
+  if (allan_cov_.size() == 0) return Eigen::Matrix3d::Constant(kNaN);
+  return full_.W * allan_cov_ * full_.W.transpose();
 }
 
 ImuFuseResult StaticImuFuser::DoUpdate(double t_s, const double* rates, std::uint64_t mask) {

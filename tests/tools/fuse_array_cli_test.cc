@@ -1,7 +1,8 @@
 // `vgyro fuse --array` (the virtual IMU) end to end: the checks plain `fuse` makes before any output is
 // written also hold for the 3-axis path: the model guard (misfit refused unless --allow-misfit), the model's
 // gyros matched to the array file's by name (a model saved in another gyro order gives the same output as
-// one in the array's order), and the record's noise level against the model's (a unit mistake refused).
+// one in the array's order), and the record's noise level against the model's (a unit mistake refused);
+// `--fuser olc-tau --target-tau S` with --array is the library's 3-axis olc-tau applied to the record.
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -15,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "tool_test_util.h"
+#include "vgyro/filters/imu_fuser.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/model_io.h"
 #include "vgyro/models/simulator.h"
@@ -130,6 +132,48 @@ TEST_F(FuseArrayCli, ModelGyrosAreMatchedByName) {
   EXPECT_EQ(bad.exit_code, 3) << bad.err;
   EXPECT_NE(bad.err.find("gyro 'b_z' is not in the model"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(dir_ + "/out.csv"));
+}
+
+TEST_F(FuseArrayCli, OlcTauIsTheLibrarysThreeAxisTargetTauCombiner) {
+  const std::string base = "fuse " + dir_ + "/rec.csv --model " + dir_ + "/model.json --array " + dir_ +
+                           "/array.json -o " + dir_ + "/out.csv --precision 17 --fuser olc-tau";
+  const auto run = RunVgyro(base + " --target-tau 0.5", dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.err.find("predicted ADEV at tau = 0.5 s per axis"), std::string::npos) << run.err;
+  // The expected rows: W y with W from StaticImuFuser (H: IMU a as is, IMU b turned over about x).
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(6, 3);
+  H.topRows(3) = Eigen::Matrix3d::Identity();
+  H.bottomRows(3) = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  FuserOptions opt;
+  opt.kind = FuserKind::kOlcTau;
+  opt.target_tau_s = 0.5;
+  auto f = StaticImuFuser::Create(opt, TrueModel(), H);
+  ASSERT_TRUE(f.ok()) << f.status().message();
+  SimulatorOptions so;
+  so.seed = 5;   // as WriteRecord
+  auto sim = ArraySimulator::Create(TrueModel(), so);
+  ASSERT_TRUE(sim.ok());
+  Eigen::MatrixXd y(6, 4000);
+  sim->Generate(y);
+  const Eigen::MatrixXd w = (*f)->weights() * y;
+  const std::vector<double> v = Numbers(ReadFile(dir_ + "/out.csv"));
+  ASSERT_EQ(v.size() % 4000, 0u);
+  const size_t cols = v.size() / 4000;
+  double worst = 0.0;
+  for (Eigen::Index k = 0; k < 4000; ++k) {
+    for (int a = 0; a < 3; ++a) {
+      worst = std::max(worst, std::abs(v[static_cast<size_t>(k) * cols + 1 + a] - w(a, k)) / (std::abs(w(a, k)) + 1e-6));
+    }
+  }
+  EXPECT_LT(worst, 1e-9);
+  // The weights are not OLC's on this array (the target tau matters).
+  opt.kind = FuserKind::kOlc;
+  auto olc = StaticImuFuser::Create(opt, TrueModel(), H);
+  ASSERT_TRUE(olc.ok());
+  EXPECT_GT(((*olc)->weights() - (*f)->weights()).norm(), 1e-3 * (*f)->weights().norm());
+  // olc-tau without --target-tau is a usage error (2); a target below the sample period is exit 3.
+  EXPECT_EQ(RunVgyro(base, dir_).exit_code, 2);
+  EXPECT_EQ(RunVgyro(base + " --target-tau 0.001", dir_).exit_code, 3);
 }
 
 TEST_F(FuseArrayCli, MisfitModelIsRefusedUnlessAllowed) {

@@ -6,7 +6,11 @@
 //
 // Static combiners w_hat = W y with W H = I (unbiased for any rate):
 //   W = (H'M^-1 H)^-1 H'M^-1 with M = Q (olc: minimum drift, drift covariance (H'Q^-1 H)^-1),
-//   M = diag(Q) (diagonal), M = I (average: least squares), M = Q + lambda tr(Q)/m I (olc-reg).
+//   M = diag(Q) (diagonal), M = I (average: least squares), M = Q + lambda tr(Q)/m I (olc-reg),
+//   M = A(target_tau_s) (olc-tau: the model's m x m Allan covariance at that tau, target_tau_weights.h; the
+//   output's 3 x 3 Allan covariance at tau, W A W', is then the minimum (H'A^-1 H)^-1 in the matrix order,
+//   so every axis's Allan variance and their trace are minimal at once; OLC as tau -> inf, the R-weighted
+//   least squares as tau -> T when Q T^2 << R).
 //   Output noise: ARW covariance W R W' (rad^2/s), drift covariance W Q W' (rad^2/s^3).
 // Kalman filter: state [w (3); b (m)], w a random walk with PSD q_w I_3; measurement [H I]. Steady state
 // (closed form, as kalman_fuser.h with z = H w + b, Qz = q_w T H H' + Q T): the drift of its error is
@@ -135,8 +139,8 @@ class ImuFuser {
   std::int64_t epochs_ = 0;
 };
 
-// Static 3-axis combiner (average, diagonal, olc, olc-reg). olc-pinv has no 3-axis form (kUnimplemented
-// is not a code here: kInvalidArgument naming the alternatives).
+// Static 3-axis combiner (average, diagonal, olc, olc-reg, olc-tau). olc-pinv has no 3-axis form
+// (kUnimplemented is not a code here: kInvalidArgument naming the alternatives).
 class StaticImuFuser final : public ImuFuser {
  public:
   static StatusOr<std::unique_ptr<StaticImuFuser>> Create(const FuserOptions& options, const ArrayNoiseModel& model,
@@ -144,6 +148,10 @@ class StaticImuFuser final : public ImuFuser {
   StatusOr<ImuPredictedNoise> PredictedForSubset(std::uint64_t mask) override;
   // W (3 x m, zero columns outside mask) for a subset.
   StatusOr<Eigen::MatrixXd> SubsetWeights(std::uint64_t mask);
+  std::string Describe() const override;
+  // olc-tau: the 3 x 3 Allan covariance W A(target_tau_s) W' of the output at its design tau, (rad/s)^2
+  // (every kind: W A W' at target_tau_s when that is set, NaN otherwise).
+  Eigen::Matrix3d PredictedAllanCovarianceAtTarget() const;
 
  private:
   struct Combination {
@@ -164,6 +172,7 @@ class StaticImuFuser final : public ImuFuser {
   void DoReset() override { started_ = false; }
 
   std::uint64_t full_mask_ = 0;
+  Eigen::MatrixXd allan_cov_;   // olc-tau (or target_tau_s set): the model's A(target_tau_s), m x m
   Combination full_;
   std::unordered_map<std::uint64_t, Combination> cache_;
   bool started_ = false;
