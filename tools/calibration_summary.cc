@@ -26,10 +26,10 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
     }
     os << "    ";
     if (g.q_identified) {
-      os << g.rrw_deg_per_h_sqrt_h;
-      if (g.rrw_stderr_deg_per_h_sqrt_h > 0) os << " +- " << g.rrw_stderr_deg_per_h_sqrt_h;
+      os << g.rrw_deg_per_h_per_sqrt_h;
+      if (g.rrw_stderr_deg_per_h_per_sqrt_h > 0) os << " +- " << g.rrw_stderr_deg_per_h_per_sqrt_h;
     } else {
-      os << "not identified (<= " << g.rrw_upper_bound_deg_per_h_sqrt_h << ")";
+      os << "not identified (<= " << g.rrw_upper_bound_deg_per_h_per_sqrt_h << ")";
     }
     os << "\n";
   }

@@ -197,8 +197,8 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
     const bool q_identified = id != nullptr ? id->rrw : q > 0 && (!std::isfinite(q_se) || q > 2 * q_se);
     const bool r_identified = id != nullptr ? id->arw : r > 0 && (!std::isfinite(r_se) || r > 2 * r_se);
     std::string q_cell = q_identified ? "yes" : "no (< 2 se)";
-    if (id != nullptr && !id->rrw && id->rrw_upper_bound_deg_per_h_sqrt_h > 0) {
-      q_cell = "no (≤ " + FormatNumber("%.4g", id->rrw_upper_bound_deg_per_h_sqrt_h) + ")";
+    if (id != nullptr && !id->rrw && id->rrw_upper_bound_deg_per_h_per_sqrt_h > 0) {
+      q_cell = "no (≤ " + FormatNumber("%.4g", id->rrw_upper_bound_deg_per_h_per_sqrt_h) + ")";
     }
     std::string r_cell = r_identified ? "yes" : "no (< 2 se)";
     if (id != nullptr && !id->arw && id->arw_upper_bound_deg_per_sqrt_h > 0) {

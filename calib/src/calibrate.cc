@@ -421,8 +421,8 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     // A term at or below zero gets SE 0 (its identification and upper bound are reported separately).
     gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(Ri, 0.0));
     gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(Ri, r_se(i, i) * T, arw_f, SqrtStderrAtZero::kZero);
-    gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Qi, 0.0));
-    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
+    gc.rrw_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Qi, 0.0));
+    gc.rrw_stderr_deg_per_h_per_sqrt_h = SqrtStderr(Qi, q_se(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
     gc.q_identified = identified[i];
     gc.r_identified = r_d(i, i) > 2.0 * r_se(i, i);
     if (!gc.r_identified) {
@@ -430,7 +430,7 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
       gc.arw_reason = "the white-noise variance is not above 2 standard errors (other terms dominate every scale the "
                       "fit used)";
     }
-    gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[i], 0.0) / T);
+    gc.rrw_upper_bound_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[i], 0.0) / T);
     if (!gc.q_identified) {
       if (out.adequacy && out.adequacy->rrw_exceeds_bound[static_cast<size_t>(i)]) {
         gc.rrw_reason = "fitted RRW above the bound from the Allan variances at and beyond their minimum";
@@ -521,7 +521,7 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     gi.arw_upper_bound_deg_per_sqrt_h = out.gyros[static_cast<size_t>(i)].arw_upper_bound_deg_per_sqrt_h;
     gi.arw_reason = out.gyros[static_cast<size_t>(i)].arw_reason;
     gi.rrw = out.gyros[static_cast<size_t>(i)].q_identified;
-    gi.rrw_upper_bound_deg_per_h_sqrt_h = out.gyros[static_cast<size_t>(i)].rrw_upper_bound_deg_per_h_sqrt_h;
+    gi.rrw_upper_bound_deg_per_h_per_sqrt_h = out.gyros[static_cast<size_t>(i)].rrw_upper_bound_deg_per_h_per_sqrt_h;
     gi.rrw_reason = out.gyros[static_cast<size_t>(i)].rrw_reason;
     if (out.joint && static_cast<int>(out.joint->term_support.size()) == g) {
       gi.terms["quantization"] = out.joint->term_support[i].quantization_supported;

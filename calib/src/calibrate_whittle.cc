@@ -104,10 +104,10 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, con
     // A term at or below zero gets SE 0 (its identification and upper bound are reported separately).
     gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(R(i, i), 0.0));
     gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(R(i, i), wf.r_d_stderr(i, i) * T, arw_f, SqrtStderrAtZero::kZero);
-    gc.rrw_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Q(i, i), 0.0));
-    gc.rrw_stderr_deg_per_h_sqrt_h = SqrtStderr(Q(i, i), wf.q_d_stderr(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
+    gc.rrw_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Q(i, i), 0.0));
+    gc.rrw_stderr_deg_per_h_per_sqrt_h = SqrtStderr(Q(i, i), wf.q_d_stderr(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
     gc.q_identified = wf.q_identified[i];
-    gc.rrw_upper_bound_deg_per_h_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(wf.q_d_upper_bound[i], 0.0) / T);
+    gc.rrw_upper_bound_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(wf.q_d_upper_bound[i], 0.0) / T);
     out.gyros.push_back(gc);
   }
 

@@ -277,7 +277,9 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
           gi.rrw = e.value("rrw", true);
           gi.arw_upper_bound_deg_per_sqrt_h = e.value("arw_upper_bound_deg_per_sqrt_h", 0.0);
           gi.arw_reason = e.value("arw_reason", std::string());
-          gi.rrw_upper_bound_deg_per_h_sqrt_h = e.value("rrw_upper_bound_deg_per_h_sqrt_h", 0.0);
+          // The key's first spelling (before the unit suffixes were made one) is still read and written.
+          gi.rrw_upper_bound_deg_per_h_per_sqrt_h =
+              e.value("rrw_upper_bound_deg_per_h_per_sqrt_h", e.value("rrw_upper_bound_deg_per_h_sqrt_h", 0.0));
           gi.rrw_reason = e.value("rrw_reason", std::string());
           if (e.contains("terms")) gi.terms = e.at("terms").get<std::map<std::string, bool>>();
           fit.identified.push_back(std::move(gi));
@@ -390,7 +392,8 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
       for (const auto& gi : f.identified) {
         json e = {{"gyro", gi.gyro}, {"arw", gi.arw}, {"rrw", gi.rrw}};
         if (!gi.rrw) {
-          e["rrw_upper_bound_deg_per_h_sqrt_h"] = gi.rrw_upper_bound_deg_per_h_sqrt_h;
+          e["rrw_upper_bound_deg_per_h_per_sqrt_h"] = gi.rrw_upper_bound_deg_per_h_per_sqrt_h;
+          e["rrw_upper_bound_deg_per_h_sqrt_h"] = gi.rrw_upper_bound_deg_per_h_per_sqrt_h;  // old spelling, kept
           e["rrw_reason"] = gi.rrw_reason;
         }
         if (!gi.arw) {

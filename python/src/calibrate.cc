@@ -54,10 +54,13 @@ py::list GyrosList(const std::vector<GyroCalibration>& gyros) {
     d["name"] = g.name;
     d["arw_deg_per_sqrt_h"] = g.arw_deg_per_sqrt_h;
     d["arw_stderr_deg_per_sqrt_h"] = g.arw_stderr_deg_per_sqrt_h;
-    d["rrw_deg_per_h_sqrt_h"] = g.rrw_deg_per_h_sqrt_h;
-    d["rrw_stderr_deg_per_h_sqrt_h"] = g.rrw_stderr_deg_per_h_sqrt_h;
+    d["rrw_deg_per_h_per_sqrt_h"] = g.rrw_deg_per_h_per_sqrt_h;
+    d["rrw_deg_per_h_sqrt_h"] = g.rrw_deg_per_h_per_sqrt_h;  // the first spelling, kept
+    d["rrw_stderr_deg_per_h_per_sqrt_h"] = g.rrw_stderr_deg_per_h_per_sqrt_h;
+    d["rrw_stderr_deg_per_h_sqrt_h"] = g.rrw_stderr_deg_per_h_per_sqrt_h;  // the first spelling, kept
     d["q_identified"] = g.q_identified;
-    d["rrw_upper_bound_deg_per_h_sqrt_h"] = g.rrw_upper_bound_deg_per_h_sqrt_h;
+    d["rrw_upper_bound_deg_per_h_per_sqrt_h"] = g.rrw_upper_bound_deg_per_h_per_sqrt_h;
+    d["rrw_upper_bound_deg_per_h_sqrt_h"] = g.rrw_upper_bound_deg_per_h_per_sqrt_h;  // the first spelling, kept
     l.append(d);
   }
   return l;

@@ -233,8 +233,8 @@ TEST(SegmentedAllan, CutRecordMatchesTruthAndNaiveJoinsDoNot) {
     ASSERT_TRUE(gc.q_identified) << gc.name;
     const double arw = PsdToArwDegPerSqrtH(R(i, i)), rrw = PsdToRrwDegPerHPerSqrtH(Q(i, i));
     EXPECT_NEAR(gc.arw_deg_per_sqrt_h, arw, 3.5 * gc.arw_stderr_deg_per_sqrt_h) << gc.name;
-    EXPECT_NEAR(gc.rrw_deg_per_h_sqrt_h, rrw, 3.5 * gc.rrw_stderr_deg_per_h_sqrt_h) << gc.name;
-    EXPECT_DOUBLE_EQ(direct->gyros[static_cast<size_t>(i)].rrw_deg_per_h_sqrt_h, gc.rrw_deg_per_h_sqrt_h);
+    EXPECT_NEAR(gc.rrw_deg_per_h_per_sqrt_h, rrw, 3.5 * gc.rrw_stderr_deg_per_h_per_sqrt_h) << gc.name;
+    EXPECT_DOUBLE_EQ(direct->gyros[static_cast<size_t>(i)].rrw_deg_per_h_per_sqrt_h, gc.rrw_deg_per_h_per_sqrt_h);
   }
   CalibrationOptions lax = opt;
   lax.require_identified_q = false;
@@ -244,8 +244,8 @@ TEST(SegmentedAllan, CutRecordMatchesTruthAndNaiveJoinsDoNot) {
   for (int i = 0; i < 3; ++i) {
     const auto& gc = naive_fit->gyros[static_cast<size_t>(i)];
     const double rrw = PsdToRrwDegPerHPerSqrtH(Q(i, i));
-    const double se = std::max(gc.rrw_stderr_deg_per_h_sqrt_h, 1e-300);
-    worst_rrw_z = std::max(worst_rrw_z, std::abs(gc.rrw_deg_per_h_sqrt_h - rrw) / se);
+    const double se = std::max(gc.rrw_stderr_deg_per_h_per_sqrt_h, 1e-300);
+    worst_rrw_z = std::max(worst_rrw_z, std::abs(gc.rrw_deg_per_h_per_sqrt_h - rrw) / se);
   }
   EXPECT_GT(worst_rrw_z, 10.0);
 }

@@ -90,6 +90,38 @@ TEST(ModelIo, UnsupportedFindingsRoundTripAsOverrideFlags) {
   EXPECT_TRUE(b.NeedsOverride());
 }
 
+// The RRW bound is written under one unit-suffix spelling (_per_h_per_sqrt_h, as everywhere else) and,
+// for files read by older tools, under its first one (_per_h_sqrt_h); a file with only the first is read.
+TEST(ModelIo, RrwBoundKeepsItsFirstKeySpelling) {
+  ArrayNoiseModel m = ReferenceSixGyroModel();
+  ModelFitInfo fit;
+  fit.method = "joint";
+  for (int i = 0; i < m.num_gyros(); ++i) {
+    GyroIdentification gi;
+    gi.gyro = m.gyro_names()[static_cast<size_t>(i)];
+    gi.rrw = i != 1;
+    if (i == 1) gi.rrw_upper_bound_deg_per_h_per_sqrt_h = 4.5;
+    fit.identified.push_back(gi);
+  }
+  m.set_fit_info(fit);
+  std::string text = ModelToJson(m);
+  EXPECT_NE(text.find("\"rrw_upper_bound_deg_per_h_per_sqrt_h\": 4.5"), std::string::npos);
+  const std::string old_key = "\"rrw_upper_bound_deg_per_h_sqrt_h\": 4.5";
+  ASSERT_NE(text.find(old_key), std::string::npos);
+  auto back = ModelFromJson(text, "both");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->fit_info().identified[1].rrw_upper_bound_deg_per_h_per_sqrt_h, 4.5);
+  // Only the first spelling (an older file), with another value to tell them apart.
+  const std::string new_key = "\"rrw_upper_bound_deg_per_h_per_sqrt_h\": 4.5,";
+  const size_t at = text.find(new_key);
+  ASSERT_NE(at, std::string::npos);
+  text.erase(at, new_key.size());
+  text.replace(text.find(old_key), old_key.size(), "\"rrw_upper_bound_deg_per_h_sqrt_h\": 6.25");
+  auto old = ModelFromJson(text, "old");
+  ASSERT_TRUE(old.ok()) << old.status().ToString();
+  EXPECT_EQ(old->fit_info().identified[1].rrw_upper_bound_deg_per_h_per_sqrt_h, 6.25);
+}
+
 TEST(ModelIo, ErrorsNameTheFileAndKey) {
   auto a = ModelFromJson("{\"format\": \"vgyro-model\", \"version\": 1, \"sample_period_s\": 1}", "m.json");
   EXPECT_EQ(a.status().code(), StatusCode::kInvalidArgument);

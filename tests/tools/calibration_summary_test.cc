@@ -43,13 +43,13 @@ CalibrationResult HandMadeResult(bool adequate) {
   g0.name = "g0";
   g0.arw_deg_per_sqrt_h = 0.25;
   g0.arw_stderr_deg_per_sqrt_h = 0.01;
-  g0.rrw_deg_per_h_sqrt_h = 3.5;
-  g0.rrw_stderr_deg_per_h_sqrt_h = 0.5;
+  g0.rrw_deg_per_h_per_sqrt_h = 3.5;
+  g0.rrw_stderr_deg_per_h_per_sqrt_h = 0.5;
   GyroCalibration g1;
   g1.name = "g1";
   g1.arw_deg_per_sqrt_h = 0.3;
   g1.q_identified = false;
-  g1.rrw_upper_bound_deg_per_h_sqrt_h = 1.5;
+  g1.rrw_upper_bound_deg_per_h_per_sqrt_h = 1.5;
   r.gyros = {g0, g1};
   r.olc_available = true;
   r.olc_drift_rad2_per_s3 = 2e-12;

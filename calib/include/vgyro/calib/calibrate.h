@@ -64,9 +64,9 @@ struct CalibrationOptions {
 struct GyroCalibration {
   std::string name;
   double arw_deg_per_sqrt_h = 0.0, arw_stderr_deg_per_sqrt_h = 0.0;
-  double rrw_deg_per_h_sqrt_h = 0.0, rrw_stderr_deg_per_h_sqrt_h = 0.0;
+  double rrw_deg_per_h_per_sqrt_h = 0.0, rrw_stderr_deg_per_h_per_sqrt_h = 0.0;
   bool q_identified = true;
-  double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // 2 sigma bound when not identified
+  double rrw_upper_bound_deg_per_h_per_sqrt_h = 0.0;  // 2 sigma bound when not identified
   // R_ii > 2 standard errors (after any misfit inflation); else the 2 sigma bound and the reason.
   bool r_identified = true;
   double arw_upper_bound_deg_per_sqrt_h = 0.0;

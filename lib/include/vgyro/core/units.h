@@ -54,8 +54,8 @@ inline double ArwPerSqrtPsdFactor() { return kRadToDeg * 60.0; }
 inline double RrwPerSqrtPsdFactor() { return kRadToDeg * std::pow(kSecondsPerHour, 1.5); }
 
 // RRW: deg/h/sqrt(h) <-> PSD rad^2/s^3.
-inline double RrwDegPerHPerSqrtHToPsd(double rrw_deg_per_h_sqrt_h) {
-  const double s = rrw_deg_per_h_sqrt_h / (kRadToDeg * std::pow(kSecondsPerHour, 1.5));
+inline double RrwDegPerHPerSqrtHToPsd(double rrw_deg_per_h_per_sqrt_h) {
+  const double s = rrw_deg_per_h_per_sqrt_h / (kRadToDeg * std::pow(kSecondsPerHour, 1.5));
   return s * s;
 }
 inline double PsdToRrwDegPerHPerSqrtH(double q_rad2_per_s3) {

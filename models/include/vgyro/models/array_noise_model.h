@@ -72,7 +72,7 @@ struct GyroIdentification {
   bool rrw = true;
   double arw_upper_bound_deg_per_sqrt_h = 0.0;  // when arw is false (2 sigma)
   std::string arw_reason;                       // why not (empty when identified)
-  double rrw_upper_bound_deg_per_h_sqrt_h = 0.0;  // when rrw is false
+  double rrw_upper_bound_deg_per_h_per_sqrt_h = 0.0;  // when rrw is false
   std::string rrw_reason;                          // why not (empty when identified)
   std::map<std::string, bool> terms;  // extra terms: "quantization", "bias_instability", "gauss_markov", "rate_ramp"
 };
