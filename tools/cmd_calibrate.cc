@@ -143,9 +143,10 @@ int RunCalibrate(const CalibrateArgs& a) {
     // --max-memory (ReadRecord has already refused a record that alone exceeds it). The whole-record joint and
     // paper fits work in place (CalibrateRecordConsuming): the workspace is the static detector's window
     // statistics or one gyro row, whichever is larger. --segments, --map, --accel-columns and the whittle
-    // method and angle input are counted with one more record-sized array (e.g. the pooled segments' cumulative
-    // sums, a mapped copy); conservative for a --map that only permutes and flips the columns and for angle
-    // input, which work in the record's storage (tools/segments.cc).
+    // method and angle input are counted with one more record-sized array (e.g. a mapped copy); conservative
+    // for a --map that only permutes and flips the columns, for angle input and for --segments with the
+    // overlapping estimator, which work in the record's storage (tools/segments.cc,
+    // CalibrateSegmentedRecordConsuming).
     const std::int64_t n = rec->samples.cols();
     const std::int64_t record_bytes = static_cast<std::int64_t>(rec->samples.size()) * 8;
     const std::int64_t times_bytes = static_cast<std::int64_t>(rec->time_s.size()) * 8;

@@ -113,6 +113,23 @@ class EpochClock {
   decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
 };
 
+// std::lower_bound(times, times + n, v) - times over the clock's times: the first k in [0, n) with !(t(k) < v), by
+// the same bisection as libstdc++'s (the same index also where the times are not sorted).
+std::int64_t LowerBound(const EpochClock& t, std::int64_t n, double v) {
+  std::int64_t first = 0, len = n;
+  while (len > 0) {
+    const std::int64_t half = len >> 1;
+    const std::int64_t middle = first + half;
+    if (t(middle) < v) {
+      first = middle + 1;
+      len = len - half - 1;
+    } else {
+      len = half;
+    }
+  }
+  return first;
+}
+
 // EpochTimes of the rate samples (for angle input: of rec.AsRate()).
 Eigen::VectorXd RateEpochTimes(const GyroRecord& rec) {
   const RateSamples x(rec);
@@ -491,22 +508,23 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
     }
   } else if (!args.segments.empty()) {
     VGYRO_ASSIGN_OR_RETURN(const auto given, ReadSegmentFile(args.segments));
-    const Eigen::VectorXd times = RateEpochTimes(rec);  // searched (given segments only)
+    // The epoch times are searched through the clock (no record-length array of times).
+    const auto lower_bound = [&](double v) { return LowerBound(t, N, v); };
     std::vector<bool> in(static_cast<size_t>(N), false);
     for (const auto& [b, e] : given) {
-      const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, b) - times.data();
-      const std::int64_t ke = std::lower_bound(times.data(), times.data() + N, e) - times.data();
+      const std::int64_t kb = lower_bound(b);
+      const std::int64_t ke = lower_bound(e);
       std::fill(in.begin() + kb, in.begin() + ke, true);
       if (kb == ke) {
         return OutOfRangeError(args.segments + ": the interval [" + Fixed(b, 3) + ", " + Fixed(e, 3) +
-                               ") s holds no epoch of the record (" + Fixed(times(0), 3) + " .. " +
-                               Fixed(times(N - 1), 3) + " s)");
+                               ") s holds no epoch of the record (" + Fixed(t(0), 3) + " .. " +
+                               Fixed(t(N - 1), 3) + " s)");
       }
     }
     for (size_t k = 0; k < static_cast<size_t>(N); ++k) keep[k] = keep[k] && in[k];
     // Intervals that touch stay separate segments.
     for (const auto& iv : given) {
-      const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, iv.first) - times.data();
+      const std::int64_t kb = lower_bound(iv.first);
       if (kb < N) start[static_cast<size_t>(kb)] = true;
     }
   }
@@ -635,7 +653,8 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
   for (Eigen::Index k = 0; k < clean.num_epochs(); ++k) {
     if (!clean.samples.col(k).allFinite()) clean.samples.col(k).setZero();  // excluded from every segment
   }
-  VGYRO_ASSIGN_OR_RETURN(CalibrationResult cal, CalibrateSegmentedRecord(clean, f.segments, options));
+  // The record is not needed afterwards: the pooled Allan statistics reuse its storage (peak ~1x the record).
+  VGYRO_ASSIGN_OR_RETURN(CalibrationResult cal, CalibrateSegmentedRecordConsuming(&clean, f.segments, options));
   std::int64_t n = 0;
   for (const auto& s : f.segments) n += s.length();
   std::ostringstream os;

@@ -271,11 +271,13 @@ namespace {
 
 // consume (optional): the matrix `samples` refers to, which the caller no longer needs; the overlapping
 // estimator on rate input then writes the cumulative sum over it instead of into a second array.
+// cumsum_at (optional, rate input, overlapping estimator): g x (n + 1) writable doubles whose last n columns are
+// `samples` itself (samples.data() == cumsum_at + g, contiguous columns); the cumulative sum is written there.
 StatusOr<AllanCovarianceSet> ComputeAllanCovarianceImpl(const Eigen::Ref<const Eigen::MatrixXd>& samples,
                                                         double sample_period_s, InputKind kind,
                                                         AllanEstimator estimator,
                                                         const std::vector<std::int64_t>& m_in, bool full_matrix,
-                                                        Eigen::MatrixXd* consume) {
+                                                        Eigen::MatrixXd* consume, double* cumsum_at = nullptr) {
   if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s)) {
     return InvalidArgumentError("sample period must be finite and > 0, got " + std::to_string(sample_period_s) + " s");
   }
@@ -347,6 +349,10 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovarianceImpl(const Eigen::Ref<const E
   } else if (consume != nullptr) {
     CenteredCumsumInPlace(consume);  // `samples` (its old storage) is not used after this
     sums = OverlappingFromCumsum(*consume, m, full_matrix);
+  } else if (cumsum_at != nullptr) {
+    // The same kernel as CenteredCumsumInPlace: each sum is written over the sample it has just read.
+    CenteredCumsumInto(samples.data(), g, g, n, cumsum_at);
+    sums = OverlappingFromCumsum(Eigen::Map<const Eigen::MatrixXd>(cumsum_at, g, n + 1), m, full_matrix);
   } else {
     const Eigen::MatrixXd s = CenteredCumsum(samples);
     sums = OverlappingFromCumsum(s, m, full_matrix);
@@ -367,6 +373,17 @@ StatusOr<AllanCovarianceSet> ComputeAllanCovariance(const Eigen::Ref<const Eigen
                                                     bool full_matrix) {
   return ComputeAllanCovarianceImpl(samples, sample_period_s, kind, estimator, m_in, full_matrix, nullptr);
 }
+
+namespace allan_internal {
+
+StatusOr<AllanCovarianceSet> OverlappingRateInBuffer(double* buffer, int g, std::int64_t n, double sample_period_s,
+                                                     const std::vector<std::int64_t>& m, bool full_matrix) {
+  const Eigen::Map<const Eigen::MatrixXd> samples(buffer + g, g, n);
+  return ComputeAllanCovarianceImpl(samples, sample_period_s, InputKind::kRate, AllanEstimator::kOverlapping, m,
+                                    full_matrix, nullptr, buffer);
+}
+
+}  // namespace allan_internal
 
 StatusOr<AllanCovarianceSet> ComputeAllanCovarianceConsuming(GyroRecord* record, AllanEstimator estimator,
                                                              const std::vector<std::int64_t>& m, bool full_matrix) {

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include "vgyro/allan/allan_types.h"
 #include "vgyro/core/status.h"
 
 namespace vgyro {
@@ -24,6 +25,12 @@ Status CheckFinite(const Eigen::Ref<const Eigen::MatrixXd>& x, std::int64_t epoc
 
 // Each m >= 1 with N >= 2m (kInvalidArgument / kOutOfRange naming the need), m non-empty.
 Status CheckScales(const std::vector<std::int64_t>& m, std::int64_t n);
+
+// ComputeAllanCovariance(Map(buffer + g, g, n), sample_period_s, kRate, kOverlapping, m, full_matrix) with the
+// g x (n + 1) centred cumulative sum written over `buffer` (its first column free, the samples after it) instead
+// of into a new array: the same numbers, the samples destroyed. Defined in allan_estimators.cc.
+StatusOr<AllanCovarianceSet> OverlappingRateInBuffer(double* buffer, int g, std::int64_t n, double sample_period_s,
+                                                     const std::vector<std::int64_t>& m, bool full_matrix);
 
 bool IsPowerOfTwo(std::int64_t m);
 // floor(log2 m) for m >= 1.

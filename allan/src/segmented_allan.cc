@@ -1,12 +1,16 @@
-// Pooled Allan statistics over disjoint segments (vgyro/allan/segmented_allan.h). Built only on the public
-// batch estimator, octave accumulator and kernel functions of vgyro/calib/allan.h.
+// Pooled Allan statistics over disjoint segments (vgyro/allan/segmented_allan.h). Built on the public batch
+// estimator, octave accumulator and kernel functions of vgyro/calib/allan.h, and (the consuming variant) on the
+// in-buffer overlapping estimator of allan_internal.h.
 #include "vgyro/allan/segmented_allan.h"
 #include "vgyro/core/gyro_names.h"
 
 #include <algorithm>
 #include <cctype>
+#include <cstring>
 #include <map>
 #include <string>
+
+#include "allan_internal.h"
 
 namespace vgyro {
 namespace {
@@ -93,11 +97,13 @@ StatusOr<std::vector<std::int64_t>> MakeSegmentScales(const std::string& spec, c
   return m;
 }
 
-StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovariance(const GyroRecord& rate_record,
-                                                             const std::vector<SampleSegment>& segments,
-                                                             AllanEstimator estimator,
-                                                             const std::vector<std::int64_t>& m_in,
-                                                             bool full_matrix) {
+namespace {
+
+// ComputeSegmentedAllanCovariance; with consume (== &rate_record.samples, which the caller no longer needs) the
+// overlapping estimator writes each segment's cumulative sum over the record's storage (below).
+StatusOr<AllanCovarianceSet> SegmentedImpl(const GyroRecord& rate_record, const std::vector<SampleSegment>& segments,
+                                           AllanEstimator estimator, const std::vector<std::int64_t>& m_in,
+                                           bool full_matrix, Eigen::MatrixXd* consume) {
   if (rate_record.kind != InputKind::kRate) {
     return InvalidArgumentError("segmented Allan statistics need rate samples (convert angle input first)");
   }
@@ -126,6 +132,18 @@ StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovariance(const GyroRecord& r
   const size_t K = m.size();
   std::vector<Eigen::MatrixXd> sum(K, Eigen::MatrixXd::Zero(g, g));
   std::vector<std::int64_t> count(K, 0);
+  // In place (overlapping estimator): segment s's g x (n_s + 1) cumulative sum needs the column before its
+  // samples, which belongs to an earlier segment (already summed, in this forward order) or to no segment. When
+  // the first segment starts at epoch 0, the storage grows by one column (a realloc: mremap for large blocks)
+  // and every sample moves up by one (shift = 1). The segments are summed in the same order as without consume,
+  // so the pooled sums are bit-identical.
+  const bool in_place = consume != nullptr && estimator == AllanEstimator::kOverlapping;
+  std::int64_t shift = 0;
+  if (in_place && segments.front().begin == 0) {
+    consume->conservativeResize(g, N + 1);
+    std::memmove(consume->data() + g, consume->data(), static_cast<std::size_t>(g) * static_cast<std::size_t>(N) * 8);
+    shift = 1;
+  }
   for (const auto& seg : segments) {
     std::vector<std::int64_t> ms;
     std::vector<size_t> at;
@@ -136,8 +154,12 @@ StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovariance(const GyroRecord& r
       }
     }
     if (ms.empty()) continue;
-    auto one_or = ComputeAllanCovariance(rate_record.samples.middleCols(seg.begin, seg.length()),
-                                         rate_record.sample_period_s, InputKind::kRate, estimator, ms, full_matrix);
+    auto one_or = in_place ? allan_internal::OverlappingRateInBuffer(
+                                 consume->data() + (seg.begin + shift - 1) * g, g, seg.length(),
+                                 rate_record.sample_period_s, ms, full_matrix)
+                           : ComputeAllanCovariance(rate_record.samples.middleCols(seg.begin, seg.length()),
+                                                    rate_record.sample_period_s, InputKind::kRate, estimator, ms,
+                                                    full_matrix);
     if (!one_or.ok()) {
       return one_or.status().WithPrefix("segment [" + std::to_string(seg.begin) + ", " + std::to_string(seg.end) +
                                         "): ");
@@ -162,6 +184,29 @@ StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovariance(const GyroRecord& r
     set.count.push_back(count[k]);
   }
   return set;
+}
+
+}  // namespace
+
+StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovariance(const GyroRecord& rate_record,
+                                                             const std::vector<SampleSegment>& segments,
+                                                             AllanEstimator estimator,
+                                                             const std::vector<std::int64_t>& m,
+                                                             bool full_matrix) {
+  return SegmentedImpl(rate_record, segments, estimator, m, full_matrix, nullptr);
+}
+
+StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovarianceConsuming(GyroRecord* rate_record,
+                                                                      const std::vector<SampleSegment>& segments,
+                                                                      AllanEstimator estimator,
+                                                                      const std::vector<std::int64_t>& m,
+                                                                      bool full_matrix) {
+  if (rate_record == nullptr) return InvalidArgumentError("no record");
+  StatusOr<AllanCovarianceSet> out =
+      SegmentedImpl(*rate_record, segments, estimator, m, full_matrix, &rate_record->samples);
+  rate_record->samples = Eigen::MatrixXd();  // released on every path
+  rate_record->time_s = Eigen::VectorXd();
+  return out;
 }
 
 CovarianceKernel PooledEstimatorKernel(AllanEstimator estimator, const std::vector<std::int64_t>& lengths,

@@ -4,8 +4,12 @@
 
 namespace vgyro {
 
-StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, const std::vector<SampleSegment>& segments,
-                                                     const CalibrationOptions& options) {
+namespace {
+
+// CalibrateSegmentedRecord; with consume (== &record, which the caller no longer needs) the Allan statistics
+// reuse the rate samples' storage (ComputeSegmentedAllanCovarianceConsuming).
+StatusOr<CalibrationResult> SegmentedImpl(const GyroRecord& record, const std::vector<SampleSegment>& segments,
+                                          const CalibrationOptions& options, GyroRecord* consume) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   VGYRO_RETURN_IF_ERROR(record.Validate());
   const AllanEstimator estimator =
@@ -31,8 +35,35 @@ StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, c
        << m.size() << " scales (" << AllanEstimatorName(estimator) << ", pooled over segments)";
     options.progress(os.str());
   }
-  VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, ComputeSegmentedAllanCovariance(rate, segs, estimator, m, true));
+  StatusOr<AllanCovarianceSet> set_or = InvalidArgumentError("no record");
+  if (consume == nullptr) {
+    set_or = ComputeSegmentedAllanCovariance(rate, segs, estimator, m, true);
+  } else if (angle) {
+    consume->samples = Eigen::MatrixXd();  // the angles have served (differenced above)
+    consume->time_s = Eigen::VectorXd();
+    set_or = ComputeSegmentedAllanCovarianceConsuming(&differenced, segs, estimator, m, true);
+  } else {
+    set_or = ComputeSegmentedAllanCovarianceConsuming(consume, segs, estimator, m, true);
+  }
+  VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set, std::move(set_or));
   return CalibrateAllanSet(set, options);
+}
+
+}  // namespace
+
+StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, const std::vector<SampleSegment>& segments,
+                                                     const CalibrationOptions& options) {
+  return SegmentedImpl(record, segments, options, nullptr);
+}
+
+StatusOr<CalibrationResult> CalibrateSegmentedRecordConsuming(GyroRecord* record,
+                                                              const std::vector<SampleSegment>& segments,
+                                                              const CalibrationOptions& options) {
+  if (record == nullptr) return InvalidArgumentError("calibration: no record");
+  StatusOr<CalibrationResult> out = SegmentedImpl(*record, segments, options, record);
+  record->samples = Eigen::MatrixXd();  // released on every path
+  record->time_s = Eigen::VectorXd();
+  return out;
 }
 
 }  // namespace vgyro

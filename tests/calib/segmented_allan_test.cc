@@ -227,6 +227,28 @@ TEST(SegmentedAllan, CutRecordMatchesTruthAndNaiveJoinsDoNot) {
   EXPECT_TRUE(fit->adequacy->adequate) << fit->adequacy->Summary(seg->gyro_names);
   auto direct = CalibrateSegmentedRecord(c.full, c.segments, opt);
   ASSERT_TRUE(direct.ok()) << direct.status().ToString();
+  {
+    // The consuming call (the record's storage reused for the Allan statistics): bit-identical, record released.
+    // Also on angle input (the angles' running sum of the rates; differenced first, then consumed).
+    GyroRecord angle = c.full;
+    angle.kind = InputKind::kAngle;
+    for (Eigen::Index k = 1; k < angle.samples.cols(); ++k) {
+      angle.samples.col(k) = angle.samples.col(k - 1) + angle.samples.col(k) * angle.sample_period_s;
+    }
+    auto direct_angle = CalibrateSegmentedRecord(angle, c.segments, opt);
+    ASSERT_TRUE(direct_angle.ok()) << direct_angle.status().ToString();
+    for (const GyroRecord* in : {&c.full, static_cast<const GyroRecord*>(&angle)}) {
+      GyroRecord consumed = *in;
+      auto got = CalibrateSegmentedRecordConsuming(&consumed, c.segments, opt);
+      ASSERT_TRUE(got.ok()) << got.status().ToString();
+      EXPECT_EQ(consumed.samples.size(), 0);
+      const CalibrationResult& want = in == &angle ? *direct_angle : *direct;
+      EXPECT_TRUE(got->model.R_rad2_per_s() == want.model.R_rad2_per_s());  // == : bit for bit
+      EXPECT_TRUE(got->model.Q_rad2_per_s3() == want.model.Q_rad2_per_s3());
+      ASSERT_EQ(got->acov.num_scales(), want.acov.num_scales());
+      for (size_t k = 0; k < want.acov.num_scales(); ++k) EXPECT_TRUE(got->acov.ac[k] == want.acov.ac[k]) << k;
+    }
+  }
   const Eigen::MatrixXd R = model.R_rad2_per_s(), Q = model.Q_rad2_per_s3();
   for (int i = 0; i < 3; ++i) {
     const auto& gc = fit->gyros[static_cast<size_t>(i)];

@@ -64,6 +64,16 @@ StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovariance(const GyroRecord& r
                                                              AllanEstimator estimator,
                                                              const std::vector<std::int64_t>& m,
                                                              bool full_matrix = true);
+// The same for a caller that no longer needs the record: the overlapping estimator writes each segment's
+// cumulative sum over the record's own storage (grown by one column when the first segment starts at epoch 0)
+// instead of into a segment-sized array, so the peak memory is ~1x the record instead of up to ~2x (one segment
+// spanning the record). Bit-identical results. rate_record->samples and ->time_s are released on return, whatever
+// the estimator or outcome.
+StatusOr<AllanCovarianceSet> ComputeSegmentedAllanCovarianceConsuming(GyroRecord* rate_record,
+                                                                      const std::vector<SampleSegment>& segments,
+                                                                      AllanEstimator estimator,
+                                                                      const std::vector<std::int64_t>& m,
+                                                                      bool full_matrix = true);
 
 // Pooled kernel of Cov(AC(m1), AC(m2)) (header comment). lengths with one entry equal EstimatorKernel.
 CovarianceKernel PooledEstimatorKernel(AllanEstimator estimator, const std::vector<std::int64_t>& lengths,

@@ -18,6 +18,12 @@ namespace vgyro {
 // rate segment [b, e - 1). kOutOfRange when the segments support too few scales.
 StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, const std::vector<SampleSegment>& segments,
                                                      const CalibrationOptions& options);
+// The same for a caller that no longer needs the record: the pooled Allan statistics reuse its storage
+// (ComputeSegmentedAllanCovarianceConsuming), so the peak memory is ~1x the record instead of up to ~2x.
+// Bit-identical results. record->samples and record->time_s are released on return, whatever the outcome.
+StatusOr<CalibrationResult> CalibrateSegmentedRecordConsuming(GyroRecord* record,
+                                                              const std::vector<SampleSegment>& segments,
+                                                              const CalibrationOptions& options);
 
 }  // namespace vgyro
 
