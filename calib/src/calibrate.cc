@@ -55,7 +55,7 @@ StatusOr<CalibrationResult> CalibrateRecordImpl(const GyroRecord& record, GyroRe
                                                 const CalibrationOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   VGYRO_RETURN_IF_ERROR(record.Validate());
-  if (options.method == CalibrationMethod::kWhittle) return calib_internal::CalibrateRecordWhittle(record, options);
+  if (options.method == CalibrationMethod::kWhittle) return calib_internal::CalibrateRecordWhittle(record, consume, options);
   const AllanEstimator estimator =
       options.estimator.value_or(options.method == CalibrationMethod::kPaper ? AllanEstimator::kNonOverlapping
                                                                               : AllanEstimator::kOverlapping);

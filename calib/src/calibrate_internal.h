@@ -6,7 +6,10 @@
 
 namespace vgyro::calib_internal {
 
-StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, const CalibrationOptions& options);
+// consume (optional, == &record): the spectrum stores its spectra in the record's storage and releases it
+// (ComputeWhittleSpectrumConsuming); only the record's names, period and length are read after it.
+StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, GyroRecord* consume,
+                                                   const CalibrationOptions& options);
 
 }  // namespace vgyro::calib_internal
 

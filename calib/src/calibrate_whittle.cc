@@ -22,7 +22,8 @@ std::string Entry(const char* matrix, int i, int j) {
 
 }  // namespace
 
-StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, const CalibrationOptions& options) {
+StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, GyroRecord* consume,
+                                                   const CalibrationOptions& options) {
   auto progress = [&](const std::string& s) {
     if (options.progress) options.progress(s);
   };
@@ -33,13 +34,10 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, con
        << options.whittle.taper_fraction << ", " << options.whittle.frequency_bins << " bins";
     progress(os.str());
   }
-  VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, ComputeWhittleSpectrum(record, options.whittle));
-  progress("whittle fit (Fisher scoring, Q structure " + std::string(QStructureName(options.whittle.q_structure)) +
-           ")");
-  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf, FitWhittle(sp, options.whittle));
   const double T = record.sample_period_s;
   CalibrationResult out;
-  // Allan variances (diagonal, non-overlapping octaves: O(N g)) for the report's plot only.
+  // Allan variances (diagonal, non-overlapping octaves: O(N g)) for the report's plot only; before the spectrum,
+  // which may consume the record (the same numbers in either order).
   {
     const std::int64_t n_rate =
         static_cast<std::int64_t>(record.num_epochs()) - (record.kind == InputKind::kAngle ? 1 : 0);
@@ -55,6 +53,11 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, con
       out.acov.diagonal_only = true;
     }
   }
+  VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, consume != nullptr ? ComputeWhittleSpectrumConsuming(consume, options.whittle)
+                                                                 : ComputeWhittleSpectrum(record, options.whittle));
+  progress("whittle fit (Fisher scoring, Q structure " + std::string(QStructureName(options.whittle.q_structure)) +
+           ")");
+  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf, FitWhittle(sp, options.whittle));
   out.summary = wf.summary;
   out.notes = wf.notes;
   progress(out.summary.BriefReport());

@@ -74,7 +74,16 @@ Status WhittleOptions::Validate() const {
   return OkStatus();
 }
 
-StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options) {
+namespace {
+
+// ComputeWhittleSpectrum; with consume (== &record.samples, which the caller no longer needs) the spectra are
+// stored in the record's own storage instead of a second array of half its size: the gyros are transformed
+// nthreads at a time, and after each batch the rows not yet transformed move towards the end of the storage
+// (interleaved as before, a narrower stride) and the batch's spectra are written into the start, which the
+// moved rows have left (gyro j's spectrum, 2K floats = K doubles, ends at (j + 1) K <= (j + 1) N doubles).
+// The same arithmetic on the same values in both cases: bit-identical spectra.
+StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOptions& options,
+                                       Eigen::MatrixXd* consume) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   VGYRO_RETURN_IF_ERROR(record.Validate());
   const int g = record.num_gyros();
@@ -88,18 +97,22 @@ StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const
   const std::int64_t K = (L - 1) / 2;                       // frequencies 1..K (no 0, no Nyquist)
   const double T = record.sample_period_s;
 
-  // Tukey taper: cosine ramps over w samples at each end.
-  std::vector<double> h(static_cast<size_t>(L), 1.0);
+  // Tukey taper: cosine ramps over w samples at each end (h(t) = 1 between them; only the ramp is stored).
   const std::int64_t w = static_cast<std::int64_t>(std::floor(options.taper_fraction * static_cast<double>(L) / 2.0));
+  std::vector<double> ramp(static_cast<size_t>(w));
   for (std::int64_t t = 0; t < w; ++t) {
     const double s = std::sin(M_PI * (static_cast<double>(t) + 0.5) / (2.0 * static_cast<double>(w)));
-    h[t] = h[L - 1 - t] = s * s;  // 0.5 (1 - cos(pi (t + 0.5) / w))
+    ramp[static_cast<size_t>(t)] = s * s;  // 0.5 (1 - cos(pi (t + 0.5) / w)), also at L - 1 - t
   }
-  double s2 = 0.0, s4 = 0.0, d2 = h[0] * h[0] + h[L - 1] * h[L - 1];
+  const auto h = [&](std::int64_t t) {
+    return t < w ? ramp[static_cast<size_t>(t)] : t >= L - w ? ramp[static_cast<size_t>(L - 1 - t)] : 1.0;
+  };
+  double s2 = 0.0, s4 = 0.0, d2 = h(0) * h(0) + h(L - 1) * h(L - 1);
   for (std::int64_t t = 0; t < L; ++t) {
-    s2 += h[t] * h[t];
-    s4 += h[t] * h[t] * h[t] * h[t];
-    if (t + 1 < L) d2 += (h[t + 1] - h[t]) * (h[t + 1] - h[t]);
+    const double ht = h(t);
+    s2 += ht * ht;
+    s4 += ht * ht * ht * ht;
+    if (t + 1 < L) d2 += (h(t + 1) - ht) * (h(t + 1) - ht);
   }
   // 1 - rho1 without cancellation: sum (h_{t+1} - h_t)^2 / (2 sum h^2), h = 0 outside the record.
   const double one_minus_rho1 = d2 / (2.0 * s2);
@@ -114,7 +127,15 @@ StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const
   sp.gyro_names = record.gyro_names;
 
   // Spectra: rows 2(k-1), 2(k-1)+1 = Re, Im of Z_k / sqrt(sum h^2), one column per gyro.
-  Eigen::MatrixXf spec(2 * K, g);
+  const std::int64_t ne = record.num_epochs();
+  Eigen::MatrixXf owned;
+  float* spec_data = nullptr;
+  if (consume != nullptr) {
+    spec_data = reinterpret_cast<float*>(consume->data());  // 2K g floats <= g ne doubles
+  } else {
+    owned.resize(2 * K, g);
+    spec_data = owned.data();
+  }
   const size_t buf_len = 2 * (static_cast<size_t>(L) / 2 + 1);
   const int nthreads = std::max(1, std::min(options.threads, g));
   std::vector<std::unique_ptr<FftwBuffer>> bufs;
@@ -129,39 +150,62 @@ StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const
                                 FFTW_ESTIMATE);
   }
   if (plan == nullptr) return InternalError("whittle: FFTW could not make a plan of length " + std::to_string(L));
+  // The gyros not yet transformed: rows [first, g) of the record, interleaved with stride `stride` from `x`
+  // (in place: the rows already transformed have been squeezed out).
   const double* x = record.samples.data();
-  const Eigen::Index stride = g;
-  auto work = [&](int tid) {
+  std::int64_t stride = g;
+  // Gyro i (row `row` of the current layout) into buffer tid, transformed.
+  auto transform = [&](int tid, std::int64_t row) {
     double* in = bufs[tid]->p;
-    for (int i = tid; i < g; i += nthreads) {
-      const double* xi = x + i;
-      if (!angle) {
-        for (std::int64_t t = 0; t < L; ++t) in[t] = h[t] * (xi[(t + 1) * stride] - xi[t * stride]);
-      } else {
-        // rate_t = (theta_{t+1} - theta_t) / T; z_t = rate_{t+1} - rate_t.
-        for (std::int64_t t = 0; t < L; ++t) {
-          in[t] = h[t] * ((xi[(t + 2) * stride] - xi[(t + 1) * stride]) - (xi[(t + 1) * stride] - xi[t * stride])) / T;
-        }
-      }
-      fftw_execute_dft_r2c(plan, in, reinterpret_cast<fftw_complex*>(in));
-      float* col = spec.col(i).data();
-      for (std::int64_t k = 1; k <= K; ++k) {
-        col[2 * (k - 1)] = static_cast<float>(in[2 * k] * norm);
-        col[2 * (k - 1) + 1] = static_cast<float>(in[2 * k + 1] * norm);
+    const double* xi = x + row;
+    if (!angle) {
+      for (std::int64_t t = 0; t < L; ++t) in[t] = h(t) * (xi[(t + 1) * stride] - xi[t * stride]);
+    } else {
+      // rate_t = (theta_{t+1} - theta_t) / T; z_t = rate_{t+1} - rate_t.
+      for (std::int64_t t = 0; t < L; ++t) {
+        in[t] = h(t) * ((xi[(t + 2) * stride] - xi[(t + 1) * stride]) - (xi[(t + 1) * stride] - xi[t * stride])) / T;
       }
     }
+    fftw_execute_dft_r2c(plan, in, reinterpret_cast<fftw_complex*>(in));
   };
-  {
-    std::vector<std::thread> th;
-    for (int t = 1; t < nthreads; ++t) th.emplace_back(work, t);
-    work(0);
-    for (auto& t : th) t.join();
+  auto store = [&](int tid, int i) {
+    const double* in = bufs[tid]->p;
+    float* col = spec_data + static_cast<std::int64_t>(i) * 2 * K;
+    for (std::int64_t k = 1; k <= K; ++k) {
+      col[2 * (k - 1)] = static_cast<float>(in[2 * k] * norm);
+      col[2 * (k - 1) + 1] = static_cast<float>(in[2 * k + 1] * norm);
+    }
+  };
+  for (int first = 0; first < g; first += nthreads) {
+    const int b = std::min(nthreads, g - first);
+    const std::int64_t row0 = consume != nullptr ? 0 : first;
+    {
+      std::vector<std::thread> th;
+      for (int t = 1; t < b; ++t) th.emplace_back(transform, t, row0 + t);
+      transform(0, row0);
+      for (auto& t : th) t.join();
+    }
+    if (consume != nullptr) {
+      // Rows [first + b, g) from stride g - first at x to stride g - first - b ending at the storage's end,
+      // backwards (every destination is at or after its source, and after every source still to be read).
+      double* base = consume->data();
+      const std::int64_t r = g - first, keep = r - b;
+      double* dst = base + static_cast<std::int64_t>(first + b) * ne;
+      const double* src = x;
+      for (std::int64_t k = ne - 1; k >= 0 && keep > 0; --k) {
+        for (std::int64_t q = keep - 1; q >= 0; --q) dst[k * keep + q] = src[k * r + b + q];
+      }
+      x = dst;
+      stride = keep;
+    }
+    for (int t = 0; t < b; ++t) store(t, first + t);
   }
   {
     std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftw_destroy_plan(plan);
   }
   bufs.clear();
+  const Eigen::Map<const Eigen::MatrixXf> spec(spec_data, 2 * K, g);
 
   // Log-spaced bin edges over k = 1..K: [e_j, e_{j+1}).
   std::vector<std::int64_t> edges{1};
@@ -224,6 +268,20 @@ StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const
     }
   }
   return sp;
+}
+
+}  // namespace
+
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options) {
+  return SpectrumImpl(record, options, nullptr);
+}
+
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrumConsuming(GyroRecord* record, const WhittleOptions& options) {
+  if (record == nullptr) return InvalidArgumentError("whittle: no record");
+  StatusOr<WhittleSpectrum> out = SpectrumImpl(*record, options, &record->samples);
+  record->samples = Eigen::MatrixXd();  // released on every path
+  record->time_s = Eigen::VectorXd();
+  return out;
 }
 
 }  // namespace vgyro

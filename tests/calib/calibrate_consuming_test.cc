@@ -1,6 +1,7 @@
 // CalibrateRecordConsuming (vgyro/calib/calibrate.h): the scale screen reads the samples before the Allan
 // statistics reuse the record's storage, and the result is CalibrateRecord's, bit for bit (the model JSON,
-// the screen's findings). ScreenScales on record statistics computed first (ScreenRecordStats) equals the
+// the screen's findings); so is the whittle method's, whose spectra are stored in the record's storage
+// (ComputeWhittleSpectrumConsuming, every batching of the gyros over the threads). ScreenScales on record statistics computed first (ScreenRecordStats) equals the
 // one-call form. Exact equality: both paths run the same floating-point operations in the same order.
 #include <cmath>
 #include <cstdint>
@@ -12,6 +13,7 @@
 #include "adequacy_sim.h"
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/scale_screen.h"
+#include "vgyro/calib/whittle.h"
 #include "vgyro/models/model_io.h"
 
 namespace vgyro {
@@ -105,6 +107,50 @@ TEST(CalibrateConsuming, AngleInputPaperAndUnscreenedPathsAreBitIdentical) {
   CalibrationOptions nonoverlapping = Options();
   nonoverlapping.estimator = AllanEstimator::kNonOverlapping;
   ExpectConsumingEqualsCopying(rate, nonoverlapping);
+}
+
+// The whittle spectrum in the record's storage: the gyros transformed options.threads at a time and squeezed
+// out; odd and even gyro counts against 1-3 threads (a last batch of one), rate and angle input.
+TEST(CalibrateConsuming, WhittleSpectraInTheRecordsStorageAreBitIdentical) {
+  for (int g : {1, 3, 4}) {
+    const ArrayNoiseModel model = testing::AdequacyTestModel(g);
+    const GyroRecord rate = testing::SimulateWithOutsideTerm(model, 20011, 4, testing::OutsideTermSpec{});
+    GyroRecord angle = rate;
+    angle.kind = InputKind::kAngle;
+    for (Eigen::Index k = 1; k < angle.samples.cols(); ++k) {
+      angle.samples.col(k) = angle.samples.col(k - 1) + angle.samples.col(k) * angle.sample_period_s;
+    }
+    for (const GyroRecord* rec : {&rate, static_cast<const GyroRecord*>(&angle)}) {
+      for (int threads : {1, 2, 3}) {
+        SCOPED_TRACE("g = " + std::to_string(g) + ", threads = " + std::to_string(threads) +
+                     (rec == &angle ? ", angle" : ", rate"));
+        WhittleOptions wo;
+        wo.threads = threads;
+        auto want = ComputeWhittleSpectrum(*rec, wo);
+        ASSERT_TRUE(want.ok()) << want.status().message();
+        GyroRecord consumed = *rec;
+        auto got = ComputeWhittleSpectrumConsuming(&consumed, wo);
+        ASSERT_TRUE(got.ok()) << got.status().message();
+        EXPECT_EQ(consumed.samples.size(), 0);
+        EXPECT_EQ(got->num_samples, want->num_samples);
+        EXPECT_EQ(got->variance_inflation, want->variance_inflation);
+        EXPECT_EQ(got->count, want->count);
+        ASSERT_EQ(got->periodogram.size(), want->periodogram.size());
+        for (size_t b = 0; b < want->periodogram.size(); ++b) {
+          EXPECT_TRUE(got->periodogram[b] == want->periodogram[b]) << "bin " << b;  // == : bit for bit
+        }
+        CalibrationOptions opt = Options();
+        opt.method = CalibrationMethod::kWhittle;
+        opt.whittle.threads = threads;
+        ExpectConsumingEqualsCopying(*rec, opt);
+      }
+    }
+  }
+  // Too short: the same error, the record released.
+  GyroRecord tiny = testing::SimulateWithOutsideTerm(testing::AdequacyTestModel(2), 40, 4, testing::OutsideTermSpec{});
+  CalibrationOptions opt = Options();
+  opt.method = CalibrationMethod::kWhittle;
+  ExpectConsumingEqualsCopying(tiny, opt);
 }
 
 TEST(CalibrateConsuming, ErrorsAreTheSameAndReleaseTheRecord) {

@@ -78,6 +78,11 @@ struct WhittleSpectrum {
 // The length used is the largest 2^a 3^b 5^c 7^d not above N - 1 (at most a few per mille dropped at
 // the end; FFTW is fastest there). kOutOfRange for fewer than 64 samples.
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options = {});
+// The same for a caller that no longer needs the record: the single-precision spectra (half the record's size)
+// are stored in the record's own storage, whose gyros are transformed and squeezed out a batch of
+// options.threads at a time, instead of in a second array. Bit-identical results. record->samples and
+// record->time_s are released on return, whatever the outcome.
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrumConsuming(GyroRecord* record, const WhittleOptions& options = {});
 
 // One candidate structure in the model selection.
 struct WhittleCandidate {
