@@ -57,15 +57,26 @@ double Quantile(std::vector<double> v, double p) {
   return v[k];
 }
 
-// The window statistics of one record.
+// One window of the static detector and its verdicts (24 bytes: at T = 1 s there are N / 8 of them). With v =
+// the mean over gyros of var / floor, level = the rms over gyros of (mean - local level) / sigma and accel_v =
+// the max over accelerometer channels of var / floor, only the comparisons are kept (both of v's: a NaN v is
+// neither static nor moving by variance).
 struct Window {
   std::int64_t begin = 0, end = 0;
-  double v = 0.0;         // mean over gyros of var / floor
-  double level = 0.0;     // rms over gyros of (mean - local level) / sigma
-  double accel_v = 0.0;   // max over accelerometer channels of var / floor
+  bool var_static = false;    // v <= variance factor: its mean enters the neighbours' local level
+  bool var_moving = false;    // v > variance factor
+  bool accel_moving = false;  // accel_v > variance factor (with accelerometer channels)
   bool moving = false;
-  bool rotation = false;
+  bool rotation = false;      // v > 100
 };
+
+// The p-quantile of Quantile(v, p), selected in v itself (reordered; no copy).
+double QuantileInPlace(std::vector<double>* v, double p) {
+  if (v->empty()) return std::numeric_limits<double>::quiet_NaN();
+  const size_t k = std::min(v->size() - 1, static_cast<size_t>(p * static_cast<double>(v->size())));
+  std::nth_element(v->begin(), v->begin() + static_cast<std::ptrdiff_t>(k), v->end());
+  return (*v)[k];
+}
 
 // The rate samples the detector reads: the record's own for rate input; for angle input the rates of
 // GyroRecord::AsRate(), (theta_{k+1} - theta_k) / T stamped at the later epoch, formed where they are read (a
@@ -410,7 +421,8 @@ std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, dou
   const std::int64_t w =
       std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / sample_period_s)));
   const std::int64_t windows = epochs / w + 1;
-  return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels);
+  // The windows, their variances (g x W) and one gyro's row of them (the floor's quantile), the epoch bits.
+  return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels + 8);
 }
 
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
@@ -427,8 +439,8 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
   std::vector<Window> win = MakeWindows(pieces, w);
   const size_t W = win.size();
-  // Two passes over the windows (the variances, then the means), so that only one g x W array is alive next to
-  // the record at a time; the same Stats call gives the same numbers in both.
+  // Two passes over the windows: the variances (one g x W array beside the record), then the means (a ring of the
+  // windows within reach); the same Stats call gives the same numbers in both.
   Eigen::MatrixXd var(g, static_cast<Eigen::Index>(W));
   const int na = static_cast<int>(prep.accel.rows());
   Eigen::MatrixXd avar(na, static_cast<Eigen::Index>(W));
@@ -444,8 +456,8 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   auto floor_of = [&](const Eigen::MatrixXd& m, int i) {
     std::vector<double> v(m.cols());
     for (Eigen::Index k = 0; k < m.cols(); ++k) v[static_cast<size_t>(k)] = m(i, k);
-    double q = Quantile(v, 0.25);
-    if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance
+    double q = QuantileInPlace(&v, 0.25);
+    if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance (of any order of v)
       q = std::numeric_limits<double>::infinity();
       for (double x : v) {
         if (x > 0.0) q = std::min(q, x);
@@ -460,36 +472,45 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   f.noise_floor_rad_s = floor.cwiseSqrt();
   for (size_t k = 0; k < W; ++k) {
     const Eigen::Index kk = static_cast<Eigen::Index>(k);
-    win[k].v = (var.col(kk).array() / floor.array()).mean();
-    win[k].rotation = win[k].v > 100.0;  // rms 10 sigma: not noise
-    for (int i = 0; i < na; ++i) win[k].accel_v = std::max(win[k].accel_v, avar(i, kk) / afloor(i));
+    const double v = (var.col(kk).array() / floor.array()).mean();
+    win[k].var_static = v <= args.variance_factor;
+    win[k].var_moving = v > args.variance_factor;
+    win[k].rotation = v > 100.0;  // rms 10 sigma: not noise
+    double accel_v = 0.0;
+    for (int i = 0; i < na; ++i) accel_v = std::max(accel_v, avar(i, kk) / afloor(i));
+    win[k].accel_moving = na > 0 && accel_v > args.variance_factor;
   }
   var = Eigen::MatrixXd();
   avar = Eigen::MatrixXd();
-  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(W));
-  for (size_t k = 0; k < W; ++k) {
-    Eigen::VectorXd mu, v;
-    Stats(x.Columns(win[k].begin, win[k].end - win[k].begin), &mu, &v);
-    mean.col(static_cast<Eigen::Index>(k)) = mu;
-  }
-  // Local static level: median of the window means of the variance-static windows within +-min_segment.
+  // Local static level: median of the window means of the variance-static windows within +-min_segment. The
+  // means of the windows within reach of the current one only, in a ring of 2 reach + 1 columns (each window's
+  // mean computed once, by the same Stats call as the variances).
   const std::int64_t reach = std::max<std::int64_t>(1, static_cast<std::int64_t>(args.min_segment_s / (w * T)));
+  const size_t ring = static_cast<size_t>(std::min<std::int64_t>(2 * reach + 1, std::max<std::int64_t>(
+                                                                                    static_cast<std::int64_t>(W), 1)));
+  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(ring));
+  size_t computed = 0;  // windows [0, computed) have had their means computed
+  auto mean_of = [&](int i, size_t q) { return mean(i, static_cast<Eigen::Index>(q % ring)); };
   for (size_t k = 0; k < W; ++k) {
+    const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
+    const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
+    for (; computed < hi; ++computed) {  // overwrites window computed - ring < lo: no longer needed
+      Eigen::VectorXd mu, v;
+      Stats(x.Columns(win[computed].begin, win[computed].end - win[computed].begin), &mu, &v);
+      mean.col(static_cast<Eigen::Index>(computed % ring)) = mu;
+    }
     double s2 = 0.0;
     for (int i = 0; i < g; ++i) {
       std::vector<double> nb;
-      const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
-      const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
       for (size_t q = lo; q < hi; ++q) {
-        if (win[q].v <= args.variance_factor) nb.push_back(mean(i, static_cast<Eigen::Index>(q)));
+        if (win[q].var_static) nb.push_back(mean_of(i, q));
       }
-      const double level = nb.empty() ? mean(i, static_cast<Eigen::Index>(k)) : Quantile(nb, 0.5);
-      const double d = mean(i, static_cast<Eigen::Index>(k)) - level;
+      const double level = nb.empty() ? mean_of(i, k) : Quantile(nb, 0.5);
+      const double d = mean_of(i, k) - level;
       s2 += d * d / floor(i);
     }
-    win[k].level = std::sqrt(s2 / g);
-    win[k].moving = win[k].v > args.variance_factor || win[k].level > args.level_sigma ||
-                    (na > 0 && win[k].accel_v > args.variance_factor);
+    const double level = std::sqrt(s2 / g);
+    win[k].moving = win[k].var_moving || level > args.level_sigma || win[k].accel_moving;
   }
   for (const auto& x : win) {
     if (x.moving) MergeInto(&f.motion, x.begin, x.end);

@@ -53,14 +53,15 @@ TEST_F(MemoryLimitCli, AllanRefusesARecordBeyondTheLimit) {
 
 // The record: 100 000 epochs x 6 gyros x 8 bytes = 4.58 MiB. The whole-record joint fit works in place
 // (CalibrateRecordConsuming): its workspace is the static detector's windows, 12 501 windows of 8 epochs (T = 1 s)
-// x (48 + 6 x 8) bytes + 2 bits an epoch = 1.17 MiB; 5.75 MiB in all, so 5 MiB is refused and 6 MiB is enough.
-// Before the reordering it needed 2 x 4.58 + 0.76 MiB and was refused at 8 MiB.
+// x (24 + 6 x 8 + 8) bytes + 2 bits an epoch = 0.98 MiB (1.17 MiB with the 48-byte windows before issue 15
+// step 7); 5.56 MiB in all, so 5 MiB is refused and 6 MiB is enough. Before the reordering it needed
+// 2 x 4.58 + 0.76 MiB and was refused at 8 MiB.
 TEST_F(MemoryLimitCli, CalibrateSaysWhatItNeedsBeforeTheWorkspace) {
   const fs::path out = dir_ / "m.json";
   const RunResult r = RunVgyro("calibrate -q " + rec_.string() + " --max-memory 5 -o " + out.string(), dir_.string());
   EXPECT_EQ(r.exit_code, 4) << r.err;
   EXPECT_NE(r.err.find("calibrating this record needs about 6 MiB (the record, 5 MiB, and the static detector's "
-                       "workspace, 2 MiB)"),
+                       "workspace, 1 MiB)"),
             std::string::npos)
       << r.err;
   EXPECT_NE(r.err.find("more than the limit of 5 MiB (--max-memory MIB raises it)"), std::string::npos) << r.err;
