@@ -244,7 +244,8 @@ Status RunValidate(const ValidateArgs& a) {
   const Eigen::VectorXd times = EpochTimes(rec);
   rec.time_s.resize(0);
   if (!a.real.segments_out.empty()) {
-    VGYRO_RETURN_IF_ERROR(WriteSegmentFile(a.real.segments_out, found.segments, times, rec.sample_period_s));
+    VGYRO_RETURN_IF_ERROR(
+        WriteSegmentFile(a.real.segments_out, found.segments, EpochTimeAxis(times, rec.sample_period_s), rec.sample_period_s));
   }
   // The split. One segment (a contiguous record): its first (1 - F) calibrates, the rest is held out. Several
   // segments: the leading segments up to (1 - F) of the static epochs calibrate (at least one), the others are

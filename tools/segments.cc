@@ -213,10 +213,7 @@ std::string Fixed(double v, int digits) {
   return os.str();
 }
 
-double EpochTime(const Eigen::VectorXd& t, double T, std::int64_t k) {
-  if (k < t.size()) return t(k);
-  return t.size() > 0 ? t(t.size() - 1) + T * static_cast<double>(k - t.size() + 1) : 0.0;
-}
+double EpochTime(const EpochTimeAxis& t, double /*T*/, std::int64_t k) { return t(k); }
 
 // Given intervals: lines "begin_s,end_s" (or whitespace separated), '#' comments, an optional header.
 StatusOr<std::vector<std::pair<double, double>>> ReadSegmentFile(const std::string& path) {
@@ -411,6 +408,19 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
   return out;
 }
 
+EpochTimeAxis::EpochTimeAxis(const GyroRecord& rec)
+    : n_(rec.num_epochs()),
+      T_(rec.sample_period_s),
+      times_(rec.time_s.size() == rec.num_epochs() ? rec.time_s.data() : nullptr),
+      grid_(Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0,
+                                       rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1))) {}
+
+EpochTimeAxis::EpochTimeAxis(const Eigen::VectorXd& time_s, double sample_period_s)
+    : n_(time_s.size()),
+      T_(sample_period_s),
+      times_(time_s.data()),
+      grid_(Eigen::VectorXd::LinSpaced(0, 0.0, 0.0)) {}
+
 Eigen::VectorXd EpochTimes(const GyroRecord& rec) {
   if (rec.time_s.size() == rec.num_epochs()) return rec.time_s;
   return Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0, rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1));
@@ -567,7 +577,7 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   return f;
 }
 
-Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const Eigen::VectorXd& t,
+Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const EpochTimeAxis& t,
                         double T) {
   std::ostringstream f;
   f << "# segments: epochs t with begin_s <= t < end_s (vgyro --segments FILE)\nbegin_s,end_s\n";
@@ -579,7 +589,7 @@ Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment
   return WriteTextFile(path, f.str());
 }
 
-std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& t, double T, size_t max) {
+std::string FormatIntervals(const std::vector<TimeInterval>& v, const EpochTimeAxis& t, double T, size_t max) {
   std::ostringstream os;
   for (size_t i = 0; i < v.size() && i < max; ++i) {
     os << (i ? ", " : "") << Fixed(EpochTime(t, T, v[i].begin), 2) << "-" << Fixed(EpochTime(t, T, v[i].end), 2)
@@ -589,7 +599,7 @@ std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::Vec
   return os.str();
 }
 
-std::string SegmentFinding::Summary(const Eigen::VectorXd& t, double T) const {
+std::string SegmentFinding::Summary(const EpochTimeAxis& t, double T) const {
   std::ostringstream os;
   std::int64_t n = 0;
   for (const auto& s : segments) n += s.length();
@@ -616,7 +626,8 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     }
   }
   if (!hit.empty()) {
-    const Eigen::VectorXd t = RateEpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd times = RateEpochTimes(rec.gyro);  // for the message only
+    const EpochTimeAxis t(times, T);
     std::ostringstream os;
     os << "not static: the rates exceed the noise floor by far (window rms > 10 noise sd: rotation, not noise) in "
        << hit.size() << " interval" << (hit.size() > 1 ? "s" : "") << ": " << FormatIntervals(hit, t, T)
@@ -626,7 +637,8 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     return OutOfRangeError(os.str());
   }
   if (f.segments.empty()) {
-    const Eigen::VectorXd t = RateEpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd times = RateEpochTimes(rec.gyro);  // for the message only
+    const EpochTimeAxis t(times, T);
     std::ostringstream os;
     os << "not static: no static segment of at least " << args.min_segment_s << " s";
     if (!f.motion.empty()) os << " (motion in " << FormatIntervals(f.motion, t, T) << ")";
@@ -664,7 +676,7 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
     return CalibrateRecordConsuming(&prep.gyro, options);
   }
   {
-    const Eigen::VectorXd t = EpochTimes(prep.gyro);  // released before the calibration's own workspace
+    const EpochTimeAxis t(prep.gyro);  // the time column or k T, epoch by epoch (no record-length copy)
     if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
     if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
   }

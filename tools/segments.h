@@ -76,6 +76,26 @@ struct TimeInterval {
   std::int64_t begin = 0, end = 0;  // epochs [begin, end)
 };
 
+// The times of EpochTimes(rec) (or of a given vector) one epoch at a time, without a record-length array:
+// rec.time_s where present, else the same LinSpaced expression evaluated at k (bit-identical to the vector);
+// past the last epoch, + T per epoch. References the record's (or the vector's) storage.
+class EpochTimeAxis {
+ public:
+  explicit EpochTimeAxis(const GyroRecord& rec);
+  EpochTimeAxis(const Eigen::VectorXd& time_s, double sample_period_s);
+  double operator()(std::int64_t k) const {
+    if (k < n_) return At(k);
+    return n_ > 0 ? At(n_ - 1) + T_ * static_cast<double>(k - n_ + 1) : 0.0;
+  }
+
+ private:
+  double At(std::int64_t k) const { return times_ != nullptr ? times_[k] : grid_(k); }
+  std::int64_t n_;
+  double T_;
+  const double* times_;
+  decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
+};
+
 struct SegmentFinding {
   std::vector<SampleSegment> segments;  // static segments (auto) or the given ones cut at gaps/missing samples
   std::vector<TimeInterval> motion;     // windows flagged moving (merged)
@@ -84,11 +104,12 @@ struct SegmentFinding {
   std::int64_t missing_epochs = 0;      // epochs with a NaN (saturated) gyro sample
   Eigen::VectorXd noise_floor_rad_s;    // sigma_i per gyro
   // Multi-line text for the user (segments with times, motion, gaps).
-  std::string Summary(const Eigen::VectorXd& time_s, double sample_period_s) const;
+  std::string Summary(const EpochTimeAxis& t, double sample_period_s) const;
 };
 
 // Epoch times: rec.time_s when present, else k T.
 Eigen::VectorXd EpochTimes(const GyroRecord& rec);
+
 
 // args.segments == "auto": detection; a file: given intervals (seconds on the record's time axis, see
 // docs/segments.md), split at gaps and missing epochs; "" : the whole record split at gaps and missing epochs
@@ -104,11 +125,11 @@ std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, dou
 Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const RealRecordArgs& args);
 
 // Writes the segments in the --segments FILE format (header begin_s,end_s; end = time of the last epoch + T).
-Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const Eigen::VectorXd& time_s,
+Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const EpochTimeAxis& t,
                         double sample_period_s);
 
 // Intervals as "a-b s" text (at most `max` listed).
-std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& time_s, double T,
+std::string FormatIntervals(const std::vector<TimeInterval>& v, const EpochTimeAxis& t, double T,
                             size_t max = 12);
 
 // `vgyro calibrate` on a real record: the step after reading (PrepareRecord), the segments (FindSegments: the
