@@ -57,15 +57,26 @@ double Quantile(std::vector<double> v, double p) {
   return v[k];
 }
 
-// The window statistics of one record.
+// One window of the static detector and its verdicts (24 bytes: at T = 1 s there are N / 8 of them). With v =
+// the mean over gyros of var / floor, level = the rms over gyros of (mean - local level) / sigma and accel_v =
+// the max over accelerometer channels of var / floor, only the comparisons are kept (both of v's: a NaN v is
+// neither static nor moving by variance).
 struct Window {
   std::int64_t begin = 0, end = 0;
-  double v = 0.0;         // mean over gyros of var / floor
-  double level = 0.0;     // rms over gyros of (mean - local level) / sigma
-  double accel_v = 0.0;   // max over accelerometer channels of var / floor
+  bool var_static = false;    // v <= variance factor: its mean enters the neighbours' local level
+  bool var_moving = false;    // v > variance factor
+  bool accel_moving = false;  // accel_v > variance factor (with accelerometer channels)
   bool moving = false;
-  bool rotation = false;
+  bool rotation = false;      // v > 100
 };
+
+// The p-quantile of Quantile(v, p), selected in v itself (reordered; no copy).
+double QuantileInPlace(std::vector<double>* v, double p) {
+  if (v->empty()) return std::numeric_limits<double>::quiet_NaN();
+  const size_t k = std::min(v->size() - 1, static_cast<size_t>(p * static_cast<double>(v->size())));
+  std::nth_element(v->begin(), v->begin() + static_cast<std::ptrdiff_t>(k), v->end());
+  return (*v)[k];
+}
 
 // The rate samples the detector reads: the record's own for rate input; for angle input the rates of
 // GyroRecord::AsRate(), (theta_{k+1} - theta_k) / T stamped at the later epoch, formed where they are read (a
@@ -112,6 +123,23 @@ class EpochClock {
   const double* times_;
   decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
 };
+
+// std::lower_bound(times, times + n, v) - times over the clock's times: the first k in [0, n) with !(t(k) < v), by
+// the same bisection as libstdc++'s (the same index also where the times are not sorted).
+std::int64_t LowerBound(const EpochClock& t, std::int64_t n, double v) {
+  std::int64_t first = 0, len = n;
+  while (len > 0) {
+    const std::int64_t half = len >> 1;
+    const std::int64_t middle = first + half;
+    if (t(middle) < v) {
+      first = middle + 1;
+      len = len - half - 1;
+    } else {
+      len = half;
+    }
+  }
+  return first;
+}
 
 // EpochTimes of the rate samples (for angle input: of rec.AsRate()).
 Eigen::VectorXd RateEpochTimes(const GyroRecord& rec) {
@@ -185,10 +213,7 @@ std::string Fixed(double v, int digits) {
   return os.str();
 }
 
-double EpochTime(const Eigen::VectorXd& t, double T, std::int64_t k) {
-  if (k < t.size()) return t(k);
-  return t.size() > 0 ? t(t.size() - 1) + T * static_cast<double>(k - t.size() + 1) : 0.0;
-}
+double EpochTime(const EpochTimeAxis& t, double /*T*/, std::int64_t k) { return t(k); }
 
 // Given intervals: lines "begin_s,end_s" (or whitespace separated), '#' comments, an optional header.
 StatusOr<std::vector<std::pair<double, double>>> ReadSegmentFile(const std::string& path) {
@@ -383,6 +408,19 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
   return out;
 }
 
+EpochTimeAxis::EpochTimeAxis(const GyroRecord& rec)
+    : n_(rec.num_epochs()),
+      T_(rec.sample_period_s),
+      times_(rec.time_s.size() == rec.num_epochs() ? rec.time_s.data() : nullptr),
+      grid_(Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0,
+                                       rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1))) {}
+
+EpochTimeAxis::EpochTimeAxis(const Eigen::VectorXd& time_s, double sample_period_s)
+    : n_(time_s.size()),
+      T_(sample_period_s),
+      times_(time_s.data()),
+      grid_(Eigen::VectorXd::LinSpaced(0, 0.0, 0.0)) {}
+
 Eigen::VectorXd EpochTimes(const GyroRecord& rec) {
   if (rec.time_s.size() == rec.num_epochs()) return rec.time_s;
   return Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0, rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1));
@@ -393,7 +431,8 @@ std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, dou
   const std::int64_t w =
       std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / sample_period_s)));
   const std::int64_t windows = epochs / w + 1;
-  return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels);
+  // The windows, their variances (g x W) and one gyro's row of them (the floor's quantile), the epoch bits.
+  return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels + 8);
 }
 
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
@@ -410,8 +449,8 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
   std::vector<Window> win = MakeWindows(pieces, w);
   const size_t W = win.size();
-  // Two passes over the windows (the variances, then the means), so that only one g x W array is alive next to
-  // the record at a time; the same Stats call gives the same numbers in both.
+  // Two passes over the windows: the variances (one g x W array beside the record), then the means (a ring of the
+  // windows within reach); the same Stats call gives the same numbers in both.
   Eigen::MatrixXd var(g, static_cast<Eigen::Index>(W));
   const int na = static_cast<int>(prep.accel.rows());
   Eigen::MatrixXd avar(na, static_cast<Eigen::Index>(W));
@@ -427,8 +466,8 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   auto floor_of = [&](const Eigen::MatrixXd& m, int i) {
     std::vector<double> v(m.cols());
     for (Eigen::Index k = 0; k < m.cols(); ++k) v[static_cast<size_t>(k)] = m(i, k);
-    double q = Quantile(v, 0.25);
-    if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance
+    double q = QuantileInPlace(&v, 0.25);
+    if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance (of any order of v)
       q = std::numeric_limits<double>::infinity();
       for (double x : v) {
         if (x > 0.0) q = std::min(q, x);
@@ -443,36 +482,45 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   f.noise_floor_rad_s = floor.cwiseSqrt();
   for (size_t k = 0; k < W; ++k) {
     const Eigen::Index kk = static_cast<Eigen::Index>(k);
-    win[k].v = (var.col(kk).array() / floor.array()).mean();
-    win[k].rotation = win[k].v > 100.0;  // rms 10 sigma: not noise
-    for (int i = 0; i < na; ++i) win[k].accel_v = std::max(win[k].accel_v, avar(i, kk) / afloor(i));
+    const double v = (var.col(kk).array() / floor.array()).mean();
+    win[k].var_static = v <= args.variance_factor;
+    win[k].var_moving = v > args.variance_factor;
+    win[k].rotation = v > 100.0;  // rms 10 sigma: not noise
+    double accel_v = 0.0;
+    for (int i = 0; i < na; ++i) accel_v = std::max(accel_v, avar(i, kk) / afloor(i));
+    win[k].accel_moving = na > 0 && accel_v > args.variance_factor;
   }
   var = Eigen::MatrixXd();
   avar = Eigen::MatrixXd();
-  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(W));
-  for (size_t k = 0; k < W; ++k) {
-    Eigen::VectorXd mu, v;
-    Stats(x.Columns(win[k].begin, win[k].end - win[k].begin), &mu, &v);
-    mean.col(static_cast<Eigen::Index>(k)) = mu;
-  }
-  // Local static level: median of the window means of the variance-static windows within +-min_segment.
+  // Local static level: median of the window means of the variance-static windows within +-min_segment. The
+  // means of the windows within reach of the current one only, in a ring of 2 reach + 1 columns (each window's
+  // mean computed once, by the same Stats call as the variances).
   const std::int64_t reach = std::max<std::int64_t>(1, static_cast<std::int64_t>(args.min_segment_s / (w * T)));
+  const size_t ring = static_cast<size_t>(std::min<std::int64_t>(2 * reach + 1, std::max<std::int64_t>(
+                                                                                    static_cast<std::int64_t>(W), 1)));
+  Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(ring));
+  size_t computed = 0;  // windows [0, computed) have had their means computed
+  auto mean_of = [&](int i, size_t q) { return mean(i, static_cast<Eigen::Index>(q % ring)); };
   for (size_t k = 0; k < W; ++k) {
+    const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
+    const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
+    for (; computed < hi; ++computed) {  // overwrites window computed - ring < lo: no longer needed
+      Eigen::VectorXd mu, v;
+      Stats(x.Columns(win[computed].begin, win[computed].end - win[computed].begin), &mu, &v);
+      mean.col(static_cast<Eigen::Index>(computed % ring)) = mu;
+    }
     double s2 = 0.0;
     for (int i = 0; i < g; ++i) {
       std::vector<double> nb;
-      const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
-      const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
       for (size_t q = lo; q < hi; ++q) {
-        if (win[q].v <= args.variance_factor) nb.push_back(mean(i, static_cast<Eigen::Index>(q)));
+        if (win[q].var_static) nb.push_back(mean_of(i, q));
       }
-      const double level = nb.empty() ? mean(i, static_cast<Eigen::Index>(k)) : Quantile(nb, 0.5);
-      const double d = mean(i, static_cast<Eigen::Index>(k)) - level;
+      const double level = nb.empty() ? mean_of(i, k) : Quantile(nb, 0.5);
+      const double d = mean_of(i, k) - level;
       s2 += d * d / floor(i);
     }
-    win[k].level = std::sqrt(s2 / g);
-    win[k].moving = win[k].v > args.variance_factor || win[k].level > args.level_sigma ||
-                    (na > 0 && win[k].accel_v > args.variance_factor);
+    const double level = std::sqrt(s2 / g);
+    win[k].moving = win[k].var_moving || level > args.level_sigma || win[k].accel_moving;
   }
   for (const auto& x : win) {
     if (x.moving) MergeInto(&f.motion, x.begin, x.end);
@@ -491,22 +539,23 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
     }
   } else if (!args.segments.empty()) {
     VGYRO_ASSIGN_OR_RETURN(const auto given, ReadSegmentFile(args.segments));
-    const Eigen::VectorXd times = RateEpochTimes(rec);  // searched (given segments only)
+    // The epoch times are searched through the clock (no record-length array of times).
+    const auto lower_bound = [&](double v) { return LowerBound(t, N, v); };
     std::vector<bool> in(static_cast<size_t>(N), false);
     for (const auto& [b, e] : given) {
-      const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, b) - times.data();
-      const std::int64_t ke = std::lower_bound(times.data(), times.data() + N, e) - times.data();
+      const std::int64_t kb = lower_bound(b);
+      const std::int64_t ke = lower_bound(e);
       std::fill(in.begin() + kb, in.begin() + ke, true);
       if (kb == ke) {
         return OutOfRangeError(args.segments + ": the interval [" + Fixed(b, 3) + ", " + Fixed(e, 3) +
-                               ") s holds no epoch of the record (" + Fixed(times(0), 3) + " .. " +
-                               Fixed(times(N - 1), 3) + " s)");
+                               ") s holds no epoch of the record (" + Fixed(t(0), 3) + " .. " +
+                               Fixed(t(N - 1), 3) + " s)");
       }
     }
     for (size_t k = 0; k < static_cast<size_t>(N); ++k) keep[k] = keep[k] && in[k];
     // Intervals that touch stay separate segments.
     for (const auto& iv : given) {
-      const std::int64_t kb = std::lower_bound(times.data(), times.data() + N, iv.first) - times.data();
+      const std::int64_t kb = lower_bound(iv.first);
       if (kb < N) start[static_cast<size_t>(kb)] = true;
     }
   }
@@ -528,7 +577,7 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   return f;
 }
 
-Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const Eigen::VectorXd& t,
+Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment>& segments, const EpochTimeAxis& t,
                         double T) {
   std::ostringstream f;
   f << "# segments: epochs t with begin_s <= t < end_s (vgyro --segments FILE)\nbegin_s,end_s\n";
@@ -540,7 +589,7 @@ Status WriteSegmentFile(const std::string& path, const std::vector<SampleSegment
   return WriteTextFile(path, f.str());
 }
 
-std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::VectorXd& t, double T, size_t max) {
+std::string FormatIntervals(const std::vector<TimeInterval>& v, const EpochTimeAxis& t, double T, size_t max) {
   std::ostringstream os;
   for (size_t i = 0; i < v.size() && i < max; ++i) {
     os << (i ? ", " : "") << Fixed(EpochTime(t, T, v[i].begin), 2) << "-" << Fixed(EpochTime(t, T, v[i].end), 2)
@@ -550,7 +599,7 @@ std::string FormatIntervals(const std::vector<TimeInterval>& v, const Eigen::Vec
   return os.str();
 }
 
-std::string SegmentFinding::Summary(const Eigen::VectorXd& t, double T) const {
+std::string SegmentFinding::Summary(const EpochTimeAxis& t, double T) const {
   std::ostringstream os;
   std::int64_t n = 0;
   for (const auto& s : segments) n += s.length();
@@ -577,7 +626,8 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     }
   }
   if (!hit.empty()) {
-    const Eigen::VectorXd t = RateEpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd times = RateEpochTimes(rec.gyro);  // for the message only
+    const EpochTimeAxis t(times, T);
     std::ostringstream os;
     os << "not static: the rates exceed the noise floor by far (window rms > 10 noise sd: rotation, not noise) in "
        << hit.size() << " interval" << (hit.size() > 1 ? "s" : "") << ": " << FormatIntervals(hit, t, T)
@@ -587,7 +637,8 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     return OutOfRangeError(os.str());
   }
   if (f.segments.empty()) {
-    const Eigen::VectorXd t = RateEpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd times = RateEpochTimes(rec.gyro);  // for the message only
+    const EpochTimeAxis t(times, T);
     std::ostringstream os;
     os << "not static: no static segment of at least " << args.min_segment_s << " s";
     if (!f.motion.empty()) os << " (motion in " << FormatIntervals(f.motion, t, T) << ")";
@@ -625,7 +676,7 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
     return CalibrateRecordConsuming(&prep.gyro, options);
   }
   {
-    const Eigen::VectorXd t = EpochTimes(prep.gyro);  // released before the calibration's own workspace
+    const EpochTimeAxis t(prep.gyro);  // the time column or k T, epoch by epoch (no record-length copy)
     if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
     if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
   }
@@ -635,7 +686,8 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
   for (Eigen::Index k = 0; k < clean.num_epochs(); ++k) {
     if (!clean.samples.col(k).allFinite()) clean.samples.col(k).setZero();  // excluded from every segment
   }
-  VGYRO_ASSIGN_OR_RETURN(CalibrationResult cal, CalibrateSegmentedRecord(clean, f.segments, options));
+  // The record is not needed afterwards: the pooled Allan statistics reuse its storage (peak ~1x the record).
+  VGYRO_ASSIGN_OR_RETURN(CalibrationResult cal, CalibrateSegmentedRecordConsuming(&clean, f.segments, options));
   std::int64_t n = 0;
   for (const auto& s : f.segments) n += s.length();
   std::ostringstream os;
