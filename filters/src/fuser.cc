@@ -65,6 +65,20 @@ const char* FuseStatusName(FuseStatus status) {
   return "unknown";
 }
 
+const char* KalmanGaussMarkovName(KalmanGaussMarkov mode) {
+  switch (mode) {
+    case KalmanGaussMarkov::kStates: return "states";
+    case KalmanGaussMarkov::kOff: return "off";
+  }
+  return "?";
+}
+
+StatusOr<KalmanGaussMarkov> ParseKalmanGaussMarkov(const std::string& text) {
+  if (text == "states") return KalmanGaussMarkov::kStates;
+  if (text == "off") return KalmanGaussMarkov::kOff;
+  return InvalidArgumentError("kalman Gauss-Markov mode must be states or off, got '" + text + "'");
+}
+
 Status FuserOptions::Validate() const {
   if (pinv_drop < 0) return InvalidArgumentError("pinv_drop must be >= 0, got " + std::to_string(pinv_drop));
   if (!(regularization >= 0) || !std::isfinite(regularization)) {
@@ -83,6 +97,9 @@ Status FuserOptions::Validate() const {
     return InvalidArgumentError("initial_bias_std_rad_s must be finite and >= 0");
   }
   if (max_cached_subsets < 1) return InvalidArgumentError("max_cached_subsets must be >= 1");
+  if (kalman_gauss_markov != KalmanGaussMarkov::kStates && kalman_gauss_markov != KalmanGaussMarkov::kOff) {
+    return InvalidArgumentError("kalman_gauss_markov: unknown mode");
+  }
   return OkStatus();
 }
 

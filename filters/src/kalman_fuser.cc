@@ -9,6 +9,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 namespace vgyro {
 namespace {
@@ -27,8 +28,127 @@ double DefaultKalmanQw(const ArrayNoiseModel& model) {
   return kDefaultKalmanQwFactor * model.R_rad2_per_s().diagonal().minCoeff() / (T * T);
 }
 
+std::vector<int> KalmanGaussMarkovGyros(const ArrayNoiseModel& model, KalmanGaussMarkov mode) {
+  std::vector<int> out;
+  if (mode != KalmanGaussMarkov::kStates) return out;
+  const auto& terms = model.extra_terms();
+  for (size_t i = 0; i < terms.size() && static_cast<int>(i) < model.num_gyros(); ++i) {
+    if (terms[i].gauss_markov_sigma_rad_s > 0 && terms[i].gauss_markov_tau_s > 0) out.push_back(static_cast<int>(i));
+  }
+  return out;
+}
+
+namespace {
+
+// The numerical steady state of the filter with Gauss-Markov states (kalman_fuser.h): the DARE of the
+// observable system o = [z_S; c_S], F_o = blkdiag(I, diag(phi)), W_o = blkdiag(Qz, diag(sigma^2 (1 - phi^2))),
+// H_o = [I E], R_d, by the structure-preserving doubling algorithm (Chu, Fan, Lin 2005) for
+// X = A'X(I + G X)^-1 A + H with A = F_o', G = H_o'R_d^-1 H_o, H = W_o; X is the prior covariance of o.
+// Fills gain (with Lambda), the weights and the noise of `ss`.
+Status SolveGaussMarkovSteadyState(const ArrayNoiseModel& model, double q_w, const std::vector<int>& gyros,
+                                   const std::vector<int>& filter_gm, const Eigen::MatrixXd& Lambda,
+                                   double one_minus_sum, const Eigen::MatrixXd& R_d, const Eigen::MatrixXd& Qz,
+                                   const Eigen::MatrixXd& Qss, KalmanSteadyState* ss) {
+  const int g = model.num_gyros();
+  const double T = model.sample_period_s();
+  const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
+  std::vector<int> col;   // per measured gyro: its c in o (or -1)
+  ss->gm_gyros.clear();
+  for (Eigen::Index a = 0; a < s; ++a) {
+    const bool has = std::binary_search(filter_gm.begin(), filter_gm.end(), gyros[a]);
+    col.push_back(has ? static_cast<int>(ss->gm_gyros.size()) : -1);
+    if (has) ss->gm_gyros.push_back(gyros[a]);
+  }
+  const Eigen::Index nc = static_cast<Eigen::Index>(ss->gm_gyros.size());
+  const Eigen::Index no = s + nc;
+  Eigen::VectorXd F = Eigen::VectorXd::Ones(no);
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(no, no);
+  W.topLeftCorner(s, s) = Qz;
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(s, no);
+  H.leftCols(s).setIdentity();
+  for (Eigen::Index a = 0; a < s; ++a) {
+    if (col[a] < 0) continue;
+    const auto& t = model.extra_terms()[static_cast<size_t>(gyros[a])];
+    const double phi = std::exp(-T / t.gauss_markov_tau_s);
+    F(s + col[a]) = phi;
+    W(s + col[a], s + col[a]) = t.gauss_markov_sigma_rad_s * t.gauss_markov_sigma_rad_s * (1.0 - phi * phi);
+    H(a, s + col[a]) = 1.0;
+  }
+  Eigen::LLT<Eigen::MatrixXd> rllt(R_d);
+  if (rllt.info() != Eigen::Success) return FailedPreconditionError("kalman: R of the measured gyros is not positive definite");
+  // Doubling: A_{k+1} = A_k (I + G_k H_k)^-1 A_k, G_{k+1} = G_k + A_k (I + G_k H_k)^-1 G_k A_k',
+  // H_{k+1} = H_k + A_k' H_k (I + G_k H_k)^-1 A_k; H_k -> X (after 2^k steps of the Riccati recursion).
+  Eigen::MatrixXd A = F.asDiagonal();
+  Eigen::MatrixXd G = H.transpose() * rllt.solve(H);
+  Eigen::MatrixXd X = W;
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(no, no);
+  int it = 0;
+  bool converged = false;
+  for (; it < 200; ++it) {
+    Eigen::PartialPivLU<Eigen::MatrixXd> lu(I + G * X);
+    const Eigen::MatrixXd invA = lu.solve(A);          // (I + G X)^-1 A
+    const Eigen::MatrixXd invG = lu.solve(G);          // (I + G X)^-1 G
+    const Eigen::MatrixXd Xn = X + A.transpose() * X * invA;
+    const Eigen::MatrixXd Gn = G + A * invG * A.transpose();
+    const Eigen::MatrixXd An = A * invA;
+    X = 0.5 * (Xn + Xn.transpose());
+    G = 0.5 * (Gn + Gn.transpose());
+    A = An;
+    if (!X.allFinite() || !A.allFinite()) break;
+    // A_k is the closed loop over 2^k epochs: once it is negligible, further steps add |A_k|^2 X.
+    if (A.lpNorm<Eigen::Infinity>() < 1e-12) {
+      converged = true;
+      ++it;
+      break;
+    }
+  }
+  if (!converged) {
+    return FailedPreconditionError("kalman: the steady state of the Gauss-Markov filter did not converge (" +
+                                   std::to_string(it) + " doubling steps)");
+  }
+  ss->doubling_iterations = it;
+  const Eigen::MatrixXd XHt = X * H.transpose();                     // no x s
+  Eigen::MatrixXd S = H * XHt + R_d;
+  S = 0.5 * (S + S.transpose()).eval();
+  Eigen::LLT<Eigen::MatrixXd> sllt(S);
+  if (sllt.info() != Eigen::Success) return FailedPreconditionError("kalman: innovation covariance not positive definite");
+  const Eigen::MatrixXd Ko = sllt.solve(XHt.transpose()).transpose();  // X H' S^-1
+  Eigen::MatrixXd Pplus = X - Ko * H * X;
+  Pplus = 0.5 * (Pplus + Pplus.transpose()).eval();
+  const Eigen::MatrixXd Acl = (I - Ko * H) * F.asDiagonal();
+  ss->observable_gain = Ko;
+  ss->observable_closed_loop = Acl;
+  const std::vector<int> all_gm = filter_gm;
+  ss->gain = Eigen::MatrixXd::Zero(g + 1 + static_cast<Eigen::Index>(all_gm.size()), s);
+  ss->gain.topRows(g + 1) = Lambda * Ko.topRows(s);
+  for (Eigen::Index j = 0; j < nc; ++j) {
+    const auto pos = std::lower_bound(all_gm.begin(), all_gm.end(), ss->gm_gyros[static_cast<size_t>(j)]) - all_gm.begin();
+    ss->gain.row(g + 1 + pos) = Ko.row(s + j);
+  }
+  ss->dc_weights = Lambda.row(0).transpose();
+  Eigen::RowVectorXd gz = Eigen::RowVectorXd::Zero(no);
+  gz.head(s) = ss->dc_weights.transpose();
+  ss->nyquist_weights = (I + Acl).transpose().partialPivLu().solve(gz.transpose()).transpose() * Ko;
+  ss->z_covariance = Pplus.topLeftCorner(s, s);
+  ss->stationary_variance_rad2_per_s2 = ss->dc_weights.dot(ss->z_covariance * ss->dc_weights);
+  ss->static_drift_psd_rad2_per_s3 = ss->dc_weights.dot(Qss * ss->dc_weights);
+  ss->noise.rrw_psd_rad2_per_s3 = one_minus_sum * one_minus_sum * q_w + ss->static_drift_psd_rad2_per_s3;
+  const Eigen::MatrixXd L = rllt.matrixL();
+  ss->noise.arw_psd_rad2_per_s = T * (ss->nyquist_weights * L).squaredNorm();
+  // Slowest pole: the spectral radius of the closed loop; the Riccati error contracts by rho^2 per epoch.
+  const Eigen::EigenSolver<Eigen::MatrixXd> es(Acl, false);
+  const double rho = es.info() == Eigen::Success ? es.eigenvalues().cwiseAbs().maxCoeff() : 1.0;
+  const double gap = 1.0 - rho;
+  ss->slowest_time_constant_s = gap > 0 ? T / gap : std::numeric_limits<double>::infinity();
+  const double conv = gap > 0 ? std::ceil(10.0 / gap) : static_cast<double>(kMaxKalmanWarmupEpochs);
+  ss->convergence_epochs = static_cast<std::int64_t>(std::min(conv, static_cast<double>(kMaxKalmanWarmupEpochs)));
+  return OkStatus();
+}
+
+}  // namespace
+
 StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model, double q_w,
-                                                   const std::vector<int>& gyros) {
+                                                   const std::vector<int>& gyros, KalmanGaussMarkov gm) {
   const int g = model.num_gyros();
   const double T = model.sample_period_s();
   if (!(q_w > 0) || !std::isfinite(q_w)) return InvalidArgumentError("kalman steady state: q_w must be finite and > 0");
@@ -107,6 +227,12 @@ StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model,
 
   KalmanSteadyState ss;
   ss.gyros = gyros;
+  const std::vector<int> filter_gm = KalmanGaussMarkovGyros(model, gm);
+  if (!filter_gm.empty()) {
+    VGYRO_RETURN_IF_ERROR(
+        SolveGaussMarkovSteadyState(model, q_w, gyros, filter_gm, Lambda, one_minus_sum, R_d, Qz, Qss, &ss));
+    return ss;
+  }
   ss.gain = Lambda * Kz;
   ss.dc_weights = Lambda.row(0).transpose();
   const Eigen::ArrayXd dn = d / (2.0 - d);                   // (2I - K_z)^-1 K_z per direction
@@ -124,6 +250,8 @@ StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model,
   const double conv = dmin > 0 ? std::ceil(10.0 / dmin) : static_cast<double>(kMaxKalmanWarmupEpochs);
   ss.convergence_epochs = static_cast<std::int64_t>(std::min(conv, static_cast<double>(kMaxKalmanWarmupEpochs)));
   ss.noise.arw_psd_rad2_per_s = T * (ss.nyquist_weights * L).squaredNorm();
+  ss.observable_gain = Kz;
+  ss.observable_closed_loop = Eigen::MatrixXd::Identity(s, s) - Kz;
   return ss;
 }
 
@@ -157,12 +285,24 @@ Status KalmanFuser::Init() {
   const double sw = options_.initial_rate_std_rad_s > 0 ? options_.initial_rate_std_rad_s
                                                         : 1e3 * std::sqrt(R_d_.diagonal().maxCoeff());
   const double sb = options_.initial_bias_std_rad_s;
-  P0_ = Eigen::MatrixXd::Zero(g_ + 1, g_ + 1);
+  gm_gyros_ = KalmanGaussMarkovGyros(model_, options_.kalman_gauss_markov);
+  const int nc = static_cast<int>(gm_gyros_.size());
+  gm_col_.assign(static_cast<size_t>(g_), -1);
+  gm_sigma2_.resize(nc);
+  gm_tau_s_.resize(nc);
+  for (int j = 0; j < nc; ++j) {
+    const auto& t = model_.extra_terms()[static_cast<size_t>(gm_gyros_[static_cast<size_t>(j)])];
+    gm_col_[static_cast<size_t>(gm_gyros_[static_cast<size_t>(j)])] = g_ + 1 + j;
+    gm_sigma2_(j) = t.gauss_markov_sigma_rad_s * t.gauss_markov_sigma_rad_s;
+    gm_tau_s_(j) = t.gauss_markov_tau_s;
+  }
+  P0_ = Eigen::MatrixXd::Zero(g_ + 1 + nc, g_ + 1 + nc);
   P0_(0, 0) = sw * sw;
-  P0_.diagonal().tail(g_).setConstant(sb * sb);
+  P0_.diagonal().segment(1, g_).setConstant(sb * sb);
+  if (nc > 0) P0_.diagonal().tail(nc) = gm_sigma2_;   // the Gauss-Markov states start stationary
   std::vector<int> all(static_cast<size_t>(g_));
   for (int i = 0; i < g_; ++i) all[static_cast<size_t>(i)] = i;
-  VGYRO_ASSIGN_OR_RETURN(full_ss_, SolveKalmanSteadyState(model_, q_w_, all));
+  VGYRO_ASSIGN_OR_RETURN(full_ss_, SolveKalmanSteadyState(model_, q_w_, all, options_.kalman_gauss_markov));
   predicted_ = full_ss_.noise;
   (void)T;
   idx_.reserve(static_cast<size_t>(g_));
@@ -172,7 +312,7 @@ Status KalmanFuser::Init() {
 
 void KalmanFuser::DoReset() {
   started_ = false;
-  x_ = Eigen::VectorXd::Zero(g_ + 1);
+  x_ = Eigen::VectorXd::Zero(P0_.rows());
   P_ = P0_;
   switched_ = false;
   tv_epochs_ = 0;
@@ -184,7 +324,16 @@ std::string KalmanFuser::Describe() const {
   std::ostringstream os;
   os.precision(3);
   os << name_ << " (" << (options_.kalman_steady_state ? "steady-state gain" : "time-varying") << ", q_w = " << q_w_
-     << " rad^2/s^3)";
+     << " rad^2/s^3";
+  if (!gm_gyros_.empty()) {
+    os << ", Gauss-Markov states for";
+    for (size_t j = 0; j < gm_gyros_.size(); ++j) {
+      os << (j ? ", " : " ") << model_.gyro_names()[static_cast<size_t>(gm_gyros_[j])];
+    }
+  } else if (!KalmanGaussMarkovGyros(model_, KalmanGaussMarkov::kStates).empty()) {
+    os << ", the model's Gauss-Markov terms ignored";
+  }
+  os << ")";
   return os.str();
 }
 
@@ -199,7 +348,7 @@ const KalmanSteadyState* KalmanFuser::LookupSteadyState(std::uint64_t mask) {
   if (it != ss_cache_.end()) return &it->second;
   if (ss_failed_.count(mask)) return nullptr;
   if (static_cast<int>(ss_cache_.size()) >= options_.max_cached_subsets) ss_cache_.clear();
-  auto ss = SolveKalmanSteadyState(model_, q_w_, MaskIndices(mask, g_));
+  auto ss = SolveKalmanSteadyState(model_, q_w_, MaskIndices(mask, g_), options_.kalman_gauss_markov);
   if (!ss.ok()) {
     if (static_cast<int>(ss_failed_.size()) >= options_.max_cached_subsets) ss_failed_.clear();
     ss_failed_[mask] = true;
@@ -210,7 +359,8 @@ const KalmanSteadyState* KalmanFuser::LookupSteadyState(std::uint64_t mask) {
 
 StatusOr<PredictedNoise> KalmanFuser::DoPredictedForSubset(std::uint64_t mask) {
   if (mask == FullGyroMask(g_)) return full_ss_.noise;
-  VGYRO_ASSIGN_OR_RETURN(KalmanSteadyState ss, SolveKalmanSteadyState(model_, q_w_, MaskIndices(mask, g_)));
+  VGYRO_ASSIGN_OR_RETURN(KalmanSteadyState ss,
+                         SolveKalmanSteadyState(model_, q_w_, MaskIndices(mask, g_), options_.kalman_gauss_markov));
   return ss.noise;
 }
 
@@ -225,10 +375,19 @@ FuseResult KalmanFuser::DoUpdate(double t_s, const double* rates, std::uint64_t 
 }
 
 FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std::uint64_t mask) {
-  const Eigen::Index n = g_ + 1;
+  const Eigen::Index n = P_.rows();
+  const Eigen::Index nc = static_cast<Eigen::Index>(gm_gyros_.size());
   if (dt_s > 0) {
     P_(0, 0) += q_w_ * dt_s;
-    P_.bottomRightCorner(g_, g_).noalias() += model_.Q_rad2_per_s3() * dt_s;
+    P_.block(1, 1, g_, g_).noalias() += model_.Q_rad2_per_s3() * dt_s;
+    for (Eigen::Index j = 0; j < nc; ++j) {   // c = phi c + eta
+      const Eigen::Index cj = g_ + 1 + j;
+      const double phi = std::exp(-dt_s / gm_tau_s_(j));
+      x_(cj) *= phi;
+      P_.row(cj) *= phi;
+      P_.col(cj) *= phi;
+      P_(cj, cj) += gm_sigma2_(j) * (1.0 - phi * phi);
+    }
   }
   FuseResult r;
   if (mask == 0) {
@@ -248,16 +407,24 @@ FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std:
     C_.resize(n, g_);       // M H' - K R
     r_.resize(g_);
   }
+  // Row a of H: e_0 + e_{1+i} (+ e_{c_i} for a gyro with a Gauss-Markov state), i = idx_[a].
   auto HP = B_.topRows(s);
-  for (Eigen::Index a = 0; a < s; ++a) HP.row(a) = P_.row(0) + P_.row(1 + idx_[a]);
+  for (Eigen::Index a = 0; a < s; ++a) {
+    HP.row(a) = P_.row(0) + P_.row(1 + idx_[a]);
+    if (nc > 0 && gm_col_[static_cast<size_t>(idx_[a])] >= 0) HP.row(a) += P_.row(gm_col_[static_cast<size_t>(idx_[a])]);
+  }
   auto S = S_.topLeftCorner(s, s);
   for (Eigen::Index b = 0; b < s; ++b) {
     for (Eigen::Index a = 0; a < s; ++a) {
       S(a, b) = HP(a, 0) + HP(a, 1 + idx_[b]) + R_d_(idx_[a], idx_[b]);
+      if (nc > 0 && gm_col_[static_cast<size_t>(idx_[b])] >= 0) S(a, b) += HP(a, gm_col_[static_cast<size_t>(idx_[b])]);
     }
   }
   auto nu = r_.head(s);
-  for (Eigen::Index a = 0; a < s; ++a) nu(a) = rates[idx_[a]] - x_(0) - x_(1 + idx_[a]);
+  for (Eigen::Index a = 0; a < s; ++a) {
+    nu(a) = rates[idx_[a]] - x_(0) - x_(1 + idx_[a]);
+    if (nc > 0 && gm_col_[static_cast<size_t>(idx_[a])] >= 0) nu(a) -= x_(gm_col_[static_cast<size_t>(idx_[a])]);
+  }
   llt_.compute(S);
   auto Kt = Kt_.topRows(s);
   Kt = llt_.solve(HP);
@@ -266,7 +433,10 @@ FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std:
   M_ = P_;
   M_.noalias() -= Kt.transpose() * HP;
   auto MHt_KR = C_.leftCols(s);
-  for (Eigen::Index a = 0; a < s; ++a) MHt_KR.col(a) = M_.col(0) + M_.col(1 + idx_[a]);
+  for (Eigen::Index a = 0; a < s; ++a) {
+    MHt_KR.col(a) = M_.col(0) + M_.col(1 + idx_[a]);
+    if (nc > 0 && gm_col_[static_cast<size_t>(idx_[a])] >= 0) MHt_KR.col(a) += M_.col(gm_col_[static_cast<size_t>(idx_[a])]);
+  }
   Eigen::MatrixXd& Rs = W_;
   Rs.resize(s, s);
   for (Eigen::Index b = 0; b < s; ++b) {
@@ -298,6 +468,8 @@ FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std:
 
 FuseResult KalmanFuser::SteadyStateUpdate(double dt_s, const double* rates, std::uint64_t mask) {
   FuseResult r;
+  const Eigen::Index nc = static_cast<Eigen::Index>(gm_gyros_.size());
+  for (Eigen::Index j = 0; j < nc; ++j) x_(g_ + 1 + j) *= std::exp(-dt_s / gm_tau_s_(j));   // c's prediction
   if (mask == 0) {
     rw_variance_ += full_ss_.noise.rrw_psd_rad2_per_s3 * dt_s;
     return r;
@@ -313,10 +485,19 @@ FuseResult KalmanFuser::SteadyStateUpdate(double dt_s, const double* rates, std:
   if (r_.size() < g_) r_.resize(g_);
   auto nu = r_.head(s);
   if (s == g_) {
-    nu = Eigen::Map<const Eigen::VectorXd>(rates, g_) - x_.tail(g_);
+    nu = Eigen::Map<const Eigen::VectorXd>(rates, g_) - x_.segment(1, g_);
     nu.array() -= x_(0);
   } else {
     for (Eigen::Index a = 0; a < s; ++a) nu(a) = rates[ss->gyros[a]] - x_(0) - x_(1 + ss->gyros[a]);
+  }
+  for (Eigen::Index j = 0; j < nc; ++j) {
+    const Eigen::Index i = gm_gyros_[static_cast<size_t>(j)];
+    if (s == g_) {
+      nu(i) -= x_(g_ + 1 + j);
+    } else {
+      const auto it = std::lower_bound(ss->gyros.begin(), ss->gyros.end(), static_cast<int>(i));
+      if (it != ss->gyros.end() && *it == i) nu(it - ss->gyros.begin()) -= x_(g_ + 1 + j);
+    }
   }
   x_.noalias() += ss->gain * nu;
   r.rate_rad_s = x_(0);

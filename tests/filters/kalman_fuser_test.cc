@@ -254,3 +254,182 @@ TEST(KalmanFuserTest, ClosedFormAccurateOnReferenceArray) {
 
 }  // namespace
 }  // namespace vgyro
+
+// ---- Gauss-Markov states (issue 12 item 4) ----
+namespace vgyro {
+namespace {
+
+// FastModel with first-order Gauss-Markov terms on gyros 0 and 2 (tc = 50 and 20 samples).
+ArrayNoiseModel FastGaussMarkovModel() {
+  ArrayNoiseModel m = FastModel();
+  std::vector<ExtraNoiseTerms> t(3);
+  t[0].gauss_markov_sigma_rad_s = 0.8;
+  t[0].gauss_markov_tau_s = 0.5;
+  t[2].gauss_markov_sigma_rad_s = 0.4;
+  t[2].gauss_markov_tau_s = 0.2;
+  m.set_extra_terms(t);
+  return m;
+}
+
+std::unique_ptr<KalmanFuser> MakeKfGm(const ArrayNoiseModel& model, double q_w, bool steady, KalmanGaussMarkov gm) {
+  FuserOptions opt;
+  opt.kind = FuserKind::kKalman;
+  opt.kalman_q_w_rad2_per_s3 = q_w;
+  opt.kalman_steady_state = steady;
+  opt.kalman_gauss_markov = gm;
+  auto f = KalmanFuser::Create(opt, model);
+  EXPECT_TRUE(f.ok()) << f.status().ToString();
+  return f.ok() ? std::move(*f) : nullptr;
+}
+
+TEST(KalmanGaussMarkovTest, OptionsAndStateLayout) {
+  EXPECT_STREQ(KalmanGaussMarkovName(KalmanGaussMarkov::kStates), "states");
+  EXPECT_EQ(*ParseKalmanGaussMarkov("off"), KalmanGaussMarkov::kOff);
+  EXPECT_EQ(ParseKalmanGaussMarkov("on").status().code(), StatusCode::kInvalidArgument);
+  const ArrayNoiseModel model = FastGaussMarkovModel();
+  EXPECT_EQ(KalmanGaussMarkovGyros(model, KalmanGaussMarkov::kStates), (std::vector<int>{0, 2}));
+  EXPECT_TRUE(KalmanGaussMarkovGyros(model, KalmanGaussMarkov::kOff).empty());
+  EXPECT_TRUE(KalmanGaussMarkovGyros(FastModel(), KalmanGaussMarkov::kStates).empty());
+  auto kf = MakeKfGm(model, 1.0, false, KalmanGaussMarkov::kStates);
+  ASSERT_NE(kf, nullptr);
+  EXPECT_EQ(kf->state().size(), 6);
+  EXPECT_EQ(kf->full_steady_state().gain.rows(), 6);
+  EXPECT_NE(kf->Describe().find("Gauss-Markov states for g0, g2"), std::string::npos) << kf->Describe();
+  auto off = MakeKfGm(model, 1.0, false, KalmanGaussMarkov::kOff);
+  EXPECT_EQ(off->state().size(), 4);
+  EXPECT_NE(off->Describe().find("Gauss-Markov terms ignored"), std::string::npos) << off->Describe();
+}
+
+// kOff on a model with Gauss-Markov terms, and kStates on a model without, are the plain filter exactly.
+TEST(KalmanGaussMarkovTest, PlainFilterBitForBitWithoutStates) {
+  const ArrayNoiseModel gm = FastGaussMarkovModel();
+  const ArrayNoiseModel plain = FastModel();
+  SimulatorOptions so;
+  so.seed = 11;
+  auto sim = ArraySimulator::Create(gm, so);
+  ASSERT_TRUE(sim.ok());
+  Eigen::MatrixXd y(3, 3000);
+  sim->Generate(y);
+  y(1, 100) = kNaN;
+  for (bool steady : {false, true}) {
+    auto a = MakeKfGm(gm, 1.0, steady, KalmanGaussMarkov::kOff);
+    auto b = MakeKfGm(plain, 1.0, steady, KalmanGaussMarkov::kStates);
+    FuseBatch oa, ob;
+    ASSERT_TRUE(a->UpdateBatch(0.0, y, &oa).ok());
+    ASSERT_TRUE(b->UpdateBatch(0.0, y, &ob).ok());
+    for (Eigen::Index k = 0; k < y.cols(); ++k) {
+      ASSERT_EQ(oa.rate_rad_s(k), ob.rate_rad_s(k)) << k;
+      ASSERT_EQ(oa.variance_rad2_per_s2(k), ob.variance_rad2_per_s2(k)) << k;
+    }
+  }
+}
+
+// The time-varying filter with Gauss-Markov states (Joseph form) converges to the numerical steady state.
+TEST(KalmanGaussMarkovTest, TimeVaryingGainConvergesToNumericalSteadyState) {
+  const ArrayNoiseModel model = FastGaussMarkovModel();
+  for (double q_w : {0.1, 10.0, 1e4}) {
+    auto kf = MakeKfGm(model, q_w, false, KalmanGaussMarkov::kStates);
+    ASSERT_NE(kf, nullptr);
+    const KalmanSteadyState& ss = kf->full_steady_state();
+    EXPECT_GT(ss.doubling_iterations, 0);
+    ASSERT_LT(ss.convergence_epochs, 100000);
+    const double T = model.sample_period_s();
+    const std::int64_t n = std::max<std::int64_t>(5000, 2 * ss.convergence_epochs);
+    for (std::int64_t k = 0; k < n; ++k) ASSERT_TRUE(kf->Update(k * T, Eigen::VectorXd::Zero(3)).ok());
+    const double scale = ss.gain.cwiseAbs().maxCoeff();
+    std::cout << "q_w " << q_w << ": doubling steps " << ss.doubling_iterations << ", convergence epochs "
+              << ss.convergence_epochs << ", max |K_tv - K_ss| / max |K| = "
+              << (kf->LastGain() - ss.gain).cwiseAbs().maxCoeff() / scale << "\n";
+    EXPECT_EIGEN_NEAR(kf->LastGain(), ss.gain, 0.0, 1e-7 * scale) << "q_w = " << q_w;
+    Eigen::MatrixXd H(3, 6);
+    H << Eigen::VectorXd::Ones(3), Eigen::MatrixXd::Identity(3, 3), Eigen::MatrixXd::Zero(3, 2);
+    EXPECT_EIGEN_NEAR(H * kf->covariance() * H.transpose(), ss.z_covariance, 1e-6, 1e-12);
+  }
+}
+
+// Numerical DARE on the reference array (q_w T = 1e4 R_d: the hard case) against the Riccati recursion.
+TEST(KalmanGaussMarkovTest, NumericalSteadyStateOnReferenceArray) {
+  ArrayNoiseModel model = ReferenceSixGyroModel();
+  std::vector<ExtraNoiseTerms> t(6);
+  const double s0 = std::sqrt(model.R_per_sample()(1, 1));
+  t[1].gauss_markov_sigma_rad_s = 0.3 * s0;
+  t[1].gauss_markov_tau_s = 200.0;
+  t[4].gauss_markov_sigma_rad_s = 0.2 * s0;
+  t[4].gauss_markov_tau_s = 50.0;
+  model.set_extra_terms(t);
+  auto kf = MakeKfGm(model, 0.0, false, KalmanGaussMarkov::kStates);
+  ASSERT_NE(kf, nullptr);
+  const KalmanSteadyState& ss = kf->full_steady_state();
+  ASSERT_LT(ss.convergence_epochs, kMaxKalmanWarmupEpochs);
+  for (std::int64_t k = 0; k < ss.convergence_epochs; ++k) {
+    ASSERT_TRUE(kf->Update(static_cast<double>(k), Eigen::VectorXd::Zero(6)).ok());
+  }
+  const double scale = ss.gain.cwiseAbs().maxCoeff();
+  std::cout << "doubling steps " << ss.doubling_iterations << ", convergence epochs " << ss.convergence_epochs
+            << ", max |K_tv - K_ss| / max|K| = " << (kf->LastGain() - ss.gain).cwiseAbs().maxCoeff() / scale << "\n";
+  EXPECT_EIGEN_NEAR(kf->LastGain(), ss.gain, 0.0, 1e-6 * scale);
+  // The drift of the output does not depend on the Gauss-Markov states.
+  auto plain = MakeKfGm(model, 0.0, false, KalmanGaussMarkov::kOff);
+  EXPECT_NEAR(kf->Predicted().rrw_psd_rad2_per_s3, plain->Predicted().rrw_psd_rad2_per_s3,
+              1e-9 * plain->Predicted().rrw_psd_rad2_per_s3);
+}
+
+// A vanishing Gauss-Markov term: the numerical steady state tends to the closed form of the plain filter.
+TEST(KalmanGaussMarkovTest, VanishingTermGivesClosedForm) {
+  ArrayNoiseModel model = FastModel();
+  std::vector<ExtraNoiseTerms> t(3);
+  t[1].gauss_markov_sigma_rad_s = 1e-9;
+  t[1].gauss_markov_tau_s = 0.3;
+  model.set_extra_terms(t);
+  for (double q_w : {0.1, 1e4}) {
+    auto gm = MakeKfGm(model, q_w, false, KalmanGaussMarkov::kStates);
+    auto plain = MakeKfGm(model, q_w, false, KalmanGaussMarkov::kOff);
+    const KalmanSteadyState& a = gm->full_steady_state();
+    const KalmanSteadyState& b = plain->full_steady_state();
+    EXPECT_EIGEN_NEAR(a.gain.topRows(4), b.gain, 1e-7, 1e-12);
+    EXPECT_EIGEN_NEAR(a.z_covariance, b.z_covariance, 1e-7, 1e-14);
+    EXPECT_NEAR(a.noise.arw_psd_rad2_per_s, b.noise.arw_psd_rad2_per_s, 1e-7 * b.noise.arw_psd_rad2_per_s);
+    // The slowest pole is the (unobserved) c's own decay phi = e^(-T/tc) when that is slower.
+    const double T = model.sample_period_s();
+    const double c_pole = T / (1.0 - std::exp(-T / 0.3));
+    const double expect = std::max(b.slowest_time_constant_s, c_pole);
+    EXPECT_NEAR(a.slowest_time_constant_s, expect, 1e-5 * expect);
+  }
+}
+
+// Steady-state mode with Gauss-Markov states: after the warm-up it uses the numerical gain and follows
+// the time-varying filter; a missing gyro uses that subset's steady state.
+TEST(KalmanGaussMarkovTest, SteadyStateModeMatchesTimeVarying) {
+  const ArrayNoiseModel model = FastGaussMarkovModel();
+  auto tv = MakeKfGm(model, 1.0, false, KalmanGaussMarkov::kStates);
+  auto ss = MakeKfGm(model, 1.0, true, KalmanGaussMarkov::kStates);
+  SimulatorOptions so;
+  so.seed = 12;
+  auto sim = ArraySimulator::Create(model, so);
+  ASSERT_TRUE(sim.ok());
+  Eigen::MatrixXd y(3, 20000);
+  sim->Generate(y);
+  double max_diff = 0.0, scale = 0.0;
+  for (Eigen::Index k = 0; k < y.cols(); ++k) {
+    auto a = tv->Update(k * 0.01, y.col(k));
+    auto b = ss->Update(k * 0.01, y.col(k));
+    ASSERT_TRUE(a.ok() && b.ok());
+    if (k > 15000) {
+      max_diff = std::max(max_diff, std::abs(a->rate_rad_s - b->rate_rad_s));
+      scale = std::max(scale, std::abs(a->rate_rad_s));
+    }
+  }
+  EXPECT_TRUE(ss->using_steady_gain());
+  std::cout << "max |tv - ss| " << max_diff << " (max |rate| " << scale << ")\n";
+  EXPECT_LT(max_diff, 1e-6 * scale);
+  // A subset steady state with one Gauss-Markov gyro missing.
+  auto sub = SolveKalmanSteadyState(model, 1.0, {1, 2});
+  ASSERT_TRUE(sub.ok()) << sub.status().ToString();
+  EXPECT_EQ(sub->gm_gyros, (std::vector<int>{2}));
+  EXPECT_EQ(sub->gain.rows(), 6);
+  EXPECT_EQ(sub->gain.row(4).cwiseAbs().maxCoeff(), 0.0);   // gyro 0's c: not measured
+  EXPECT_GT(sub->gain.row(5).cwiseAbs().maxCoeff(), 0.0);
+}
+
+}  // namespace
+}  // namespace vgyro

@@ -64,6 +64,20 @@ StatusOr<FuserKind> ParseFuserKind(const std::string& text);
 // 100 times the best gyro's per-sample noise std in one sample (q_w T = 1e4 R_d,min). See docs/fusion.md.
 inline constexpr double kDefaultKalmanQwFactor = 1e4;
 
+// kKalman: what the filter does with the model's first-order Gauss-Markov terms (ExtraNoiseTerms
+// gauss_markov_sigma_rad_s / gauss_markov_tau_s, per gyro).
+enum class KalmanGaussMarkov {
+  // One AR(1) state c_i per gyro with a Gauss-Markov term: c_{k+1} = phi c_k + eta, phi = e^(-dt/tc),
+  // Var eta = sigma^2 (1 - phi^2), measured as y_i = w + b_i + c_i + v_i (docs/fusion.md). A model
+  // without Gauss-Markov terms gives exactly the plain [w; b] filter.
+  kStates,
+  // The plain [w; b] filter: the Gauss-Markov terms are ignored (as before issue 12).
+  kOff,
+};
+// "states", "off".
+const char* KalmanGaussMarkovName(KalmanGaussMarkov mode);
+StatusOr<KalmanGaussMarkov> ParseKalmanGaussMarkov(const std::string& text);
+
 struct FuserOptions {
   FuserKind kind = FuserKind::kOlc;
   // kOlcPinv: number of smallest singular values of Q dropped (Eq. 54). A subset of s gyros drops min(n, s - 1).
@@ -79,6 +93,8 @@ struct FuserOptions {
   double kalman_q_w_rad2_per_s3 = 0.0;
   // kKalman: use the precomputed steady-state gain (cheap per epoch) instead of the time-varying filter.
   bool kalman_steady_state = false;
+  // kKalman: Gauss-Markov terms of the model as filter states (default) or ignored.
+  KalmanGaussMarkov kalman_gauss_markov = KalmanGaussMarkov::kStates;
   // kKalman: prior std of the true rate at the first epoch, rad/s. 0 = default 1e3 * sqrt(max_i R_ii / T).
   double initial_rate_std_rad_s = 0.0;
   // Prior std of each gyro's bias at the first epoch, rad/s (the model's b_0; the simulator uses 0).

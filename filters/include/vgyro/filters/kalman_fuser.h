@@ -25,6 +25,17 @@
 //         small q_w the filter also smooths the rate, and this level falls below what an Allan fit of
 //         a slowly varying output sees; use the lag table in docs/fusion.md for that regime.
 //
+// Gauss-Markov states (FuserOptions::kalman_gauss_markov = kStates, the default). Each gyro i whose model
+// has a first-order Gauss-Markov term (sigma_i, tc_i) gets a state c_i: x = [w; b; c], c_{k+1} = phi_i c_k +
+// eta, phi_i = e^(-dt/tc_i), Var eta = sigma_i^2 (1 - phi_i^2), prior Var c_i = sigma_i^2 (stationary), and
+// y_i = w + b_i + c_i + v_i. The observable part is o = [z; c] (z = w 1 + b as above); its DARE has no
+// closed form any more (F_o = blkdiag(I, diag(phi))), so the steady state solves it numerically (a
+// structure-preserving doubling algorithm, quadratic convergence), and the gain of the full state is
+// [Lambda K_oz; K_oc] with the same Lambda (the increments of [w; b] are independent of the c's). The
+// output is still w_hat = gamma'z_hat + const, so rrw is unchanged; arw uses G(-1) = gamma' S_z (I +
+// A_o)^-1 K_o with A_o = (I - K_o H_o) F_o the closed loop. A model without Gauss-Markov terms (or kOff)
+// gives exactly the plain filter above.
+//
 // Example:
 //   vgyro::FuserOptions opt;
 //   opt.kind = vgyro::FuserKind::kKalman;         // q_w default: 1e4 min R_ii / T^2
@@ -49,10 +60,16 @@ namespace vgyro {
 // The default q_w: kDefaultKalmanQwFactor * min_i R_ii / T^2, rad^2/s^3.
 double DefaultKalmanQw(const ArrayNoiseModel& model);
 
+// The gyros (ascending) that get a Gauss-Markov state under `mode`: those whose extra terms have
+// gauss_markov_sigma_rad_s > 0 and gauss_markov_tau_s > 0 (none for kOff).
+std::vector<int> KalmanGaussMarkovGyros(const ArrayNoiseModel& model, KalmanGaussMarkov mode);
+
 // The converged filter when exactly `gyros` (ascending indices) are measured.
 struct KalmanSteadyState {
   std::vector<int> gyros;                 // measured gyros
-  Eigen::MatrixXd gain;                   // (g+1) x s: x += gain * (y_S - H_S x)
+  // Gain (g + 1 + n_c) x s, x += gain * (y_S - H_S x): rows [w; b_1..b_g; c], n_c = the filter's
+  // Gauss-Markov states (KalmanGaussMarkovGyros; rows of unmeasured gyros' c are 0).
+  Eigen::MatrixXd gain;
   Eigen::VectorXd dc_weights;             // gamma (size s): low-frequency weighting of the output
   Eigen::RowVectorXd nyquist_weights;     // G(-1) (size s): weighting at the Nyquist frequency
   Eigen::MatrixXd z_covariance;           // posterior covariance of z_S = w 1 + b_S, (rad/s)^2
@@ -66,14 +83,23 @@ struct KalmanSteadyState {
   // time scales well below it and like OLC's Q^-1 1 above it, so its Allan curve is not a plain
   // R/tau + Q tau/3: fit its drift at tau >= a few times this (docs/fusion.md).
   double slowest_time_constant_s = 0.0;
+  // The observable filter, o = [z_S; c_S] (c_S: the Gauss-Markov states of the measured gyros, in the
+  // order of gm_gyros): o_k = observable_closed_loop o_{k-1} + observable_gain y_k, w_hat = gamma'z_hat.
+  // Without Gauss-Markov states, observable_gain = K_z and observable_closed_loop = I - K_z.
+  std::vector<int> gm_gyros;                 // measured gyros with a Gauss-Markov state
+  Eigen::MatrixXd observable_gain;           // (s + n_c) x s
+  Eigen::MatrixXd observable_closed_loop;    // (s + n_c) x (s + n_c)
+  int doubling_iterations = 0;               // of the numerical DARE (0: the closed form was used)
 };
 
 // Steady-state mode runs the time-varying filter for the first convergence_epochs epochs (at most this).
 inline constexpr std::int64_t kMaxKalmanWarmupEpochs = std::int64_t{1} << 20;
 
-// kFailedPrecondition when R_SS is not positive definite or Qz is singular.
+// kFailedPrecondition when R_SS is not positive definite or Qz is singular, or the numerical DARE of
+// the Gauss-Markov filter does not converge.
 StatusOr<KalmanSteadyState> SolveKalmanSteadyState(const ArrayNoiseModel& model, double q_w_rad2_per_s3,
-                                                   const std::vector<int>& gyros);
+                                                   const std::vector<int>& gyros,
+                                                   KalmanGaussMarkov gm = KalmanGaussMarkov::kStates);
 
 class KalmanFuser final : public Fuser {
  public:
@@ -83,11 +109,13 @@ class KalmanFuser final : public Fuser {
   bool steady_state() const { return options_.kalman_steady_state; }
   // Steady-state mode: true once the warm-up is over and the constant gain is in use.
   bool using_steady_gain() const { return switched_; }
-  // [w_hat; b_hat] (rad/s) after the last epoch.
+  // The gyros with a Gauss-Markov state (their c's follow the b's in the state, in this order).
+  const std::vector<int>& gauss_markov_gyros() const { return gm_gyros_; }
+  // [w_hat; b_hat; c_hat] (rad/s) after the last epoch.
   const Eigen::VectorXd& state() const { return x_; }
   // Posterior covariance of the state after the last epoch (time-varying mode; (rad/s)^2).
   const Eigen::MatrixXd& covariance() const { return P_; }
-  // Gain (g+1) x s of the last time-varying update (s = gyros used then).
+  // Gain (g + 1 + n_c) x s of the last time-varying update (s = gyros used then).
   Eigen::MatrixXd LastGain() const;
   // The steady state with every gyro measured.
   const KalmanSteadyState& full_steady_state() const { return full_ss_; }
@@ -107,6 +135,9 @@ class KalmanFuser final : public Fuser {
 
   double q_w_ = 0.0;
   int g_ = 0;
+  std::vector<int> gm_gyros_;       // gyros with a Gauss-Markov state
+  std::vector<int> gm_col_;         // per gyro: its c's column in the state, or -1
+  Eigen::VectorXd gm_sigma2_, gm_tau_s_;  // per Gauss-Markov state
   Eigen::MatrixXd R_d_;        // R / T
   Eigen::MatrixXd P0_;
   KalmanSteadyState full_ss_;
