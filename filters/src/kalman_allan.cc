@@ -1,13 +1,16 @@
 #include "vgyro/filters/kalman_allan.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 #include "vgyro/filters/kalman_fuser.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
@@ -68,6 +71,242 @@ double RandomWalkSum(const FilterSums& fs, const Eigen::VectorXd& at, const Eige
   return direct - 2.0 * cross + modal;
 }
 
+// tau_m(delta) = sum_l t_l t_{l+delta}, delta = 0 .. 2m-2, t = (1, 2, .., m, .., 1) (length 2m - 1): the
+// convolution of four boxes of length m around its centre, by running sums (exact integers in int64
+// up to m = 2^21, then in double).
+std::vector<double> TriangleAutocorrelation(std::int64_t m) {
+  const size_t M = static_cast<size_t>(m);
+  const size_t n = 4 * M - 3;
+  std::vector<double> out(2 * M - 1);
+  auto run = [&](auto zero) {
+    using V = decltype(zero);
+    std::vector<V> a(n, V(0)), b(n, V(0));
+    for (size_t i = 0; i < M; ++i) a[i] = V(1);
+    size_t len = M;
+    for (int stage = 0; stage < 3; ++stage) {
+      const size_t out_len = len + M - 1;
+      V acc = V(0);
+      for (size_t i = 0; i < out_len; ++i) {
+        if (i < len) acc += a[i];
+        if (i >= M && i - M < len) acc -= a[i - M];
+        b[i] = acc;
+      }
+      std::swap(a, b);
+      len = out_len;
+    }
+    for (size_t d = 0; d < 2 * M - 1; ++d) out[d] = static_cast<double>(a[2 * M - 2 + d]);
+  };
+  if (m <= (std::int64_t{1} << 21)) {
+    run(std::int64_t{0});
+  } else {
+    run(0.0);
+  }
+  return out;
+}
+
+// A stationary linear system X_k = Tm X_{k-1} + G xi_k (xi white, covariance W) with Tm = [A B; 0 D]
+// (the filter's no states first, then the noise states), output C X_k with C nonzero on the filter's
+// states only. Returns its autocovariance at lags 0 .. n_lag - 1: C Tm^delta Sigma C', Sigma by doubling.
+StatusOr<std::vector<double>> StationaryAutocovariance(const Eigen::MatrixXd& Tm, const Eigen::MatrixXd& G,
+                                                       const Eigen::MatrixXd& W, const Eigen::RowVectorXd& C,
+                                                       Eigen::Index no, size_t n_lag) {
+  const Eigen::Index n = Tm.rows(), nr = n - no;
+  Eigen::MatrixXd Sigma = G * W * G.transpose();
+  Eigen::MatrixXd Tk = Tm;
+  bool converged = false;
+  for (int it = 0; it < 80; ++it) {
+    Sigma += Tk * Sigma * Tk.transpose();
+    Tk = (Tk * Tk).eval();
+    if (!Sigma.allFinite() || !Tk.allFinite()) break;
+    if (Tk.lpNorm<Eigen::Infinity>() < 1e-14) {
+      converged = true;
+      break;
+    }
+  }
+  if (!converged) return FailedPreconditionError("kalman Allan variance: the output's state-space model is not stable");
+  Sigma = 0.5 * (Sigma + Sigma.transpose()).eval();
+  const Eigen::MatrixXd A = Tm.topLeftCorner(no, no);
+  const Eigen::MatrixXd B = Tm.topRightCorner(no, nr);
+  const Eigen::MatrixXd D = Tm.bottomRightCorner(nr, nr);
+  const bool diag = D.isDiagonal(0.0);
+  const Eigen::VectorXd dd = D.diagonal();
+  const Eigen::RowVectorXd c = C.head(no);
+  std::vector<double> out(n_lag);
+  Eigen::VectorXd v = Sigma * C.transpose(), vn(n);
+  for (size_t dl = 0; dl < n_lag; ++dl) {
+    out[dl] = c.dot(v.head(no));
+    vn.head(no).noalias() = A * v.head(no);
+    if (nr > 0) {
+      vn.head(no).noalias() += B * v.tail(nr);
+      if (diag) {
+        vn.tail(nr) = dd.cwiseProduct(v.tail(nr));
+      } else {
+        vn.tail(nr).noalias() = D * v.tail(nr);
+      }
+    }
+    v.swap(vn);
+  }
+  return out;
+}
+
+// The general state-space evaluation (kalman_allan.h), in two independent parts so that no sum cancels
+// badly: the stationary inputs (white noise, Gauss-Markov, flicker, quantization) through the output's
+// own autocovariance rho with the Allan filter's autocorrelation kappa (|kappa| <= 2m), and the random
+// walks (the gyros' and the true rate's) through the output's first differences with tau_m.
+StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& model, const KalmanSteadyState& ss,
+                                                      const std::vector<std::int64_t>& m,
+                                                      const KalmanAllanOptions& options) {
+  const double T = model.sample_period_s();
+  const std::vector<int>& gyros = ss.gyros;
+  const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
+  const Eigen::MatrixXd& K = ss.observable_gain;
+  const Eigen::MatrixXd& A = ss.observable_closed_loop;
+  const Eigen::Index no = A.rows();
+  Eigen::MatrixXd R_d(s, s), Q_d(s, s);
+  for (Eigen::Index a = 0; a < s; ++a) {
+    for (Eigen::Index b = 0; b < s; ++b) {
+      R_d(a, b) = model.R_rad2_per_s()(gyros[a], gyros[b]) / T;
+      Q_d(a, b) = model.Q_rad2_per_s3()(gyros[a], gyros[b]) * T;
+    }
+  }
+  const bool interval = options.sampling == RandomWalkSampling::kIntervalAverage;
+  const bool extra = options.include_extra_terms && !model.extra_terms().empty();
+  auto terms_of = [&](Eigen::Index a) -> ExtraNoiseTerms {
+    return extra ? model.extra_terms()[static_cast<size_t>(gyros[a])] : ExtraNoiseTerms{};
+  };
+  std::int64_t m_max = 1;
+  for (std::int64_t mm : m) m_max = std::max(m_max, mm);
+  Eigen::RowVectorXd gz = Eigen::RowVectorXd::Zero(no);
+  gz.head(s) = ss.dc_weights.transpose();   // w_hat = gamma' z_hat (+ const)
+
+  // Part 1, stationary inputs. y_k = E_ar c_k + v_k (+ e_k) + (q_k - q_{k-1}) / T, c_k = Phi c_{k-1} + eta_k.
+  // X = [o (no); c (nar); eps_k = (v + e, q) (ne)], o_k = A o_{k-1} + K y_k.
+  std::vector<Eigen::Index> ar_row, q_rows;
+  std::vector<double> ar_phi, ar_var;
+  Eigen::VectorXd ramp = Eigen::VectorXd::Zero(s);
+  const double flicker_var = 2.0 * std::log(2.0) / 3.14159265358979323846 * FlickerRelaxationVariance();
+  for (Eigen::Index a = 0; a < s; ++a) {
+    const ExtraNoiseTerms t = terms_of(a);
+    if (t.gauss_markov_sigma_rad_s > 0 && t.gauss_markov_tau_s > 0) {
+      ar_row.push_back(a);
+      ar_phi.push_back(std::exp(-T / t.gauss_markov_tau_s));
+      ar_var.push_back(t.gauss_markov_sigma_rad_s * t.gauss_markov_sigma_rad_s);
+    }
+    if (t.bias_instability_rad_s > 0) {   // the simulator's bank: tc_j = 4^j T, equal variances
+      for (int j = 0; j < kFlickerRelaxations; ++j) {
+        ar_row.push_back(a);
+        ar_phi.push_back(std::exp(-std::pow(4.0, -j)));
+        ar_var.push_back(flicker_var * t.bias_instability_rad_s * t.bias_instability_rad_s);
+      }
+    }
+    if (t.quantization_rad > 0) q_rows.push_back(a);
+    ramp(a) = t.rate_ramp_rad_s2;
+  }
+  const Eigen::Index nar = static_cast<Eigen::Index>(ar_row.size());
+  const Eigen::Index nq = static_cast<Eigen::Index>(q_rows.size());
+  const Eigen::Index ne = s + nq;
+  Eigen::MatrixXd V = Eigen::MatrixXd::Zero(ne, ne), M0 = Eigen::MatrixXd::Zero(s, ne), M1 = M0;
+  V.topLeftCorner(s, s) = interval ? Eigen::MatrixXd(R_d + Q_d / 12.0) : R_d;
+  M0.leftCols(s).setIdentity();
+  for (Eigen::Index j = 0; j < nq; ++j) {
+    const Eigen::Index a = q_rows[static_cast<size_t>(j)];
+    const double q = terms_of(a).quantization_rad;
+    V(s + j, s + j) = q * q;
+    M0(a, s + j) = 1.0 / T;
+    M1(a, s + j) = -1.0 / T;
+  }
+  Eigen::MatrixXd Ear = Eigen::MatrixXd::Zero(s, nar);
+  Eigen::VectorXd phi(nar), eta_var(nar);
+  for (Eigen::Index j = 0; j < nar; ++j) {
+    Ear(ar_row[static_cast<size_t>(j)], j) = 1.0;
+    phi(j) = ar_phi[static_cast<size_t>(j)];
+    eta_var(j) = ar_var[static_cast<size_t>(j)] * (1.0 - phi(j) * phi(j));
+  }
+  const Eigen::Index n1 = no + nar + ne;
+  Eigen::MatrixXd T1 = Eigen::MatrixXd::Zero(n1, n1), G1 = Eigen::MatrixXd::Zero(n1, nar + ne);
+  T1.topLeftCorner(no, no) = A;
+  T1.block(0, no, no, nar) = K * Ear * phi.asDiagonal();
+  T1.block(0, no + nar, no, ne) = K * M1;
+  T1.block(no, no, nar, nar) = phi.asDiagonal();
+  G1.block(0, 0, no, nar) = K * Ear;
+  G1.block(0, nar, no, ne) = K * M0;
+  G1.block(no, 0, nar, nar).setIdentity();
+  G1.block(no + nar, nar, ne, ne).setIdentity();
+  Eigen::MatrixXd W1 = Eigen::MatrixXd::Zero(nar + ne, nar + ne);
+  W1.topLeftCorner(nar, nar) = eta_var.asDiagonal();
+  W1.bottomRightCorner(ne, ne) = V;
+  Eigen::RowVectorXd C1 = Eigen::RowVectorXd::Zero(n1);
+  C1.head(no) = gz;
+  VGYRO_ASSIGN_OR_RETURN(const std::vector<double> rho,
+                         StationaryAutocovariance(T1, G1, W1, C1, no, static_cast<size_t>(2 * m_max)));
+
+  // Part 2, random walks, on first differences: Delta y_k = (u_k + u_{k-1}) / 2 (interval) or u_{k-1}
+  // (point), + u_w,{k-1} 1 for the true rate; output d_k = gamma' Delta z_hat_k - u_w,{k-1}.
+  // X = [Delta o (no); eps_k = (u, u_w) (n2); eps_{k-1} (n2)].
+  const bool rate = options.true_rate_q_w_rad2_per_s3 > 0;
+  const Eigen::Index n2 = s + (rate ? 1 : 0);
+  Eigen::MatrixXd V2 = Eigen::MatrixXd::Zero(n2, n2), N0 = Eigen::MatrixXd::Zero(s, n2), N1 = N0;
+  V2.topLeftCorner(s, s) = Q_d;
+  if (interval) {
+    N0.leftCols(s) = 0.5 * Eigen::MatrixXd::Identity(s, s);
+    N1.leftCols(s) = 0.5 * Eigen::MatrixXd::Identity(s, s);
+  } else {
+    N1.leftCols(s).setIdentity();
+  }
+  if (rate) {
+    V2(s, s) = options.true_rate_q_w_rad2_per_s3 * T;
+    N1.col(s).setOnes();
+  }
+  const Eigen::Index nt = no + 2 * n2;
+  Eigen::MatrixXd T2 = Eigen::MatrixXd::Zero(nt, nt), G2 = Eigen::MatrixXd::Zero(nt, n2);
+  T2.topLeftCorner(no, no) = A;
+  T2.block(0, no, no, n2) = K * N1;
+  T2.block(no + n2, no, n2, n2).setIdentity();
+  G2.topRows(no) = K * N0;
+  G2.block(no, 0, n2, n2).setIdentity();
+  Eigen::RowVectorXd C2 = Eigen::RowVectorXd::Zero(nt);
+  C2.head(no) = gz;
+  std::vector<double> gd;
+  if (rate) {
+    // The output reads u_w,{k-1} from the second slot: fold it into the filter block by one more state.
+    Eigen::MatrixXd T3 = Eigen::MatrixXd::Zero(nt + 1, nt + 1), G3 = Eigen::MatrixXd::Zero(nt + 1, n2);
+    // state [Delta o; w_lag; eps_k; eps_{k-1}] with w_lag_k = u_w,{k-1} (the previous eps's last entry)
+    T3.topLeftCorner(no, no) = A;
+    T3.block(0, no + 1, no, n2) = K * N1;
+    T3(no, no + 1 + s) = 1.0;
+    T3.block(no + 1 + n2, no + 1, n2, n2).setIdentity();
+    G3.topRows(no) = K * N0;
+    G3.block(no + 1, 0, n2, n2).setIdentity();
+    Eigen::RowVectorXd C3 = Eigen::RowVectorXd::Zero(nt + 1);
+    C3.head(no) = gz;
+    C3(no) = -1.0;
+    VGYRO_ASSIGN_OR_RETURN(gd, StationaryAutocovariance(T3, G3, V2, C3, no + 1, static_cast<size_t>(2 * m_max - 1)));
+  } else {
+    VGYRO_ASSIGN_OR_RETURN(gd, StationaryAutocovariance(T2, G2, V2, C2, no, static_cast<size_t>(2 * m_max - 1)));
+  }
+
+  // Rate ramp: the mean of d is G(1) K T.
+  const double mu = (ramp.array() != 0.0).any()
+                        ? gz.dot((Eigen::MatrixXd::Identity(no, no) - A).partialPivLu().solve(K * (ramp * T)))
+                        : 0.0;
+  std::vector<double> out;
+  out.reserve(m.size());
+  for (std::int64_t mm : m) {
+    const double md = static_cast<double>(mm);
+    // kappa(delta) = sum_l f_l f_{l+delta}, f = (-1 x m, +1 x m): 2m - 3 delta up to m, delta - 2m to 2m.
+    double s1 = 2.0 * md * rho[0];
+    for (std::int64_t dl = 1; dl < 2 * mm; ++dl) {
+      const double kappa = dl <= mm ? 2.0 * md - 3.0 * static_cast<double>(dl) : static_cast<double>(dl) - 2.0 * md;
+      s1 += 2.0 * kappa * rho[static_cast<size_t>(dl)];
+    }
+    const std::vector<double> tau = TriangleAutocorrelation(mm);
+    double s2 = tau[0] * gd[0];
+    for (size_t dl = 1; dl < tau.size(); ++dl) s2 += 2.0 * tau[dl] * gd[dl];
+    out.push_back((s1 + s2) / (2.0 * md * md) + 0.5 * md * md * mu * mu);
+  }
+  return out;
+}
+
 }  // namespace
 
 StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel& model, double q_w,
@@ -82,7 +321,12 @@ StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel
       return InvalidArgumentError("kalman Allan variance: cluster sizes must be in [1, 2^31], got " + std::to_string(mm));
     }
   }
-  VGYRO_ASSIGN_OR_RETURN(const KalmanSteadyState ss, SolveKalmanSteadyState(model, q_w, gyros));
+  VGYRO_ASSIGN_OR_RETURN(const KalmanSteadyState ss, SolveKalmanSteadyState(model, q_w, gyros, options.gauss_markov));
+  bool extra = false;
+  if (options.include_extra_terms && !model.extra_terms().empty()) {
+    for (int i : gyros) extra = extra || model.extra_terms()[static_cast<size_t>(i)].any();
+  }
+  if (options.state_space || extra || !ss.gm_gyros.empty()) return StateSpaceAllanVariance(model, ss, m, options);
   const double T = model.sample_period_s();
   const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
   Eigen::MatrixXd R_d(s, s), Q_d(s, s);

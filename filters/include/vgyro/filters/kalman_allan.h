@@ -13,7 +13,23 @@
 // except for sums of length 2m (O(s m) per scale, s = gyros): exact, no spectral quadrature. With interval-
 // averaged random walk samples (the simulator's default) the random walk's samples are (b_k + b_{k+1})/2
 // plus white N(0, Q_d/12): F_m is convolved with [1/2, 1/2] and R_d gains Q_d/12.
-// The model's extra per-gyro terms (flicker, Gauss-Markov, quantization) are not included.
+//
+// The model's extra per-gyro terms and the filter's Gauss-Markov states (issue 12 item 4). When the filter
+// carries Gauss-Markov states (FuserOptions::kalman_gauss_markov) its closed loop A_o = (I - K_o H_o) F_o
+// is no longer symmetric in the modes above, and the extra terms add inputs the modes do not cover, so a
+// general state-space evaluation is used instead (automatically when either applies, or on request):
+// the first differences d_k of the output obey one stationary linear system driven by white noise,
+//   state [Delta o_k; AR states; eps_k; eps_{k-1}],  Delta o_k = A_o Delta o_{k-1} + K_o Delta y_k,
+// with Delta y_k made of the white noise (v_k - v_{k-1}, R_d [+ Q_d/12 interval-averaged]), the random
+// walk ((u_k + u_{k-1})/2 interval-averaged, u_{k-1} point), each Gauss-Markov term as its AR(1) state
+// ((phi - 1) c_{k-1} + eta_k, exact), the bias instability as the simulator's bank of kFlickerRelaxations
+// AR(1) relaxations (models/theory.h; equal to the theory's 1/f shape within 1.5e-3 below m = 4^8),
+// quantization ((q_k - 2 q_{k-1} + q_{k-2}) / T), and the true rate's random walk. Its stationary
+// covariance Sigma (a doubling Lyapunov solve) gives the autocovariance gamma_d(delta) = C T^delta Sigma C'
+// exactly, and AV(m) = (1 / 2m^2) sum_delta tau_m(delta) gamma_d(delta), tau_m the autocorrelation of the
+// triangle (1, 2, .., m, .., 1) that maps differences to the Allan difference (a finite sum, exact). A rate
+// ramp K adds (G(1) K)^2 tau^2 / 2 with G(1) = gamma' S_z (I - A_o)^-1 K_o the filter's DC gain.
+// Cost O(n^3 log) once plus O(n_o n) per lag up to 2 max(m) (n = the size of that state).
 //
 // Example:
 //   VGYRO_ASSIGN_OR_RETURN(auto av, vgyro::KalmanPredictedAllanVariance(model, q_w, all_gyros, {1, 2, 4}, {}));
@@ -24,6 +40,7 @@
 #include <vector>
 
 #include "vgyro/core/status.h"
+#include "vgyro/filters/fuser.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/random_walk_sampling.h"
 
@@ -35,6 +52,13 @@ struct KalmanAllanOptions {
   // PSD of a random walk of the true rate, rad^2/s^3: 0 = a static record (the output's own Allan
   // variance); the filter's q_w gives the Allan variance of the output error under the filter's model.
   double true_rate_q_w_rad2_per_s3 = 0.0;
+  // The filter: Gauss-Markov states as in FuserOptions::kalman_gauss_markov (the fuser's default).
+  KalmanGaussMarkov gauss_markov = KalmanGaussMarkov::kStates;
+  // Add the model's extra terms of the measured gyros to the data (Gauss-Markov, bias instability,
+  // quantization, rate ramp). false: R and Q only.
+  bool include_extra_terms = true;
+  // Use the general state-space evaluation even when the modal one applies (tests; same result).
+  bool state_space = false;
 };
 
 // Allan variance, (rad/s)^2, of the steady-state Kalman output (gain of SolveKalmanSteadyState for
