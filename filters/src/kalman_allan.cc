@@ -71,83 +71,77 @@ double RandomWalkSum(const FilterSums& fs, const Eigen::VectorXd& at, const Eige
   return direct - 2.0 * cross + modal;
 }
 
-// tau_m(delta) = sum_l t_l t_{l+delta}, delta = 0 .. 2m-2, t = (1, 2, .., m, .., 1) (length 2m - 1): the
-// convolution of four boxes of length m around its centre, by running sums (exact integers in int64
-// up to m = 2^21, then in double).
-std::vector<double> TriangleAutocorrelation(std::int64_t m) {
-  const size_t M = static_cast<size_t>(m);
-  const size_t n = 4 * M - 3;
-  std::vector<double> out(2 * M - 1);
-  auto run = [&](auto zero) {
-    using V = decltype(zero);
-    std::vector<V> a(n, V(0)), b(n, V(0));
-    for (size_t i = 0; i < M; ++i) a[i] = V(1);
-    size_t len = M;
-    for (int stage = 0; stage < 3; ++stage) {
-      const size_t out_len = len + M - 1;
-      V acc = V(0);
-      for (size_t i = 0; i < out_len; ++i) {
-        if (i < len) acc += a[i];
-        if (i >= M && i - M < len) acc -= a[i - M];
-        b[i] = acc;
-      }
-      std::swap(a, b);
-      len = out_len;
-    }
-    for (size_t d = 0; d < 2 * M - 1; ++d) out[d] = static_cast<double>(a[2 * M - 2 + d]);
-  };
-  if (m <= (std::int64_t{1} << 21)) {
-    run(std::int64_t{0});
-  } else {
-    run(0.0);
+// tau_m(delta) = sum_l t_l t_{l+delta} (0 <= delta <= 2m - 2), t = (1, 2, .., m, .., 1) (length 2m - 1): the
+// four-fold convolution of a box of length m at n = 2m - 2 + delta, i.e. the coefficient of x^n in
+// ((1 - x^m) / (1 - x))^4 = sum_j (-1)^j C(4, j) C(n - j m + 3, 3) over n - j m >= 0.
+double TriangleAutocorrelation(std::int64_t m, std::int64_t delta) {
+  static constexpr double kBinom4[5] = {1.0, 4.0, 6.0, 4.0, 1.0};
+  const std::int64_t n = 2 * m - 2 + delta;
+  double sum = 0.0;
+  for (int j = 0; j <= 4 && n - j * m >= 0; ++j) {
+    const double k = static_cast<double>(n - j * m + 3);
+    const double c3 = k * (k - 1.0) * (k - 2.0) / 6.0;
+    sum += (j % 2 ? -1.0 : 1.0) * kBinom4[j] * c3;
   }
-  return out;
+  return sum;
 }
 
 // A stationary linear system X_k = Tm X_{k-1} + G xi_k (xi white, covariance W) with Tm = [A B; 0 D]
 // (the filter's no states first, then the noise states), output C X_k with C nonzero on the filter's
-// states only. Returns its autocovariance at lags 0 .. n_lag - 1: C Tm^delta Sigma C', Sigma by doubling.
-StatusOr<std::vector<double>> StationaryAutocovariance(const Eigen::MatrixXd& Tm, const Eigen::MatrixXd& G,
-                                                       const Eigen::MatrixXd& W, const Eigen::RowVectorXd& C,
-                                                       Eigen::Index no, size_t n_lag) {
-  const Eigen::Index n = Tm.rows(), nr = n - no;
-  Eigen::MatrixXd Sigma = G * W * G.transpose();
-  Eigen::MatrixXd Tk = Tm;
-  bool converged = false;
-  for (int it = 0; it < 80; ++it) {
-    Sigma += Tk * Sigma * Tk.transpose();
-    Tk = (Tk * Tk).eval();
-    if (!Sigma.allFinite() || !Tk.allFinite()) break;
-    if (Tk.lpNorm<Eigen::Infinity>() < 1e-14) {
-      converged = true;
-      break;
-    }
-  }
-  if (!converged) return FailedPreconditionError("kalman Allan variance: the output's state-space model is not stable");
-  Sigma = 0.5 * (Sigma + Sigma.transpose()).eval();
-  const Eigen::MatrixXd A = Tm.topLeftCorner(no, no);
-  const Eigen::MatrixXd B = Tm.topRightCorner(no, nr);
-  const Eigen::MatrixXd D = Tm.bottomRightCorner(nr, nr);
-  const bool diag = D.isDiagonal(0.0);
-  const Eigen::VectorXd dd = D.diagonal();
-  const Eigen::RowVectorXd c = C.head(no);
-  std::vector<double> out(n_lag);
-  Eigen::VectorXd v = Sigma * C.transpose(), vn(n);
-  for (size_t dl = 0; dl < n_lag; ++dl) {
-    out[dl] = c.dot(v.head(no));
-    vn.head(no).noalias() = A * v.head(no);
-    if (nr > 0) {
-      vn.head(no).noalias() += B * v.tail(nr);
-      if (diag) {
-        vn.tail(nr) = dd.cwiseProduct(v.tail(nr));
-      } else {
-        vn.tail(nr).noalias() = D * v.tail(nr);
+// states only. Next() gives its autocovariance at lags 0, 1, 2, ..: C Tm^delta Sigma C', Sigma by doubling.
+class Autocovariance {
+ public:
+  Status Init(const Eigen::MatrixXd& Tm, const Eigen::MatrixXd& G, const Eigen::MatrixXd& W, const Eigen::RowVectorXd& C,
+              Eigen::Index no) {
+    const Eigen::Index n = Tm.rows();
+    no_ = no;
+    nr_ = n - no;
+    Eigen::MatrixXd Sigma = G * W * G.transpose();
+    Eigen::MatrixXd Tk = Tm;
+    bool converged = false;
+    for (int it = 0; it < 80; ++it) {
+      Sigma += Tk * Sigma * Tk.transpose();
+      Tk = (Tk * Tk).eval();
+      if (!Sigma.allFinite() || !Tk.allFinite()) break;
+      if (Tk.lpNorm<Eigen::Infinity>() < 1e-14) {
+        converged = true;
+        break;
       }
     }
-    v.swap(vn);
+    if (!converged) return FailedPreconditionError("kalman Allan variance: the output's state-space model is not stable");
+    Sigma = 0.5 * (Sigma + Sigma.transpose()).eval();
+    A_ = Tm.topLeftCorner(no, no);
+    B_ = Tm.topRightCorner(no, nr_);
+    D_ = Tm.bottomRightCorner(nr_, nr_);
+    diag_ = D_.isDiagonal(0.0);
+    dd_ = D_.diagonal();
+    c_ = C.head(no);
+    v_ = Sigma * C.transpose();
+    vn_.resize(n);
+    return OkStatus();
   }
-  return out;
-}
+  double Next() {
+    const double out = c_.dot(v_.head(no_));
+    vn_.head(no_).noalias() = A_ * v_.head(no_);
+    if (nr_ > 0) {
+      vn_.head(no_).noalias() += B_ * v_.tail(nr_);
+      if (diag_) {
+        vn_.tail(nr_) = dd_.cwiseProduct(v_.tail(nr_));
+      } else {
+        vn_.tail(nr_).noalias() = D_ * v_.tail(nr_);
+      }
+    }
+    v_.swap(vn_);
+    return out;
+  }
+
+ private:
+  Eigen::Index no_ = 0, nr_ = 0;
+  Eigen::MatrixXd A_, B_, D_;
+  bool diag_ = false;
+  Eigen::VectorXd dd_, v_, vn_;
+  Eigen::RowVectorXd c_;
+};
 
 // The general state-space evaluation (kalman_allan.h), in two independent parts so that no sum cancels
 // badly: the stationary inputs (white noise, Gauss-Markov, flicker, quantization) through the output's
@@ -237,8 +231,8 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
   W1.bottomRightCorner(ne, ne) = V;
   Eigen::RowVectorXd C1 = Eigen::RowVectorXd::Zero(n1);
   C1.head(no) = gz;
-  VGYRO_ASSIGN_OR_RETURN(const std::vector<double> rho,
-                         StationaryAutocovariance(T1, G1, W1, C1, no, static_cast<size_t>(2 * m_max)));
+  Autocovariance rho;
+  VGYRO_RETURN_IF_ERROR(rho.Init(T1, G1, W1, C1, no));
 
   // Part 2, random walks, on first differences: Delta y_k = (u_k + u_{k-1}) / 2 (interval) or u_{k-1}
   // (point), + u_w,{k-1} 1 for the true rate; output d_k = gamma' Delta z_hat_k - u_w,{k-1}.
@@ -266,7 +260,7 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
   G2.block(no, 0, n2, n2).setIdentity();
   Eigen::RowVectorXd C2 = Eigen::RowVectorXd::Zero(nt);
   C2.head(no) = gz;
-  std::vector<double> gd;
+  Autocovariance gd;
   if (rate) {
     // The output reads u_w,{k-1} from the second slot: fold it into the filter block by one more state.
     Eigen::MatrixXd T3 = Eigen::MatrixXd::Zero(nt + 1, nt + 1), G3 = Eigen::MatrixXd::Zero(nt + 1, n2);
@@ -280,29 +274,43 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
     Eigen::RowVectorXd C3 = Eigen::RowVectorXd::Zero(nt + 1);
     C3.head(no) = gz;
     C3(no) = -1.0;
-    VGYRO_ASSIGN_OR_RETURN(gd, StationaryAutocovariance(T3, G3, V2, C3, no + 1, static_cast<size_t>(2 * m_max - 1)));
+    VGYRO_RETURN_IF_ERROR(gd.Init(T3, G3, V2, C3, no + 1));
   } else {
-    VGYRO_ASSIGN_OR_RETURN(gd, StationaryAutocovariance(T2, G2, V2, C2, no, static_cast<size_t>(2 * m_max - 1)));
+    VGYRO_RETURN_IF_ERROR(gd.Init(T2, G2, V2, C2, no));
   }
 
   // Rate ramp: the mean of d is G(1) K T.
   const double mu = (ramp.array() != 0.0).any()
                         ? gz.dot((Eigen::MatrixXd::Identity(no, no) - A).partialPivLu().solve(K * (ramp * T)))
                         : 0.0;
+  // One pass over the lags for every scale: scale m needs lags below 2m (rho) and 2m - 1 (gd).
+  //   AV(m) = [sum_delta kappa_m(delta) rho(delta) + sum_delta tau_m(delta) gd(delta)] / (2 m^2) + m^2 mu^2 / 2,
+  // kappa_m(delta) = sum_l f_l f_{l+delta}, f = (-1 x m, +1 x m): 2m - 3 delta up to m, delta - 2m to 2m.
+  std::vector<double> s1(m.size(), 0.0), s2(m.size(), 0.0);
+  std::vector<size_t> order(m.size());
+  for (size_t k = 0; k < m.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return m[a] < m[b]; });
+  size_t lo = 0;   // order[lo..] are the scales that still need this lag
+  for (std::int64_t dl = 0; dl < 2 * m_max; ++dl) {
+    const double r = rho.Next();
+    const double d = gd.Next();
+    const double twice = dl == 0 ? 1.0 : 2.0;
+    const double x = static_cast<double>(dl);
+    while (lo < order.size() && dl >= 2 * m[order[lo]]) ++lo;
+    for (size_t o = lo; o < order.size(); ++o) {
+      const size_t k = order[o];
+      const std::int64_t mm = m[k];
+      const double md = static_cast<double>(mm);
+      const double kappa = dl <= mm ? 2.0 * md - 3.0 * x : x - 2.0 * md;
+      s1[k] += twice * kappa * r;
+      if (dl <= 2 * mm - 2) s2[k] += twice * TriangleAutocorrelation(mm, dl) * d;
+    }
+  }
   std::vector<double> out;
   out.reserve(m.size());
-  for (std::int64_t mm : m) {
-    const double md = static_cast<double>(mm);
-    // kappa(delta) = sum_l f_l f_{l+delta}, f = (-1 x m, +1 x m): 2m - 3 delta up to m, delta - 2m to 2m.
-    double s1 = 2.0 * md * rho[0];
-    for (std::int64_t dl = 1; dl < 2 * mm; ++dl) {
-      const double kappa = dl <= mm ? 2.0 * md - 3.0 * static_cast<double>(dl) : static_cast<double>(dl) - 2.0 * md;
-      s1 += 2.0 * kappa * rho[static_cast<size_t>(dl)];
-    }
-    const std::vector<double> tau = TriangleAutocorrelation(mm);
-    double s2 = tau[0] * gd[0];
-    for (size_t dl = 1; dl < tau.size(); ++dl) s2 += 2.0 * tau[dl] * gd[dl];
-    out.push_back((s1 + s2) / (2.0 * md * md) + 0.5 * md * md * mu * mu);
+  for (size_t k = 0; k < m.size(); ++k) {
+    const double md = static_cast<double>(m[k]);
+    out.push_back((s1[k] + s2[k]) / (2.0 * md * md) + 0.5 * md * md * mu * mu);
   }
   return out;
 }

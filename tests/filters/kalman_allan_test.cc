@@ -14,6 +14,7 @@
 #include "vgyro/filters/fuser.h"
 #include "vgyro/filters/kalman_fuser.h"
 #include "vgyro/models/simulator.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
@@ -91,6 +92,47 @@ TEST(KalmanAllanTest, StateSpaceEvaluationEqualsModal) {
   auto general = KalmanPredictedAllanVariance(model, q_w, {0, 2, 5}, m, b);
   ASSERT_TRUE(modal.ok() && general.ok());
   for (size_t k = 0; k < m.size(); ++k) EXPECT_NEAR((*general)[k], (*modal)[k], 1e-8 * (*modal)[k]);
+}
+
+// The extra terms' inputs: a one-gyro array with a huge q_w (gain 1 - 1e-10: the output is the gyro's
+// own samples) must reproduce the theory's Allan variance of that gyro (models/theory.h) with
+// quantization, bias instability, a Gauss-Markov term and a rate ramp. The flicker bank here is the
+// simulator's 12 relaxations, the theory's 40: they agree within 1.5e-3 below m = 4^8 (theory.h).
+TEST(KalmanAllanTest, ExtraTermsInputsMatchTheoryInPassThroughLimit) {
+  Eigen::MatrixXd R(1, 1), Q(1, 1);
+  R << 4e-6;
+  Q << 1e-10;
+  auto base = ArrayNoiseModel::Create(0.01, R, Q);
+  ASSERT_TRUE(base.ok());
+  std::vector<ExtraNoiseTerms> t(1);
+  t[0].quantization_rad = 2e-5;
+  t[0].bias_instability_rad_s = 3e-4;
+  t[0].gauss_markov_sigma_rad_s = 1e-3;
+  t[0].gauss_markov_tau_s = 0.4;
+  t[0].rate_ramp_rad_s2 = 1e-6;
+  for (int term = 0; term < 5; ++term) {
+    ArrayNoiseModel model = *base;
+    std::vector<ExtraNoiseTerms> one(1);
+    if (term == 0) one[0].quantization_rad = t[0].quantization_rad;
+    if (term == 1) one[0].bias_instability_rad_s = t[0].bias_instability_rad_s;
+    if (term == 2) {
+      one[0].gauss_markov_sigma_rad_s = t[0].gauss_markov_sigma_rad_s;
+      one[0].gauss_markov_tau_s = t[0].gauss_markov_tau_s;
+    }
+    if (term == 3) one[0].rate_ramp_rad_s2 = t[0].rate_ramp_rad_s2;
+    if (term == 4) one = t;
+    model.set_extra_terms(one);
+    const double q_w = 1e10 * R(0, 0) / (0.01 * 0.01);
+    KalmanAllanOptions ao;
+    ao.gauss_markov = KalmanGaussMarkov::kOff;   // the plain filter: output = samples in this limit
+    const std::vector<std::int64_t> m = {1, 3, 16, 100, 1000, 8000};
+    auto av = KalmanPredictedAllanVariance(model, q_w, {0}, m, ao);
+    ASSERT_TRUE(av.ok()) << av.status().ToString();
+    for (size_t k = 0; k < m.size(); ++k) {
+      const double theory = TheoreticalAllanCovariance(model, static_cast<double>(m[k]))(0, 0);
+      EXPECT_NEAR((*av)[k], theory, 2e-3 * theory) << "term " << term << " m = " << m[k];
+    }
+  }
 }
 
 // Monte Carlo. n_rec independent records (seeds 500..), each N samples of the reference array
