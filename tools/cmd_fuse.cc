@@ -44,6 +44,7 @@ struct FuseArgs {
   std::vector<std::string> columns;
   double q_w = 0.0;
   bool steady_state = false;
+  std::string kalman_gm = "states";   // kalman: the model's Gauss-Markov terms as states, or off
   int pinv_drop = 1;
   double regularization = 1e-3;
   double target_tau_s = 0.0;   // olc-tau: the design averaging time, s
@@ -137,6 +138,7 @@ int RunFuse(const FuseArgs& a) {
     ia.fuser.kind = *kind;
     ia.fuser.kalman_q_w_rad2_per_s3 = a.q_w;
     ia.fuser.kalman_steady_state = a.steady_state;
+    ia.fuser.kalman_gauss_markov = *ParseKalmanGaussMarkov(a.kalman_gm);
     ia.fuser.regularization = a.regularization;
     ia.sample_rate_hz = a.sample_rate_hz;
     ia.rate_unit = a.rate_unit;
@@ -211,6 +213,7 @@ int RunFuse(const FuseArgs& a) {
   fo.kind = *kind;
   fo.kalman_q_w_rad2_per_s3 = a.q_w;
   fo.kalman_steady_state = a.steady_state;
+  fo.kalman_gauss_markov = *ParseKalmanGaussMarkov(a.kalman_gm);
   fo.pinv_drop = a.pinv_drop;
   fo.regularization = a.regularization;
   fo.target_tau_s = a.target_tau_s;
@@ -420,6 +423,11 @@ void RegisterFuse(CLI::App& app, int* result) {
       ->check(FiniteNonNegative)
       ->capture_default_str();
   cmd->add_flag("--steady-state", args->steady_state, "kalman: constant steady-state gain after the warm-up");
+  cmd->add_option("--kalman-gm", args->kalman_gm,
+                  "kalman: the model's Gauss-Markov terms as filter states (states) or ignored (off); a model "
+                  "without them gives the plain filter either way (docs/fusion.md)")
+      ->check(CLI::IsMember({"states", "off"}))
+      ->capture_default_str();
   cmd->add_option("--pinv-drop", args->pinv_drop, "olc-pinv: number of smallest singular values of Q dropped")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
