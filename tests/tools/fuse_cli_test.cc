@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -93,6 +94,54 @@ TEST_F(FuseCli, EveryFuserMatchesLibrary) {
       EXPECT_NEAR(rows[k].t, rec->time_s(k), 1e-12 * (1 + rec->time_s(k)));
     }
   }
+}
+
+// --fuser kalman on a model with Gauss-Markov terms: the states by default (the summary line says so, the
+// rows equal the library's kStates filter), --kalman-gm off gives the plain filter (equal to kOff), and a bad
+// value is a usage error.
+TEST_F(FuseCli, KalmanGaussMarkovStates) {
+  auto model = vgyro::LoadModel(model_);
+  ASSERT_TRUE(model.ok());
+  std::vector<vgyro::ExtraNoiseTerms> t(6);
+  t[1].gauss_markov_sigma_rad_s = 1e-4;
+  t[1].gauss_markov_tau_s = 50.0;
+  t[4].gauss_markov_sigma_rad_s = 5e-5;
+  t[4].gauss_markov_tau_s = 200.0;
+  model->set_extra_terms(t);
+  const std::string gm_model = (dir_ / "gm.json").string();
+  ASSERT_TRUE(vgyro::SaveModel(*model, gm_model).ok());
+  auto rec = vgyro::ReadRecord(rec_, {});
+  ASSERT_TRUE(rec.ok());
+  for (const std::string mode : {"states", "off"}) {
+    const fs::path out = dir_ / ("k_" + mode + ".csv");
+    const fs::path err = dir_ / ("k_" + mode + ".err");
+    const std::string cmd = std::string(VGYRO_EXE) + " fuse " + rec_ + " --model " + gm_model + " --fuser kalman" +
+                            (mode == "off" ? " --kalman-gm off" : "") + " -o " + out.string() + " 2>" + err.string();
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << mode;
+    std::ifstream ef(err);
+    const std::string text((std::istreambuf_iterator<char>(ef)), std::istreambuf_iterator<char>());
+    if (mode == "states") {
+      EXPECT_NE(text.find("Gauss-Markov states for g1, g4"), std::string::npos) << text;
+    } else {
+      EXPECT_NE(text.find("the model's Gauss-Markov terms ignored"), std::string::npos) << text;
+    }
+    const std::vector<FusedRow> rows = ReadFused(out);
+    ASSERT_EQ(rows.size(), 5000u);
+    vgyro::FuserOptions opt;
+    opt.kind = vgyro::FuserKind::kKalman;
+    opt.kalman_gauss_markov = *vgyro::ParseKalmanGaussMarkov(mode);
+    auto f = vgyro::MakeFuser(opt, *model);
+    ASSERT_TRUE(f.ok());
+    vgyro::FuseBatch lib;
+    ASSERT_TRUE((*f)->UpdateBatch(rec->time_s, rec->samples, &lib).ok());
+    for (size_t k = 0; k < rows.size(); k += 97) {
+      EXPECT_NEAR(rows[k].rate, lib.rate_rad_s(k), 1e-12 * (1 + std::abs(lib.rate_rad_s(k)))) << mode << " " << k;
+      EXPECT_NEAR(rows[k].var, lib.variance_rad2_per_s2(k), 1e-12 * lib.variance_rad2_per_s2(k)) << mode;
+    }
+  }
+  EXPECT_EQ(RunVgyro("fuse " + rec_ + " --model " + gm_model + " --fuser kalman --kalman-gm on -o " +
+                     (dir_ / "x.csv").string()),
+            2);
 }
 
 // --allow-missing: NaN / empty gyro cells reach the fuser as missing samples (docs/fusion.md): the epoch
