@@ -374,15 +374,24 @@ FuseResult KalmanFuser::DoUpdate(double t_s, const double* rates, std::uint64_t 
   return TimeVaryingUpdate(first ? -1.0 : dt, rates, mask);
 }
 
+const Eigen::VectorXd& KalmanFuser::GaussMarkovPhi(double dt_s) {
+  if (dt_s != gm_phi_dt_) {
+    gm_phi_dt_ = dt_s;
+    gm_phi_ = (-dt_s / gm_tau_s_.array()).exp().matrix();
+  }
+  return gm_phi_;
+}
+
 FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std::uint64_t mask) {
   const Eigen::Index n = P_.rows();
   const Eigen::Index nc = static_cast<Eigen::Index>(gm_gyros_.size());
   if (dt_s > 0) {
     P_(0, 0) += q_w_ * dt_s;
     P_.block(1, 1, g_, g_).noalias() += model_.Q_rad2_per_s3() * dt_s;
+    const Eigen::VectorXd& phis = nc > 0 ? GaussMarkovPhi(dt_s) : gm_phi_;
     for (Eigen::Index j = 0; j < nc; ++j) {   // c = phi c + eta
       const Eigen::Index cj = g_ + 1 + j;
-      const double phi = std::exp(-dt_s / gm_tau_s_(j));
+      const double phi = phis(j);
       x_(cj) *= phi;
       P_.row(cj) *= phi;
       P_.col(cj) *= phi;
@@ -469,7 +478,7 @@ FuseResult KalmanFuser::TimeVaryingUpdate(double dt_s, const double* rates, std:
 FuseResult KalmanFuser::SteadyStateUpdate(double dt_s, const double* rates, std::uint64_t mask) {
   FuseResult r;
   const Eigen::Index nc = static_cast<Eigen::Index>(gm_gyros_.size());
-  for (Eigen::Index j = 0; j < nc; ++j) x_(g_ + 1 + j) *= std::exp(-dt_s / gm_tau_s_(j));   // c's prediction
+  if (nc > 0) x_.tail(nc).array() *= GaussMarkovPhi(dt_s).array();   // c's prediction
   if (mask == 0) {
     rw_variance_ += full_ss_.noise.rrw_psd_rad2_per_s3 * dt_s;
     return r;

@@ -3,6 +3,7 @@
 // Run from a Release build on an idle machine: build/release/tests/bench/bench_filters_fusers
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 
@@ -74,9 +75,18 @@ void BM_OlcStreaming(benchmark::State& state) {
 }
 BENCHMARK(BM_OlcStreaming)->Arg(28);
 
-void BM_Kalman(benchmark::State& state, bool steady, bool dropout) {
+// gauss_markov: every other gyro has a Gauss-Markov term (tc = 1 s), carried as a filter state (issue 12).
+void BM_Kalman(benchmark::State& state, bool steady, bool dropout, bool gauss_markov = false) {
   const int g = static_cast<int>(state.range(0));
-  const ArrayNoiseModel model = BenchModel(g);
+  ArrayNoiseModel model = BenchModel(g);
+  if (gauss_markov) {
+    std::vector<ExtraNoiseTerms> t(static_cast<size_t>(g));
+    for (int i = 0; i < g; i += 2) {
+      t[static_cast<size_t>(i)].gauss_markov_sigma_rad_s = 1e-3;
+      t[static_cast<size_t>(i)].gauss_markov_tau_s = 1.0;
+    }
+    model.set_extra_terms(t);
+  }
   const Eigen::Index n = 1 << 12;
   Eigen::MatrixXd y = Record(model, n);
   if (dropout) y.row(3).setConstant(std::numeric_limits<double>::quiet_NaN());
@@ -104,6 +114,8 @@ BENCHMARK_CAPTURE(BM_Kalman, steady_state, true, false)->Arg(6)->Arg(28);
 BENCHMARK_CAPTURE(BM_Kalman, steady_state_one_gyro_missing, true, true)->Arg(28);
 BENCHMARK_CAPTURE(BM_Kalman, time_varying, false, false)->Arg(6)->Arg(28);
 BENCHMARK_CAPTURE(BM_Kalman, time_varying_one_gyro_missing, false, true)->Arg(28);
+BENCHMARK_CAPTURE(BM_Kalman, steady_state_gauss_markov, true, false, true)->Arg(6)->Arg(28);
+BENCHMARK_CAPTURE(BM_Kalman, time_varying_gauss_markov, false, false, true)->Arg(6)->Arg(28);
 
 }  // namespace
 }  // namespace vgyro

@@ -138,6 +138,9 @@ class KalmanFuser final : public Fuser {
   std::vector<int> gm_gyros_;       // gyros with a Gauss-Markov state
   std::vector<int> gm_col_;         // per gyro: its c's column in the state, or -1
   Eigen::VectorXd gm_sigma2_, gm_tau_s_;  // per Gauss-Markov state
+  Eigen::VectorXd gm_phi_;          // e^(-dt/tc) for dt = gm_phi_dt_ (recomputed when dt changes)
+  double gm_phi_dt_ = -1.0;
+  const Eigen::VectorXd& GaussMarkovPhi(double dt_s);
   Eigen::MatrixXd R_d_;        // R / T
   Eigen::MatrixXd P0_;
   KalmanSteadyState full_ss_;
