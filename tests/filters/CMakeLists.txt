@@ -11,6 +11,8 @@ set(_filters_tests
   imu_fdi_test
   imu_fuser_statistics_test
   imu_fuser_test
+  imu_kalman_allan_test
+  imu_target_tau_test
   kalman_allan_test
   kalman_fuser_test
   static_fuser_test
