@@ -17,19 +17,20 @@
 // The model's extra per-gyro terms and the filter's Gauss-Markov states (issue 12 item 4). When the filter
 // carries Gauss-Markov states (FuserOptions::kalman_gauss_markov) its closed loop A_o = (I - K_o H_o) F_o
 // is no longer symmetric in the modes above, and the extra terms add inputs the modes do not cover, so a
-// general state-space evaluation is used instead (automatically when either applies, or on request):
-// the first differences d_k of the output obey one stationary linear system driven by white noise,
-//   state [Delta o_k; AR states; eps_k; eps_{k-1}],  Delta o_k = A_o Delta o_{k-1} + K_o Delta y_k,
-// with Delta y_k made of the white noise (v_k - v_{k-1}, R_d [+ Q_d/12 interval-averaged]), the random
-// walk ((u_k + u_{k-1})/2 interval-averaged, u_{k-1} point), each Gauss-Markov term as its AR(1) state
-// ((phi - 1) c_{k-1} + eta_k, exact), the bias instability as the simulator's bank of kFlickerRelaxations
-// AR(1) relaxations (models/theory.h; equal to the theory's 1/f shape within 1.5e-3 below m = 4^8),
-// quantization ((q_k - 2 q_{k-1} + q_{k-2}) / T), and the true rate's random walk. Its stationary
-// covariance Sigma (a doubling Lyapunov solve) gives the autocovariance gamma_d(delta) = C T^delta Sigma C'
-// exactly, and AV(m) = (1 / 2m^2) sum_delta tau_m(delta) gamma_d(delta), tau_m the autocorrelation of the
-// triangle (1, 2, .., m, .., 1) that maps differences to the Allan difference (a finite sum, exact). A rate
+// general state-space evaluation is used instead (automatically when either applies, or on request), in
+// two independent parts so that no sum cancels badly. (1) The stationary inputs: the white noise (R_d
+// [+ Q_d/12 interval-averaged]), each Gauss-Markov term as its AR(1) state (exact), the bias instability
+// as the simulator's bank of kFlickerRelaxations AR(1) relaxations (models/theory.h; within 1.5e-3 of the
+// theory's 1/f shape below m = 4^8) and quantization ((q_k - q_{k-1}) / T) drive the joint state
+// [o_k; AR states; eps_k], o_k = A_o o_{k-1} + K_o y_k; its stationary covariance Sigma (doubling Lyapunov
+// solve) gives the output's autocovariance rho(delta) = C T^delta Sigma C', and AV_1(m) = sum_delta
+// kappa_m(delta) rho(delta) / 2m^2 with kappa_m the autocorrelation of (-1 x m, +1 x m). (2) The random walks
+// (Delta y_k = (u_k + u_{k-1})/2 interval-averaged or u_{k-1} point, and the true rate's) through the
+// output's first differences: AV_2(m) = sum_delta tau_m(delta) gamma_d(delta) / 2m^2, tau_m the
+// autocorrelation of the triangle (1, 2, .., m, .., 1) (closed form). Both are finite sums: exact. A rate
 // ramp K adds (G(1) K)^2 tau^2 / 2 with G(1) = gamma' S_z (I - A_o)^-1 K_o the filter's DC gain.
-// Cost O(n^3 log) once plus O(n_o n) per lag up to 2 max(m) (n = the size of that state).
+// One pass over the lags 0 .. 2 max(m) - 1 serves every scale (no O(m) arrays).
+// Cost O(n^3 log) once plus O(n_o n) per lag (n = the size of that state; 12 per gyro with flicker).
 //
 // Example:
 //   VGYRO_ASSIGN_OR_RETURN(auto av, vgyro::KalmanPredictedAllanVariance(model, q_w, all_gyros, {1, 2, 4}, {}));
