@@ -1,13 +1,16 @@
 #include "vgyro/filters/kalman_allan.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 #include "vgyro/filters/kalman_fuser.h"
+#include "vgyro/models/theory.h"
 
 namespace vgyro {
 namespace {
@@ -68,6 +71,250 @@ double RandomWalkSum(const FilterSums& fs, const Eigen::VectorXd& at, const Eige
   return direct - 2.0 * cross + modal;
 }
 
+// tau_m(delta) = sum_l t_l t_{l+delta} (0 <= delta <= 2m - 2), t = (1, 2, .., m, .., 1) (length 2m - 1): the
+// four-fold convolution of a box of length m at n = 2m - 2 + delta, i.e. the coefficient of x^n in
+// ((1 - x^m) / (1 - x))^4 = sum_j (-1)^j C(4, j) C(n - j m + 3, 3) over n - j m >= 0.
+double TriangleAutocorrelation(std::int64_t m, std::int64_t delta) {
+  static constexpr double kBinom4[5] = {1.0, 4.0, 6.0, 4.0, 1.0};
+  const std::int64_t n = 2 * m - 2 + delta;
+  double sum = 0.0;
+  for (int j = 0; j <= 4 && n - j * m >= 0; ++j) {
+    const double k = static_cast<double>(n - j * m + 3);
+    const double c3 = k * (k - 1.0) * (k - 2.0) / 6.0;
+    sum += (j % 2 ? -1.0 : 1.0) * kBinom4[j] * c3;
+  }
+  return sum;
+}
+
+// A stationary linear system X_k = Tm X_{k-1} + G xi_k (xi white, covariance W) with Tm = [A B; 0 D]
+// (the filter's no states first, then the noise states), output C X_k with C nonzero on the filter's
+// states only. Next() gives its autocovariance at lags 0, 1, 2, ..: C Tm^delta Sigma C', Sigma by doubling.
+class Autocovariance {
+ public:
+  Status Init(const Eigen::MatrixXd& Tm, const Eigen::MatrixXd& G, const Eigen::MatrixXd& W, const Eigen::RowVectorXd& C,
+              Eigen::Index no) {
+    const Eigen::Index n = Tm.rows();
+    no_ = no;
+    nr_ = n - no;
+    Eigen::MatrixXd Sigma = G * W * G.transpose();
+    Eigen::MatrixXd Tk = Tm;
+    bool converged = false;
+    for (int it = 0; it < 80; ++it) {
+      Sigma += Tk * Sigma * Tk.transpose();
+      Tk = (Tk * Tk).eval();
+      if (!Sigma.allFinite() || !Tk.allFinite()) break;
+      if (Tk.lpNorm<Eigen::Infinity>() < 1e-14) {
+        converged = true;
+        break;
+      }
+    }
+    if (!converged) return FailedPreconditionError("kalman Allan variance: the output's state-space model is not stable");
+    Sigma = 0.5 * (Sigma + Sigma.transpose()).eval();
+    A_ = Tm.topLeftCorner(no, no);
+    B_ = Tm.topRightCorner(no, nr_);
+    D_ = Tm.bottomRightCorner(nr_, nr_);
+    diag_ = D_.isDiagonal(0.0);
+    dd_ = D_.diagonal();
+    c_ = C.head(no);
+    v_ = Sigma * C.transpose();
+    vn_.resize(n);
+    return OkStatus();
+  }
+  double Next() {
+    const double out = c_.dot(v_.head(no_));
+    vn_.head(no_).noalias() = A_ * v_.head(no_);
+    if (nr_ > 0) {
+      vn_.head(no_).noalias() += B_ * v_.tail(nr_);
+      if (diag_) {
+        vn_.tail(nr_) = dd_.cwiseProduct(v_.tail(nr_));
+      } else {
+        vn_.tail(nr_).noalias() = D_ * v_.tail(nr_);
+      }
+    }
+    v_.swap(vn_);
+    return out;
+  }
+
+ private:
+  Eigen::Index no_ = 0, nr_ = 0;
+  Eigen::MatrixXd A_, B_, D_;
+  bool diag_ = false;
+  Eigen::VectorXd dd_, v_, vn_;
+  Eigen::RowVectorXd c_;
+};
+
+// The general state-space evaluation (kalman_allan.h), in two independent parts so that no sum cancels
+// badly: the stationary inputs (white noise, Gauss-Markov, flicker, quantization) through the output's
+// own autocovariance rho with the Allan filter's autocorrelation kappa (|kappa| <= 2m), and the random
+// walks (the gyros' and the true rate's) through the output's first differences with tau_m.
+StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& model, const KalmanSteadyState& ss,
+                                                      const std::vector<std::int64_t>& m,
+                                                      const KalmanAllanOptions& options) {
+  const double T = model.sample_period_s();
+  const std::vector<int>& gyros = ss.gyros;
+  const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
+  const Eigen::MatrixXd& K = ss.observable_gain;
+  const Eigen::MatrixXd& A = ss.observable_closed_loop;
+  const Eigen::Index no = A.rows();
+  Eigen::MatrixXd R_d(s, s), Q_d(s, s);
+  for (Eigen::Index a = 0; a < s; ++a) {
+    for (Eigen::Index b = 0; b < s; ++b) {
+      R_d(a, b) = model.R_rad2_per_s()(gyros[a], gyros[b]) / T;
+      Q_d(a, b) = model.Q_rad2_per_s3()(gyros[a], gyros[b]) * T;
+    }
+  }
+  const bool interval = options.sampling == RandomWalkSampling::kIntervalAverage;
+  const bool extra = options.include_extra_terms && !model.extra_terms().empty();
+  auto terms_of = [&](Eigen::Index a) -> ExtraNoiseTerms {
+    return extra ? model.extra_terms()[static_cast<size_t>(gyros[a])] : ExtraNoiseTerms{};
+  };
+  std::int64_t m_max = 1;
+  for (std::int64_t mm : m) m_max = std::max(m_max, mm);
+  Eigen::RowVectorXd gz = Eigen::RowVectorXd::Zero(no);
+  gz.head(s) = ss.dc_weights.transpose();   // w_hat = gamma' z_hat (+ const)
+
+  // Part 1, stationary inputs. y_k = E_ar c_k + v_k (+ e_k) + (q_k - q_{k-1}) / T, c_k = Phi c_{k-1} + eta_k.
+  // X = [o (no); c (nar); eps_k = (v + e, q) (ne)], o_k = A o_{k-1} + K y_k.
+  std::vector<Eigen::Index> ar_row, q_rows;
+  std::vector<double> ar_phi, ar_var;
+  Eigen::VectorXd ramp = Eigen::VectorXd::Zero(s);
+  const double flicker_var = 2.0 * std::log(2.0) / 3.14159265358979323846 * FlickerRelaxationVariance();
+  for (Eigen::Index a = 0; a < s; ++a) {
+    const ExtraNoiseTerms t = terms_of(a);
+    if (t.gauss_markov_sigma_rad_s > 0 && t.gauss_markov_tau_s > 0) {
+      ar_row.push_back(a);
+      ar_phi.push_back(std::exp(-T / t.gauss_markov_tau_s));
+      ar_var.push_back(t.gauss_markov_sigma_rad_s * t.gauss_markov_sigma_rad_s);
+    }
+    if (t.bias_instability_rad_s > 0) {   // the simulator's bank: tc_j = 4^j T, equal variances
+      for (int j = 0; j < kFlickerRelaxations; ++j) {
+        ar_row.push_back(a);
+        ar_phi.push_back(std::exp(-std::pow(4.0, -j)));
+        ar_var.push_back(flicker_var * t.bias_instability_rad_s * t.bias_instability_rad_s);
+      }
+    }
+    if (t.quantization_rad > 0) q_rows.push_back(a);
+    ramp(a) = t.rate_ramp_rad_s2;
+  }
+  const Eigen::Index nar = static_cast<Eigen::Index>(ar_row.size());
+  const Eigen::Index nq = static_cast<Eigen::Index>(q_rows.size());
+  const Eigen::Index ne = s + nq;
+  Eigen::MatrixXd V = Eigen::MatrixXd::Zero(ne, ne), M0 = Eigen::MatrixXd::Zero(s, ne), M1 = M0;
+  V.topLeftCorner(s, s) = interval ? Eigen::MatrixXd(R_d + Q_d / 12.0) : R_d;
+  M0.leftCols(s).setIdentity();
+  for (Eigen::Index j = 0; j < nq; ++j) {
+    const Eigen::Index a = q_rows[static_cast<size_t>(j)];
+    const double q = terms_of(a).quantization_rad;
+    V(s + j, s + j) = q * q;
+    M0(a, s + j) = 1.0 / T;
+    M1(a, s + j) = -1.0 / T;
+  }
+  Eigen::MatrixXd Ear = Eigen::MatrixXd::Zero(s, nar);
+  Eigen::VectorXd phi(nar), eta_var(nar);
+  for (Eigen::Index j = 0; j < nar; ++j) {
+    Ear(ar_row[static_cast<size_t>(j)], j) = 1.0;
+    phi(j) = ar_phi[static_cast<size_t>(j)];
+    eta_var(j) = ar_var[static_cast<size_t>(j)] * (1.0 - phi(j) * phi(j));
+  }
+  const Eigen::Index n1 = no + nar + ne;
+  Eigen::MatrixXd T1 = Eigen::MatrixXd::Zero(n1, n1), G1 = Eigen::MatrixXd::Zero(n1, nar + ne);
+  T1.topLeftCorner(no, no) = A;
+  T1.block(0, no, no, nar) = K * Ear * phi.asDiagonal();
+  T1.block(0, no + nar, no, ne) = K * M1;
+  T1.block(no, no, nar, nar) = phi.asDiagonal();
+  G1.block(0, 0, no, nar) = K * Ear;
+  G1.block(0, nar, no, ne) = K * M0;
+  G1.block(no, 0, nar, nar).setIdentity();
+  G1.block(no + nar, nar, ne, ne).setIdentity();
+  Eigen::MatrixXd W1 = Eigen::MatrixXd::Zero(nar + ne, nar + ne);
+  W1.topLeftCorner(nar, nar) = eta_var.asDiagonal();
+  W1.bottomRightCorner(ne, ne) = V;
+  Eigen::RowVectorXd C1 = Eigen::RowVectorXd::Zero(n1);
+  C1.head(no) = gz;
+  Autocovariance rho;
+  VGYRO_RETURN_IF_ERROR(rho.Init(T1, G1, W1, C1, no));
+
+  // Part 2, random walks, on first differences: Delta y_k = (u_k + u_{k-1}) / 2 (interval) or u_{k-1}
+  // (point), + u_w,{k-1} 1 for the true rate; output d_k = gamma' Delta z_hat_k - u_w,{k-1}.
+  // X = [Delta o (no); eps_k = (u, u_w) (n2); eps_{k-1} (n2)].
+  const bool rate = options.true_rate_q_w_rad2_per_s3 > 0;
+  const Eigen::Index n2 = s + (rate ? 1 : 0);
+  Eigen::MatrixXd V2 = Eigen::MatrixXd::Zero(n2, n2), N0 = Eigen::MatrixXd::Zero(s, n2), N1 = N0;
+  V2.topLeftCorner(s, s) = Q_d;
+  if (interval) {
+    N0.leftCols(s) = 0.5 * Eigen::MatrixXd::Identity(s, s);
+    N1.leftCols(s) = 0.5 * Eigen::MatrixXd::Identity(s, s);
+  } else {
+    N1.leftCols(s).setIdentity();
+  }
+  if (rate) {
+    V2(s, s) = options.true_rate_q_w_rad2_per_s3 * T;
+    N1.col(s).setOnes();
+  }
+  const Eigen::Index nt = no + 2 * n2;
+  Eigen::MatrixXd T2 = Eigen::MatrixXd::Zero(nt, nt), G2 = Eigen::MatrixXd::Zero(nt, n2);
+  T2.topLeftCorner(no, no) = A;
+  T2.block(0, no, no, n2) = K * N1;
+  T2.block(no + n2, no, n2, n2).setIdentity();
+  G2.topRows(no) = K * N0;
+  G2.block(no, 0, n2, n2).setIdentity();
+  Eigen::RowVectorXd C2 = Eigen::RowVectorXd::Zero(nt);
+  C2.head(no) = gz;
+  Autocovariance gd;
+  if (rate) {
+    // The output reads u_w,{k-1} from the second slot: fold it into the filter block by one more state.
+    Eigen::MatrixXd T3 = Eigen::MatrixXd::Zero(nt + 1, nt + 1), G3 = Eigen::MatrixXd::Zero(nt + 1, n2);
+    // state [Delta o; w_lag; eps_k; eps_{k-1}] with w_lag_k = u_w,{k-1} (the previous eps's last entry)
+    T3.topLeftCorner(no, no) = A;
+    T3.block(0, no + 1, no, n2) = K * N1;
+    T3(no, no + 1 + s) = 1.0;
+    T3.block(no + 1 + n2, no + 1, n2, n2).setIdentity();
+    G3.topRows(no) = K * N0;
+    G3.block(no + 1, 0, n2, n2).setIdentity();
+    Eigen::RowVectorXd C3 = Eigen::RowVectorXd::Zero(nt + 1);
+    C3.head(no) = gz;
+    C3(no) = -1.0;
+    VGYRO_RETURN_IF_ERROR(gd.Init(T3, G3, V2, C3, no + 1));
+  } else {
+    VGYRO_RETURN_IF_ERROR(gd.Init(T2, G2, V2, C2, no));
+  }
+
+  // Rate ramp: the mean of d is G(1) K T.
+  const double mu = (ramp.array() != 0.0).any()
+                        ? gz.dot((Eigen::MatrixXd::Identity(no, no) - A).partialPivLu().solve(K * (ramp * T)))
+                        : 0.0;
+  // One pass over the lags for every scale: scale m needs lags below 2m (rho) and 2m - 1 (gd).
+  //   AV(m) = [sum_delta kappa_m(delta) rho(delta) + sum_delta tau_m(delta) gd(delta)] / (2 m^2) + m^2 mu^2 / 2,
+  // kappa_m(delta) = sum_l f_l f_{l+delta}, f = (-1 x m, +1 x m): 2m - 3 delta up to m, delta - 2m to 2m.
+  std::vector<double> s1(m.size(), 0.0), s2(m.size(), 0.0);
+  std::vector<size_t> order(m.size());
+  for (size_t k = 0; k < m.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return m[a] < m[b]; });
+  size_t lo = 0;   // order[lo..] are the scales that still need this lag
+  for (std::int64_t dl = 0; dl < 2 * m_max; ++dl) {
+    const double r = rho.Next();
+    const double d = gd.Next();
+    const double twice = dl == 0 ? 1.0 : 2.0;
+    const double x = static_cast<double>(dl);
+    while (lo < order.size() && dl >= 2 * m[order[lo]]) ++lo;
+    for (size_t o = lo; o < order.size(); ++o) {
+      const size_t k = order[o];
+      const std::int64_t mm = m[k];
+      const double md = static_cast<double>(mm);
+      const double kappa = dl <= mm ? 2.0 * md - 3.0 * x : x - 2.0 * md;
+      s1[k] += twice * kappa * r;
+      if (dl <= 2 * mm - 2) s2[k] += twice * TriangleAutocorrelation(mm, dl) * d;
+    }
+  }
+  std::vector<double> out;
+  out.reserve(m.size());
+  for (size_t k = 0; k < m.size(); ++k) {
+    const double md = static_cast<double>(m[k]);
+    out.push_back((s1[k] + s2[k]) / (2.0 * md * md) + 0.5 * md * md * mu * mu);
+  }
+  return out;
+}
+
 }  // namespace
 
 StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel& model, double q_w,
@@ -82,7 +329,12 @@ StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel
       return InvalidArgumentError("kalman Allan variance: cluster sizes must be in [1, 2^31], got " + std::to_string(mm));
     }
   }
-  VGYRO_ASSIGN_OR_RETURN(const KalmanSteadyState ss, SolveKalmanSteadyState(model, q_w, gyros));
+  VGYRO_ASSIGN_OR_RETURN(const KalmanSteadyState ss, SolveKalmanSteadyState(model, q_w, gyros, options.gauss_markov));
+  bool extra = false;
+  if (options.include_extra_terms && !model.extra_terms().empty()) {
+    for (int i : gyros) extra = extra || model.extra_terms()[static_cast<size_t>(i)].any();
+  }
+  if (options.state_space || extra || !ss.gm_gyros.empty()) return StateSpaceAllanVariance(model, ss, m, options);
   const double T = model.sample_period_s();
   const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
   Eigen::MatrixXd R_d(s, s), Q_d(s, s);
