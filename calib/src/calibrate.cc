@@ -81,6 +81,15 @@ StatusOr<CalibrationResult> CalibrateRecordImpl(const GyroRecord& record, GyroRe
   if (!screen_stats->ok()) return screen_stats->status();
   VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(**screen_stats, set, options.screen));
   screen_stats.reset();
+  return calib_internal::CalibrateScreenedSet(set, std::move(sc), options);
+}
+
+}  // namespace
+
+namespace calib_internal {
+
+StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, ScaleScreen sc,
+                                                 const CalibrationOptions& options) {
   const size_t min_kept = options.joint.extra_terms ? 6 : 4;
   std::vector<std::string> screen_notes;
   std::vector<double> ex_tau;
@@ -196,7 +205,7 @@ StatusOr<CalibrationResult> CalibrateRecordImpl(const GyroRecord& record, GyroRe
   return out;
 }
 
-}  // namespace
+}  // namespace calib_internal
 
 StatusOr<CalibrationResult> CalibrateRecord(const GyroRecord& record, const CalibrationOptions& options) {
   return CalibrateRecordImpl(record, nullptr, options);

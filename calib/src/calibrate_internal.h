@@ -1,4 +1,5 @@
-// Internal: the whittle branch of CalibrateRecord (calibrate_whittle.cc; not installed).
+// Internal: the whittle branch of CalibrateRecord (calibrate_whittle.cc) and the fit under a scale screen
+// (calibrate.cc; also used by CalibrateSegmentedRecord). Not installed.
 #ifndef VGYRO_CALIB_SRC_CALIBRATE_INTERNAL_H_
 #define VGYRO_CALIB_SRC_CALIBRATE_INTERNAL_H_
 
@@ -7,6 +8,11 @@
 namespace vgyro::calib_internal {
 
 StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, const CalibrationOptions& options);
+
+// The fit of `set` without the scales the screen `sc` leaves out (when enough remain), the colour rule repeated
+// with the fitted extra terms subtracted, and the screen's notes, excluded scales and result field set.
+StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, ScaleScreen sc,
+                                                 const CalibrationOptions& options);
 
 }  // namespace vgyro::calib_internal
 

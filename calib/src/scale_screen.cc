@@ -62,25 +62,28 @@ class FftPlan {
   std::vector<std::complex<double>> twiddles_;
 };
 
-// One-sided Welch PSDs ((unit)^2/Hz), Hann window, 50 % overlap, segment L, of the g series
-// x[t * stride + i] (i < g, t < n; stride >= g), at fs. The segments are taken in record order and
-// all g series of a segment are transformed together, so a column-major record (stride = g) is read
-// block by block, not once per gyro with stride g. psd[i] empty (segments 0) when n < L.
-void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
-               std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
+// Hann window of length L and the sum of its squares.
+std::vector<double> HannWindow(int L, double* w2) {
   std::vector<double> w(static_cast<size_t>(L));
-  double w2 = 0.0;
+  *w2 = 0.0;
   for (int i = 0; i < L; ++i) {
     w[static_cast<size_t>(i)] = 0.5 - 0.5 * std::cos(2.0 * M_PI * i / L);
-    w2 += w[static_cast<size_t>(i)] * w[static_cast<size_t>(i)];
+    *w2 += w[static_cast<size_t>(i)] * w[static_cast<size_t>(i)];
   }
-  const FftPlan plan(static_cast<size_t>(L));
+  return w;
+}
+
+// Adds the Welch periodogram sums (|FFT|^2 of the de-meaned, windowed segments; Hann, 50 % overlap,
+// segment L) of the g series x[t * stride + i] (i < g, t < n; stride >= g) to (*sums)[i] (L / 2 + 1 bins
+// each) and the number of segments to *s. The segments are taken in record order and all g series of a
+// segment are transformed together, so a column-major record (stride = g) is read block by block, not
+// once per gyro with stride g. No segment when n < L.
+void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride, int L, const FftPlan& plan,
+                     const std::vector<double>& w, std::vector<std::vector<double>>* sums, int* s) {
   std::vector<std::complex<double>> buf(static_cast<size_t>(L));
-  for (int j = 0; j < g; ++j) (*psd)[static_cast<size_t>(j)].assign(static_cast<size_t>(L / 2 + 1), 0.0);
   // The segment of all g series, series by series (one sequential read of the record's block).
   std::vector<double> blk(static_cast<size_t>(g) * static_cast<size_t>(L));
-  int s = 0;
-  for (std::int64_t start = 0; start + L <= n; start += L / 2, ++s) {
+  for (std::int64_t start = 0; start + L <= n; start += L / 2, ++*s) {
     for (int i = 0; i < L; ++i) {
       const double* xt = x + (start + i) * stride;
       for (int j = 0; j < g; ++j) blk[static_cast<size_t>(j) * L + i] = xt[j];
@@ -92,13 +95,18 @@ void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, doub
       mean /= L;
       for (int i = 0; i < L; ++i) buf[static_cast<size_t>(i)] = (xj[i] - mean) * w[static_cast<size_t>(i)];
       plan.Run(buf.data());
-      std::vector<double>& p = (*psd)[static_cast<size_t>(j)];
+      std::vector<double>& p = (*sums)[static_cast<size_t>(j)];
       for (int k = 0; k <= L / 2; ++k) p[static_cast<size_t>(k)] += std::norm(buf[static_cast<size_t>(k)]);
     }
   }
-  for (int j = 0; j < g; ++j) {
-    std::vector<double>& p = (*psd)[static_cast<size_t>(j)];
-    (*segments)[static_cast<size_t>(j)] = s;
+}
+
+// The sums of WelchAccumulate over s segments to one-sided PSDs ((unit)^2/Hz) at fs; psd[i] empty and
+// segments 0 when s = 0.
+void WelchFinish(double fs, double w2, int s, std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
+  for (size_t j = 0; j < psd->size(); ++j) {
+    std::vector<double>& p = (*psd)[j];
+    (*segments)[j] = s;
     if (s == 0) {
       p.clear();
       continue;
@@ -107,6 +115,22 @@ void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, doub
     for (auto& v : p) v *= scale;
   }
 }
+
+// One-sided Welch PSDs ((unit)^2/Hz), Hann window, 50 % overlap, segment L, of the g series
+// x[t * stride + i] (i < g, t < n; stride >= g), at fs. psd[i] empty (segments 0) when n < L.
+void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
+               std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
+  double w2 = 0.0;
+  const std::vector<double> w = HannWindow(L, &w2);
+  const FftPlan plan(static_cast<size_t>(L));
+  for (int j = 0; j < g; ++j) (*psd)[static_cast<size_t>(j)].assign(static_cast<size_t>(L / 2 + 1), 0.0);
+  int s = 0;
+  WelchAccumulate(x, g, n, stride, L, plan, w, psd, &s);
+  WelchFinish(fs, w2, s, psd, segments);
+}
+
+// Welch windows of length L (50 % overlap) inside a segment of n samples.
+std::int64_t WelchWindowsIn(std::int64_t n, int L) { return n < L ? 0 : (n - L) / (L / 2) + 1; }
 
 // Upper bound of the AV of a tone A sin(2 pi f t) over tau >= the given one: A^2 sin^4(x)/x^2 with
 // x = pi f tau, bounded by its value at x <= pi/2 (increasing there) and by 1/x^2 beyond.
@@ -290,6 +314,127 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
   return rs;
 }
 
+StatusOr<ScaleScreenRecordStats> ScreenSegmentedRecordStats(const GyroRecord& record,
+                                                            const std::vector<SampleSegment>& segments,
+                                                            const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  if (record.kind == InputKind::kAngle) {
+    // Differenced first; an angle segment [b, e) is the rate segment [b, e - 1).
+    std::vector<SampleSegment> rate_segments;
+    for (SampleSegment r : segments) {
+      r.end -= 1;
+      rate_segments.push_back(r);
+    }
+    return ScreenSegmentedRecordStats(record.AsRate(), rate_segments, options);
+  }
+  const int g = record.num_gyros();
+  const double T = record.sample_period_s, fs = 1.0 / T;
+  const std::int64_t epochs = record.num_epochs();
+  std::vector<SampleSegment> segs;
+  for (const SampleSegment& sg : segments) {
+    if (sg.begin < 0 || sg.end > epochs) {
+      return InvalidArgumentError("scale screen: a segment lies outside the record");
+    }
+    if (sg.length() >= 1) segs.push_back(sg);
+  }
+  ScaleScreenRecordStats rs;
+  rs.num_gyros = g;
+  rs.sample_period_s = T;
+  rs.gyro_names = record.gyro_names;
+  rs.max_lag = options.max_lag;
+  rs.num_segments = static_cast<int>(segs.size());
+  rs.psd.resize(static_cast<size_t>(g));
+  rs.psd_segments.assign(static_cast<size_t>(g), 0);
+  rs.gamma_d.resize(static_cast<size_t>(g));
+  std::int64_t n = 0;
+  for (const SampleSegment& sg : segs) n += sg.length();
+  rs.num_rate_samples = n;
+  const std::int64_t stride = record.samples.rows();
+  // The Welch window: the largest power of two <= segment_length (>= 64) whose window-holding segments
+  // carry at least half of the samples and give at least 4 windows.
+  int win = 0;
+  for (int L = options.segment_length; L >= 64; L /= 2) {
+    std::int64_t covered = 0, windows = 0;
+    for (const SampleSegment& sg : segs) {
+      const std::int64_t k = WelchWindowsIn(sg.length(), L);
+      if (k > 0) covered += sg.length();
+      windows += k;
+    }
+    if (windows >= 4 && 2 * covered >= n) {
+      win = L;
+      break;
+    }
+  }
+  rs.segment_length = win > 0 ? win : options.segment_length;
+  std::int64_t welch_diffs = 0;
+  if (win > 0) {
+    double w2 = 0.0;
+    const std::vector<double> w = HannWindow(win, &w2);
+    const FftPlan plan(static_cast<size_t>(win));
+    for (int j = 0; j < g; ++j) rs.psd[static_cast<size_t>(j)].assign(static_cast<size_t>(win / 2 + 1), 0.0);
+    int S = 0;
+    for (const SampleSegment& sg : segs) {
+      if (sg.length() < win) continue;  // shorter than one window: skipped
+      ++rs.welch_segments_used;
+      welch_diffs += sg.length() - 1;
+      WelchAccumulate(record.samples.data() + sg.begin * stride, g, sg.length(), stride, win, plan, w, &rs.psd, &S);
+    }
+    WelchFinish(fs, w2, S, &rs.psd, &rs.psd_segments);
+  }
+  // The autocovariances of the first differences (within segments), where no usable periodogram replaces them.
+  const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
+  const bool has_psd = g > 0 && !rs.psd[0].empty() && rs.psd_segments[0] >= 4;
+  if (has_psd) {
+    rs.num_differences = welch_diffs;
+    rs.colour_segments_used = rs.welch_segments_used;
+    return rs;
+  }
+  std::vector<const SampleSegment*> used;
+  std::int64_t nd = 0;
+  for (const SampleSegment& sg : segs) {
+    if (sg.length() <= 4 * L + 2) continue;  // too short for the lags examined: left out
+    used.push_back(&sg);
+    nd += sg.length() - 1;
+  }
+  rs.colour_segments_used = static_cast<int>(used.size());
+  rs.num_differences = nd;
+  if (nd == 0) return rs;
+  std::vector<double> d;
+  for (int i = 0; i < g; ++i) {
+    double sum = 0.0;
+    for (const SampleSegment* sg : used) {
+      const double* x = record.samples.data() + i;
+      sum += x[(sg->end - 1) * stride] - x[sg->begin * stride];  // the sum of the segment's differences
+    }
+    const double mean = sum / static_cast<double>(nd);
+    std::vector<double>& gam = rs.gamma_d[static_cast<size_t>(i)];
+    gam.assign(static_cast<size_t>(L + 1), 0.0);
+    for (const SampleSegment* sg : used) {
+      const std::int64_t m = sg->length() - 1;
+      d.resize(static_cast<size_t>(m));
+      const double* x = record.samples.data() + i + sg->begin * stride;
+      for (std::int64_t t = 0; t < m; ++t) d[static_cast<size_t>(t)] = x[(t + 1) * stride] - x[t * stride] - mean;
+      for (int l = 0; l <= L; ++l) {
+        double acc = 0.0;
+        for (std::int64_t t = 0; t + l < m; ++t) acc += d[static_cast<size_t>(t)] * d[static_cast<size_t>(t + l)];
+        gam[static_cast<size_t>(l)] += acc;
+      }
+    }
+    for (double& v : gam) v /= static_cast<double>(nd);
+  }
+  return rs;
+}
+
+StatusOr<ScaleScreen> ScreenSegmentedScales(const GyroRecord& record, const std::vector<SampleSegment>& segments,
+                                            const AllanCovarianceSet& set, const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  if (record.num_gyros() != set.num_gyros()) {
+    return InvalidArgumentError("scale screen: the record and the set differ in gyros");
+  }
+  VGYRO_ASSIGN_OR_RETURN(const ScaleScreenRecordStats rs, ScreenSegmentedRecordStats(record, segments, options));
+  return ScreenScales(rs, set, options);
+}
+
 StatusOr<ScaleScreen> ScreenScales(const GyroRecord& record, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
@@ -309,7 +454,10 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
   if (rs.psd.size() != gs || rs.psd_segments.size() != gs || rs.gamma_d.size() != gs) {
     return InvalidArgumentError("scale screen: the record statistics have the wrong number of gyros");
   }
-  if (rs.segment_length != options.segment_length || rs.max_lag != options.max_lag) {
+  const bool pooled = rs.num_segments > 0;
+  // Segment-pooled statistics may use a shorter Welch window (ScreenSegmentedRecordStats).
+  if ((pooled ? rs.segment_length > options.segment_length : rs.segment_length != options.segment_length) ||
+      rs.max_lag != options.max_lag) {
     return InvalidArgumentError("scale screen: the record statistics were computed with other options");
   }
   const double T = rs.sample_period_s, fs = 1.0 / T;
@@ -332,10 +480,10 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
   };
 
   // Spectral lines: Welch periodogram against its running median.
-  const int seg = options.segment_length;
+  const int seg = rs.segment_length;
   // Per gyro: the Welch PSD with its line bins replaced by the broadband level (empty: no PSD).
   std::vector<std::vector<double>> cleaned(static_cast<size_t>(g));
-  for (int i = 0; i < g && n >= 2 * seg; ++i) {
+  for (int i = 0; i < g && (pooled || n >= 2 * seg); ++i) {
     const int S = rs.psd_segments[static_cast<size_t>(i)];
     const std::vector<double>& psd = rs.psd[static_cast<size_t>(i)];
     if (psd.empty() || S < 4) continue;
@@ -393,10 +541,16 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
   out.line_reasons = out.reasons;
   // Coloured noise: lag autocorrelations of the first differences.
   const int L = static_cast<int>(std::min<std::int64_t>(options.max_lag, std::max<std::int64_t>(n / 16, 2)));
-  out.num_differences = n - 1;
+  out.num_differences = pooled ? rs.num_differences : n - 1;
+  out.num_segments = rs.num_segments;
+  if (pooled) {
+    out.welch_window = rs.psd_segments.empty() || rs.psd_segments[0] == 0 ? 0 : rs.segment_length;
+    out.welch_segments_used = rs.welch_segments_used;
+    out.colour_segments_used = rs.colour_segments_used;
+  }
   for (int i = 0; i < g; ++i) {
     GyroColour c;
-    if (n > 4 * L + 2) {
+    if (pooled ? out.num_differences > 4 * L + 1 : n > 4 * L + 2) {
       // The first differences' autocovariances (ScreenRecordStats), replaced below when a periodogram exists.
       std::vector<double> gam = rs.gamma_d[static_cast<size_t>(i)];
       gam.resize(static_cast<size_t>(L + 1));

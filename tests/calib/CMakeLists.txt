@@ -11,6 +11,7 @@ set(_calib_tests
   paper_test
   segmented_adequacy_test
   segmented_allan_test
+  segmented_screen_test
   whittle_factor_test
   whittle_test
 )

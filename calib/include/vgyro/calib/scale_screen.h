@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "vgyro/allan/allan_types.h"
+#include "vgyro/allan/segmented_allan.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
@@ -80,6 +81,11 @@ struct ScaleScreen {
   std::vector<bool> excluded_by_lines;
   std::vector<std::string> line_reasons;
   std::int64_t num_differences = 0;
+  // Segment-pooled records (ScreenSegmentedScales); all 0 for a contiguous record.
+  int num_segments = 0;             // segments given (with >= 1 rate sample)
+  int welch_window = 0;             // Welch window used (samples; 0: no segment holds one, no line test)
+  int welch_segments_used = 0;      // segments holding at least one Welch window
+  int colour_segments_used = 0;     // segments the first-difference autocovariances pool
   int num_excluded() const;
 };
 
@@ -102,11 +108,35 @@ struct ScaleScreenRecordStats {
   std::vector<int> psd_segments;             // per gyro: Welch segments averaged
   std::vector<std::vector<double>> gamma_d;  // per gyro: first-difference autocovariances, lags 0..L (empty:
                                              // not needed, the periodogram gives them, or the record is too short)
+  // Segment-pooled statistics (ScreenSegmentedRecordStats); all 0 for a contiguous record, and then
+  // segment_length is the options' one. num_rate_samples is then the pooled count.
+  int num_segments = 0, welch_segments_used = 0, colour_segments_used = 0;
+  std::int64_t num_differences = 0;          // first differences behind gamma_d (or the PSD), none across a boundary
 };
 StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, const ScaleScreenOptions& options = {});
 // kInvalidArgument when the statistics and the set differ in gyros or the options in segment_length / max_lag.
 StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& record_stats, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options = {});
+
+// Segment-pooled records (static poses, pieces between gaps; segments index the record's epochs as in
+// CalibrateSegmentedRecord: an angle segment [b, e) is the rate segment [b, e - 1)). The statistics are
+// pooled, never taken across a segment boundary, and then tested as for one record:
+// - Welch: only windows lying inside one segment. The window is the largest power of two <= segment_length
+//   (and >= 64) for which the segments holding a window carry at least half of the pooled samples and give at
+//   least 4 windows (static poses are often shorter than the default 4096). Shorter segments are skipped
+//   (welch_segments_used says how many were used); when no window length qualifies, no line test
+//   (welch_window = 0), as for a contiguous record shorter than two windows.
+// - First differences: within each segment only; the autocovariances pool the lag products of the segments
+//   with more than 4 L + 2 rate samples (L the largest lag examined, the contiguous record's own minimum),
+//   divided by their pooled number of differences. With a usable periodogram the autocovariances come from
+//   the line-cleaned PSD as for a contiguous record, and num_differences counts the Welch segments' differences.
+// One segment covering a rate record of >= 2.5 windows of segment_length gives the screen of ScreenRecordStats(record)
+// up to rounding (same windows, lags and tests).
+StatusOr<ScaleScreenRecordStats> ScreenSegmentedRecordStats(const GyroRecord& record,
+                                                            const std::vector<SampleSegment>& segments,
+                                                            const ScaleScreenOptions& options = {});
+StatusOr<ScaleScreen> ScreenSegmentedScales(const GyroRecord& record, const std::vector<SampleSegment>& segments,
+                                            const AllanCovarianceSet& set, const ScaleScreenOptions& options = {});
 
 // The colour test again, with the first-difference autocovariance that fitted extra terms explain
 // (TermsDifferenceAutocovariance in models/theory.h: bias instability, Gauss-Markov, quantization)
