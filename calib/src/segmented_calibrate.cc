@@ -39,7 +39,35 @@ StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, c
   const bool screen = options.screen_scales.value_or(options.method == CalibrationMethod::kJoint);
   if (!screen) return CalibrateAllanSet(set, options);
   if (options.progress) options.progress("scale screen (spectral lines, short-tau coloured noise), pooled over segments");
-  VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenSegmentedScales(rate, segs, set, options.screen));
+  VGYRO_ASSIGN_OR_RETURN(const ScaleScreenRecordStats rs, ScreenSegmentedRecordStats(rate, segs, options.screen));
+  VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(rs, set, options.screen));
+  // Segments support few octave scales (poses of 20 s: 9 at 62.5 Hz), and a line can bias all but one or
+  // two of them, too few for the fit (CalibrateScreenedSet keeps every scale then). On the default grid the
+  // scales are then chosen at 10 per decade over the same range, so that the unbiased range keeps enough.
+  const size_t min_kept = options.joint.extra_terms ? 6 : 4;  // as in CalibrateScreenedSet
+  std::string regrid_note;
+  if (options.taus == "octave" && sc.num_excluded() > 0 &&
+      set.num_scales() - static_cast<size_t>(sc.num_excluded()) < min_kept) {
+    StatusOr<std::vector<std::int64_t>> m2 = MakeSegmentScales("10/decade", lengths, estimator);
+    if (m2.ok()) {
+      VGYRO_ASSIGN_OR_RETURN(AllanCovarianceSet set2, ComputeSegmentedAllanCovariance(rate, segs, estimator, *m2, true));
+      VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc2, ScreenScales(rs, set2, options.screen));
+      std::ostringstream rn;
+      rn << "the scale screen left " << set.num_scales() - static_cast<size_t>(sc.num_excluded()) << " of "
+         << set.num_scales() << " octave scales unbiased, too few for the fit: ";
+      if (set2.num_scales() - static_cast<size_t>(sc2.num_excluded()) >= min_kept) {
+        rn << "scales re-chosen at 10 per decade (" << set2.num_scales() << " scales, "
+           << set2.num_scales() - static_cast<size_t>(sc2.num_excluded()) << " unbiased)";
+        set = std::move(set2);
+        sc = std::move(sc2);
+      } else {
+        rn << "at 10 per decade too (" << set2.num_scales() - static_cast<size_t>(sc2.num_excluded()) << " of "
+           << set2.num_scales() << "): the octave scales are kept";
+      }
+      regrid_note = rn.str();
+      if (options.progress) options.progress(regrid_note);
+    }
+  }
   std::ostringstream os;
   os << "scale screen pooled over " << sc.num_segments << " segments: ";
   if (sc.welch_window > 0) {
@@ -54,6 +82,10 @@ StatusOr<CalibrationResult> CalibrateSegmentedRecord(const GyroRecord& record, c
   out.notes.insert(out.notes.begin(), os.str());
   ModelFitInfo fi = out.model.fit_info();
   fi.notes.insert(fi.notes.begin(), os.str());
+  if (!regrid_note.empty()) {
+    out.notes.insert(out.notes.begin() + 1, regrid_note);
+    fi.notes.insert(fi.notes.begin() + 1, regrid_note);
+  }
   out.model.set_fit_info(std::move(fi));
   return out;
 }

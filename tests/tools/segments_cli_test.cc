@@ -248,10 +248,20 @@ TEST(SegmentsCli, RealRecordStaticSegmentsMatchTheAwkScript) {
   // Measured: all 26993 detected epochs inside the script's 27464 (IoU 0.983).
   EXPECT_GE(o.inter / o.uni, 0.95) << o.inter << " of " << o.uni;
   EXPECT_GE(o.inter / o.a, 0.99);
-  // ARW of the board-z array as in docs/real_data.md (0.91 ... 0.83 deg/sqrt(h)), within 3 %.
+  // The scale screen runs on the pooled statistics (docs/segments.md): the 17.5 Hz line and the other lines
+  // bias 7 of the 9 octave scales, so the scales are re-chosen at 10 per decade and tau = 0.016 .. 2.53 s
+  // (20 of 27) are left out. The fit is then adequate and the ARW is near each gyro's broadband level
+  // (docs/segments.md has the table); measured 0.644 ... 0.760 deg/sqrt(h), checked within 3 %. (Before the
+  // screen ran on segments: 0.91, 2.05, 1.40, 0.82, 0.84, 0.72, 1.16, 0.83, the shortest scales' level.)
   const auto m = ReadJson(dir + "/z.json");
-  const double want[8] = {0.91, 2.05, 1.40, 0.82, 0.84, 0.72, 1.16, 0.83};
+  const double want[8] = {0.644, 0.888, 0.764, 0.789, 0.719, 0.765, 0.717, 0.760};
   for (int i = 0; i < 8; ++i) EXPECT_NEAR(m["datasheet"]["arw_deg_per_sqrt_h"][i].get<double>(), want[i], 0.03 * want[i]);
+  EXPECT_EQ(m["fit"]["adequacy"]["verdict"].get<std::string>(), "adequate");
+  const auto& ex = m["fit"]["adequacy"]["excluded_scales"];
+  ASSERT_EQ(ex.size(), 20u);
+  EXPECT_NEAR(ex[0]["tau_s"].get<double>(), 0.016, 1e-9);
+  EXPECT_NEAR(ex[19]["tau_s"].get<double>(), 2.528, 1e-9);
+  EXPECT_NE(ex[0]["reason"].get<std::string>().find("17.52 Hz"), std::string::npos);
   // The script's segments given as a file give the same picture.
   r = RunVgyro("calibrate " + data + " --sample-rate 62.5 --map " + map +
                    " --scale 0.06097560975609756 --rate-unit deg/s --segments " + VGYRO_SOURCE_DIR +

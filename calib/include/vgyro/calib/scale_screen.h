@@ -25,6 +25,8 @@
 // set's estimator), or m <= L. So an excluded scale is one where the fitted family's mean is off by more
 // than half a standard error; scales beyond keep their information.
 //
+// Segment-pooled records: ScreenSegmentedScales below (the same tests on statistics pooled over segments).
+//
 // Example:
 //   VGYRO_ASSIGN_OR_RETURN(vgyro::ScaleScreen sc, vgyro::ScreenScales(record, set, {}));
 //   for (size_t k = 0; k < sc.excluded.size(); ++k) if (sc.excluded[k]) std::cout << sc.reasons[k] << "\n";

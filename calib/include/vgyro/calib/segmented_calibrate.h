@@ -1,6 +1,9 @@
 // vgyro/calib/segmented_calibrate.h: calibration of a record made of disjoint segments (static poses,
 // pieces between gaps): pooled Allan covariances (vgyro/allan/segmented_allan.h), then the usual fit, whose
-// whitening uses the pooled estimator covariance. Scales: MakeSegmentScales(options.taus, ...).
+// whitening uses the pooled estimator covariance. Scales: MakeSegmentScales(options.taus, ...). With the scale
+// screen (options.screen_scales, default on for the joint fit) the scales that lines and short-tau colour bias
+// are left out as in CalibrateRecord (ScreenSegmentedScales); when fewer than 4 (6 with extra terms) of the
+// default octave scales ("octave") stay unbiased, the scales are re-chosen at 10 per decade (a note says so).
 //
 // Example:
 //   VGYRO_ASSIGN_OR_RETURN(auto cal, vgyro::CalibrateSegmentedRecord(record, segments, opt));
