@@ -335,7 +335,11 @@ StatusOr<ScaleScreenRecordStats> ScreenSegmentedRecordStats(const GyroRecord& re
     if (sg.begin < 0 || sg.end > epochs) {
       return InvalidArgumentError("scale screen: a segment lies outside the record");
     }
-    if (sg.length() >= 1) segs.push_back(sg);
+    if (sg.length() < 1) continue;
+    if (!segs.empty() && sg.begin < segs.back().end) {
+      return InvalidArgumentError("scale screen: segments must be disjoint and increasing");
+    }
+    segs.push_back(sg);
   }
   ScaleScreenRecordStats rs;
   rs.num_gyros = g;

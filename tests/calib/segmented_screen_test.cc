@@ -164,6 +164,14 @@ TEST(SegmentedScaleScreen, SegmentsTooShortForEitherTest) {
   for (const GyroColour& c : sc->colour) EXPECT_TRUE(c.gamma_d.empty());
 }
 
+TEST(SegmentedScaleScreen, RejectsOverlappingOrOutsideSegments) {
+  const ArrayNoiseModel model = testing::AdequacyTestModel(2);
+  const GyroRecord rec = testing::SimulateWithOutsideTerm(model, 10000, 3, OutsideTermSpec{});
+  EXPECT_FALSE(ScreenSegmentedRecordStats(rec, {{0, 6000}, {5000, 9000}}).ok());
+  EXPECT_FALSE(ScreenSegmentedRecordStats(rec, {{0, 6000}, {7000, 10001}}).ok());
+  EXPECT_TRUE(ScreenSegmentedRecordStats(rec, {{0, 6000}, {6000, 10000}}).ok());
+}
+
 // Without a tone (white noise + random walk only), 5 seeds: neither screen finds a line or excludes a scale.
 // Per record the false-alarm rate is line_false_alarm (1e-3) plus 7e-6 per lag and gyro, as for contiguous
 // records, so 5 clean records pass with probability > 0.99.
