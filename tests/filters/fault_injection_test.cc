@@ -230,7 +230,9 @@ TEST(FaultInjection, UnflaggedSpikesDoNotLinger) {
     for (Eigen::Index k = 0; k < y.cols(); ++k) {
       const double d = ob.rate_rad_s(k) - oa.rate_rad_s(k);
       ASSERT_NEAR(d, resp(k), 1e-12 * spike) << n.label << " epoch " << k;
-      if (k < s0) ASSERT_EQ(d, 0.0) << n.label << " epoch " << k;
+      if (k < s0) {
+        ASSERT_EQ(d, 0.0) << n.label << " epoch " << k;
+      }
       // After the filter's fast modes have gone (1000 epochs = 0.4 of its slowest time constant
       // tau = T / min(d), kalman_fuser.h), what is left decays at least as fast as that slowest mode:
       // |h(k)| <= |h(k1)| exp(-(k - k1) T / tau).

@@ -203,8 +203,12 @@ TEST_P(FuserConformance, NoiseFreeConstantRateIsReproduced) {
   for (int k = 0; k < 2000; ++k) {
     auto r = f->Update(k * T, Eigen::Vector3d::Constant(w));
     ASSERT_TRUE(r.ok());
-    if (!kalman || k >= 1000) ASSERT_NEAR(r->rate_rad_s, w, 1e-12) << k;
-    if (kalman && k == 0) ASSERT_NEAR(r->rate_rad_s, w, 1e-6 * w);
+    if (!kalman || k >= 1000) {
+      ASSERT_NEAR(r->rate_rad_s, w, 1e-12) << k;
+    }
+    if (kalman && k == 0) {
+      ASSERT_NEAR(r->rate_rad_s, w, 1e-6 * w);
+    }
   }
   auto r = f->Update(2000 * T, Eigen::Vector3d(kNaN, w, w));
   ASSERT_TRUE(r.ok());

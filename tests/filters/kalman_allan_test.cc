@@ -203,7 +203,9 @@ TEST(KalmanAllanTest, MatchesSimulatedKalmanOutput) {
                 static_cast<long long>(m[k]), mean, se, (*pred)[k], (mean - (*pred)[k]) / se, blend,
                 (mean - blend) / se);
     EXPECT_LT(std::abs(mean - (*pred)[k]), kT * se) << "m = " << m[k];
-    if (k == k_min) EXPECT_GT(std::abs(mean - blend), kT * se) << "the blend passes at its minimum m = " << m[k];
+    if (k == k_min) {
+      EXPECT_GT(std::abs(mean - blend), kT * se) << "the blend passes at its minimum m = " << m[k];
+    }
   }
 }
 
@@ -310,7 +312,9 @@ TEST(KalmanAllanTest, GaussMarkovStatesMatchPredictionAndBeatPlainFilter) {
       EXPECT_LT(std::abs(ms.mean - (*pred)[k]), kT * ms.se) << (f == 0 ? "gm" : "plain") << " m = " << m[k];
       worst_bare = std::max(worst_bare, std::abs(ms.mean - (*bare)[k]) / ms.se);
     }
-    if (f == 0) EXPECT_GT(worst_bare, kT) << "the prediction without the Gauss-Markov terms passes too";
+    if (f == 0) {
+      EXPECT_GT(worst_bare, kT) << "the prediction without the Gauss-Markov terms passes too";
+    }
   }
   for (std::int64_t mm : {32, 64, 256}) {
     const size_t k = static_cast<size_t>(std::log2(static_cast<double>(mm)));

@@ -202,7 +202,9 @@ TEST(StaticFuserTest, OlcRegEqualsTheRidgeFormula) {
           (Eigen::VectorXd(6) << 0.5600, 0.1196, -0.0145, -0.0039, 0.3480, -0.0092).finished();
       EXPECT_EIGEN_NEAR(c, c_ref, 0.0, 5e-5);
     }
-    if (lambda == 1e8) EXPECT_EIGEN_NEAR(c, Eigen::VectorXd::Constant(g, 1.0 / g), 0.0, 1e-7);
+    if (lambda == 1e8) {
+      EXPECT_EIGEN_NEAR(c, Eigen::VectorXd::Constant(g, 1.0 / g), 0.0, 1e-7);
+    }
   }
 }
 
