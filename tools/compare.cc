@@ -54,22 +54,6 @@ Status RunFuser(Fuser& fuser, const GyroRecord& rate, GyroRecord* fused, bool pr
   return OkStatus();
 }
 
-// The scales of `set` listed in `m` (a subset of set.m): the per-scale sums of the 1-gyro overlapping
-// estimator do not depend on the other scales, so this equals the set computed for `m` alone, bit for bit.
-AllanCovarianceSet SubsetOfScales(const AllanCovarianceSet& set, const std::vector<std::int64_t>& m) {
-  AllanCovarianceSet out = set;
-  out.m.clear();
-  out.ac.clear();
-  out.count.clear();
-  for (size_t k = 0; k < set.m.size(); ++k) {
-    if (std::find(m.begin(), m.end(), set.m[k]) == m.end()) continue;
-    out.m.push_back(set.m[k]);
-    out.ac.push_back(set.ac[k]);
-    if (k < set.count.size()) out.count.push_back(set.count[k]);
-  }
-  return out;
-}
-
 nlohmann::json Psd(const NoisePsd& p) {
   return {{"R_rad2_per_s", p.r_rad2_per_s},
           {"Q_rad2_per_s3", p.q_rad2_per_s3},

@@ -147,4 +147,18 @@ StatusOr<std::vector<std::int64_t>> MakeScales(const std::string& spec, std::int
   return m;
 }
 
+AllanCovarianceSet SubsetOfScales(const AllanCovarianceSet& set, const std::vector<std::int64_t>& m) {
+  AllanCovarianceSet out = set;
+  out.m.clear();
+  out.ac.clear();
+  out.count.clear();
+  for (size_t k = 0; k < set.m.size(); ++k) {
+    if (std::find(m.begin(), m.end(), set.m[k]) == m.end()) continue;
+    out.m.push_back(set.m[k]);
+    out.ac.push_back(set.ac[k]);
+    if (k < set.count.size()) out.count.push_back(set.count[k]);
+  }
+  return out;
+}
+
 }  // namespace vgyro

@@ -11,21 +11,6 @@ namespace vgyro {
 
 namespace {
 
-// The scales `m` (each one of set.m) of `set`.
-AllanCovarianceSet ScalesOf(const AllanCovarianceSet& set, const std::vector<std::int64_t>& m) {
-  AllanCovarianceSet out = set;
-  out.m.clear();
-  out.ac.clear();
-  out.count.clear();
-  for (size_t k = 0; k < set.m.size(); ++k) {
-    if (std::find(m.begin(), m.end(), set.m[k]) == m.end()) continue;
-    out.m.push_back(set.m[k]);
-    out.ac.push_back(set.ac[k]);
-    out.count.push_back(set.count[k]);
-  }
-  return out;
-}
-
 // CalibrateSegmentedRecord; with consume (== &record, which the caller no longer needs) the Allan statistics
 // reuse the rate samples' storage (ComputeSegmentedAllanCovarianceConsuming).
 StatusOr<CalibrationResult> SegmentedImpl(const GyroRecord& record, const std::vector<SampleSegment>& segments,
@@ -86,14 +71,14 @@ StatusOr<CalibrationResult> SegmentedImpl(const GyroRecord& record, const std::v
     set_or = ComputeSegmentedAllanCovarianceConsuming(consume, segs, estimator, m_all, true);
   }
   VGYRO_ASSIGN_OR_RETURN(const AllanCovarianceSet set_all, std::move(set_or));
-  AllanCovarianceSet set = ScalesOf(set_all, m);
+  AllanCovarianceSet set = SubsetOfScales(set_all, m);
   if (!screen) return CalibrateAllanSet(set, options);
   VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc, ScreenScales(rs, set, options.screen));
   const size_t min_kept = options.joint.extra_terms ? 6 : 4;  // as in CalibrateScreenedSet
   std::string regrid_note;
   if (!m_fine.empty() && sc.num_excluded() > 0 &&
       set.num_scales() - static_cast<size_t>(sc.num_excluded()) < min_kept) {
-    AllanCovarianceSet set2 = ScalesOf(set_all, m_fine);
+    AllanCovarianceSet set2 = SubsetOfScales(set_all, m_fine);
     VGYRO_ASSIGN_OR_RETURN(ScaleScreen sc2, ScreenScales(rs, set2, options.screen));
     std::ostringstream rn;
     rn << "the scale screen left " << set.num_scales() - static_cast<size_t>(sc.num_excluded()) << " of "

@@ -106,7 +106,9 @@ TEST(AllanKernels, PaperClosedFormsEqualExactKernelForIntervalAveragedOctaves) {
                          EstimatorKernel(AllanEstimator::kNonOverlapping, n, m1, m2, RandomWalkSampling::kIntervalAverage), 1e-9);
         const CovarianceKernel point = EstimatorKernel(AllanEstimator::kNonOverlapping, n, m1, m2, RandomWalkSampling::kPoint);
         // The conventions differ at small scales (the gap falls like 1/m2^2).
-        if (m1 == 1 && m2 <= 8) EXPECT_GT(std::abs(point.c_q / paper.c_q - 1.0), 1e-3);
+        if (m1 == 1 && m2 <= 8) {
+          EXPECT_GT(std::abs(point.c_q / paper.c_q - 1.0), 1e-3);
+        }
       }
     }
   }

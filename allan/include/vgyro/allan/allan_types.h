@@ -43,6 +43,11 @@ struct AllanCovarianceSet {
   double tau_s(size_t k) const { return static_cast<double>(m[k]) * sample_period_s; }
 };
 
+// The scales of `set` listed in `m` (cluster sizes of set.m; others are ignored), in set's order: each
+// scale's estimate depends only on the record and its own m, so this is the set computed for those scales
+// alone (bit for bit for the 1-gyro overlapping estimator, whose per-scale sums are independent).
+AllanCovarianceSet SubsetOfScales(const AllanCovarianceSet& set, const std::vector<std::int64_t>& m);
+
 struct CovarianceKernel {
   double c_r = 0.0;  // white-noise kernel
   double c_q = 0.0;  // random-walk kernel
