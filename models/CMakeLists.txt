@@ -1,5 +1,6 @@
 vgyro_add_layer(models models SOURCES
   src/array_noise_model.cc
+  src/factor_reference_array.cc
   src/min_drift_weights.cc
   src/theory.cc
   src/simulator.cc

@@ -33,6 +33,7 @@ set(_vgyro_tool_src
   cmd_calibrate.cc
   cmd_compare.cc
   cmd_demo.cc
+  demo_large_array.cc
   cmd_fuse.cc
   cmd_imu.cc
   cmd_plan.cc

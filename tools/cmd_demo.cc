@@ -17,6 +17,7 @@
 #include "cmd_imu.h"
 #include "commands.h"
 #include "compare.h"
+#include "demo_large_array.h"
 #include "kalibr_export.h"
 #include "progress.h"
 #include "report.h"
@@ -37,6 +38,7 @@ struct DemoArgs {
   std::uint64_t seed = 1;
   bool quiet = false;
   bool write_record = false;
+  std::int64_t large_array_samples = LargeArrayDemoOptions{}.samples;  // 0: no large-array section
 };
 
 double Seconds(std::chrono::steady_clock::time_point since) {
@@ -182,6 +184,19 @@ Status RunDemo(const DemoArgs& a) {
   // Virtual IMU (issue 18): a 3-axis array, fused to a body rate (cmd_imu.cc).
   VGYRO_ASSIGN_OR_RETURN(const std::string imu_section, VirtualImuDemoSection(a.seed));
 
+  // Large array (issue 16): 28 gyros with common drift factors, the drift gain each calibration realizes.
+  std::string large_section;
+  double t_large = 0.0;
+  if (a.large_array_samples != 0) {
+    t0 = std::chrono::steady_clock::now();
+    LargeArrayDemoOptions lo;
+    lo.samples = a.large_array_samples;
+    lo.seed = a.seed;
+    lo.progress = progress;
+    VGYRO_ASSIGN_OR_RETURN(large_section, LargeArrayDemoSection(lo));
+    t_large = Seconds(t0);
+  }
+
   std::ostringstream head;
   head << "Simulated the 6-gyro reference array of MATH.md §8: " << a.samples << " epochs at "
        << FormatNumber("%g", 1.0 / truth.sample_period_s()) << " Hz (" << FormatNumber("%.1f", a.samples * truth.sample_period_s() / 3600.0)
@@ -191,6 +206,7 @@ Status RunDemo(const DemoArgs& a) {
      << kCalibrationLegend << "\n\n## Virtual gyros (fusers designed on the joint model)\n\n"
      << ComparisonMarkdown(rep) << "\n" << ModelMarkdown(joint->model) << "\n## Virtual IMU\n\n```\n" << imu_section
      << "```\n";
+  if (!large_section.empty()) md << "\n## Large array\n\n```\n" << large_section << "```\n";
   ComparisonPlotOptions popt;
   popt.fusers = {"average", "diagonal", "olc", "kalman"};
   VGYRO_RETURN_IF_ERROR(WriteReport(a.out_dir, "vgyro demo: 6-gyro reference array", md.str(),
@@ -205,9 +221,11 @@ Status RunDemo(const DemoArgs& a) {
             << "Virtual gyros from the joint model (" << rep.fusers.size() << " fusers on the same record):\n"
             << FormatComparisonTable(rep) << "\n"
             << imu_section << "\n"
+            << (large_section.empty() ? "" : large_section + "\n")
             << "Timing: simulate " << FormatNumber("%.2f", t_sim) << " s, calibrate paper "
             << FormatNumber("%.2f", methods[0].seconds) << " s + joint " << FormatNumber("%.2f", methods[1].seconds)
-            << " s, fuse and analyse " << FormatNumber("%.2f", t_cmp) << " s, total " << FormatNumber("%.1f", Seconds(t_start))
+            << " s, fuse and analyse " << FormatNumber("%.2f", t_cmp) << " s"
+            << (large_section.empty() ? "" : ", large array " + FormatNumber("%.1f", t_large) + " s") << ", total " << FormatNumber("%.1f", Seconds(t_start))
             << " s.\n"
             << "Wrote " << a.out_dir << "/: report.md, allan.png, allan.svg, model_{true,paper,joint}.json, comparison.json, "
             << "imu_olc.yaml (Kalibr)" << (a.write_record ? ", record.bin" : "") << ".\n";
@@ -221,12 +239,17 @@ void RegisterDemo(CLI::App& app, int* result) {
   CLI::App* sub = app.add_subcommand(
       "demo",
       "Simulate the embedded 6-gyro reference array, calibrate it (paper and joint), fuse it with every fuser, "
-      "print the comparison table and write models, comparison JSON, Kalibr yaml and a report");
+      "print the comparison table and write models, comparison JSON, Kalibr yaml and a report; then a 28-gyro "
+      "array: the drift gain each calibration method realizes against the possible one");
   sub->add_option("--out-dir", args->out_dir, "directory for the files (created if missing)")->capture_default_str();
   sub->add_option("--samples", args->samples, "number of epochs to simulate (T = 1 s)")
       ->check(CLI::Range(std::int64_t{1024}, std::int64_t{1} << 30))
       ->capture_default_str();
   sub->add_option("--seed", args->seed, "simulator seed")->capture_default_str();
+  sub->add_option("--large-array-samples", args->large_array_samples,
+                  "epochs of the large-array section (28 gyros, common drift factors, 100 Hz; 0 = leave it out)")
+      ->check(CLI::Range(std::int64_t{0}, std::int64_t{1} << 27))
+      ->capture_default_str();
   sub->add_flag("--write-record", args->write_record,
                 "also write the simulated record as DIR/record.bin (+ .json sidecar), e.g. for vgyro compare");
   sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");

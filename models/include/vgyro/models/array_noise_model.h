@@ -199,6 +199,14 @@ StatusOr<double> InverseOnesQuadratic(const Eigen::MatrixXd& M);
 // The 6-gyro reference array of MATH.md §8 (T = 1 s, R diagonal, full Q), names g0..g5.
 ArrayNoiseModel ReferenceSixGyroModel();
 
+// A g-gyro array whose drift is dominated by two common factors (board temperature, stress):
+// Q = F F' + diag(D), F g x 2 (the first factor of one sign, 0.8-1.2e-5 rad/s^1.5; the second signed,
+// N(0, 1e-5)), D = 0.2-0.5e-10 rad^2/s^3, R diagonal 0.5-1.5e-5 rad^2/s, T = 0.01 s, names g0..; fixed
+// draws (the same for every g up to the gyros added). Used by `vgyro demo`'s large-array section, the
+// factor-structure tests and the Monte-Carlo benchmarks. F and D are returned when asked for.
+ArrayNoiseModel ReferenceFactorArrayModel(int num_gyros, Eigen::MatrixXd* loadings_rad_per_s1_5 = nullptr,
+                                          Eigen::VectorXd* specific_rad2_per_s3 = nullptr);
+
 }  // namespace vgyro
 
 #endif  // VGYRO_MODELS_ARRAY_NOISE_MODEL_H_

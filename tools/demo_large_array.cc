@@ -1,0 +1,149 @@
+// `vgyro demo`'s large-array section (demo_large_array.h).
+#include "demo_large_array.h"
+
+#include <chrono>
+#include <cmath>
+#include <optional>
+#include <sstream>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "progress.h"
+#include "text_table.h"
+#include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/fit.h"
+#include "vgyro/core/gyro_record.h"
+#include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/simulator.h"
+
+namespace vgyro::tools {
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+// One calibration of the section: its name, the options, and what the table shows of it.
+struct LargeArrayMethod {
+  std::string name;
+  CalibrationOptions options;
+};
+
+std::vector<LargeArrayMethod> Methods() {
+  std::vector<LargeArrayMethod> out;
+  out.push_back({"joint (default, full Q)", {}});
+  CalibrationOptions joint_auto;
+  joint_auto.joint.q_structure = QStructure::kAuto;
+  out.push_back({"joint, --q-structure auto", joint_auto});
+  CalibrationOptions whittle;
+  whittle.method = CalibrationMethod::kWhittle;  // its Q structure is selected by default (auto)
+  out.push_back({"whittle (auto)", whittle});
+  return out;
+}
+
+std::string StructureText(const ModelFitInfo& fit) {
+  if (fit.q_structure == "factor") return "factor r = " + std::to_string(fit.q_factors.cols());
+  return fit.q_structure.empty() ? "full" : fit.q_structure;
+}
+
+}  // namespace
+
+StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options) {
+  if (options.num_gyros < 2) return InvalidArgumentError("the large array needs at least 2 gyros");
+  if (options.samples < 4096) {
+    return InvalidArgumentError("--large-array-samples must be 0 (no large-array section) or at least 4096 (got " +
+                                std::to_string(options.samples) + ")");
+  }
+  const int g = options.num_gyros;
+  const ArrayNoiseModel truth = ReferenceFactorArrayModel(g);
+  const Eigen::MatrixXd& qt = truth.Q_rad2_per_s3();
+  const Eigen::VectorXd avg = Eigen::VectorXd::Constant(g, 1.0 / g);
+  const double avg_drift = avg.dot(qt * avg);
+  VGYRO_ASSIGN_OR_RETURN(const double best_drift, InverseOnesQuadratic(qt));
+  const double possible_gain = avg_drift / best_drift;
+
+  Progress::Stage("large array: simulating " + std::to_string(g) + " gyros x " + std::to_string(options.samples) +
+                      " epochs",
+                  options.progress);
+  SimulatorOptions so;
+  so.seed = options.seed;
+  VGYRO_ASSIGN_OR_RETURN(ArraySimulator sim, ArraySimulator::Create(truth, so));
+  GyroRecord record;
+  record.sample_period_s = truth.sample_period_s();
+  record.gyro_names = truth.gyro_names();
+  record.samples.resize(g, options.samples);
+  {
+    Progress p("large array: simulating", options.samples, options.progress);
+    constexpr Eigen::Index kChunk = 1 << 15;
+    for (Eigen::Index k = 0; k < options.samples; k += kChunk) {
+      const Eigen::Index n = std::min<Eigen::Index>(kChunk, options.samples - k);
+      sim.Generate(record.samples.middleCols(k, n));
+      p.Update(k + n);
+    }
+  }
+  const double hours = static_cast<double>(options.samples) * truth.sample_period_s() / 3600.0;
+
+  std::vector<TableRow> rows;
+  rows.push_back({"plain average", "-", "-", "-", "1.00", "-", "-", "-"});
+  std::vector<std::string> failures;
+  for (const LargeArrayMethod& m : Methods()) {
+    Progress::Stage("large array: calibrating, " + m.name, options.progress);
+    const auto t0 = std::chrono::steady_clock::now();
+    CalibrationOptions copt = m.options;
+    copt.require_identified_q = false;  // the table says what is identified; the section never stops on it
+    auto cal = CalibrateRecord(record, copt);
+    const double seconds = Seconds(t0);
+    if (!cal.ok()) {
+      rows.push_back({m.name, "failed", FormatNumber("%.1f s", seconds), "-", "-", "-", "-", "-"});
+      failures.push_back(m.name + ": " + cal.status().message());
+      continue;
+    }
+    const ArrayNoiseModel& model = cal->model;
+    std::string efficiency = "-", gain = "-";
+    auto c = OlcWeights(model.Q_rad2_per_s3());
+    if (c.ok()) {
+      const double drift = c->dot(qt * *c);
+      efficiency = FormatNumber("%.3f", best_drift / drift);
+      gain = FormatNumber("%.1f", avg_drift / drift);
+    } else {
+      failures.push_back(m.name + ": no OLC weights (" + c.status().message() + ")");
+    }
+    const bool tested = cal->adequacy.has_value();
+    const bool misfit = tested && !cal->adequacy->adequate;
+    std::string predicted = "-", plan = "-";
+    if (cal->predicted_efficiency != 0.0) {
+      // First order in the fit's covariance and conditional on the chosen Q structure: flagged below 0.8
+      // (docs/calibration.md §10) and when the model does not fit the statistics.
+      const std::string flag = misfit ? " (m)" : cal->predicted_efficiency < 0.8 ? " (*)" : "";
+      predicted = FormatNumber("%.3f", cal->predicted_efficiency) + flag;
+      const double need_s = RecordDurationForEfficiency(cal->record_duration_s, cal->predicted_efficiency, 0.95);
+      if (std::isfinite(need_s) && need_s > 0.0) plan = FormatNumber("%.0f h", need_s / 3600.0) + flag;
+    }
+    const std::string verdict = !tested ? "not tested" : misfit ? "MISFIT" : "adequate";
+    rows.push_back({m.name, StructureText(model.fit_info()), FormatNumber("%.1f s", seconds), efficiency, gain, predicted,
+                    plan, verdict});
+  }
+  rows.push_back({"true model (possible)", "-", "-", "1.000", FormatNumber("%.1f", possible_gain), "-", "-", "-"});
+
+  std::ostringstream os;
+  os << "Large array: " << g << " gyros whose drift is dominated by two common factors (ReferenceFactorArrayModel), "
+     << options.samples << " epochs at " << FormatNumber("%g", 1.0 / truth.sample_period_s()) << " Hz ("
+     << FormatNumber("%.1f", hours) << " h), seed " << options.seed << ". OLC weights from each calibration, judged "
+     << "under the true model:\n"
+     << AlignTable({"calibration", "Q structure", "time", "efficiency", "drift gain", "predicted E[eff]",
+                    "record for 0.95", "verdict"},
+                   rows);
+  os << WrapText("efficiency: the true drift of the optimal weights over the true drift of the fitted ones (1 = "
+                 "optimal); drift gain: the true drift (RRW PSD) of the plain average over that of the weights; "
+                 "predicted E[eff]: the fit's own first-order expectation of that efficiency, and the record "
+                 "duration it says would reach 0.95 (`vgyro plan`), given the chosen Q structure; (*) = below "
+                 "0.8, where the first-order prediction is not reliable; (m) = from a model the adequacy test "
+                 "rejects. verdict: the fit's model-adequacy test (whittle: each gyro's Allan variances).")
+     << "\n";
+  for (const std::string& f : failures) os << "  " << f << "\n";
+  return os.str();
+}
+
+}  // namespace vgyro::tools

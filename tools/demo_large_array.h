@@ -1,0 +1,29 @@
+// `vgyro demo`'s large-array section (issue 16): a 28-gyro array whose drift is dominated by two common factors
+// (ReferenceFactorArrayModel), simulated, calibrated by the default joint fit, the joint fit with the Q structure
+// selected (factor or full) and the spectral maximum-likelihood fit, and the drift gain each calibration realizes
+// under the true model, against the gain the true model's weights give. docs/tool.md.
+#ifndef VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
+#define VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
+
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "vgyro/core/status.h"
+
+namespace vgyro::tools {
+
+struct LargeArrayDemoOptions {
+  int num_gyros = 28;
+  std::int64_t samples = std::int64_t{1} << 21;  // at 100 Hz: 5.8 h
+  std::uint64_t seed = 1;
+  bool progress = true;
+};
+
+// The section as plain text (a table and its legend). A calibration that fails is a row saying why; the section
+// itself fails only when the simulation does (or the options are out of range: kInvalidArgument).
+StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options);
+
+}  // namespace vgyro::tools
+
+#endif  // VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
