@@ -1,6 +1,7 @@
 # vgyro::calib: the model fits (paper and joint) on top of vgyro::allan; the only layer that links Ceres.
 set(_vgyro_calib_src
   src/adequacy.cc
+  src/adequacy_per_gyro.cc
   src/anderson_mixing.cc
   src/calibrate.cc
   src/calibrate_whittle.cc

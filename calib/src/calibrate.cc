@@ -496,32 +496,10 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     fi.term_upper_bounds = out.joint->terms_upper_bound;
   }
   if (out.adequacy) {
-    const AdequacyResult& a = *out.adequacy;
-    ModelAdequacyInfo& ad = fi.adequacy;
-    ad.computed = true;
-    ad.verdict = a.verdict();
-    ad.test = "chi-square of the Allan-covariance residuals (every pair and scale) against the estimator covariance";
-    ad.covariance = a.covariance;
-    ad.chi2 = a.chi2;
-    ad.dof = a.dof;
-    ad.num_entries = a.num_entries;
-    ad.num_parameters = a.num_parameters;
-    ad.p_value = a.p_value;
-    ad.significance = a.significance;
-    ad.se_inflation = a.se_inflation;
-    ad.chi2_uncalibrated = a.chi2_uncalibrated;
-    ad.covariance_scale = a.covariance_scale;
-    ad.covariance_scale_stderr = a.covariance_scale_stderr;
-    ad.covariance_replicates = a.covariance_replicates;
-    for (int i : a.worst_gyros) ad.worst_gyros.push_back(GyroName(set, i));
-    for (int k : a.worst_scales) ad.worst_tau_s.push_back(a.tau_s[static_cast<size_t>(k)]);
-    ad.residual_tau_s = a.tau_s;
-    for (size_t p = 0; p < a.pairs.size(); ++p) {
-      ad.residual_pairs.push_back({a.pairs[p].first, a.pairs[p].second});
-      std::vector<double> zrow(static_cast<size_t>(a.z.cols()));
-      for (Eigen::Index k = 0; k < a.z.cols(); ++k) zrow[static_cast<size_t>(k)] = a.z(static_cast<Eigen::Index>(p), k);
-      ad.residual_z.push_back(std::move(zrow));
-    }
+    calib_internal::FillAdequacyInfo(
+        *out.adequacy, set,
+        "chi-square of the Allan-covariance residuals (every pair and scale) against the estimator covariance",
+        &fi.adequacy);
   }
   for (int i = 0; i < g; ++i) {
     GyroIdentification gi;
@@ -556,5 +534,39 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   out.model.set_fit_info(std::move(fi));
   return out;
 }
+
+
+namespace calib_internal {
+
+void FillAdequacyInfo(const AdequacyResult& a, const AllanCovarianceSet& set, const std::string& test,
+                      ModelAdequacyInfo* info) {
+  ModelAdequacyInfo& ad = *info;
+  ad.computed = true;
+  ad.verdict = a.verdict();
+  ad.test = test;
+  ad.covariance = a.covariance;
+  ad.chi2 = a.chi2;
+  ad.dof = a.dof;
+  ad.num_entries = a.num_entries;
+  ad.num_parameters = a.num_parameters;
+  ad.p_value = a.p_value;
+  ad.significance = a.significance;
+  ad.se_inflation = a.se_inflation;
+  ad.chi2_uncalibrated = a.chi2_uncalibrated;
+  ad.covariance_scale = a.covariance_scale;
+  ad.covariance_scale_stderr = a.covariance_scale_stderr;
+  ad.covariance_replicates = a.covariance_replicates;
+  for (int i : a.worst_gyros) ad.worst_gyros.push_back(GyroName(set, i));
+  for (int k : a.worst_scales) ad.worst_tau_s.push_back(a.tau_s[static_cast<size_t>(k)]);
+  ad.residual_tau_s = a.tau_s;
+  for (size_t p = 0; p < a.pairs.size(); ++p) {
+    ad.residual_pairs.push_back({a.pairs[p].first, a.pairs[p].second});
+    std::vector<double> zrow(static_cast<size_t>(a.z.cols()));
+    for (Eigen::Index k = 0; k < a.z.cols(); ++k) zrow[static_cast<size_t>(k)] = a.z(static_cast<Eigen::Index>(p), k);
+    ad.residual_z.push_back(std::move(zrow));
+  }
+}
+
+}  // namespace calib_internal
 
 }  // namespace vgyro

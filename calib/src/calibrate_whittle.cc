@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "calibrate_internal.h"
+#include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/core/delta_method.h"
 #include "vgyro/core/gyro_names.h"
@@ -62,24 +63,77 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   out.notes = wf.notes;
   progress(out.summary.BriefReport());
 
+  // Model adequacy: the spectral fit against each gyro's Allan variances (AssessAdequacyPerGyro; the set above
+  // has the variances only), with the joint fit's rules for the RRW bound and the misfit inflation.
+  std::vector<bool> identified = wf.q_identified;
+  std::vector<double> q_upper = wf.q_d_upper_bound;
+  Eigen::MatrixXd r_se = wf.r_d_stderr, q_se = wf.q_d_stderr;
+  double olc_se_d = wf.olc_drift_d_stderr;
+  std::string adequacy_error;
+  {
+    progress("model adequacy (each gyro's Allan variances against the fitted R_ii, Q_ii)");
+    auto ad = AssessAdequacyPerGyro(out.acov, wf.r_d, wf.q_d, /*params_per_gyro=*/2, options.adequacy);
+    if (ad.ok()) {
+      out.adequacy = std::move(*ad);
+      AdequacyResult& a = *out.adequacy;
+      const double f = a.se_inflation;
+      if (f > 1.0) {
+        r_se *= f;
+        q_se *= f;
+        olc_se_d *= f;
+        std::ostringstream os;
+        os.precision(4);
+        os << "the model does not fit the gyros' Allan variances (" << a.Summary(record.gyro_names)
+           << "): every standard error is multiplied by sqrt(chi2/dof) = " << f;
+        out.notes.push_back(os.str());
+      }
+      for (int i = 0; i < g; ++i) {
+        const size_t ii = static_cast<size_t>(i);
+        if (!a.rrw_exceeds_bound[ii] && wf.q_d(i, i) > a.q_d_simultaneous_bound[ii]) {
+          a.rrw_exceeds_bound[ii] = true;
+          a.q_d_longest_tau_bound[ii] = a.q_d_simultaneous_bound[ii];
+        }
+        const double qi = wf.q_d(i, i);
+        if (identified[ii] && f > 1.0 && !(qi > 2.0 * q_se(i, i))) {
+          identified[ii] = false;
+          q_upper[ii] = std::max(q_upper[ii], std::max(qi, 0.0) + 2.0 * q_se(i, i));
+        }
+        if (a.rrw_exceeds_bound[ii]) {
+          identified[ii] = false;
+          q_upper[ii] = a.q_d_longest_tau_bound[ii];
+          std::ostringstream os;
+          os.precision(4);
+          os << Name(record, i) << ": the fitted RRW " << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(qi, 0.0), T))
+             << " deg/h/sqrt(h) is above what the Allan variances at and beyond their minimum allow ("
+             << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(q_upper[ii], T))
+             << "): RRW not identified, the bound is reported instead";
+          out.notes.push_back(os.str());
+        }
+      }
+    } else {
+      adequacy_error = ad.status().message();
+      out.notes.push_back("model adequacy not assessed: " + adequacy_error);
+    }
+  }
+
   bool any_identified = false;
-  for (int i = 0; i < g; ++i) any_identified = any_identified || wf.q_identified[i];
+  for (int i = 0; i < g; ++i) any_identified = any_identified || identified[static_cast<size_t>(i)];
   if (options.require_identified_q && !any_identified) {
     std::ostringstream os;
     os.precision(3);
     os << "the record is too short to identify rate random walk for any gyro (N = " << sp.num_samples
-       << " samples): no fitted Q_ii exceeds 2 standard errors";
+       << " samples): no fitted Q_ii exceeds 2 standard errors below what the Allan variances allow";
     for (int i = 0; i < g; ++i) {
       os << (i == 0 ? "; RRW upper bounds [deg/h/sqrt(h)]: " : ", ") << Name(record, i) << " <= "
-         << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(wf.q_d_upper_bound[i], 0.0), T));
+         << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(q_upper[static_cast<size_t>(i)], 0.0), T));
     }
     return OutOfRangeError(os.str());
   }
   for (int i = 0; i < g; ++i) {
-    if (!wf.q_identified[i]) {
+    if (!wf.q_identified[static_cast<size_t>(i)]) {
       std::ostringstream os;
       os.precision(4);
-      os << "gyro " << Name(record, i) << ": rate random walk not identified; Q_d <= " << wf.q_d_upper_bound[i]
+      os << "gyro " << Name(record, i) << ": rate random walk not identified; Q_d <= " << q_upper[static_cast<size_t>(i)]
          << " per sample (2 sigma), fitted " << wf.q_d(i, i);
       out.notes.push_back(os.str());
     }
@@ -95,22 +149,33 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     out.olc_available = true;
     out.olc_weights = *c;
     out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
-    out.olc_drift_stderr_rad2_per_s3 = wf.olc_drift_d_stderr / T;
+    out.olc_drift_stderr_rad2_per_s3 = olc_se_d / T;
   }
   out.predicted_efficiency = wf.predicted_efficiency;
   out.record_duration_s = sp.duration_s();
 
   for (int i = 0; i < g; ++i) {
+    const size_t ii = static_cast<size_t>(i);
     GyroCalibration gc;
     gc.name = Name(record, i);
     const double arw_f = ArwPerSqrtPsdFactor(), rrw_f = RrwPerSqrtPsdFactor();
     // A term at or below zero gets SE 0 (its identification and upper bound are reported separately).
     gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(R(i, i), 0.0));
-    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(R(i, i), wf.r_d_stderr(i, i) * T, arw_f, SqrtStderrAtZero::kZero);
+    gc.arw_stderr_deg_per_sqrt_h = SqrtStderr(R(i, i), r_se(i, i) * T, arw_f, SqrtStderrAtZero::kZero);
     gc.rrw_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(Q(i, i), 0.0));
-    gc.rrw_stderr_deg_per_h_per_sqrt_h = SqrtStderr(Q(i, i), wf.q_d_stderr(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
-    gc.q_identified = wf.q_identified[i];
-    gc.rrw_upper_bound_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(wf.q_d_upper_bound[i], 0.0) / T);
+    gc.rrw_stderr_deg_per_h_per_sqrt_h = SqrtStderr(Q(i, i), q_se(i, i) / T, rrw_f, SqrtStderrAtZero::kZero);
+    gc.q_identified = identified[ii];
+    gc.rrw_upper_bound_deg_per_h_per_sqrt_h = PsdToRrwDegPerHPerSqrtH(std::max(q_upper[ii], 0.0) / T);
+    gc.r_identified = !(r_se(i, i) > 0.0) || wf.r_d(i, i) > 2.0 * r_se(i, i);
+    if (!gc.r_identified) {
+      gc.arw_upper_bound_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(wf.r_d(i, i), 0.0) * T + 2.0 * r_se(i, i) * T);
+      gc.arw_reason = "the white-noise variance is not above 2 standard errors";
+    }
+    if (!gc.q_identified) {
+      gc.rrw_reason = out.adequacy && out.adequacy->rrw_exceeds_bound[ii]
+                          ? "fitted RRW above the bound from the Allan variances at and beyond their minimum"
+                          : "Q is not above 2 standard errors";
+    }
     out.gyros.push_back(gc);
   }
 
@@ -123,12 +188,30 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   fi.chi2_per_dof = out.summary.chi2_per_dof;
   for (int i = 0; i < g; ++i) {
     for (int j = i; j < g; ++j) {
-      if (wf.r_d_stderr(i, j) > 0.0) fi.stderr_by_param[Entry("R_rad2_per_s", i, j)] = wf.r_d_stderr(i, j) * T;
-      if (wf.q_d_stderr(i, j) > 0.0) fi.stderr_by_param[Entry("Q_rad2_per_s3", i, j)] = wf.q_d_stderr(i, j) / T;
+      if (r_se(i, j) > 0.0) fi.stderr_by_param[Entry("R_rad2_per_s", i, j)] = r_se(i, j) * T;
+      if (q_se(i, j) > 0.0) fi.stderr_by_param[Entry("Q_rad2_per_s3", i, j)] = q_se(i, j) / T;
     }
   }
   if (out.olc_drift_stderr_rad2_per_s3 > 0.0) {
     fi.stderr_by_param["olc_drift_Q_rad2_per_s3"] = out.olc_drift_stderr_rad2_per_s3;
+  }
+  fi.adequacy_error = adequacy_error;
+  if (out.adequacy) {
+    FillAdequacyInfo(*out.adequacy, out.acov,
+                     "chi-square of each gyro's Allan variances against their estimator covariance at the "
+                     "spectral fit's R_ii, Q_ii (Bonferroni over the gyros)",
+                     &fi.adequacy);
+  }
+  for (const GyroCalibration& gc : out.gyros) {
+    GyroIdentification gi;
+    gi.gyro = gc.name;
+    gi.arw = gc.r_identified;
+    gi.arw_upper_bound_deg_per_sqrt_h = gc.arw_upper_bound_deg_per_sqrt_h;
+    gi.arw_reason = gc.arw_reason;
+    gi.rrw = gc.q_identified;
+    gi.rrw_upper_bound_deg_per_h_per_sqrt_h = gc.rrw_upper_bound_deg_per_h_per_sqrt_h;
+    gi.rrw_reason = gc.rrw_reason;
+    fi.identified.push_back(std::move(gi));
   }
   fi.predicted_efficiency = out.predicted_efficiency;
   fi.record_duration_s = out.record_duration_s;

@@ -118,6 +118,18 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
                                         const Eigen::MatrixXd& mean_q_d, const std::vector<ExtraNoiseTerms>& terms,
                                         int num_parameters, const AdequacyOptions& options = {});
 
+// The same test for a model fitted to other statistics than these Allan covariances (the whittle fit: its
+// spectrum), on each gyro's Allan variances alone (`set` may be diagonal_only): gyro i's variances against
+// their exact estimator covariance at R_ii, Q_ii, with params_per_gyro subtracted from its dof. The gyros'
+// estimates are correlated (through R's and Q's off-diagonals), so their chi2 do not add up to a chi-square;
+// the verdict is a Bonferroni combination: misfit when some gyro's p < significance / g. The result's
+// p_value = min(1, g min_i p_i), chi2 and dof are the sums over gyros (informative), pairs = (i, i) with z
+// the per-gyro standardized residuals, se_inflation = sqrt(chi2/dof) of the sums when misfit (else 1), and
+// the RRW bounds are the per-gyro ones. Errors as AssessAdequacy (naming the gyro).
+StatusOr<AdequacyResult> AssessAdequacyPerGyro(const AllanCovarianceSet& set, const Eigen::MatrixXd& r_d,
+                                               const Eigen::MatrixXd& q_d, int params_per_gyro,
+                                               const AdequacyOptions& options = {});
+
 }  // namespace vgyro
 
 #endif  // VGYRO_CALIB_ADEQUACY_H_
