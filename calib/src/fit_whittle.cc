@@ -160,9 +160,36 @@ struct Data {
   int g = 0, nb = 0;
   std::vector<Eigen::MatrixXd> l0;  // lower Cholesky factors of S0_b
   std::vector<Eigen::MatrixXd> i0;  // L0^-1 I_b L0^-T
+  // For the NLL in the basis where Q and R are diagonal together (Nll):
+  Eigen::MatrixXd pvec;             // g^2 x nb: column b = vec(I_b)
+  std::vector<double> ref;          // log det S0_b - log det R0 + g
+  double log_det_r0 = 0.0;
+  double count_total = 0.0;         // sum_b n_b
 };
 
-double Nll(const Data& data, const Structure& st, const Unpacked& u) {
+// log det R, or false when R is not positive definite.
+bool LogDetR(const Eigen::MatrixXd& r, bool full_r, double* out) {
+  double s = 0.0;
+  if (full_r) {
+    Eigen::LLT<Eigen::MatrixXd> llt(r);
+    if (llt.info() != Eigen::Success) return false;
+    for (Eigen::Index i = 0; i < r.rows(); ++i) {
+      const double l = llt.matrixLLT()(i, i);
+      if (!(l > 0.0)) return false;
+      s += 2.0 * std::log(l);
+    }
+  } else {
+    for (Eigen::Index i = 0; i < r.rows(); ++i) {
+      if (!(r(i, i) > 0.0)) return false;
+      s += std::log(r(i, i));
+    }
+  }
+  *out = s;
+  return std::isfinite(s);
+}
+
+// The NLL bin by bin through Cholesky factors of S_b (the reference computation; Nll's fallback).
+double NllCholesky(const Data& data, const Structure& st, const Unpacked& u) {
   const int g = data.g;
   // An unstructured Q must be positive definite: with single-ordinate bins (rank-2 periodograms) and
   // g > 2 the Whittle likelihood of an indefinite Q is unbounded below (S_1 = Q + a_1 R can approach
@@ -194,6 +221,57 @@ double Nll(const Data& data, const Structure& st, const Unpacked& u) {
     }
     const double tr = llt.solve(data.i0[b]).trace();
     total += data.sp->count[b] * (logdet + tr - g);
+  }
+  return std::isfinite(total) ? total : kInf;
+}
+
+// The same NLL in the basis that diagonalizes R and Q together: with L L' = R, L^-1 Q L^-T = X diag(lam) X'
+// and V = L^-T X (V'RV = I, V'QV = diag(lam)), S_b = V^-T diag(lam + a_b) V^-1, so
+//   log det S_b = log det R + sum_i log(lam_i + a_b),  tr(S_b^-1 I_b) = sum_i v_i' I_b v_i / (lam_i + a_b),
+// one g x g eigendecomposition and one (g x g^2) (g^2 x nb) product per evaluation instead of nb Cholesky
+// factorizations and triangular solves (the line searches' cost: 85% of the fit at g = 6). The reference
+// terms (log det S0_b - log det R0) are per-bin constants, and n_total (log det R - log det R0) is small
+// near the start and the optimum, so the sums stay as small as in NllCholesky.
+double Nll(const Data& data, const Structure& st, const Unpacked& u) {
+  const int g = data.g;
+  if (!u.q.allFinite() || !u.r.allFinite()) return kInf;
+  if (st.factor) {
+    if (!u.d.allFinite() || !(u.d.minCoeff() > 0.0)) return kInf;
+  } else {
+    Eigen::LLT<Eigen::MatrixXd> qllt(u.q);
+    if (qllt.info() != Eigen::Success) return kInf;
+  }
+  double log_det_r = 0.0;
+  if (!LogDetR(u.r, st.full_r, &log_det_r)) return NllCholesky(data, st, u);
+  Eigen::MatrixXd c(g, g), linv(g, g);  // C = L^-1 Q L^-T
+  if (st.full_r) {
+    Eigen::LLT<Eigen::MatrixXd> rllt(u.r);
+    linv = rllt.matrixL().solve(Eigen::MatrixXd::Identity(g, g));
+    c.noalias() = linv * u.q * linv.transpose();
+  } else {
+    const Eigen::VectorXd is = u.r.diagonal().cwiseSqrt().cwiseInverse();
+    linv = is.asDiagonal();
+    c = is.asDiagonal() * u.q * is.asDiagonal();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (c + c.transpose()));
+  if (es.info() != Eigen::Success) return NllCholesky(data, st, u);
+  const Eigen::VectorXd lam = es.eigenvalues();
+  const Eigen::MatrixXd v = linv.transpose() * es.eigenvectors();
+  Eigen::MatrixXd w(g * g, g);  // column i = vec(v_i v_i')
+  for (int i = 0; i < g; ++i) {
+    Eigen::Map<Eigen::MatrixXd>(w.col(i).data(), g, g).noalias() = v.col(i) * v.col(i).transpose();
+  }
+  const Eigen::MatrixXd t = w.transpose() * data.pvec;  // t(i, b) = v_i' I_b v_i
+  double total = data.count_total * (log_det_r - data.log_det_r0);
+  for (int b = 0; b < data.nb; ++b) {
+    const double a = data.sp->a[b];
+    double term = -data.ref[b];
+    for (int i = 0; i < g; ++i) {
+      const double s = lam(i) + a;
+      if (!(s > 0.0)) return kInf;
+      term += std::log(s) + t(i, b) / s;
+    }
+    total += data.sp->count[b] * term;
   }
   return std::isfinite(total) ? total : kInf;
 }
@@ -573,6 +651,18 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     data.l0.push_back(l);
     Eigen::MatrixXd t = l.triangularView<Eigen::Lower>().solve(sp.periodogram[b]);
     data.i0.push_back(l.triangularView<Eigen::Lower>().solve(t.transpose()));
+  }
+  if (!LogDetR(r0, options.full_r, &data.log_det_r0)) {
+    return InternalError("whittle: the initial R is not positive definite");
+  }
+  data.pvec.resize(g * g, nb);
+  data.ref.resize(nb);
+  for (int b = 0; b < nb; ++b) {
+    data.pvec.col(b) = Eigen::Map<const Eigen::VectorXd>(sp.periodogram[b].data(), g * g);
+    double ld = 0.0;
+    for (int i = 0; i < g; ++i) ld += 2.0 * std::log(data.l0[b](i, i));
+    data.ref[b] = ld - data.log_det_r0 + g;
+    data.count_total += sp.count[b];
   }
 
   // Resolution floor of the specific variances: D_i >= specific_floor * a_min * R_ii (R from the
