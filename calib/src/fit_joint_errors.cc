@@ -43,6 +43,31 @@ std::string GyroName(const AllanCovarianceSet& set, int i) {
   return i < static_cast<int>(set.gyro_names.size()) ? set.gyro_names[i] : "g" + std::to_string(i);
 }
 
+namespace {
+
+// The standard errors of a factor Q's diagonal entries (docs/calibration.md §2b, "Standard errors").
+// The delta method through F F' + diag(D) projects the unstructured GLS covariance H^-1 onto the
+// factor model; where D_i is resolved the projected SE of Q_ii equals the unstructured one (the
+// diagonal is fitted freely through D_i), but where it is not (D_i below ~2 unstructured SEs, the usual
+// case at N = 2^19 on the 8-gyro factor array) the linearization at the estimate fails: the SE of
+// Q_ii falls with the estimated D_i (to 0.4x the unstructured SE), so the errors and their SEs are
+// correlated (mean z^2 2.3 as fitted). And the lift moves D_i up by a shift the SE does not count
+// (mean z +0.3). So SE(Q_ii)^2 is the unstructured GLS variance under the same weights (never below
+// the projected one) plus the square of the lift's shift. Only the entry SEs: q_d_cov, the OLC
+// drift's SE and the predicted efficiency keep the delta method's covariance.
+void FactorDiagonalStandardErrors(const NormalEquations& ne, const Layout& lay, double q_scale, JointFitResult* out) {
+  Eigen::MatrixXd q_gls, cov_q;
+  GlsQ(ne, lay, q_scale, &q_gls, &cov_q);
+  for (int p = 0; p < lay.n_pairs; ++p) {
+    const int i = lay.pairs[p].first;
+    if (lay.pairs[p].second != i) continue;
+    const double se = out->q_d_stderr(i, i), shift = out->q_d(i, i) - out->q_d_fit(i, i);
+    out->q_d_stderr(i, i) = std::sqrt(std::max(se * se, cov_q(p, p)) + shift * shift);
+  }
+}
+
+}  // namespace
+
 Eigen::MatrixXd StandardErrors(const ReweightContext& c, const Layout& lay, Theta* th_io, const NormalEquations& ne,
                                const FitSummary& sum, ceres::Problem* problem_io, JointFitResult* out_io) {
   const JointFitOptions& options = c.options;
@@ -118,6 +143,13 @@ Eigen::MatrixXd StandardErrors(const ReweightContext& c, const Layout& lay, Thet
     }
     if (!lay.full_r) {
       for (int i = 0; i < g; ++i) out.r_d_stderr(i, i) = sd(i);
+    }
+    if (lay.factor()) {
+      FactorDiagonalStandardErrors(ne, lay, sc.q, &out);
+      out.notes.push_back(
+          "factor Q: the standard error of each Q_ii is the unstructured GLS one under the same weights, plus the "
+          "specific-variance lift's shift (the delta method's is too small where D_i is not resolved; q_d_cov "
+          "keeps the delta method's)");
     }
   }
   return cov_phi;

@@ -8,7 +8,13 @@
 //                                           the 2-factor array over SEEDS seeds (100, 101, ...)
 //   calib_montecarlo --joint-factor-mc ARRAY G N SEEDS [auto|factor]  the joint fit with a factor Q
 //                                           against the joint full-Q fit on the same records (ARRAY:
-//                                           six | factor | design)
+//                                           six | factor | design); with the calibration of Q's
+//                                           standard errors (z per entry, ZStats) and of the OLC drift's
+//                                           (z^2 of c' Q_hat c against c' Q c, c the fitted weights: this
+//                                           includes the optimism of minimizing c' Q_hat c); ZDIAG=1
+//                                           per seed and gyro: z, D_i / Q_ii and the SE against the full fit's
+//   calib_montecarlo --whittle-mc ARRAY G N SEEDS [joint]  the whittle fit (QSTRUCT, RANK, FULLR, TAPER
+//                                           from the environment), with the same ZStats
 //   calib_montecarlo --diagnose G N SEED    one 2-factor record: eigenvalues of the fitted Q against the
 //                                           truth, and the fit started and weighted at the truth
 // Environment: VGYRO_ORACLE=1 makes the accuracy table's joint row use oracle weights (the estimator
@@ -119,6 +125,59 @@ void Score(const Eigen::MatrixXd& r_d, const Eigen::MatrixXd& q_d, const Eigen::
     }
   }
 }
+
+// Calibration of the reported standard errors of Q over the seeds: z = (Q_hat - Q_true) / SE per
+// entry (diagonal and off-diagonal separately), mean z^2 (1 when the SEs are right) with its SE from
+// the spread of the per-seed means (the entries of one seed are correlated), mean z (bias), the
+// fraction of |z| > 2 (0.046 for a normal z), and per entry the Monte-Carlo sd of Q_hat and its RMS
+// error about the truth against the RMS of the reported SE (averaged over the entries: 1 when right).
+struct ZStats {
+  std::vector<Eigen::MatrixXd> q, se;
+  void Add(const Eigen::MatrixXd& q_hat, const Eigen::MatrixXd& q_se) {
+    q.push_back(q_hat);
+    se.push_back(q_se);
+  }
+  void Print(const char* name, const Eigen::MatrixXd& Q) const {
+    const size_t S = q.size();
+    if (S < 2) return;
+    const int g = static_cast<int>(Q.rows());
+    for (int diag = 1; diag >= 0; --diag) {
+      std::vector<double> seed_z2(S, 0.0);
+      double sz = 0, big = 0, cnt = 0, r_sd = 0, r_rms = 0, n_ent = 0;
+      for (int i = 0; i < g; ++i) {
+        for (int j = 0; j <= i; ++j) {
+          if ((i == j) != (diag == 1)) continue;
+          double m = 0, ss = 0, mse = 0, se2 = 0;
+          for (size_t s = 0; s < S; ++s) m += q[s](i, j) / static_cast<double>(S);
+          for (size_t s = 0; s < S; ++s) {
+            const double z = (q[s](i, j) - Q(i, j)) / se[s](i, j);
+            seed_z2[s] += z * z;
+            sz += z;
+            big += std::abs(z) > 2.0 ? 1.0 : 0.0;
+            cnt += 1.0;
+            ss += (q[s](i, j) - m) * (q[s](i, j) - m);
+            mse += (q[s](i, j) - Q(i, j)) * (q[s](i, j) - Q(i, j));
+            se2 += se[s](i, j) * se[s](i, j);
+          }
+          r_sd += std::sqrt(ss / static_cast<double>(S - 1)) / std::sqrt(se2 / static_cast<double>(S));
+          r_rms += std::sqrt(mse / static_cast<double>(S)) / std::sqrt(se2 / static_cast<double>(S));
+          n_ent += 1.0;
+        }
+      }
+      if (n_ent == 0) continue;
+      double m = 0, ss = 0;
+      for (double& v : seed_z2) {
+        v /= n_ent;
+        m += v / static_cast<double>(S);
+      }
+      for (double v : seed_z2) ss += (v - m) * (v - m);
+      std::printf("  %-30s %s: mean z^2 %.3f (se %.3f)  mean z %+.3f  P(|z|>2) %.3f  sd_MC/SE %.3f  rmse/SE %.3f  "
+                  "(%zu seeds x %d entries)\n",
+                  name, diag ? "diag   " : "offdiag", m, std::sqrt(ss / static_cast<double>(S - 1) / S), sz / cnt,
+                  big / cnt, r_sd / n_ent, r_rms / n_ent, S, static_cast<int>(n_ent));
+    }
+  }
+};
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -479,6 +538,7 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
                 FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r));
   }
   std::vector<double> ew, ej, pw, tw, tj, spec_t;
+  ZStats z_whittle;
   std::vector<int> ranks;
   for (int s = 0; s < seeds; ++s) {
     const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
@@ -492,6 +552,7 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     if (const char* qs = std::getenv("QSTRUCT")) opt.whittle.q_structure = *vgyro::ParseQStructure(qs);
     if (std::getenv("FULLR")) opt.whittle.full_r = std::atoi(std::getenv("FULLR")) != 0;
     if (std::getenv("TAPER")) opt.whittle.taper_fraction = std::atof(std::getenv("TAPER"));
+    if (std::getenv("RANK")) opt.whittle.factor_rank = std::atoi(std::getenv("RANK"));
     double t_spec = 0.0;
     opt.progress = [&](const std::string& m) {
       if (t_spec == 0.0 && m.rfind("whittle fit", 0) == 0) t_spec = Seconds(t0);
@@ -507,6 +568,9 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     if (!e.ok()) std::printf("efficiency: %s\n", e.status().message().c_str());
     ew.push_back(e.ok() ? *e : 0.0);
     pw.push_back(cal->whittle->predicted_efficiency);
+    if (cal->whittle->q_d_stderr.size() > 0 && cal->whittle->q_d_stderr.minCoeff() > 0.0) {
+      z_whittle.Add(cal->whittle->q_d, cal->whittle->q_d_stderr);
+    }
     tw.push_back(tw1);
     spec_t.push_back(t_spec);
     ranks.push_back(cal->whittle->q_structure == "full" ? -1 : cal->whittle->factor_rank);
@@ -557,6 +621,8 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
   summary("  of which spectrum s", spec_t);
   summary("joint efficiency", ej);
   summary("joint time s", tj);
+  std::printf("standard errors of Q (z = (Q_hat - Q) / SE):\n");
+  z_whittle.Print("whittle", Q);
   return 0;
 }
 
@@ -573,6 +639,8 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
   auto structure = vgyro::ParseQStructure(qs);
   if (!structure.ok()) return 2;
   std::vector<double> ef, ej, tf, tj, pf_eff, pj_eff;
+  ZStats z_full, z_fac, z_fac_fit;
+  std::vector<double> olc_z2_full, olc_z2_fac;
   for (int s = 0; s < seeds; ++s) {
     const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
     const vgyro::GyroRecord rec = array == "six" ? Simulate(model, n, seed)
@@ -611,6 +679,30 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
     tf.push_back(cf);
     pj_eff.push_back(jfull->predicted_efficiency);
     pf_eff.push_back(jfac->predicted_efficiency);
+    if (jfull->standard_errors_available) z_full.Add(jfull->q_d, jfull->q_d_stderr);
+    // The OLC drift c' Q_hat c of the fitted weights against its value under the true Q, in its SE.
+    auto olc_z2 = [&](const vgyro::JointFitResult& f, std::vector<double>* out) {
+      auto c = vgyro::OlcWeights(f.q_d);
+      if (!c.ok() || !(f.olc_drift_d_stderr > 0.0)) return;
+      const double z = (f.olc_drift_d - c->dot(Q * *c)) / f.olc_drift_d_stderr;
+      out->push_back(z * z);
+    };
+    olc_z2(*jfull, &olc_z2_full);
+    olc_z2(*jfac, &olc_z2_fac);
+    if (std::getenv("ZDIAG") && jfac->q_structure == "factor") {
+      // Per gyro: z of Q_ii (reported and as fitted), D_i / Q_ii, and the SE of Q_ii against the full fit's.
+      std::printf("   lifted %d:", jfac->q_unresolved_directions);
+      for (int i = 0; i < g; ++i) {
+        std::printf(" [z %+.2f fit %+.2f D/Q %.3f se/se_full %.2f]", (jfac->q_d(i, i) - Q(i, i)) / jfac->q_d_stderr(i, i),
+                    (jfac->q_d_fit(i, i) - Q(i, i)) / jfac->q_d_stderr(i, i), jfac->specific_d(i) / jfac->q_d(i, i),
+                    jfac->q_d_stderr(i, i) / jfull->q_d_stderr(i, i));
+      }
+      std::printf("\n");
+    }
+    if (jfac->standard_errors_available) {
+      z_fac.Add(jfac->q_d, jfac->q_d_stderr);
+      z_fac_fit.Add(jfac->q_d_fit, jfac->q_d_stderr);
+    }
     std::printf("seed %llu joint full eff %.4f (pred %.4f, %.2f s CPU)  joint %s eff %.4f (pred %.4f, %s r=%d, %.2f s CPU)\n",
                 static_cast<unsigned long long>(seed), ej.back(), pj_eff.back(), cj, qs.c_str(), ef.back(),
                 pf_eff.back(), jfac->q_structure.c_str(), jfac->factor_rank, cf);
@@ -638,6 +730,12 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
   summary("joint factor efficiency", ef);
   summary("joint factor predicted", pf_eff);
   summary("joint factor fit CPU s", tf);
+  std::printf("standard errors of Q (z = (Q_hat - Q) / SE):\n");
+  z_full.Print("joint full", Q);
+  z_fac.Print(("joint " + qs + " (reported q_d)").c_str(), Q);
+  z_fac_fit.Print(("joint " + qs + " (q_d_fit, no lift)").c_str(), Q);
+  summary("OLC drift z^2, joint full", olc_z2_full);
+  summary("OLC drift z^2, joint factor", olc_z2_fac);
   return 0;
 }
 

@@ -70,10 +70,9 @@ TEST(JointFactor, FixedRankGivesExactlyFFtPlusDWithLowerTrapezoidalF) {
 }
 
 // The true structure (rank 2) fitted on the 8-gyro factor array: each diagonal entry of Q within 4 of
-// its standard errors (SEs from the Jacobian of F F' + D). With correct SEs |z| > 4 has probability
-// 6e-5 per entry, 5e-4 for the 8 entries of one seed; the test uses 3 fixed seeds. Measured: mean z^2 =
-// 1.98 over these 24 entries, i.e. the SEs are about 1.4x too small (they are conditional on the full
-// fit's weights and on the structure); the 4-SE bound still holds, and this is reported, not hidden.
+// its standard errors. With correct SEs |z| > 4 has probability 6e-5 per entry, 5e-4 for the 8 entries
+// of one seed; the test uses 3 fixed seeds. (Before issue 16's fix, with the delta method's SEs of
+// Q_ii, the mean z^2 over these 24 entries was 1.98; the calibration itself is the next test.)
 TEST(JointFactor, TrueRankRecoversQWithinItsStandardErrors) {
   const int g = 8;
   const Eigen::MatrixXd q_true = TwoFactorArray(g).Model().Q_per_sample();
@@ -94,6 +93,39 @@ TEST(JointFactor, TrueRankRecoversQWithinItsStandardErrors) {
     }
   }
   std::printf("mean z^2 over %d diagonal entries: %.3f\n", n, sum_z2 / n);
+}
+
+// Issue 16: the SEs of Q's diagonal entries of the factor fit are calibrated. 30 fixed seeds (21..50)
+// of the 8-gyro factor array at the true rank, N = 2^19; statistic: the mean over seeds of the per-seed
+// mean z^2 of the 8 diagonal entries. Its per-seed sd is 0.44 (calib_montecarlo --joint-factor-mc, 60
+// seeds, the same N; mean 0.839, se 0.057), so its SE over 30 seeds is 0.080 and the bounds are 4 SEs:
+// above 1 + 0.32 the SEs are too small, below 0.839 - 0.32 far too large. Measured on these seeds:
+// 0.977; with the delta method's SEs of Q_ii (the code before the fix) 1.921 (Monte Carlo 1.83, se 0.21).
+TEST(JointFactor, DiagonalStandardErrorsAreCalibratedAtTheTrueRank) {
+  const int g = 8;
+  const Eigen::MatrixXd q_true = TwoFactorArray(g).Model().Q_per_sample();
+  constexpr int kSeeds = 30;
+  double mean_z2 = 0.0;
+  for (int s = 0; s < kSeeds; ++s) {
+    const std::uint64_t seed = 21 + static_cast<std::uint64_t>(s);
+    const AllanCovarianceSet set = FactorSet(g, std::int64_t{1} << 19, seed);
+    JointFitOptions opt;
+    opt.q_structure = QStructure::kFactor;
+    opt.factor_rank = 2;
+    auto fit = FitJoint(set, opt);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    ASSERT_TRUE(fit->standard_errors_available) << seed;
+    double z2 = 0.0;
+    for (int i = 0; i < g; ++i) {
+      const double z = (fit->q_d(i, i) - q_true(i, i)) / fit->q_d_stderr(i, i);
+      z2 += z * z / g;
+    }
+    mean_z2 += z2 / kSeeds;
+  }
+  const double se = 0.44 / std::sqrt(static_cast<double>(kSeeds));
+  std::printf("mean z^2 of the diagonal over %d seeds: %.3f (4 SE = %.3f)\n", kSeeds, mean_z2, 4.0 * se);
+  EXPECT_LT(mean_z2, 1.0 + 4.0 * se);
+  EXPECT_GT(mean_z2, 0.839 - 4.0 * se);
 }
 
 TEST(JointFactor, AutoReportsEveryCandidateAndChoosesTheLeastBic) {
