@@ -639,7 +639,7 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
   auto structure = vgyro::ParseQStructure(qs);
   if (!structure.ok()) return 2;
   std::vector<double> ef, ej, tf, tj, pf_eff, pj_eff;
-  ZStats z_full, z_fac, z_fac_fit;
+  ZStats z_full, z_fac, z_fac_fit, z_fac_delta;
   std::vector<double> olc_z2_full, olc_z2_fac;
   for (int s = 0; s < seeds; ++s) {
     const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
@@ -702,6 +702,17 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
     if (jfac->standard_errors_available) {
       z_fac.Add(jfac->q_d, jfac->q_d_stderr);
       z_fac_fit.Add(jfac->q_d_fit, jfac->q_d_stderr);
+      if (jfac->q_d_cov.rows() == g * (g + 1) / 2) {
+        // The delta method's SEs (q_d_cov: the code before issue 16 reported these for every entry).
+        Eigen::MatrixXd se_delta(g, g);
+        for (int j = 0; j < g; ++j) {
+          for (int i = j; i < g; ++i) {
+            const int v = vgyro::VechIndex(i, j, g);
+            se_delta(i, j) = se_delta(j, i) = std::sqrt(std::max(0.0, jfac->q_d_cov(v, v)));
+          }
+        }
+        z_fac_delta.Add(jfac->q_d, se_delta);
+      }
     }
     std::printf("seed %llu joint full eff %.4f (pred %.4f, %.2f s CPU)  joint %s eff %.4f (pred %.4f, %s r=%d, %.2f s CPU)\n",
                 static_cast<unsigned long long>(seed), ej.back(), pj_eff.back(), cj, qs.c_str(), ef.back(),
@@ -733,6 +744,7 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
   std::printf("standard errors of Q (z = (Q_hat - Q) / SE):\n");
   z_full.Print("joint full", Q);
   z_fac.Print(("joint " + qs + " (reported q_d)").c_str(), Q);
+  z_fac_delta.Print(("joint " + qs + " (delta-method SE)").c_str(), Q);
   z_fac_fit.Print(("joint " + qs + " (q_d_fit, no lift)").c_str(), Q);
   summary("OLC drift z^2, joint full", olc_z2_full);
   summary("OLC drift z^2, joint factor", olc_z2_fac);
