@@ -8,6 +8,26 @@
 
 namespace vgyro::tools {
 
+std::string ScreenKeptBiasedScalesWarning(const CalibrationResult& r) {
+  if (r.screen_kept_biased_scales <= 0) return "";
+  std::ostringstream os;
+  os << "the scale screen found " << r.screen_kept_biased_scales << " of " << r.acov.num_scales()
+     << " scales biased by spectral lines or coloured noise but kept them all (too few would remain): the ARW "
+        "figures carry that bias and do not measure the white-noise level";
+  return os.str();
+}
+
+std::string WhittleMisfitWarning(const CalibrationResult& r) {
+  if (!(r.whittle_se_inflation > 1.0)) return "";
+  std::ostringstream os;
+  os.precision(4);
+  os << "whittle fit: chi2/dof = " << r.summary.chi2_per_dof
+     << ", the spectrum is not white noise + random walk (spectral lines or coloured noise): standard errors "
+        "inflated by sqrt(chi2/dof) = "
+     << r.whittle_se_inflation << "; the ARW and RRW figures are not measurements of those terms alone";
+  return os.str();
+}
+
 std::string FormatCalibrationSummary(const CalibrationResult& r) {
   std::ostringstream os;
   os.precision(4);
@@ -15,6 +35,10 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
   if (r.adequacy) {
     os << (r.adequacy->adequate ? "" : "WARNING: ") << r.adequacy->Summary(r.acov.gyro_names) << "\n";
   }
+  const std::string kept = ScreenKeptBiasedScalesWarning(r);
+  if (!kept.empty()) os << "WARNING: " << kept << "\n";
+  const std::string wh = WhittleMisfitWarning(r);
+  if (!wh.empty()) os << "WARNING: " << wh << "\n";
   os << "gyro        ARW [deg/sqrt(h)]          RRW [deg/h/sqrt(h)]\n";
   for (const auto& g : r.gyros) {
     os << "  " << g.name << "  ";

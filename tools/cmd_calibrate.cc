@@ -187,6 +187,12 @@ int RunCalibrate(const CalibrateArgs& a) {
   if (cal->adequacy && !cal->adequacy->adequate) {
     std::cerr << "vgyro calibrate: warning: " << cal->adequacy->Summary(cal->acov.gyro_names) << "\n";
   }
+  // So is a fit on scales the screen found biased (too few unbiased ones left): its ARW carries the lines'
+  // and the coloured noise's power (the notes in the model file name them).
+  const std::string kept_biased = ScreenKeptBiasedScalesWarning(*cal);
+  if (!kept_biased.empty()) std::cerr << "vgyro calibrate: warning: " << kept_biased << "\n";
+  const std::string whittle_misfit = WhittleMisfitWarning(*cal);
+  if (!whittle_misfit.empty()) std::cerr << "vgyro calibrate: warning: " << whittle_misfit << "\n";
   if (timing_unusual) {
     // Also in the model file (fit.notes), where a reader of the model sees it.
     ModelFitInfo fit = cal->model.fit_info();

@@ -95,8 +95,10 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
   std::vector<double> ex_tau;
   std::vector<std::string> ex_why;
   // The set the fit uses under a screen, with its notes.
+  int kept_biased = 0;  // scales the screen found biased but kept (too few would remain)
   auto apply_screen = [&](const ScaleScreen& s) {
     screen_notes.clear();
+    kept_biased = 0;
     ex_tau.clear();
     ex_why.clear();
     const size_t kept = set.num_scales() - static_cast<size_t>(s.num_excluded());
@@ -115,6 +117,7 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
                 std::find(s.excluded.begin(), s.excluded.end(), true) - s.excluded.begin())];
       screen_notes.push_back(os.str());
     } else if (s.num_excluded() > 0) {
+      kept_biased = s.num_excluded();
       std::ostringstream os;
       os << s.num_excluded() << " of " << set.num_scales()
          << " scales are biased by lines or coloured noise, but too few would remain: all kept (" << s.reasons[0] << ")";
@@ -166,6 +169,7 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
       const std::vector<std::string> kept_notes = screen_notes;
       const std::vector<double> kept_tau = ex_tau;
       const std::vector<std::string> kept_why = ex_why;
+      const int kept_kb = kept_biased;
       AllanCovarianceSet used2 = apply_screen(again);
       StatusOr<CalibrationResult> refit = CalibrateAllanSet(used2, options);
       if (!refit.ok()) {
@@ -173,6 +177,7 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
         screen_notes = kept_notes;
         ex_tau = kept_tau;
         ex_why = kept_why;
+        kept_biased = kept_kb;
         rescreen_notes.push_back("scale screen repeated with the fitted extra terms subtracted, but the fit on its " +
                                  std::to_string(again.num_excluded()) + " left-out scales failed (" +
                                  refit.status().message() + "): the previous screen's fit is kept");
@@ -196,6 +201,7 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
   out.screen = std::move(sc);
   out.excluded_tau_s = ex_tau;
   out.excluded_reasons = ex_why;
+  out.screen_kept_biased_scales = kept_biased;
   out.notes.insert(out.notes.begin(), screen_notes.begin(), screen_notes.end());
   ModelFitInfo fi = out.model.fit_info();
   fi.adequacy.excluded_tau_s = ex_tau;
@@ -328,6 +334,14 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
         if (identified[i] && f > 1.0 && !(qi > 2.0 * se)) {
           identified[i] = false;
           q_upper[i] = std::max(q_upper[i], std::max(qi, 0.0) + 2.0 * se);
+          // Said in a note like every other unidentified RRW (the fit's own notes named only the gyros it
+          // could not identify before the inflation).
+          std::ostringstream os;
+          os.precision(4);
+          os << "gyro " << GyroName(set, i) << ": rate random walk not identified once the standard errors are "
+             << "inflated by " << f << " (fitted Q_d = " << qi << " per sample, 2 inflated standard errors = "
+             << 2.0 * se << "); Q_d <= " << q_upper[i] << " per sample (2 sigma)";
+          out.notes.push_back(os.str());
         }
         if (a.rrw_exceeds_bound[static_cast<size_t>(i)]) {
           identified[i] = false;

@@ -5,6 +5,8 @@
 
 #include "calibrate_internal.h"
 #include "vgyro/calib/allan.h"
+#include "vgyro/calib/fit.h"
+#include "vgyro/core/chi_square.h"
 #include "vgyro/core/delta_method.h"
 #include "vgyro/core/gyro_names.h"
 #include "vgyro/core/units.h"
@@ -61,6 +63,42 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   out.summary = wf.summary;
   out.notes = wf.notes;
   progress(out.summary.BriefReport());
+  // The whittle chi2 is approximate (docs/calibration.md §9: wide bins, exponential single ordinates), so it
+  // gives no adequacy verdict (fuse and compare refuse a misfit). But a chi2 significantly above its dof says
+  // the spectrum is not white noise + random walk (lines, coloured noise) and the Fisher standard errors then
+  // understate the spread: they are multiplied by sqrt(chi2/dof) (the quasi-likelihood rule of the joint fit's
+  // misfit; a false alarm on a right model inflates by about 1), and an RRW no longer above 2 standard errors
+  // is reported as not identified.
+  {
+    const int dof = wf.summary.num_residuals - wf.summary.num_parameters;
+    const double chi2 = wf.summary.chi2;
+    if (wf.standard_errors_available && dof > 0 && chi2 > dof &&
+        ChiSquareSurvival(chi2, dof) < options.adequacy.significance) {
+      const double f = std::sqrt(chi2 / dof);
+      out.whittle_se_inflation = f;
+      wf.r_d_stderr *= f;
+      wf.q_d_stderr *= f;
+      wf.q_d_cov *= f * f;
+      wf.olc_drift_d_stderr *= f;
+      auto pe = PredictedDriftEfficiency(wf.q_d, wf.q_d_cov);
+      if (pe.ok()) wf.predicted_efficiency = *pe;
+      std::ostringstream os;
+      os.precision(4);
+      os << "whittle fit: chi2 = " << chi2 << " for " << dof << " dof (chi2/dof = " << chi2 / dof << ", p = "
+         << ChiSquareSurvival(chi2, dof) << " < " << options.adequacy.significance
+         << "): the spectrum is not white noise + random walk (spectral lines or coloured noise); every standard "
+            "error is multiplied by sqrt(chi2/dof) = "
+         << f << ", and an RRW not above 2 inflated standard errors is not identified (no adequacy verdict: this chi2 "
+            "is approximate)";
+      out.notes.push_back(os.str());
+      for (int i = 0; i < g; ++i) {
+        const double qi = wf.q_d(i, i), se = wf.q_d_stderr(i, i);
+        wf.q_d_upper_bound[static_cast<size_t>(i)] = qi + 2.0 * se;
+        // The note of each unidentified gyro follows (below), with the inflated bound.
+        if (!(qi > 2.0 * se)) wf.q_identified[static_cast<size_t>(i)] = false;
+      }
+    }
+  }
 
   bool any_identified = false;
   for (int i = 0; i < g; ++i) any_identified = any_identified || wf.q_identified[i];

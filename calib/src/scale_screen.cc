@@ -158,6 +158,7 @@ void ApplyColourRule(ScaleScreen* screen, const AllanCovarianceSet& set, const s
     c.largest_lag = 0;
     c.max_abs_z = 0.0;
     c.kappa = 0.0;
+    c.kappa_estimable = true;
     c.terms_subtracted = false;
     if (c.gamma_d.empty() || !(c.gamma_d[0] > 0.0)) continue;
     const int L = static_cast<int>(c.gamma_d.size()) - 1;
@@ -192,6 +193,7 @@ void ApplyColourRule(ScaleScreen* screen, const AllanCovarianceSet& set, const s
     const double r_eff = -s2;                 // R_eff = -sum l^2 gamma_d(l)
     const double sum_lgam = -s3 / 6.0;        // sum l gamma(l)
     c.kappa = r_eff > 0.0 ? -3.0 * sum_lgam / r_eff : 0.0;
+    c.kappa_estimable = r_eff > 0.0;
     for (size_t k = 0; k < K; ++k) {
       const double m = static_cast<double>(set.m[k]);
       const bool short_m = m <= c.largest_lag;
@@ -199,8 +201,14 @@ void ApplyColourRule(ScaleScreen* screen, const AllanCovarianceSet& set, const s
         std::ostringstream os;
         os.precision(3);
         os << "short-tau coloured noise on " << names[i] << " (first-difference autocorrelation significant up to lag "
-           << c.largest_lag << (has_terms ? " after the fitted terms" : "") << ", relative AV bias " << c.kappa / m
-           << ")";
+           << c.largest_lag << (c.largest_lag == L ? " (the longest tested: the memory may be longer)" : "")
+           << (has_terms ? " after the fitted terms" : "") << ", relative AV bias ";
+        if (c.kappa_estimable) {
+          os << c.kappa / m;
+        } else {
+          os << "not estimable (no positive white level within the coloured lags)";
+        }
+        os << ")";
         const std::string why = os.str();
         if (!screen->excluded[k]) {
           screen->excluded[k] = true;

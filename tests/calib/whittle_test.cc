@@ -95,6 +95,46 @@ TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
   }
 }
 
+// A fit whose chi2 is far above its dof (a tone the white + random-walk spectrum cannot hold) must say so:
+// CalibrateRecord multiplies every standard error by sqrt(chi2/dof) and says why in a note (issue 12: SEs
+// inflated when misfit). On the right model (same record without the tone) the factor stays near 1: chi2/dof
+// is 1 +- 0.3 there (the test above), so sqrt(1.3) = 1.14 bounds it.
+TEST(Whittle, CalibrateInflatesStandardErrorsWhenTheSpectrumIsNotWhitePlusRandomWalk) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  GyroRecord rec = SimulateRecord(model, 1 << 16, 7);
+  CalibrationOptions co;
+  co.method = CalibrationMethod::kWhittle;
+  co.require_identified_q = false;
+  auto clean = CalibrateRecord(rec, co);
+  ASSERT_TRUE(clean.ok()) << clean.status().message();
+  EXPECT_LT(clean->whittle_se_inflation, 1.14);
+  // A tone of 3 white-noise standard deviations at 0.37 of the Nyquist frequency on gyro 0.
+  const double amp = 3.0 * std::sqrt(model.R_per_sample()(0, 0));
+  for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) {
+    rec.samples(0, k) += amp * std::sin(0.37 * M_PI * static_cast<double>(k));
+  }
+  auto toned = CalibrateRecord(rec, co);
+  ASSERT_TRUE(toned.ok()) << toned.status().message();
+  const double f = toned->whittle_se_inflation;
+  EXPECT_NEAR(f, std::sqrt(toned->summary.chi2_per_dof), 1e-9 * f);
+  EXPECT_GT(f, 1.5);
+  // The standard errors are the Fisher ones times f.
+  auto sp = ComputeWhittleSpectrum(rec);
+  ASSERT_TRUE(sp.ok());
+  auto raw = FitWhittle(*sp);
+  ASSERT_TRUE(raw.ok());
+  ASSERT_TRUE(toned->whittle.has_value());
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(toned->whittle->r_d_stderr(i, i), f * raw->r_d_stderr(i, i), 1e-9 * f * raw->r_d_stderr(i, i));
+    if (!(toned->whittle->q_d(i, i) > 2.0 * toned->whittle->q_d_stderr(i, i))) {
+      EXPECT_FALSE(toned->gyros[static_cast<size_t>(i)].q_identified) << i;
+    }
+  }
+  bool noted = false;
+  for (const std::string& n : toned->notes) noted = noted || n.find("every standard error is multiplied") != std::string::npos;
+  EXPECT_TRUE(noted);
+}
+
 // PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C).
 // The covariance is chosen so that the predicted loss 1 - e is ~1 % (checked: between 0.2 % and 5 %), the
 // regime of a calibration that is nearly good enough, where the prediction matters.

@@ -276,6 +276,45 @@ TEST(SegmentsCli, RealRecordStaticSegmentsMatchTheAwkScript) {
   EXPECT_NE(r.err.find("not static"), std::string::npos) << r.err;
 }
 
+// The board-x array of the same record (docs/segments.md, "Board x and y"): every x gyro carries many spectral
+// lines (0.6-31 Hz, up to ~500x the broadband level) and coloured noise, so the screen finds every scale biased
+// and keeps them all. The tool must say so rather than present the shortest scales' level as the ARW: a
+// warning on stderr even with -q, the misfit verdict with inflated standard errors, a note for every gyro whose
+// RRW is reported as not identified (also those only the inflation made so), and no colour note claiming a
+// bias of 0 where it cannot be estimated.
+TEST(SegmentsCli, RealRecordBoardXSaysItsScalesAreBiased) {
+  const std::string data = testing::SharedPath("data/mimu4444_exp1/exp_1_counts.csv.gz");
+  ASSERT_TRUE(std::filesystem::exists(data)) << data << " is missing from tests/data";
+  const std::string dir = TempDir("mimux");
+  // Board x = chip x on IMUs 1, 3, 5, 7; -chip y on the upside-down IMUs 2, 4, 6, 8.
+  std::string map;
+  for (int k = 1; k <= 8; ++k) {
+    map += (k > 1 ? "," : "") + std::string("imu") + std::to_string(k) + "_x=" + (k % 2 == 0 ? "-" : "") + "imu" +
+           std::to_string(k) + (k % 2 == 0 ? "_gyro_y" : "_gyro_x");
+  }
+  auto r = RunVgyro("calibrate " + data + " --sample-rate 62.5 --map " + map +
+                        " --scale 0.06097560975609756 --rate-unit deg/s --full-scale 1997.98 --segments auto"
+                        " --full-r --allow-unidentified -q -o " + dir + "/x.json",
+                    dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: the scale screen found"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("kept them all"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("warning: model adequacy: misfit"), std::string::npos) << r.err;
+  const auto m = ReadJson(dir + "/x.json");
+  EXPECT_EQ(m["fit"]["adequacy"]["verdict"].get<std::string>(), "misfit");
+  EXPECT_GT(m["fit"]["adequacy"]["se_inflation"].get<double>(), 1.0);
+  std::string notes;
+  for (const auto& n : m["fit"]["notes"]) notes += n.get<std::string>() + "\n";
+  EXPECT_EQ(notes.find("relative AV bias 0)"), std::string::npos);
+  const auto& id = m["fit"]["identified"];
+  ASSERT_EQ(id.size(), 8u);
+  for (const auto& gi : id) {
+    if (gi["rrw"].get<bool>()) continue;
+    const std::string gname = gi["gyro"].get<std::string>();
+    EXPECT_NE(notes.find("gyro " + gname + ": rate random walk not identified"), std::string::npos) << gname;
+  }
+}
+
 // --segments-out goes through the shared atomic writer (tools/text_table.h WriteTextFile ->
 // vgyro/core/atomic_file.h): a failed write is a non-zero exit before any model is written, nothing is
 // left under the final name, and a file of the user's named "<segments-out>.tmp" (the old writer's own

@@ -90,6 +90,12 @@ struct CalibrationResult {
   std::optional<ScaleScreen> screen;
   std::vector<double> excluded_tau_s;
   std::vector<std::string> excluded_reasons;
+  // Scales the screen found biased but kept because too few would remain (0: none). The fit then uses
+  // scales that lines or coloured noise bias, and its ARW includes their power: vgyro calibrate warns.
+  int screen_kept_biased_scales = 0;
+  // Whittle mode: the factor its standard errors were multiplied by because its chi2 is significantly
+  // above the dof (sqrt(chi2/dof); 1 when not): the spectrum is not white + random walk. vgyro calibrate warns.
+  double whittle_se_inflation = 1.0;
   std::optional<WhittleFitResult> whittle;  // whittle mode only
   // Expected RRW efficiency of the OLC weights (PredictedDriftEfficiency; 0 when unknown) and the
   // record duration it refers to.

@@ -66,6 +66,10 @@ struct GyroColour {
   int largest_lag = 0;              // 0: no significant lag (white at short tau)
   double max_abs_z = 0.0;
   double kappa = 0.0;               // relative bias of AV(m) is kappa / m
+  // false when the colour leaves no positive white level within its span (R_eff = -sum l^2 gamma_d(l)
+  // <= 0 over lags 1..largest_lag + 1): kappa is then not estimable (set to 0; only m <= largest_lag
+  // are left out for this gyro) and the note says so instead of reporting a bias of 0.
+  bool kappa_estimable = true;
   std::vector<double> rho_d;        // lag autocorrelations of the first differences, lags 1..max_lag
   // The autocovariances of the first differences, lags 0..max_lag, (rad/s)^2 (from the line-cleaned
   // periodogram when there is one), before any modelled term is subtracted.
