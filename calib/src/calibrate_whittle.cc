@@ -64,8 +64,8 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   out.summary = wf.summary;
   out.notes = wf.notes;
   progress(out.summary.BriefReport());
-  // The whittle chi2 is approximate (docs/calibration.md §9: wide bins, exponential single ordinates), so it
-  // gives no adequacy verdict (fuse and compare refuse a misfit). But a chi2 significantly above its dof says
+  // The whittle chi2 is approximate (docs/calibration.md §9: wide bins, exponential single ordinates), so the
+  // adequacy verdict comes from the Allan-variance test below. But a chi2 significantly above its dof says
   // the spectrum is not white noise + random walk (lines, coloured noise) and the Fisher standard errors then
   // understate the spread: they are multiplied by sqrt(chi2/dof) (the quasi-likelihood rule of the joint fit's
   // misfit; a false alarm on a right model inflates by about 1), and an RRW no longer above 2 standard errors
@@ -89,8 +89,8 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
          << ChiSquareSurvival(chi2, dof) << " < " << options.adequacy.significance
          << "): the spectrum is not white noise + random walk (spectral lines or coloured noise); every standard "
             "error is multiplied by sqrt(chi2/dof) = "
-         << f << ", and an RRW not above 2 inflated standard errors is not identified (no adequacy verdict: this chi2 "
-            "is approximate)";
+         << f << ", and an RRW not above 2 inflated standard errors is not identified (the adequacy verdict is the "
+            "Allan-variance test: this chi2 is approximate)";
       out.notes.push_back(os.str());
       for (int i = 0; i < g; ++i) {
         const double qi = wf.q_d(i, i), se = wf.q_d_stderr(i, i);
@@ -114,15 +114,18 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     if (ad.ok()) {
       out.adequacy = std::move(*ad);
       AdequacyResult& a = *out.adequacy;
+      // The standard errors carry the larger of the two inflations (the spectral chi2's above, this test's).
       const double f = a.se_inflation;
+      const double extra = f > out.whittle_se_inflation ? f / out.whittle_se_inflation : 1.0;
       if (f > 1.0) {
-        r_se *= f;
-        q_se *= f;
-        olc_se_d *= f;
+        r_se *= extra;
+        q_se *= extra;
+        olc_se_d *= extra;
         std::ostringstream os;
         os.precision(4);
         os << "the model does not fit the gyros' Allan variances (" << a.Summary(record.gyro_names)
-           << "): every standard error is multiplied by sqrt(chi2/dof) = " << f;
+           << "): every standard error is multiplied by sqrt(chi2/dof) = " << f
+           << (extra < f ? " (the larger of it and the spectral chi2's inflation)" : "");
         out.notes.push_back(os.str());
       }
       for (int i = 0; i < g; ++i) {

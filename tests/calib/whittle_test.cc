@@ -10,6 +10,8 @@
 #include "vgyro/calib/calibrate.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/whittle.h"
+#include "vgyro/core/delta_method.h"
+#include "vgyro/core/units.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/simulator.h"
 
@@ -133,6 +135,55 @@ TEST(Whittle, CalibrateInflatesStandardErrorsWhenTheSpectrumIsNotWhitePlusRandom
   bool noted = false;
   for (const std::string& n : toned->notes) noted = noted || n.find("every standard error is multiplied") != std::string::npos;
   EXPECT_TRUE(noted);
+}
+
+// The whittle fit's adequacy verdict: each gyro's Allan variances against their exact estimator covariance at the
+// fitted R_ii, Q_ii (AssessAdequacyPerGyro, Bonferroni over the gyros). Measured false-alarm rate of this test:
+// 2 of 100 records (docs/calibration.md §9). A clean record (fixed seed) is adequate and its model file says so
+// with the per-gyro identification; the same record with a tone on gyro 0 is a misfit naming gyro 0, its model
+// needs an override in fuse/compare, and the reported standard errors carry the inflation.
+TEST(Whittle, CalibrateGivesAnAdequacyVerdictFromEachGyrosAllanVariances) {
+  const ArrayNoiseModel model = ReferenceSixGyroModel();
+  GyroRecord rec = SimulateRecord(model, 1 << 16, 7);
+  CalibrationOptions co;
+  co.method = CalibrationMethod::kWhittle;
+  co.require_identified_q = false;
+  auto clean = CalibrateRecord(rec, co);
+  ASSERT_TRUE(clean.ok()) << clean.status().message();
+  ASSERT_TRUE(clean->adequacy.has_value());
+  EXPECT_TRUE(clean->adequacy->adequate) << clean->adequacy->Summary(rec.gyro_names);
+  EXPECT_EQ(clean->adequacy->pairs.size(), 6u);
+  const ModelFitInfo& fi = clean->model.fit_info();
+  EXPECT_TRUE(fi.adequacy.computed);
+  EXPECT_EQ(fi.adequacy.verdict, "adequate");
+  ASSERT_EQ(fi.identified.size(), 6u);
+  EXPECT_FALSE(fi.adequacy.misfit());
+
+  const double amp = 3.0 * std::sqrt(model.R_per_sample()(0, 0));
+  for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) {
+    rec.samples(0, k) += amp * std::sin(0.37 * M_PI * static_cast<double>(k));
+  }
+  auto toned = CalibrateRecord(rec, co);
+  ASSERT_TRUE(toned.ok()) << toned.status().message();
+  ASSERT_TRUE(toned->adequacy.has_value());
+  const AdequacyResult& a = *toned->adequacy;
+  EXPECT_FALSE(a.adequate);
+  ASSERT_FALSE(a.worst_gyros.empty());
+  EXPECT_EQ(a.worst_gyros[0], 0);
+  EXPECT_LT(a.p_value, 0.01);
+  EXPECT_TRUE(toned->model.fit_info().adequacy.misfit());
+  EXPECT_TRUE(toned->model.fit_info().NeedsOverride());
+  // Reported SE = Fisher SE x max(spectral inflation, this test's inflation).
+  auto sp = ComputeWhittleSpectrum(rec);
+  ASSERT_TRUE(sp.ok());
+  auto raw = FitWhittle(*sp);
+  ASSERT_TRUE(raw.ok());
+  const double f = std::max(toned->whittle_se_inflation, a.se_inflation);
+  const double arw_se = toned->gyros[0].arw_stderr_deg_per_sqrt_h;
+  const double arw_se_raw = SqrtStderr(raw->r_d(0, 0) * model.sample_period_s(),
+                                       raw->r_d_stderr(0, 0) * model.sample_period_s(), ArwPerSqrtPsdFactor(),
+                                       SqrtStderrAtZero::kZero);
+  EXPECT_NEAR(arw_se, f * arw_se_raw, 1e-9 * arw_se);
 }
 
 // PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C).
