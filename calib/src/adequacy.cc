@@ -68,6 +68,17 @@ std::string AdequacyResult::Summary(const std::vector<std::string>& gyro_names) 
 StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eigen::MatrixXd& r_d,
                                         const Eigen::MatrixXd& mean_q_d, const std::vector<ExtraNoiseTerms>& terms,
                                         int num_parameters, const AdequacyOptions& options) {
+  VGYRO_RETURN_IF_ERROR(calib_internal::CheckSet(set, 1));
+  return calib_internal::AssessAdequacyWithKernels(set, calib_internal::MakeKernelMatrices(set, false), r_d, mean_q_d,
+                                                   terms, num_parameters, options);
+}
+
+namespace calib_internal {
+
+StatusOr<AdequacyResult> AssessAdequacyWithKernels(const AllanCovarianceSet& set, const KernelMatrices& km,
+                                                   const Eigen::MatrixXd& r_d, const Eigen::MatrixXd& mean_q_d,
+                                                   const std::vector<ExtraNoiseTerms>& terms, int num_parameters,
+                                                   const AdequacyOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   VGYRO_RETURN_IF_ERROR(calib_internal::CheckSet(set, 1));
   const int g = set.num_gyros();
@@ -81,8 +92,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   }
   if (!r_d.allFinite() || !mean_q_d.allFinite()) return InvalidArgumentError("adequacy: non-finite model");
   const double T = set.sample_period_s;
-  const calib_internal::KernelMatrices km =
-      calib_internal::MakeKernelMatrices(set, /*paper_closed_form=*/false);
+  if (km.c_r.rows() != K) return InvalidArgumentError("adequacy: kernel matrices do not match the set's scales");
 
   // Whitening basis: V' R V = I, V' Q V = diag(lambda); the covariance uses lambda clipped at 0.
   const Eigen::MatrixXd R = 0.5 * (r_d + r_d.transpose());
@@ -331,5 +341,7 @@ StatusOr<AdequacyResult> AssessAdequacy(const AllanCovarianceSet& set, const Eig
   }
   return out;
 }
+
+}  // namespace calib_internal
 
 }  // namespace vgyro

@@ -3,6 +3,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "fit_internal.h"
 #include "vgyro/calib/adequacy.h"
 #include "vgyro/core/gyro_names.h"
 
@@ -46,9 +47,14 @@ StatusOr<AdequacyResult> AssessAdequacyPerGyro(const AllanCovarianceSet& set, co
   out.gyro_mean_z2 = Eigen::VectorXd::Zero(g);
   out.scale_mean_z2 = Eigen::VectorXd::Zero(K);
   std::vector<double> p(static_cast<size_t>(g), 1.0);
+  // The kernels depend on the estimator, N, the scales and the segments only: the same for every gyro.
+  calib_internal::KernelMatrices km;
   for (int i = 0; i < g; ++i) {
     const AllanCovarianceSet si = OneGyro(set, i);
-    auto r = AssessAdequacy(si, r_d.block(i, i, 1, 1), q_d.block(i, i, 1, 1), {}, params_per_gyro, one);
+    VGYRO_RETURN_IF_ERROR(calib_internal::CheckSet(si, 1).WithPrefix("gyro " + si.gyro_names[0] + ": "));
+    if (i == 0) km = calib_internal::MakeKernelMatrices(si, /*paper_closed_form=*/false);
+    auto r = calib_internal::AssessAdequacyWithKernels(si, km, r_d.block(i, i, 1, 1), q_d.block(i, i, 1, 1), {},
+                                                       params_per_gyro, one);
     if (!r.ok()) return r.status().WithPrefix("gyro " + si.gyro_names[0] + ": ");
     if (i == 0) out.tau_s = r->tau_s;
     out.pairs.emplace_back(i, i);

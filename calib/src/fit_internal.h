@@ -28,6 +28,19 @@ KernelMatrices MakeKernelMatrices(AllanEstimator estimator, std::int64_t num_sam
 // (set.segment_lengths non-empty; the paper's closed forms do not apply to segments and are not used then).
 KernelMatrices MakeKernelMatrices(const AllanCovarianceSet& set, bool paper_closed_form);
 
+}  // namespace vgyro::calib_internal
+
+#include "vgyro/calib/adequacy.h"
+
+namespace vgyro::calib_internal {
+
+// AssessAdequacy with the set's kernel matrices given (MakeKernelMatrices(set, false)), for callers that test
+// several sets of the same estimator, N and scales (AssessAdequacyPerGyro).
+StatusOr<AdequacyResult> AssessAdequacyWithKernels(const AllanCovarianceSet& set, const KernelMatrices& km,
+                                                   const Eigen::MatrixXd& r_d, const Eigen::MatrixXd& mean_q_d,
+                                                   const std::vector<ExtraNoiseTerms>& terms, int num_parameters,
+                                                   const AdequacyOptions& options);
+
 // Structural checks of a set: sizes, finite, at least min_scales scales, symmetric matrices.
 Status CheckSet(const AllanCovarianceSet& set, size_t min_scales);
 
