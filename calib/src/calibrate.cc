@@ -206,6 +206,7 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
   ModelFitInfo fi = out.model.fit_info();
   fi.adequacy.excluded_tau_s = ex_tau;
   fi.adequacy.excluded_reasons = ex_why;
+  fi.adequacy.biased_scales_kept = kept_biased;
   fi.notes.insert(fi.notes.begin(), screen_notes.begin(), screen_notes.end());
   out.model.set_fit_info(std::move(fi));
   return out;

@@ -268,6 +268,9 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
             ad.excluded_reasons.push_back(e.value("reason", std::string()));
           }
         }
+        if (a.contains("biased_scales_kept") && a.at("biased_scales_kept").is_number_integer()) {
+          ad.biased_scales_kept = std::max(0, a.at("biased_scales_kept").get<int>());
+        }
       }
       if (f.contains("identified") && f.at("identified").is_array()) {
         for (const json& e : f.at("identified")) {
@@ -379,7 +382,8 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
                               {"worst_tau_s", ad.worst_tau_s},
                               {"standardized_residuals",
                                {{"tau_s", ad.residual_tau_s}, {"pairs", ad.residual_pairs}, {"z", ad.residual_z}}},
-                              {"excluded_scales", excluded}};
+                              {"excluded_scales", excluded},
+                              {"biased_scales_kept", ad.biased_scales_kept}};
       if (ad.covariance_replicates > 0) {
         j["fit"]["adequacy"]["covariance_calibration"] = {{"replicates", ad.covariance_replicates},
                                                           {"scale", ad.covariance_scale},

@@ -122,6 +122,29 @@ TEST(ModelIo, RrwBoundKeepsItsFirstKeySpelling) {
   EXPECT_EQ(old->fit_info().identified[1].rrw_upper_bound_deg_per_h_per_sqrt_h, 6.25);
 }
 
+// fit.adequacy.biased_scales_kept (scales the screen found biased but the fit used) survives a round trip; a file
+// without the key (written before it existed) reads as 0.
+TEST(ModelIo, BiasedScalesKeptRoundTrips) {
+  ArrayNoiseModel m = ReferenceSixGyroModel();
+  ModelFitInfo fit;
+  fit.method = "joint";
+  fit.adequacy.computed = true;
+  fit.adequacy.verdict = "misfit";
+  fit.adequacy.biased_scales_kept = 7;
+  m.set_fit_info(fit);
+  std::string text = ModelToJson(m);
+  auto back = ModelFromJson(text, "kept");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->fit_info().adequacy.biased_scales_kept, 7);
+  const std::string key = "\"biased_scales_kept\": 7,";
+  const size_t at = text.find(key);
+  ASSERT_NE(at, std::string::npos) << text;
+  text.erase(at, key.size());
+  auto old = ModelFromJson(text, "old");
+  ASSERT_TRUE(old.ok()) << old.status().ToString();
+  EXPECT_EQ(old->fit_info().adequacy.biased_scales_kept, 0);
+}
+
 TEST(ModelIo, ErrorsNameTheFileAndKey) {
   auto a = ModelFromJson("{\"format\": \"vgyro-model\", \"version\": 1, \"sample_period_s\": 1}", "m.json");
   EXPECT_EQ(a.status().code(), StatusCode::kInvalidArgument);

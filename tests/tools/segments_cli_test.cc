@@ -303,6 +303,8 @@ TEST(SegmentsCli, RealRecordBoardXSaysItsScalesAreBiased) {
   const auto m = ReadJson(dir + "/x.json");
   EXPECT_EQ(m["fit"]["adequacy"]["verdict"].get<std::string>(), "misfit");
   EXPECT_GT(m["fit"]["adequacy"]["se_inflation"].get<double>(), 1.0);
+  // Machine-readable too: how many of the fitted scales the screen found biased.
+  EXPECT_GT(m["fit"]["adequacy"]["biased_scales_kept"].get<int>(), 0);
   std::string notes;
   for (const auto& n : m["fit"]["notes"]) notes += n.get<std::string>() + "\n";
   EXPECT_EQ(notes.find("relative AV bias 0)"), std::string::npos);

@@ -62,6 +62,9 @@ struct ModelAdequacyInfo {
   // Scales left out of the fit (tau and the reason), e.g. a spectral line or short-tau coloured noise.
   std::vector<double> excluded_tau_s;
   std::vector<std::string> excluded_reasons;
+  // Scales the screen found biased (lines, coloured noise) but the fit still used, because too few would have
+  // remained: the white-noise figures then carry that bias (0: none). "biased_scales_kept" in the file.
+  int biased_scales_kept = 0;
   bool misfit() const { return computed && verdict == "misfit"; }
 };
 
