@@ -6,6 +6,7 @@ vgyro_add_layer(lib core SOURCES
   src/delta_method.cc
   src/atomic_file.cc
   src/chi_square.cc
+  src/huge_pages.cc
 )
 target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 

@@ -122,7 +122,6 @@ Status RunDemo(const DemoArgs& a) {
   const bool progress = !a.quiet;
   const auto t_start = std::chrono::steady_clock::now();
   const ArrayNoiseModel truth = ReferenceSixGyroModel();
-  const int g = truth.num_gyros();
   if (a.samples < 1024) return InvalidArgumentError("--samples must be at least 1024 (got " + std::to_string(a.samples) + ")");
   VGYRO_RETURN_IF_ERROR(EnsureDirectory(a.out_dir));
   const std::filesystem::path dir(a.out_dir);
@@ -130,22 +129,7 @@ Status RunDemo(const DemoArgs& a) {
 
   // 1. Simulate.
   auto t0 = std::chrono::steady_clock::now();
-  SimulatorOptions so;
-  so.seed = a.seed;
-  VGYRO_ASSIGN_OR_RETURN(ArraySimulator sim, ArraySimulator::Create(truth, so));
-  GyroRecord record;
-  record.sample_period_s = truth.sample_period_s();
-  record.gyro_names = truth.gyro_names();
-  record.samples.resize(g, a.samples);
-  {
-    Progress p("simulating", a.samples, progress);
-    constexpr Eigen::Index kChunk = 1 << 16;
-    for (Eigen::Index k = 0; k < a.samples; k += kChunk) {
-      const Eigen::Index n = std::min<Eigen::Index>(kChunk, a.samples - k);
-      sim.Generate(record.samples.middleCols(k, n));
-      p.Update(k + n);
-    }
-  }
+  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, SimulateDemoRecord(truth, a.samples, a.seed, "simulating", progress));
   const double t_sim = Seconds(t0);
   if (a.write_record) {
     VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<RecordWriter> w,

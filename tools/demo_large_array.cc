@@ -1,6 +1,7 @@
 // `vgyro demo`'s large-array section (demo_large_array.h).
 #include "demo_large_array.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -50,6 +51,25 @@ std::string StructureText(const ModelFitInfo& fit) {
 
 }  // namespace
 
+StatusOr<GyroRecord> SimulateDemoRecord(const ArrayNoiseModel& model, std::int64_t samples, std::uint64_t seed,
+                                        const std::string& what, bool progress) {
+  SimulatorOptions so;
+  so.seed = seed;
+  VGYRO_ASSIGN_OR_RETURN(ArraySimulator sim, ArraySimulator::Create(model, so));
+  GyroRecord record;
+  record.sample_period_s = model.sample_period_s();
+  record.gyro_names = model.gyro_names();
+  record.samples.resize(model.num_gyros(), samples);
+  Progress p(what, samples, progress);
+  constexpr Eigen::Index kChunk = 1 << 16;
+  for (Eigen::Index k = 0; k < samples; k += kChunk) {
+    const Eigen::Index n = std::min<Eigen::Index>(kChunk, samples - k);
+    sim.Generate(record.samples.middleCols(k, n));
+    p.Update(k + n);
+  }
+  return record;
+}
+
 StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options) {
   if (options.num_gyros < 2) return InvalidArgumentError("the large array needs at least 2 gyros");
   if (options.samples < 4096) {
@@ -67,22 +87,8 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
   Progress::Stage("large array: simulating " + std::to_string(g) + " gyros x " + std::to_string(options.samples) +
                       " epochs",
                   options.progress);
-  SimulatorOptions so;
-  so.seed = options.seed;
-  VGYRO_ASSIGN_OR_RETURN(ArraySimulator sim, ArraySimulator::Create(truth, so));
-  GyroRecord record;
-  record.sample_period_s = truth.sample_period_s();
-  record.gyro_names = truth.gyro_names();
-  record.samples.resize(g, options.samples);
-  {
-    Progress p("large array: simulating", options.samples, options.progress);
-    constexpr Eigen::Index kChunk = 1 << 15;
-    for (Eigen::Index k = 0; k < options.samples; k += kChunk) {
-      const Eigen::Index n = std::min<Eigen::Index>(kChunk, options.samples - k);
-      sim.Generate(record.samples.middleCols(k, n));
-      p.Update(k + n);
-    }
-  }
+  VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, SimulateDemoRecord(truth, options.samples, options.seed,
+                                                                    "large array: simulating", options.progress));
   const double hours = static_cast<double>(options.samples) * truth.sample_period_s() / 3600.0;
 
   std::vector<TableRow> rows;

@@ -9,9 +9,16 @@
 #include <functional>
 #include <string>
 
+#include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
+#include "vgyro/models/array_noise_model.h"
 
 namespace vgyro::tools {
+
+// The demo's records: `samples` epochs of `model` (ArraySimulator, default options, `seed`), generated in steps of
+// 65536 epochs with a progress line `what` on standard error when `progress`.
+StatusOr<GyroRecord> SimulateDemoRecord(const ArrayNoiseModel& model, std::int64_t samples, std::uint64_t seed,
+                                        const std::string& what, bool progress);
 
 struct LargeArrayDemoOptions {
   int num_gyros = 28;

@@ -9,14 +9,11 @@
 #include <string>
 #include <vector>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
 #include "allan_internal.h"
 #include "allan_simd.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/gyro_names.h"
+#include "vgyro/core/huge_pages.h"
 
 namespace vgyro {
 namespace {
@@ -172,20 +169,6 @@ std::vector<Eigen::MatrixXd> OverlappingFromCumsum(const Eigen::Ref<const Eigen:
   return acc;
 }
 
-// Large buffers written once and streamed many times: ask Linux for transparent huge pages (fewer
-// page faults and TLB misses; a hint, ignored where unsupported).
-void AdviseHugePages(void* p, std::size_t bytes) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
-  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(p);
-  const std::uintptr_t begin = (a + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t end = (a + bytes) & ~(kHuge - 1);
-  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#else
-  (void)p;
-  (void)bytes;
-#endif
-}
 
 // The centred cumulative sum of the g x n rate samples at `in` (column stride ld) into out (g x (n+1),
 // contiguous). In place: out + g may be `in` (ld == g), each sample being read before its slot is written.

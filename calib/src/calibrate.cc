@@ -517,14 +517,7 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
         &fi.adequacy);
   }
   for (int i = 0; i < g; ++i) {
-    GyroIdentification gi;
-    gi.gyro = GyroName(set, i);
-    gi.arw = out.gyros[static_cast<size_t>(i)].r_identified;
-    gi.arw_upper_bound_deg_per_sqrt_h = out.gyros[static_cast<size_t>(i)].arw_upper_bound_deg_per_sqrt_h;
-    gi.arw_reason = out.gyros[static_cast<size_t>(i)].arw_reason;
-    gi.rrw = out.gyros[static_cast<size_t>(i)].q_identified;
-    gi.rrw_upper_bound_deg_per_h_per_sqrt_h = out.gyros[static_cast<size_t>(i)].rrw_upper_bound_deg_per_h_per_sqrt_h;
-    gi.rrw_reason = out.gyros[static_cast<size_t>(i)].rrw_reason;
+    GyroIdentification gi = calib_internal::IdentificationOf(out.gyros[static_cast<size_t>(i)]);
     if (out.joint && static_cast<int>(out.joint->term_support.size()) == g) {
       gi.terms["quantization"] = out.joint->term_support[i].quantization_supported;
       gi.terms["bias_instability"] = out.joint->term_support[i].bias_instability_supported;
@@ -552,6 +545,18 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
 
 
 namespace calib_internal {
+
+GyroIdentification IdentificationOf(const GyroCalibration& gc) {
+  GyroIdentification gi;
+  gi.gyro = gc.name;
+  gi.arw = gc.r_identified;
+  gi.arw_upper_bound_deg_per_sqrt_h = gc.arw_upper_bound_deg_per_sqrt_h;
+  gi.arw_reason = gc.arw_reason;
+  gi.rrw = gc.q_identified;
+  gi.rrw_upper_bound_deg_per_h_per_sqrt_h = gc.rrw_upper_bound_deg_per_h_per_sqrt_h;
+  gi.rrw_reason = gc.rrw_reason;
+  return gi;
+}
 
 void FillAdequacyInfo(const AdequacyResult& a, const AllanCovarianceSet& set, const std::string& test,
                       ModelAdequacyInfo* info) {

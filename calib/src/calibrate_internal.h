@@ -17,6 +17,9 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
 StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, ScaleScreen sc,
                                                  const CalibrationOptions& options);
 
+// The model file's identification entry of one gyro's figures.
+GyroIdentification IdentificationOf(const GyroCalibration& gc);
+
 // The model file's adequacy block from a test result (test: what was tested, in words).
 void FillAdequacyInfo(const AdequacyResult& a, const AllanCovarianceSet& set, const std::string& test,
                       ModelAdequacyInfo* info);

@@ -243,17 +243,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
                      "spectral fit's R_ii, Q_ii (Bonferroni over the gyros)",
                      &fi.adequacy);
   }
-  for (const GyroCalibration& gc : out.gyros) {
-    GyroIdentification gi;
-    gi.gyro = gc.name;
-    gi.arw = gc.r_identified;
-    gi.arw_upper_bound_deg_per_sqrt_h = gc.arw_upper_bound_deg_per_sqrt_h;
-    gi.arw_reason = gc.arw_reason;
-    gi.rrw = gc.q_identified;
-    gi.rrw_upper_bound_deg_per_h_per_sqrt_h = gc.rrw_upper_bound_deg_per_h_per_sqrt_h;
-    gi.rrw_reason = gc.rrw_reason;
-    fi.identified.push_back(std::move(gi));
-  }
+  for (const GyroCalibration& gc : out.gyros) fi.identified.push_back(IdentificationOf(gc));
   fi.predicted_efficiency = out.predicted_efficiency;
   fi.record_duration_s = out.record_duration_s;
   fi.q_structure = wf.q_structure;

@@ -1,7 +1,6 @@
 // Binned cross-periodograms of the differenced, tapered record (vgyro/calib/whittle.h).
 #include <fftw3.h>
 #if defined(__linux__)
-#include <sys/mman.h>
 #endif
 
 #include <algorithm>
@@ -11,6 +10,7 @@
 #include <thread>
 
 #include "vgyro/calib/whittle.h"
+#include "vgyro/core/huge_pages.h"
 
 namespace vgyro {
 namespace {
@@ -35,21 +35,9 @@ std::int64_t LargestSmoothAtMost(std::int64_t n) {
   return n;
 }
 
-// The FFT buffers and the spectra are fresh memory written once: ask Linux for transparent huge pages
-// (a hint, ignored where unsupported). Measured at g = 6, N = 2^20: first-touch page faults of the two
-// 8 MB buffers and the 24 MB of spectra took 0.05 s and 3 x 0.03 s of the spectrum's wall time.
-void AdviseHugePages(void* p, std::size_t bytes) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
-  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(p);
-  const std::uintptr_t begin = (a + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t end = (a + bytes) & ~(kHuge - 1);
-  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#else
-  (void)p;
-  (void)bytes;
-#endif
-}
+// The FFT buffers and the spectra are fresh memory written once: AdviseHugePages (vgyro/core/huge_pages.h).
+// Measured at g = 6, N = 2^20: first-touch page faults of the two 8 MB buffers and the 24 MB of spectra took
+// 0.05 s and 3 x 0.03 s of the spectrum's wall time.
 
 struct FftwBuffer {
   double* p = nullptr;

@@ -3,10 +3,6 @@
 // stream (plain or gzip) in byte_input.cc, the shared text helpers in record_text.cc.
 #include "vgyro/core/record_io.h"
 
-#include <sys/mman.h>
-
-#include <cstdint>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -18,6 +14,7 @@
 
 #include "record_readers.h"
 #include "record_text.h"
+#include "vgyro/core/huge_pages.h"
 
 namespace vgyro {
 
@@ -96,25 +93,6 @@ StatusOr<std::unique_ptr<RecordReader>> RecordReader::Open(const std::string& pa
   return record_internal::OpenCsvReader(path, options);
 }
 
-namespace {
-
-// The whole record is written once and then streamed by the estimators: ask Linux for transparent huge pages
-// (512x fewer page faults when the samples are first written; a hint, ignored where unsupported). Measured on
-// `vgyro allan`, 1e7 binary samples of one gyro: CPU 0.51 -> 0.29-0.43 s.
-void AdviseHugePages(Eigen::MatrixXd* m) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
-  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(m->data());
-  const std::uintptr_t begin = (a + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t end = (a + static_cast<std::uintptr_t>(m->size()) * sizeof(double)) & ~(kHuge - 1);
-  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#else
-  (void)m;
-#endif
-}
-
-}  // namespace
-
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options, TimingReport* timing) {
   VGYRO_ASSIGN_OR_RETURN(auto reader, RecordReader::Open(path, options));
   const Eigen::Index g = reader->num_gyros();
@@ -145,7 +123,7 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
     rec.samples.resize(g, capacity);
     // Only a record of known size: a growing one would have its untouched capacity made resident in 2 MiB pages
     // (measured on a 1e6 x 6 CSV: peak RSS 1.27x -> 1.88x the record, CPU +50 %).
-    if (reader->epochs_hint() >= 0) AdviseHugePages(&rec.samples);
+    if (reader->epochs_hint() >= 0) AdviseHugePages(rec.samples.data(), static_cast<std::size_t>(rec.samples.size()) * sizeof(double));
     if (has_time) times.resize(capacity);
     Eigen::MatrixXd chunk;
     Eigen::VectorXd t;

@@ -97,6 +97,22 @@ TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
   }
 }
 
+// CalibrateRecord with method whittle, RRW not required (the records below are short).
+CalibrationOptions WhittleCalibration() {
+  CalibrationOptions co;
+  co.method = CalibrationMethod::kWhittle;
+  co.require_identified_q = false;
+  return co;
+}
+
+// A tone of 3 white-noise standard deviations at 0.37 of the Nyquist frequency on gyro 0.
+void AddToneToGyro0(const ArrayNoiseModel& model, GyroRecord* rec) {
+  const double amp = 3.0 * std::sqrt(model.R_per_sample()(0, 0));
+  for (Eigen::Index k = 0; k < rec->samples.cols(); ++k) {
+    rec->samples(0, k) += amp * std::sin(0.37 * M_PI * static_cast<double>(k));
+  }
+}
+
 // A fit whose chi2 is far above its dof (a tone the white + random-walk spectrum cannot hold) must say so:
 // CalibrateRecord multiplies every standard error by sqrt(chi2/dof) and says why in a note (issue 12: SEs
 // inflated when misfit). On the right model (same record without the tone) the factor stays near 1: chi2/dof
@@ -104,17 +120,11 @@ TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
 TEST(Whittle, CalibrateInflatesStandardErrorsWhenTheSpectrumIsNotWhitePlusRandomWalk) {
   const ArrayNoiseModel model = ReferenceSixGyroModel();
   GyroRecord rec = SimulateRecord(model, 1 << 16, 7);
-  CalibrationOptions co;
-  co.method = CalibrationMethod::kWhittle;
-  co.require_identified_q = false;
+  const CalibrationOptions co = WhittleCalibration();
   auto clean = CalibrateRecord(rec, co);
   ASSERT_TRUE(clean.ok()) << clean.status().message();
   EXPECT_LT(clean->whittle_se_inflation, 1.14);
-  // A tone of 3 white-noise standard deviations at 0.37 of the Nyquist frequency on gyro 0.
-  const double amp = 3.0 * std::sqrt(model.R_per_sample()(0, 0));
-  for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) {
-    rec.samples(0, k) += amp * std::sin(0.37 * M_PI * static_cast<double>(k));
-  }
+  AddToneToGyro0(model, &rec);
   auto toned = CalibrateRecord(rec, co);
   ASSERT_TRUE(toned.ok()) << toned.status().message();
   const double f = toned->whittle_se_inflation;
@@ -145,9 +155,7 @@ TEST(Whittle, CalibrateInflatesStandardErrorsWhenTheSpectrumIsNotWhitePlusRandom
 TEST(Whittle, CalibrateGivesAnAdequacyVerdictFromEachGyrosAllanVariances) {
   const ArrayNoiseModel model = ReferenceSixGyroModel();
   GyroRecord rec = SimulateRecord(model, 1 << 16, 7);
-  CalibrationOptions co;
-  co.method = CalibrationMethod::kWhittle;
-  co.require_identified_q = false;
+  const CalibrationOptions co = WhittleCalibration();
   auto clean = CalibrateRecord(rec, co);
   ASSERT_TRUE(clean.ok()) << clean.status().message();
   ASSERT_TRUE(clean->adequacy.has_value());
@@ -159,10 +167,7 @@ TEST(Whittle, CalibrateGivesAnAdequacyVerdictFromEachGyrosAllanVariances) {
   ASSERT_EQ(fi.identified.size(), 6u);
   EXPECT_FALSE(fi.adequacy.misfit());
 
-  const double amp = 3.0 * std::sqrt(model.R_per_sample()(0, 0));
-  for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) {
-    rec.samples(0, k) += amp * std::sin(0.37 * M_PI * static_cast<double>(k));
-  }
+  AddToneToGyro0(model, &rec);
   auto toned = CalibrateRecord(rec, co);
   ASSERT_TRUE(toned.ok()) << toned.status().message();
   ASSERT_TRUE(toned->adequacy.has_value());
