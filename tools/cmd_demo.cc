@@ -177,6 +177,7 @@ Status RunDemo(const DemoArgs& a) {
     lo.samples = a.large_array_samples;
     lo.seed = a.seed;
     lo.progress = progress;
+    lo.out_dir = a.out_dir;
     VGYRO_ASSIGN_OR_RETURN(large_section, LargeArrayDemoSection(lo));
     t_large = Seconds(t0);
   }
@@ -212,7 +213,9 @@ Status RunDemo(const DemoArgs& a) {
             << (large_section.empty() ? "" : ", large array " + FormatNumber("%.1f", t_large) + " s") << ", total " << FormatNumber("%.1f", Seconds(t_start))
             << " s.\n"
             << "Wrote " << a.out_dir << "/: report.md, allan.png, allan.svg, model_{true,paper,joint}.json, comparison.json, "
-            << "imu_olc.yaml (Kalibr)" << (a.write_record ? ", record.bin" : "") << ".\n";
+            << "imu_olc.yaml (Kalibr)" << (a.write_record ? ", record.bin" : "")
+            << (large_section.empty() ? "" : ", large_model_{true,joint,joint_full_r,joint_full_r_auto,whittle_full_r}.json")
+            << ".\n";
   return OkStatus();
 }
 

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 #include <optional>
 #include <sstream>
@@ -17,6 +18,8 @@
 #include "vgyro/calib/fit.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/large_reference_array.h"
+#include "vgyro/models/model_io.h"
 #include "vgyro/models/simulator.h"
 
 namespace vgyro::tools {
@@ -29,18 +32,24 @@ double Seconds(std::chrono::steady_clock::time_point since) {
 // One calibration of the section: its name, the options, and what the table shows of it.
 struct LargeArrayMethod {
   std::string name;
+  std::string file;  // the model file in LargeArrayDemoOptions::out_dir
   CalibrationOptions options;
 };
 
+// The array's white noise is correlated (20 % common), so every method but the first fits a full R.
 std::vector<LargeArrayMethod> Methods() {
   std::vector<LargeArrayMethod> out;
-  out.push_back({"joint (default, full Q)", {}});
-  CalibrationOptions joint_auto;
+  out.push_back({"joint (default: full Q, diagonal R)", "large_model_joint.json", {}});
+  CalibrationOptions joint_full_r;
+  joint_full_r.joint.full_r = true;
+  out.push_back({"joint --full-r", "large_model_joint_full_r.json", joint_full_r});
+  CalibrationOptions joint_auto = joint_full_r;
   joint_auto.joint.q_structure = QStructure::kAuto;
-  out.push_back({"joint, --q-structure auto", joint_auto});
+  out.push_back({"joint --full-r --q-structure auto", "large_model_joint_full_r_auto.json", joint_auto});
   CalibrationOptions whittle;
   whittle.method = CalibrationMethod::kWhittle;  // its Q structure is selected by default (auto)
-  out.push_back({"whittle (auto)", whittle});
+  whittle.whittle.full_r = true;
+  out.push_back({"whittle --full-r (Q auto)", "large_model_whittle_full_r.json", whittle});
   return out;
 }
 
@@ -77,7 +86,7 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
                                 std::to_string(options.samples) + ")");
   }
   const int g = options.num_gyros;
-  const ArrayNoiseModel truth = ReferenceFactorArrayModel(g);
+  const ArrayNoiseModel truth = ReferenceLargeArrayModel(g);
   const Eigen::MatrixXd& qt = truth.Q_rad2_per_s3();
   const Eigen::VectorXd avg = Eigen::VectorXd::Constant(g, 1.0 / g);
   const double avg_drift = avg.dot(qt * avg);
@@ -90,6 +99,8 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
   VGYRO_ASSIGN_OR_RETURN(const GyroRecord record, SimulateDemoRecord(truth, options.samples, options.seed,
                                                                     "large array: simulating", options.progress));
   const double hours = static_cast<double>(options.samples) * truth.sample_period_s() / 3600.0;
+  const std::filesystem::path dir(options.out_dir);
+  if (!options.out_dir.empty()) VGYRO_RETURN_IF_ERROR(SaveModel(truth, (dir / "large_model_true.json").string()));
 
   std::vector<TableRow> rows;
   rows.push_back({"plain average", "-", "-", "-", "1.00", "-", "-", "-"});
@@ -107,6 +118,7 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
       continue;
     }
     const ArrayNoiseModel& model = cal->model;
+    if (!options.out_dir.empty()) VGYRO_RETURN_IF_ERROR(SaveModel(model, (dir / m.file).string()));
     std::string efficiency = "-", gain = "-";
     auto c = OlcWeights(model.Q_rad2_per_s3());
     if (c.ok()) {
@@ -134,7 +146,8 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
   rows.push_back({"true model (possible)", "-", "-", "1.000", FormatNumber("%.1f", possible_gain), "-", "-", "-"});
 
   std::ostringstream os;
-  os << "Large array: " << g << " gyros whose drift is dominated by two common factors (ReferenceFactorArrayModel), "
+  os << "Large array: " << g << " gyros whose drift is dominated by two common factors with varied loadings, "
+     << "white noise 20 % common (ReferenceLargeArrayModel), "
      << options.samples << " epochs at " << FormatNumber("%g", 1.0 / truth.sample_period_s()) << " Hz ("
      << FormatNumber("%.1f", hours) << " h), seed " << options.seed << ". OLC weights from each calibration, judged "
      << "under the true model:\n"

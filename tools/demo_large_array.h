@@ -1,7 +1,8 @@
 // `vgyro demo`'s large-array section (issue 16): a 28-gyro array whose drift is dominated by two common factors
-// (ReferenceFactorArrayModel), simulated, calibrated by the default joint fit, the joint fit with the Q structure
-// selected (factor or full) and the spectral maximum-likelihood fit, and the drift gain each calibration realizes
-// under the true model, against the gain the true model's weights give. docs/tool.md.
+// (ReferenceLargeArrayModel, correlated white noise), simulated, calibrated by the default joint fit, the joint fit
+// with a full R, the same with the Q structure selected (factor or full) and the spectral maximum-likelihood fit
+// with a full R, and the drift gain each calibration realizes under the true model, against the gain the true
+// model's weights give (about 40 at 28 gyros). docs/tool.md.
 #ifndef VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
 #define VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
 
@@ -25,6 +26,9 @@ struct LargeArrayDemoOptions {
   std::int64_t samples = std::int64_t{1} << 21;  // at 100 Hz: 5.8 h
   std::uint64_t seed = 1;
   bool progress = true;
+  // When not empty: the true model (large_model_true.json) and each calibration's model (large_model_<method>.json)
+  // are written into this directory, for `vgyro simulate` / `calibrate` / `compare --truth` (docs/tool.md).
+  std::string out_dir;
 };
 
 // The section as plain text (a table and its legend). A calibration that fails is a row saying why; the section

@@ -23,7 +23,9 @@ def close(a, b):
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory, vgyro_exe):
     out = tmp_path_factory.mktemp("demo")
-    subprocess.run([vgyro_exe, "demo", "--out-dir", str(out), "--quiet", "--write-record"], check=True,
+    # The 6-gyro part only: the 28-gyro section (--large-array-samples) has its own test (tests/tools/demo_test.cc).
+    subprocess.run([vgyro_exe, "demo", "--out-dir", str(out), "--quiet", "--write-record",
+                    "--large-array-samples", "0"], check=True,
                    stdout=subprocess.DEVNULL)
     return out
 

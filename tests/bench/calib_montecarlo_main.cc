@@ -50,6 +50,7 @@
 #include "vgyro/calib/paper.h"
 #include "vgyro/calib/whittle.h"
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/large_reference_array.h"
 #include "vgyro/models/simulator.h"
 
 namespace {
@@ -230,35 +231,10 @@ vgyro::GyroRecord SimulateFactorArray(int g, std::int64_t n, std::uint64_t seed)
 }
 
 
-// The designed 28-gyro array (docs/calibration.md §7): two common drift factors dominating the
-// individual drifts, ARW 0.7-1.7 deg/sqrt(h), white noise correlated through one common term
-// (20 % of each gyro's white-noise variance); T = 0.01 s.
+// The designed 28-gyro array of issue 16 (docs/calibration.md, "the designed 28-gyro array"):
+// ReferenceLargeArrayModel, two common drift factors with widely varying loadings, correlated white noise.
 vgyro::ArrayNoiseModel DesignedArray(int g, Eigen::MatrixXd* f_out = nullptr, Eigen::VectorXd* d_out = nullptr) {
-  vgyro::NormalRng rng(2026);
-  const double T = 0.01, deg = M_PI / 180.0;
-  Eigen::VectorXd arw(g), rrw_f0(g), rrw_f1(g), rrw_ind(g);
-  for (int i = 0; i < g; ++i) {
-    arw(i) = 0.7 + 1.0 * rng.Uniform();                       // deg/sqrt(h)
-    rrw_f0(i) = (8.0 + 4.0 * rng.Uniform());                   // deg/h/sqrt(h), common factor 1
-    rrw_f1(i) = 4.0 * rng.Normal();                            // common factor 2 (signed)
-    rrw_ind(i) = 1.0 + 1.0 * rng.Uniform();                    // individual
-  }
-  const double arw_to_psd = std::pow(deg / 60.0, 2);           // (deg/sqrt(h))^2 -> rad^2/s
-  const double rrw_to_psd = std::pow(deg / std::pow(3600.0, 1.5), 2);  // -> rad^2/s^3
-  Eigen::VectorXd rdiag = arw.array().square() * arw_to_psd;
-  Eigen::MatrixXd R = Eigen::MatrixXd(0.8 * rdiag.asDiagonal());
-  const Eigen::VectorXd b = (0.2 * rdiag).cwiseSqrt();
-  R += b * b.transpose();
-  Eigen::MatrixXd F(g, 2);
-  F.col(0) = rrw_f0 * std::sqrt(rrw_to_psd);
-  F.col(1) = rrw_f1 * std::sqrt(rrw_to_psd);
-  Eigen::MatrixXd Q = F * F.transpose();
-  Q.diagonal() += rrw_ind.array().square().matrix() * rrw_to_psd;
-  if (f_out != nullptr) *f_out = F;
-  if (d_out != nullptr) *d_out = rrw_ind.array().square().matrix() * rrw_to_psd;
-  auto m = vgyro::ArrayNoiseModel::Create(T, R, Q);
-  if (!m.ok()) std::abort();
-  return *m;
+  return vgyro::ReferenceLargeArrayModel(g, f_out, d_out);
 }
 
 // Any model with a factor-structured Q, sampled in O(N g^2) through Cholesky factors of R and Q.
@@ -536,6 +512,12 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     std::printf("information limit of the rank-2 factor model at the truth, N = %lld (%s R): E[eff] ~ %.4f\n",
                 static_cast<long long>(n), full_r ? "full" : "diagonal",
                 FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r));
+  }
+  {
+    // The drift gain the true model's weights give against the plain average (the efficiency's scale).
+    const Eigen::VectorXd one = Eigen::VectorXd::Ones(g);
+    std::printf("possible drift gain (true weights against the average): %.1f\n",
+                one.dot(Q * one) / (g * g) * one.dot(Q.ldlt().solve(one)));
   }
   std::vector<double> ew, ej, pw, tw, tj, spec_t;
   ZStats z_whittle;

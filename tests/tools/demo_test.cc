@@ -14,6 +14,7 @@
 
 #include "tool_test_util.h"
 #include "vgyro/models/array_noise_model.h"
+#include "vgyro/models/large_reference_array.h"
 
 namespace vgyro {
 namespace {
@@ -93,7 +94,7 @@ TEST(Demo, LargeArraySectionShowsTheGainOfEachMethodAgainstThePossibleOne) {
   const std::string dir = TempDir("large");
   const auto r = RunVgyro("demo --samples 1048576 --large-array-samples 200000 --seed 5 -q --out-dir " + dir + "/d", dir);
   ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
-  const ArrayNoiseModel truth = ReferenceFactorArrayModel(28);
+  const ArrayNoiseModel truth = ReferenceLargeArrayModel(28);
   const Eigen::MatrixXd& q = truth.Q_rad2_per_s3();
   const Eigen::VectorXd one = Eigen::VectorXd::Ones(28);
   const double possible = (one.dot(q * one) / (28.0 * 28.0)) * one.dot(q.ldlt().solve(one));
@@ -128,7 +129,7 @@ TEST(Demo, LargeArraySectionShowsTheGainOfEachMethodAgainstThePossibleOne) {
       EXPECT_LE(std::stod(w[k + 2]), possible + 0.051) << line;
     }
   }
-  EXPECT_EQ(methods, 3) << r.out;
+  EXPECT_EQ(methods, 4) << r.out;
   EXPECT_TRUE(saw_possible && saw_average) << r.out;
   EXPECT_NE(r.out.find("verdict"), std::string::npos);
 }
