@@ -37,6 +37,7 @@ struct CalibrateArgs {
   std::string input_kind = "rate";
   std::vector<std::string> columns;
   bool full_r = false;
+  bool diagonal_r = false;
   bool extra_terms = false;
   std::vector<std::string> terms;    // --terms: these extra terms, each required
   std::string q_structure;           // full | factor | auto; empty: the method's default (joint full, whittle auto)
@@ -108,6 +109,7 @@ int RunCalibrate(const CalibrateArgs& a) {
     }
   }
   opt.whittle.full_r = a.full_r;
+  opt.whittle.select_r = !a.diagonal_r;
   opt.whittle.factor_rank = a.factor_rank;
   opt.whittle.taper_fraction = a.taper_fraction;
   opt.joint.factor_rank = a.factor_rank;
@@ -252,7 +254,11 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       ->check(CLI::IsMember({"rate", "angle"}))
       ->capture_default_str();
   cmd->add_option("--columns", args->columns, "gyro columns to use, by name")->delimiter(',');
-  cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint, whittle)");
+  auto* full_r = cmd->add_flag("--full-r", args->full_r, "fit a full (correlated) white-noise matrix R (joint, whittle)");
+  cmd->add_flag("--diagonal-r", args->diagonal_r,
+                "whittle: fit a diagonal R without testing (default: a full R when the white-noise cross-correlations "
+                "reject a diagonal one; joint fits a diagonal R unless --full-r)")
+      ->excludes(full_r);
   cmd->add_option("--q-structure", args->q_structure,
                   "joint, whittle: Q unstructured (full), a factor model F F' + D with its rank selected (factor), "
                   "or the better of the two (auto); default: full for joint, auto for whittle")

@@ -58,11 +58,34 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   }
   VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, consume != nullptr ? ComputeWhittleSpectrumConsuming(consume, options.whittle)
                                                                  : ComputeWhittleSpectrum(record, options.whittle));
-  progress("whittle fit (Fisher scoring, Q structure " + std::string(QStructureName(options.whittle.q_structure)) +
-           ")");
-  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf, FitWhittle(sp, options.whittle));
+  // A diagonal or a full R: forced by full_r, else (select_r) chosen by the white-noise correlation test.
+  WhittleOptions wopt = options.whittle;
+  std::string r_note;
+  if (!wopt.full_r && wopt.select_r && g >= 2) {
+    VGYRO_ASSIGN_OR_RETURN(const WhiteNoiseCorrelationTest rt, TestWhiteNoiseCorrelation(sp, wopt.r_test_alpha));
+    std::ostringstream os;
+    os.precision(3);
+    os << "white noise: ";
+    if (rt.gyro_a >= 0) {
+      os << "largest cross-correlation " << rt.correlation << " (" << Name(record, rt.gyro_a) << ", "
+         << Name(record, rt.gyro_b) << "; |z| = " << rt.max_abs_z << " over " << rt.frequencies
+         << " Fourier frequencies at f >= fs/4, Bonferroni p = " << rt.p_value << "): ";
+    }
+    if (rt.diagonal_rejected) {
+      wopt.full_r = true;
+      os << "a diagonal R is rejected at " << wopt.r_test_alpha << ", so a full R is fitted (--diagonal-r forces a "
+            "diagonal one)";
+    } else {
+      os << "a diagonal R is not rejected at " << wopt.r_test_alpha << " (--full-r forces a full one)";
+    }
+    r_note = os.str();
+  }
+  progress("whittle fit (Fisher scoring, Q structure " + std::string(QStructureName(wopt.q_structure)) + ", " +
+           (wopt.full_r ? "full" : "diagonal") + " R)");
+  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf, FitWhittle(sp, wopt));
   out.summary = wf.summary;
   out.notes = wf.notes;
+  if (!r_note.empty()) out.notes.insert(out.notes.begin(), r_note);
   progress(out.summary.BriefReport());
   // The whittle chi2 is approximate (docs/calibration.md §9: wide bins, exponential single ordinates), so the
   // adequacy verdict comes from the Allan-variance test below. But a chi2 significantly above its dof says

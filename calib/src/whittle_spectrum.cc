@@ -81,6 +81,7 @@ Status WhittleOptions::Validate() const {
   if (max_factor_rank < 0) return InvalidArgumentError("whittle: max_factor_rank must be >= 0");
   if (max_iterations < 1) return InvalidArgumentError("whittle: max_iterations must be >= 1");
   if (!(tolerance > 0.0)) return InvalidArgumentError("whittle: tolerance must be > 0");
+  if (!(r_test_alpha > 0.0 && r_test_alpha < 1.0)) return InvalidArgumentError("whittle: r_test_alpha must be in (0, 1)");
   return OkStatus();
 }
 

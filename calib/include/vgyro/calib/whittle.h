@@ -50,7 +50,11 @@ struct WhittleOptions {
   // level of gyro i in the lowest Fourier ordinate, below which D_i is not resolved); 0: D_i > 0 only.
   double specific_floor = 1.0;       // also capped by the Ledermann bound (g - r)^2 >= g + r
   double lrt_alpha = 0.01;       // level of the reported likelihood-ratio tests
-  bool full_r = false;           // full white-noise matrix instead of a diagonal one
+  bool full_r = false;           // full white-noise matrix instead of a diagonal one (forced)
+  // When !full_r: CalibrateRecord tests the white-noise cross-correlations (TestWhiteNoiseCorrelation below) and
+  // fits a full R when a diagonal one is rejected at level r_test_alpha; false: a diagonal R, untested.
+  bool select_r = true;
+  double r_test_alpha = 0.01;
   int max_iterations = 200;      // Fisher-scoring iterations per fit
   double tolerance = 1e-6;       // stop when the Newton decrement (expected NLL decrease) is below this
   bool compute_standard_errors = true;
@@ -121,6 +125,22 @@ struct WhittleFitResult {
 };
 
 StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& spectrum, const WhittleOptions& options = {});
+
+// The test that chooses a diagonal or a full R (WhittleOptions::select_r). In the bins at w >= pi/2 the white
+// noise dominates S(w) = Q_d + a(w) R_d (a(w) >= 2; Q_d / R_d is of the order of (T / tau_min)^2 for any gyro),
+// so C = sum_b n_b I_b / a_b estimates R_d up to a factor and r_ij = C_ij / sqrt(C_ii C_jj) the white-noise
+// correlations. Under a diagonal R each r_ij is about N(0, kappa / (2 n)): Re I_ij of one Fourier frequency
+// has variance S_ii S_jj / 2, n frequencies are summed and kappa (the taper's variance inflation) accounts for
+// their correlation. The pairs are combined by Bonferroni: p = min(1, pairs * two-sided p of the largest |z|).
+struct WhiteNoiseCorrelationTest {
+  int gyro_a = -1, gyro_b = -1;  // the pair with the largest |z| (-1: fewer than 2 gyros)
+  double correlation = 0.0;      // its r_ij
+  double max_abs_z = 0.0;
+  double p_value = 1.0;
+  std::int64_t frequencies = 0;  // n
+  bool diagonal_rejected = false;  // p_value < alpha
+};
+StatusOr<WhiteNoiseCorrelationTest> TestWhiteNoiseCorrelation(const WhittleSpectrum& spectrum, double alpha);
 
 }  // namespace vgyro
 
