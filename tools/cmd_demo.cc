@@ -214,7 +214,7 @@ Status RunDemo(const DemoArgs& a) {
             << " s.\n"
             << "Wrote " << a.out_dir << "/: report.md, allan.png, allan.svg, model_{true,paper,joint}.json, comparison.json, "
             << "imu_olc.yaml (Kalibr)" << (a.write_record ? ", record.bin" : "")
-            << (large_section.empty() ? "" : ", large_model_{true,joint,joint_full_r,joint_full_r_auto,whittle_full_r}.json")
+            << (large_section.empty() ? "" : ", large_model_{true,joint,joint_full_r,joint_full_r_auto,whittle}.json")
             << ".\n";
   return OkStatus();
 }

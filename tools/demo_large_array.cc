@@ -36,7 +36,8 @@ struct LargeArrayMethod {
   CalibrationOptions options;
 };
 
-// The array's white noise is correlated (20 % common), so every method but the first fits a full R.
+// The array's white noise is correlated (20 % common): the joint fits are shown with their default diagonal R and
+// with --full-r; the whittle fit tests the white noise and fits a full R by itself.
 std::vector<LargeArrayMethod> Methods() {
   std::vector<LargeArrayMethod> out;
   out.push_back({"joint (default: full Q, diagonal R)", "large_model_joint.json", {}});
@@ -47,9 +48,8 @@ std::vector<LargeArrayMethod> Methods() {
   joint_auto.joint.q_structure = QStructure::kAuto;
   out.push_back({"joint --full-r --q-structure auto", "large_model_joint_full_r_auto.json", joint_auto});
   CalibrationOptions whittle;
-  whittle.method = CalibrationMethod::kWhittle;  // its Q structure is selected by default (auto)
-  whittle.whittle.full_r = true;
-  out.push_back({"whittle --full-r (Q auto)", "large_model_whittle_full_r.json", whittle});
+  whittle.method = CalibrationMethod::kWhittle;  // defaults: Q structure by AIC, R by the white-noise correlation test
+  out.push_back({"whittle (defaults)", "large_model_whittle.json", whittle});
   return out;
 }
 

@@ -1,8 +1,8 @@
 // `vgyro demo`'s large-array section (issue 16): a 28-gyro array whose drift is dominated by two common factors
 // (ReferenceLargeArrayModel, correlated white noise), simulated, calibrated by the default joint fit, the joint fit
 // with a full R, the same with the Q structure selected (factor or full) and the spectral maximum-likelihood fit
-// with a full R, and the drift gain each calibration realizes under the true model, against the gain the true
-// model's weights give (about 40 at 28 gyros). docs/tool.md.
+// (its defaults: Q structure and R selected), and the drift gain each calibration realizes under the true model,
+// against the gain the true model's weights give (about 40 at 28 gyros). docs/tool.md.
 #ifndef VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
 #define VGYRO_TOOLS_DEMO_LARGE_ARRAY_H_
 

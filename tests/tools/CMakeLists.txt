@@ -14,6 +14,7 @@ set(_tools_tests
   cli_test
   column_match_test
   compare_test
+  demo_large_array_test
   demo_test
   fuse_array_cli_test
   fuse_cli_test
@@ -31,8 +32,14 @@ set(_tools_tests
 )
 list(TRANSFORM _tools_tests APPEND .cc OUTPUT_VARIABLE _tools_test_files)
 vgyro_check_listed("*_test.cc" ${_tools_test_files})
+# More than ~20 s in Release (excluded from the sanitizer run: -LE slow).
+set(_tools_slow demo_large_array_test)
 foreach(_stem ${_tools_tests})
-  vgyro_add_test(tools_${_stem} SOURCES ${_stem}.cc LIBS vgyro_tools GTest::gmock)
+  if(_stem IN_LIST _tools_slow)
+    vgyro_add_test(tools_${_stem} SOURCES ${_stem}.cc LIBS vgyro_tools GTest::gmock LABELS slow)
+  else()
+    vgyro_add_test(tools_${_stem} SOURCES ${_stem}.cc LIBS vgyro_tools GTest::gmock)
+  endif()
   # Scratch files under this build tree, not /tmp: test runs of two build trees (a worktree, a CI
   # clone, the sanitizer build) may overlap and would otherwise share the same directory names.
   target_compile_definitions(tools_${_stem} PRIVATE VGYRO_EXE="$<TARGET_FILE:vgyro>"
