@@ -17,7 +17,7 @@ set(_vgyro_calib_src
   src/fit_joint_solve.cc
   src/fit_joint_terms.cc
   src/fit_whittle.cc
-  src/whittle_r_test.cc
+  src/white_noise_test.cc
   src/paper.cc
   src/scale_screen.cc
   src/segmented_calibrate.cc

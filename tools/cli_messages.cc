@@ -11,6 +11,9 @@ std::string CliMessage(const std::string& library_message) {
       {"ReadOptions::sample_rate_hz", "--sample-rate"},
       {"ReadOptions::allow_missing", "`vgyro fuse --allow-missing`"},
       {"ReadOptions::columns", "--columns"},
+      {"JointFitOptions::full_r", "--full-r"},
+      {"WhittleOptions::full_r", "--full-r"},
+      {"WhittleOptions::select_r = false", "--diagonal-r"},
   };
   std::string out = library_message;
   for (const auto& [field, flag] : kFlags) {

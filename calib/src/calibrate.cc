@@ -275,6 +275,10 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
     // The joint fit repeats the paper notes that still apply in its own words; keep its notes only.
     out.notes = jf.notes;
     if (!out.paper.q_is_psd) out.notes.push_back("(the paper-mode start was not PSD and was projected onto the PSD cone)");
+    if (!options.joint.full_r) {
+      const std::string hint = calib_internal::WhiteNoiseCorrelationHint(set, 0.01);
+      if (!hint.empty()) out.notes.push_back(hint);
+    }
     out.joint = std::move(jf);
     Progress(options, out.summary.BriefReport());
     if (out.summary.termination == FitTermination::kMaxReweightings) {
@@ -371,9 +375,19 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   if (options.require_identified_q && !any_identified) {
     std::ostringstream os;
     os.precision(3);
-    os << "the record is too short to identify rate random walk for any gyro (N = " << set.num_samples
-       << " samples, longest tau = " << set.tau_s(set.num_scales() - 1)
-       << " s): the Allan variances must turn upward; a record many times longer than tau0 = sqrt(3R/Q) is needed";
+    if (out.adequacy && !out.adequacy->adequate) {
+      // Not the record's length: the misfit inflates every standard error, and no Q_ii stays above 2 of them.
+      os << "no gyro's rate random walk is identified: the model does not fit the Allan covariances (chi2/dof = "
+         << out.adequacy->chi2 / std::max(out.adequacy->dof, 1) << "), and with every standard error inflated by "
+         << out.adequacy->se_inflation << " no Q_ii exceeds 2 of them";
+      for (const std::string& n : out.notes) {
+        if (n.rfind("white noise:", 0) == 0) os << "; " << n;
+      }
+    } else {
+      os << "the record is too short to identify rate random walk for any gyro (N = " << set.num_samples
+         << " samples, longest tau = " << set.tau_s(set.num_scales() - 1)
+         << " s): the Allan variances must turn upward; a record many times longer than tau0 = sqrt(3R/Q) is needed";
+    }
     for (int i = 0; i < g; ++i) {
       os << (i == 0 ? "; RRW upper bounds [deg/h/sqrt(h)]: " : ", ") << GyroName(set, i) << " <= "
          << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(q_upper[i], 0.0), T));

@@ -24,6 +24,11 @@ GyroIdentification IdentificationOf(const GyroCalibration& gc);
 void FillAdequacyInfo(const AdequacyResult& a, const AllanCovarianceSet& set, const std::string& test,
                       ModelAdequacyInfo* info);
 
+// A note for a fit with a diagonal R when the white noise looks correlated: the Allan correlations at the shortest
+// scale tested against their distribution under a diagonal R (N(0, S / n), white-noise dominated), Bonferroni over
+// the pairs, at alpha. "" when not rejected. white_noise_test.cc.
+std::string WhiteNoiseCorrelationHint(const AllanCovarianceSet& set, double alpha);
+
 }  // namespace vgyro::calib_internal
 
 #endif  // VGYRO_CALIB_SRC_CALIBRATE_INTERNAL_H_

@@ -73,10 +73,10 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     }
     if (rt.diagonal_rejected) {
       wopt.full_r = true;
-      os << "a diagonal R is rejected at " << wopt.r_test_alpha << ", so a full R is fitted (--diagonal-r forces a "
-            "diagonal one)";
+      os << "a diagonal R is rejected at " << wopt.r_test_alpha << ", so a full R is fitted (WhittleOptions::select_r = "
+            "false forces a diagonal one)";
     } else {
-      os << "a diagonal R is not rejected at " << wopt.r_test_alpha << " (--full-r forces a full one)";
+      os << "a diagonal R is not rejected at " << wopt.r_test_alpha << " (WhittleOptions::full_r forces a full one)";
     }
     r_note = os.str();
   }

@@ -1,5 +1,6 @@
-// The white-noise correlation test that chooses a diagonal or a full R for the whittle fit
-// (TestWhiteNoiseCorrelation, WhittleOptions::select_r; vgyro/calib/whittle.h).
+// The white-noise correlation tests: the one that chooses a diagonal or a full R for the whittle fit
+// (TestWhiteNoiseCorrelation, WhittleOptions::select_r; vgyro/calib/whittle.h), and the joint fit's note when its
+// diagonal R meets correlated white noise.
 #include <cmath>
 #include <string>
 
@@ -94,6 +95,45 @@ TEST(WhittleR, CorrelatedWhiteNoiseSelectsAFullR) {
   auto diag = CalibrateRecord(rec, opt);
   ASSERT_TRUE(diag.ok()) << diag.status().message();
   EXPECT_EQ(diag->whittle->r_d(1, 0), 0.0);
+}
+
+// The joint fit keeps its diagonal R (the default) but says why it misfits: a note naming the correlated pair,
+// and none on the same array with a diagonal R.
+TEST(WhittleR, JointFitWithADiagonalRNotesCorrelatedWhiteNoise) {
+  CalibrationOptions opt;
+  opt.require_identified_q = false;
+  auto has_note = [](const CalibrationResult& c) {
+    for (const std::string& n : c.notes) {
+      if (n.rfind("white noise: at tau", 0) == 0) return true;
+    }
+    return false;
+  };
+  auto cal = CalibrateRecord(SimulateRecord(CorrelatedWhiteNoiseArray(0.05), 1 << 16, 7500), opt);
+  ASSERT_TRUE(cal.ok()) << cal.status().message();
+  EXPECT_TRUE(has_note(*cal));
+  EXPECT_EQ(cal->model.R_rad2_per_s()(1, 0), 0.0);  // still diagonal: the note advises, the user decides
+  auto clean = CalibrateRecord(SimulateRecord(ReferenceSixGyroModel(), 1 << 16, 7500), opt);
+  ASSERT_TRUE(clean.ok()) << clean.status().message();
+  EXPECT_FALSE(has_note(*clean));
+  opt.joint.full_r = true;  // a full R: nothing to advise
+  auto full = CalibrateRecord(SimulateRecord(CorrelatedWhiteNoiseArray(0.05), 1 << 16, 7500), opt);
+  ASSERT_TRUE(full.ok()) << full.status().message();
+  EXPECT_FALSE(has_note(*full));
+}
+
+// The note's false-alarm rate under a diagonal R: at alpha = 0.01, 40 records should give 0.4 notes on average;
+// 4 or more has probability 8e-4 under a right null distribution (and an S of 1 instead of the scale's own
+// sum of rho^2 would double the rate at m = 2).
+TEST(WhittleR, JointFitNoteIsRareUnderADiagonalR) {
+  CalibrationOptions opt;
+  opt.require_identified_q = false;
+  int noted = 0;
+  for (int s = 0; s < 40; ++s) {
+    auto cal = CalibrateRecord(SimulateRecord(ReferenceSixGyroModel(), 1 << 14, 7600 + s), opt);
+    ASSERT_TRUE(cal.ok()) << cal.status().message();
+    for (const std::string& n : cal->notes) noted += n.rfind("white noise: at tau", 0) == 0 ? 1 : 0;
+  }
+  EXPECT_LE(noted, 3);
 }
 
 TEST(WhittleR, BadAlphaIsRefused) {
