@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
@@ -9,6 +10,7 @@
 #include <map>
 #include <sstream>
 
+#include "noise_floor.h"
 #include "text_table.h"  // WriteTextFile
 #include "vgyro/calib/segmented_calibrate.h"
 
@@ -57,17 +59,16 @@ double Quantile(std::vector<double> v, double p) {
   return v[k];
 }
 
-// One window of the static detector and its verdicts (24 bytes: at T = 1 s there are N / 8 of them). With v =
-// the mean over gyros of var / floor, level = the rms over gyros of (mean - local level) / sigma and accel_v =
-// the max over accelerometer channels of var / floor, only the comparisons are kept (both of v's: a NaN v is
-// neither static nor moving by variance).
-struct Window {
-  std::int64_t begin = 0, end = 0;
-  bool var_static = false;    // v <= variance factor: its mean enters the neighbours' local level
-  bool var_moving = false;    // v > variance factor
-  bool accel_moving = false;  // accel_v > variance factor (with accelerometer channels)
-  bool moving = false;
-  bool rotation = false;      // v > 100
+// The verdicts of one window of the static detector, one bit each (a byte per window: at T = 1 s there are N / 8
+// windows). With v = the mean over gyros of var / floor, level = the rms over gyros of (mean - local level) /
+// sigma and accel_v = the max over accelerometer channels of var / floor, only the comparisons are kept (both of
+// v's: a NaN v is neither static nor moving by variance). The windows' epochs are not stored: WindowGrid.
+enum WindowVerdict : std::uint8_t {
+  kVarStatic = 1,    // v <= variance factor: its mean enters the neighbours' local level
+  kVarMoving = 2,    // v > variance factor
+  kAccelMoving = 4,  // accel_v > variance factor (with accelerometer channels)
+  kMoving = 8,
+  kRotation = 16,    // v > 100
 };
 
 // The p-quantile of Quantile(v, p), selected in v itself (reordered; no copy).
@@ -172,26 +173,44 @@ std::vector<TimeInterval> ValidPieces(const RateSamples& x, const EpochClock& t,
   return out;
 }
 
-std::vector<Window> MakeWindows(const std::vector<TimeInterval>& pieces, std::int64_t w) {
-  std::vector<Window> out;
-  size_t count = 0;  // reserved exactly: no growth by doubling
-  for (const auto& p : pieces) {
-    if (p.end - p.begin >= 2) count += static_cast<size_t>(std::max<std::int64_t>(1, (p.end - p.begin) / w));
-  }
-  out.reserve(count);
-  for (const auto& p : pieces) {
-    const std::int64_t L = p.end - p.begin;
-    if (L < 2) continue;
-    const std::int64_t nw = std::max<std::int64_t>(1, L / w);
-    for (std::int64_t i = 0; i < nw; ++i) {
-      Window win;
-      win.begin = p.begin + i * w;
-      win.end = i + 1 == nw ? p.end : win.begin + w;
-      out.push_back(win);
+// The windows of w epochs that tile each valid piece of >= 2 epochs (at least one per piece; the last one of a
+// piece takes its remainder), numbered in order, with their epochs computed from the pieces instead of stored.
+class WindowGrid {
+ public:
+  WindowGrid(const std::vector<TimeInterval>& pieces, std::int64_t w) : w_(w) {
+    for (const auto& p : pieces) {
+      const std::int64_t L = p.end - p.begin;
+      if (L < 2) continue;
+      const std::int64_t nw = std::max<std::int64_t>(1, L / w);
+      runs_.push_back({count_, p.begin, p.end, nw});
+      count_ += static_cast<size_t>(nw);
     }
   }
-  return out;
-}
+  size_t size() const { return count_; }
+  std::int64_t begin(size_t k) const {
+    const Run& r = RunOf(k);
+    return r.begin + static_cast<std::int64_t>(k - r.first) * w_;
+  }
+  std::int64_t end(size_t k) const {
+    const Run& r = RunOf(k);
+    const std::int64_t i = static_cast<std::int64_t>(k - r.first);
+    return i + 1 == r.windows ? r.end : r.begin + i * w_ + w_;
+  }
+  std::int64_t length(size_t k) const { return end(k) - begin(k); }
+
+ private:
+  struct Run {
+    size_t first;  // the piece's first window
+    std::int64_t begin, end, windows;
+  };
+  const Run& RunOf(size_t k) const {  // the last run with first <= k
+    const auto it = std::upper_bound(runs_.begin(), runs_.end(), k, [](size_t v, const Run& r) { return v < r.first; });
+    return *(it - 1);
+  }
+  std::int64_t w_;
+  size_t count_ = 0;
+  std::vector<Run> runs_;
+};
 
 void Stats(const Eigen::MatrixXd& b, Eigen::VectorXd* mean, Eigen::VectorXd* var) {
   *mean = b.rowwise().mean();
@@ -431,8 +450,10 @@ std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, dou
   const std::int64_t w =
       std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / sample_period_s)));
   const std::int64_t windows = epochs / w + 1;
-  // The windows, their variances (g x W) and one gyro's row of them (the floor's quantile), the epoch bits.
-  return epochs / 4 + 1 + windows * (static_cast<std::int64_t>(sizeof(Window)) + 8 * channels + 8);
+  // The windows' verdicts (a byte each), the floors' keys (2 bytes per window and channel), their counts, the
+  // candidates for the quantiles (counted as one channel's variances: typically a few % of it per channel), the
+  // epoch bits.
+  return epochs / 4 + 1 + windows * (1 + 2 * channels + 8) + 65536 * 4;
 }
 
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
@@ -447,84 +468,101 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
 
   // Windows and their statistics.
   const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
-  std::vector<Window> win = MakeWindows(pieces, w);
+  const WindowGrid win(pieces, w);
   const size_t W = win.size();
-  // Two passes over the windows: the variances (one g x W array beside the record), then the means (a ring of the
-  // windows within reach); the same Stats call gives the same numbers in both.
-  Eigen::MatrixXd var(g, static_cast<Eigen::Index>(W));
+  std::vector<std::uint8_t> verdict(W, 0);
   const int na = static_cast<int>(prep.accel.rows());
-  Eigen::MatrixXd avar(na, static_cast<Eigen::Index>(W));
-  for (size_t k = 0; k < W; ++k) {
+  // Two passes over the windows, with the same Stats call (the same numbers) in both: the variances for the noise
+  // floors (FloorSelector: 2 bytes per window and channel instead of a g x W array), then the verdicts and the
+  // means (a ring of the windows within reach).
+  const auto gyro_var = [&](size_t k) {
     Eigen::VectorXd mu, v;
-    Stats(x.Columns(win[k].begin, win[k].end - win[k].begin), &mu, &v);
-    var.col(static_cast<Eigen::Index>(k)) = v;
-    if (na > 0) {
-      Stats(prep.accel.middleCols(win[k].begin, win[k].end - win[k].begin), &mu, &v);
-      avar.col(static_cast<Eigen::Index>(k)) = v;
-    }
-  }
-  auto floor_of = [&](const Eigen::MatrixXd& m, int i) {
-    std::vector<double> v(m.cols());
-    for (Eigen::Index k = 0; k < m.cols(); ++k) v[static_cast<size_t>(k)] = m(i, k);
-    double q = QuantileInPlace(&v, 0.25);
-    if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance (of any order of v)
-      q = std::numeric_limits<double>::infinity();
-      for (double x : v) {
-        if (x > 0.0) q = std::min(q, x);
-      }
-      if (!std::isfinite(q)) q = 1e-300;
-    }
-    return q;
+    Stats(x.Columns(win.begin(k), win.length(k)), &mu, &v);
+    return v;
   };
-  Eigen::VectorXd floor(g), afloor(na);
-  for (int i = 0; i < g; ++i) floor(i) = W > 0 ? floor_of(var, i) : 0.0;
-  for (int i = 0; i < na; ++i) afloor(i) = W > 0 ? floor_of(avar, i) : 0.0;
-  f.noise_floor_rad_s = floor.cwiseSqrt();
+  const auto accel_var = [&](size_t k) {
+    Eigen::VectorXd mu, v;
+    Stats(prep.accel.middleCols(win.begin(k), win.length(k)), &mu, &v);
+    return v;
+  };
+  FloorSelector gsel(g, W), asel(na, W);
   for (size_t k = 0; k < W; ++k) {
-    const Eigen::Index kk = static_cast<Eigen::Index>(k);
-    const double v = (var.col(kk).array() / floor.array()).mean();
-    win[k].var_static = v <= args.variance_factor;
-    win[k].var_moving = v > args.variance_factor;
-    win[k].rotation = v > 100.0;  // rms 10 sigma: not noise
-    double accel_v = 0.0;
-    for (int i = 0; i < na; ++i) accel_v = std::max(accel_v, avar(i, kk) / afloor(i));
-    win[k].accel_moving = na > 0 && accel_v > args.variance_factor;
+    gsel.Add(k, gyro_var(k));
+    if (na > 0) asel.Add(k, accel_var(k));
   }
-  var = Eigen::MatrixXd();
-  avar = Eigen::MatrixXd();
+  // The quantile over the whole array (QuantileInPlace on a copy of a row): only where the selector cannot be
+  // exact (a NaN or a negative variance).
+  const auto floors_of_array = [&](int channels, const auto& var_of) {
+    Eigen::MatrixXd var(channels, static_cast<Eigen::Index>(W));
+    for (size_t k = 0; k < W; ++k) var.col(static_cast<Eigen::Index>(k)) = var_of(k);
+    Eigen::VectorXd fl(channels);
+    for (int i = 0; i < channels; ++i) {
+      std::vector<double> v(var.cols());
+      for (Eigen::Index k = 0; k < var.cols(); ++k) v[static_cast<size_t>(k)] = var(i, k);
+      double q = QuantileInPlace(&v, 0.25);
+      if (!(q > 0.0)) {  // quantized, mostly constant output: the smallest positive variance (of any order of v)
+        q = std::numeric_limits<double>::infinity();
+        for (double x : v) {
+          if (x > 0.0) q = std::min(q, x);
+        }
+        if (!std::isfinite(q)) q = 1e-300;
+      }
+      fl(i) = W > 0 ? q : 0.0;
+    }
+    return fl;
+  };
+  const Eigen::VectorXd floor = gsel.exact() ? gsel.Floors(gyro_var) : floors_of_array(g, gyro_var);
+  const Eigen::VectorXd afloor = asel.exact() ? asel.Floors(accel_var) : floors_of_array(na, accel_var);
+  f.noise_floor_rad_s = floor.cwiseSqrt();
+  // Window k's verdicts by variance, from its variances v (and accelerometer variances av).
+  const auto judge = [&](size_t k, const Eigen::VectorXd& v) {
+    const double r = (v.array() / floor.array()).mean();
+    std::uint8_t b = 0;
+    if (r <= args.variance_factor) b |= kVarStatic;
+    if (r > args.variance_factor) b |= kVarMoving;
+    if (r > 100.0) b |= kRotation;  // rms 10 sigma: not noise
+    if (na > 0) {
+      const Eigen::VectorXd av = accel_var(k);
+      double accel_v = 0.0;
+      for (int i = 0; i < na; ++i) accel_v = std::max(accel_v, av(i) / afloor(i));
+      if (accel_v > args.variance_factor) b |= kAccelMoving;
+    }
+    verdict[k] = b;
+  };
   // Local static level: median of the window means of the variance-static windows within +-min_segment. The
   // means of the windows within reach of the current one only, in a ring of 2 reach + 1 columns (each window's
-  // mean computed once, by the same Stats call as the variances).
+  // mean computed once, by the same Stats call as the variances, which give its verdicts by variance there).
   const std::int64_t reach = std::max<std::int64_t>(1, static_cast<std::int64_t>(args.min_segment_s / (w * T)));
   const size_t ring = static_cast<size_t>(std::min<std::int64_t>(2 * reach + 1, std::max<std::int64_t>(
                                                                                     static_cast<std::int64_t>(W), 1)));
   Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(ring));
-  size_t computed = 0;  // windows [0, computed) have had their means computed
+  size_t computed = 0;  // windows [0, computed) have had their means and verdicts computed
   auto mean_of = [&](int i, size_t q) { return mean(i, static_cast<Eigen::Index>(q % ring)); };
   for (size_t k = 0; k < W; ++k) {
     const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
     const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
     for (; computed < hi; ++computed) {  // overwrites window computed - ring < lo: no longer needed
       Eigen::VectorXd mu, v;
-      Stats(x.Columns(win[computed].begin, win[computed].end - win[computed].begin), &mu, &v);
+      Stats(x.Columns(win.begin(computed), win.length(computed)), &mu, &v);
       mean.col(static_cast<Eigen::Index>(computed % ring)) = mu;
+      judge(computed, v);
     }
     double s2 = 0.0;
     for (int i = 0; i < g; ++i) {
       std::vector<double> nb;
       for (size_t q = lo; q < hi; ++q) {
-        if (win[q].var_static) nb.push_back(mean_of(i, q));
+        if (verdict[q] & kVarStatic) nb.push_back(mean_of(i, q));
       }
       const double level = nb.empty() ? mean_of(i, k) : Quantile(nb, 0.5);
       const double d = mean_of(i, k) - level;
       s2 += d * d / floor(i);
     }
     const double level = std::sqrt(s2 / g);
-    win[k].moving = win[k].var_moving || level > args.level_sigma || win[k].accel_moving;
+    if ((verdict[k] & kVarMoving) || level > args.level_sigma || (verdict[k] & kAccelMoving)) verdict[k] |= kMoving;
   }
-  for (const auto& x : win) {
-    if (x.moving) MergeInto(&f.motion, x.begin, x.end);
-    if (x.rotation) MergeInto(&f.rotation, x.begin, x.end);
+  for (size_t k = 0; k < W; ++k) {
+    if (verdict[k] & kMoving) MergeInto(&f.motion, win.begin(k), win.end(k));
+    if (verdict[k] & kRotation) MergeInto(&f.rotation, win.begin(k), win.end(k));
   }
 
   // Epochs usable: inside a valid piece; for auto, in a static window away from motion.

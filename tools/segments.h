@@ -115,8 +115,8 @@ Eigen::VectorXd EpochTimes(const GyroRecord& rec);
 // docs/segments.md), split at gaps and missing epochs; "" : the whole record split at gaps and missing epochs
 // (and `rotation` filled, for the not-static diagnosis).
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& rec, const RealRecordArgs& args);
-// What FindSegments holds next to the record, bytes (an upper bound): its epoch masks (2 bits an epoch) and,
-// per window of max(8, window_s / T) epochs, its bounds and one statistic per channel at a time.
+// What FindSegments holds next to the record, bytes (an estimate): its epoch masks (2 bits an epoch) and, per
+// window of max(8, window_s / T) epochs, its verdicts, a 2-byte key per channel and the quantiles' candidates.
 std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, double sample_period_s,
                                  const RealRecordArgs& args);
 

@@ -88,10 +88,11 @@ namespace {
 
 // ComputeWhittleSpectrum; with consume (== &record.samples, which the caller no longer needs) the spectra are
 // stored in the record's own storage instead of a second array of half its size: the gyros are transformed
-// nthreads at a time, and after each batch the rows not yet transformed move towards the end of the storage
-// (interleaved as before, a narrower stride) and the batch's spectra are written into the start, which the
-// moved rows have left (gyro j's spectrum, 2K floats = K doubles, ends at (j + 1) K <= (j + 1) N doubles).
-// The same arithmetic on the same values in both cases: bit-identical spectra.
+// nthreads at a time (the first two one at a time), and after each batch the rows not yet transformed move
+// towards the end of the storage (interleaved as before, a narrower stride) and the batch's spectra are written
+// into the start, which the moved rows have left (gyro j's spectrum, 2K floats = K doubles, ends at (j + 1) K <=
+// (j + 1) N doubles); the pages between the spectra and the moved rows are given back (ReleasePages). The same
+// arithmetic on the same values in both cases: bit-identical spectra.
 StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOptions& options,
                                        Eigen::MatrixXd* consume) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
@@ -149,10 +150,18 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   }
   const size_t buf_len = 2 * (static_cast<size_t>(L) / 2 + 1);
   const int nthreads = std::max(1, std::min(options.threads, g));
-  std::vector<std::unique_ptr<FftwBuffer>> bufs;
-  for (int t = 0; t < nthreads; ++t) bufs.push_back(std::make_unique<FftwBuffer>(buf_len));
-  for (const auto& b : bufs) {
-    if (b->p == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
+  // The buffers are made when first needed: consuming, the first two gyros are transformed one at a time in
+  // buffer 0 (each while the record's storage is still whole but for the part already given back), so that
+  // the second buffer only exists once two gyros' samples have left the storage (ReleasePages below): the
+  // peak is the record, one buffer and the plan, not two buffers.
+  std::vector<std::unique_ptr<FftwBuffer>> bufs(static_cast<size_t>(nthreads));
+  const auto buffer = [&](int t) -> double* {
+    auto& b = bufs[static_cast<size_t>(t)];
+    if (b == nullptr) b = std::make_unique<FftwBuffer>(buf_len);
+    return b->p;
+  };
+  for (int t = 0; t < (consume != nullptr ? 1 : nthreads); ++t) {
+    if (buffer(t) == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
   }
   fftw_plan plan;
   {
@@ -165,8 +174,8 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   // (in place: the rows already transformed have been squeezed out).
   const double* x = record.samples.data();
   std::int64_t stride = g;
-  // Gyro i (row `row` of the current layout) into buffer tid, transformed.
-  auto transform = [&](int tid, std::int64_t row) {
+  // Gyro i (row `row` of the current layout) into buffer tid (fill), transformed (fft).
+  auto fill = [&](int tid, std::int64_t row) {
     double* in = bufs[tid]->p;
     const double* xi = x + row;
     if (!angle) {
@@ -177,7 +186,14 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
         in[t] = h(t) * ((xi[(t + 2) * stride] - xi[(t + 1) * stride]) - (xi[(t + 1) * stride] - xi[t * stride])) / T;
       }
     }
+  };
+  auto fft = [&](int tid) {
+    double* in = bufs[tid]->p;
     fftw_execute_dft_r2c(plan, in, reinterpret_cast<fftw_complex*>(in));
+  };
+  auto transform = [&](int tid, std::int64_t row) {
+    fill(tid, row);
+    fft(tid);
   };
   auto store = [&](int tid, int i) {
     const double* in = bufs[tid]->p;
@@ -187,29 +203,50 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
       col[2 * (k - 1) + 1] = static_cast<float>(in[2 * k + 1] * norm);
     }
   };
-  for (int first = 0; first < g; first += nthreads) {
-    const int b = std::min(nthreads, g - first);
+  // Consuming: rows [first + b, g) from stride g - first at x to stride g - first - b ending at the storage's
+  // end, backwards (every destination is at or after its source, and after every source still to be read).
+  auto move_rows = [&](int first, int b) {
+    double* base = consume->data();
+    const std::int64_t r = g - first, keep = r - b;
+    double* dst = base + static_cast<std::int64_t>(first + b) * ne;
+    const double* src = x;
+    for (std::int64_t k = ne - 1; k >= 0 && keep > 0; --k) {
+      for (std::int64_t q = keep - 1; q >= 0; --q) dst[k * keep + q] = src[k * r + b + q];
+    }
+    x = dst;
+    stride = keep;
+  };
+  for (int first = 0; first < g;) {
+    const int b = consume != nullptr && first < 2 ? 1 : std::min(nthreads, g - first);
+    for (int t = 0; t < b; ++t) {
+      if (buffer(t) == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
+    }
     const std::int64_t row0 = consume != nullptr ? 0 : first;
-    {
-      std::vector<std::thread> th;
-      for (int t = 1; t < b; ++t) th.emplace_back(transform, t, row0 + t);
-      transform(0, row0);
-      for (auto& t : th) t.join();
+    if (b == 1 && consume != nullptr && nthreads > 1 && first + 1 < g) {
+      // One gyro: its samples are in the buffer once filled, so the other rows move while it is transformed.
+      fill(0, row0);
+      std::thread th(fft, 0);
+      move_rows(first, b);
+      th.join();
+    } else {
+      {
+        std::vector<std::thread> th;
+        for (int t = 1; t < b; ++t) th.emplace_back(transform, t, row0 + t);
+        transform(0, row0);
+        for (auto& t : th) t.join();
+      }
+      if (consume != nullptr) move_rows(first, b);
     }
     if (consume != nullptr) {
-      // Rows [first + b, g) from stride g - first at x to stride g - first - b ending at the storage's end,
-      // backwards (every destination is at or after its source, and after every source still to be read).
+      // Between the spectra so far and the rows still to be transformed (which have just left the batch's
+      // rows): given back before the batch's spectra are written (into fresh pages at its start).
       double* base = consume->data();
-      const std::int64_t r = g - first, keep = r - b;
-      double* dst = base + static_cast<std::int64_t>(first + b) * ne;
-      const double* src = x;
-      for (std::int64_t k = ne - 1; k >= 0 && keep > 0; --k) {
-        for (std::int64_t q = keep - 1; q >= 0; --q) dst[k * keep + q] = src[k * r + b + q];
-      }
-      x = dst;
-      stride = keep;
+      ReleasePages(base + static_cast<std::int64_t>(first) * K,
+                   sizeof(double) * static_cast<std::size_t>(static_cast<std::int64_t>(first + b) * ne -
+                                                             static_cast<std::int64_t>(first) * K));
     }
     for (int t = 0; t < b; ++t) store(t, first + t);
+    first += b;
   }
   {
     std::lock_guard<std::mutex> lock(FftwPlannerMutex());

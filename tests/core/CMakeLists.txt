@@ -5,4 +5,5 @@ vgyro_add_test(core_test SOURCES
   chi_square_test.cc
   status_value_test.cc
   delta_method_names_test.cc
+  huge_pages_test.cc
   LIBS vgyro::io vgyro::core ZLIB::ZLIB GTest::gmock)

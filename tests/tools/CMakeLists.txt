@@ -19,6 +19,7 @@ set(_tools_tests
   fuse_cli_test
   kalibr_test
   memory_limit_cli_test
+  noise_floor_test
   real_data_test
   report_notes_test
   report_test
