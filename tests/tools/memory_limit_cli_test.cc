@@ -52,9 +52,10 @@ TEST_F(MemoryLimitCli, AllanRefusesARecordBeyondTheLimit) {
 }
 
 // The record: 100 000 epochs x 6 gyros x 8 bytes = 4.58 MiB. The whole-record joint fit works in place
-// (CalibrateRecordConsuming): its workspace is the static detector's windows, 12 501 windows of 8 epochs (T = 1 s)
-// x (24 + 6 x 8 + 8) bytes + 2 bits an epoch = 0.98 MiB (1.17 MiB with the 48-byte windows before issue 15
-// step 7); 5.56 MiB in all, so 5 MiB is refused and 6 MiB is enough. Before the reordering it needed
+// (CalibrateRecordConsuming): its workspace is one gyro row, 0.76 MiB, larger than the static detector's, 12 501
+// windows of 8 epochs (T = 1 s) x (1 + 2 x 6 + 8) bytes + 256 KiB of key counts + 2 bits an epoch = 0.52 MiB
+// (0.98 MiB with 24-byte windows and their g x W variances before session 13, 1.17 MiB with 48-byte windows before
+// issue 15 step 7); 5.34 MiB in all, so 5 MiB is refused and 6 MiB is enough. Before the reordering it needed
 // 2 x 4.58 + 0.76 MiB and was refused at 8 MiB.
 TEST_F(MemoryLimitCli, CalibrateSaysWhatItNeedsBeforeTheWorkspace) {
   const fs::path out = dir_ / "m.json";
