@@ -21,6 +21,7 @@ set(_vgyro_calib_src
   src/scale_screen.cc
   src/segmented_calibrate.cc
   src/whittle_spectrum.cc
+  src/whittle_mask.cc
 )
 vgyro_check_listed("src/*.cc" ${_vgyro_calib_src})
 vgyro_add_layer(calib calib SOURCES ${_vgyro_calib_src})

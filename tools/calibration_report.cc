@@ -72,6 +72,34 @@ std::string AdequacyMarkdown(const CalibrationResult& cal, bool have_plot) {
   return os.str();
 }
 
+// The whittle fit's frequency mask: what it left out of the likelihood, and why (whittle_mask.h).
+std::string FrequencyMaskMarkdown(const CalibrationResult& cal) {
+  if (!cal.whittle_mask) return "";
+  const WhittleMask& m = *cal.whittle_mask;
+  std::ostringstream os;
+  os << "## Frequency bands left out of the whittle fit\n\n";
+  if (!m.enabled) {
+    os << "The mask was off (`--no-frequency-mask`): all " << m.bins_total << " frequency bins were fitted.\n\n";
+    return os.str();
+  }
+  os << m.bins_kept << " of " << m.bins_total << " frequency bins kept (" << m.frequencies_kept << " of "
+     << m.frequencies_total << " Fourier frequencies). The fit, its standard errors, chi² and predicted efficiency use "
+        "the kept bins only.";
+  if (m.bands.empty()) {
+    os << " Nothing was left out: the screen found no spectral line and the top of the spectrum agrees with "
+          "white noise + random walk.\n\n";
+    return os.str();
+  }
+  os << "\n\n";
+  std::vector<std::vector<std::string>> rows;
+  for (const MaskedBand& b : m.bands) {
+    rows.push_back({b.kind, FormatNumber("%.5g", b.low_hz), FormatNumber("%.5g", b.high_hz), std::to_string(b.num_bins),
+                    std::to_string(b.num_frequencies), b.reason});
+  }
+  os << MarkdownTable({"kind", "from [Hz]", "to [Hz]", "bins", "Fourier frequencies", "reason"}, rows) << "\n";
+  return os.str();
+}
+
 }  // namespace
 
 Status WriteCalibrationReport(const CalibrationResult& cal, const std::string& dir, const std::string& source) {
@@ -104,7 +132,7 @@ Status WriteCalibrationReport(const CalibrationResult& cal, const std::string& d
   }
   std::string body = "Record `" + source + "`: " + std::to_string(cal.acov.num_samples) + " samples, " +
                      std::to_string(cal.model.num_gyros()) + " gyros.\n\n## Summary\n\n```\n" + summary +
-                     "```\n\n" + AdequacyMarkdown(cal, have_plot) + ModelMarkdown(cal.model);
+                     "```\n\n" + AdequacyMarkdown(cal, have_plot) + FrequencyMaskMarkdown(cal) + ModelMarkdown(cal.model);
   if (!others.empty()) {
     body += "\n## Notes\n\n";
     for (const auto& n : others) body += "- " + n + "\n";

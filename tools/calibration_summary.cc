@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "vgyro/calib/fit.h"
+#include "vgyro/calib/whittle_mask.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro::tools {
@@ -39,6 +40,17 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
   if (!kept.empty()) os << "WARNING: " << kept << "\n";
   const std::string wh = WhittleMisfitWarning(r);
   if (!wh.empty()) os << "WARNING: " << wh << "\n";
+  if (r.whittle_mask) {
+    const WhittleMask& m = *r.whittle_mask;
+    if (!m.enabled) {
+      os << "whittle frequency mask: off (every one of " << m.bins_total << " bins fitted)\n";
+    } else {
+      os << "whittle frequency mask: " << m.bins_kept << " of " << m.bins_total << " bins kept ("
+         << m.frequencies_kept << " of " << m.frequencies_total << " Fourier frequencies)"
+         << (m.bands.empty() ? ", nothing left out" : "; left out:") << "\n";
+      for (const MaskedBand& b : m.bands) os << "  " << DescribeMaskedBand(b) << "\n";
+    }
+  }
   os << "gyro        ARW [deg/sqrt(h)]          RRW [deg/h/sqrt(h)]\n";
   for (const auto& g : r.gyros) {
     os << "  " << g.name << "  ";

@@ -42,6 +42,7 @@ struct CalibrateArgs {
   std::string q_structure;           // full | factor | auto; empty: the method's default (joint full, whittle auto)
   int factor_rank = -1;              // factor: fixed rank (< 0: selected)
   double taper_fraction = 0.03;      // whittle
+  bool no_frequency_mask = false;    // whittle: fit every frequency bin (no line or colour band left out)
   bool allow_unidentified = false;
   bool allow_misfit = false;
   bool quiet = false;
@@ -110,6 +111,7 @@ int RunCalibrate(const CalibrateArgs& a) {
   opt.whittle.full_r = a.full_r;
   opt.whittle.factor_rank = a.factor_rank;
   opt.whittle.taper_fraction = a.taper_fraction;
+  opt.whittle.mask.enabled = !a.no_frequency_mask;
   opt.joint.factor_rank = a.factor_rank;
   if (!a.q_structure.empty()) {
     auto qs = ParseQStructure(a.q_structure);
@@ -262,6 +264,9 @@ void RegisterCalibrate(CLI::App& app, int* result) {
   cmd->add_option("--taper-fraction", args->taper_fraction, "whittle: Tukey taper fraction")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_flag("--no-frequency-mask", args->no_frequency_mask,
+                "whittle: fit every frequency bin (by default the bins of spectral lines and of the short-tau colour "
+                "band above a cutoff are left out; docs/calibration.md)");
   cmd->add_flag("--extra-terms", args->extra_terms,
                 "also fit quantization, bias instability, Gauss-Markov and rate ramp per gyro, keeping the families "
                 "the data support (backward elimination, likelihood ratio at 1 %; joint)");

@@ -7,6 +7,8 @@
 #include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/fit.h"
+#include "vgyro/calib/scale_screen.h"
+#include "vgyro/calib/whittle_mask.h"
 #include "vgyro/core/chi_square.h"
 #include "vgyro/core/delta_method.h"
 #include "vgyro/core/gyro_names.h"
@@ -56,13 +58,32 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
       out.acov.diagonal_only = true;
     }
   }
+  // The frequency mask's spectral lines (and the adequacy test's biased scales): the scale screen of the Allan
+  // fit, from the record before the spectrum may consume it. Without a usable screen the mask has no lines.
+  std::vector<std::string> screen_notes;
+  if (options.whittle.mask.enabled) {
+    progress("line and colour screen (Welch periodogram of each gyro) for the frequency mask");
+    auto rs = ScreenRecordStats(record, options.screen);
+    StatusOr<ScaleScreen> sc = rs.ok() ? ScreenScales(*rs, out.acov, options.screen) : StatusOr<ScaleScreen>(rs.status());
+    if (sc.ok()) {
+      out.screen = std::move(*sc);
+    } else {
+      screen_notes.push_back("line screen not run (" + sc.status().message() +
+                             "): the frequency mask leaves out no spectral line");
+    }
+  }
   VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, consume != nullptr ? ComputeWhittleSpectrumConsuming(consume, options.whittle)
                                                                  : ComputeWhittleSpectrum(record, options.whittle));
   progress("whittle fit (Fisher scoring, Q structure " + std::string(QStructureName(options.whittle.q_structure)) +
-           ")");
-  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf, FitWhittle(sp, options.whittle));
+           (options.whittle.mask.enabled ? ", frequency mask)" : ", every frequency bin)"));
+  WhittleMask mask;
+  VGYRO_ASSIGN_OR_RETURN(WhittleFitResult wf,
+                         FitWhittleMasked(sp, out.screen ? out.screen->lines : std::vector<SpectralLine>{},
+                                          options.whittle, &mask));
   out.summary = wf.summary;
-  out.notes = wf.notes;
+  out.notes = screen_notes;
+  for (const auto& n : wf.notes) out.notes.push_back(n);
+  // The bands left out are in whittle_mask (the summary, report.md and fit.frequency_mask list them).
   progress(out.summary.BriefReport());
   // The whittle chi2 is approximate (docs/calibration.md §9: wide bins, exponential single ordinates), so the
   // adequacy verdict comes from the Allan-variance test below. But a chi2 significantly above its dof says
@@ -108,9 +129,27 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   Eigen::MatrixXd r_se = wf.r_d_stderr, q_se = wf.q_d_stderr;
   double olc_se_d = wf.olc_drift_d_stderr;
   std::string adequacy_error;
+  const AllanCovarianceSet* adequacy_set = &out.acov;
+  AllanCovarianceSet kept_scales;
   {
     progress("model adequacy (each gyro's Allan variances against the fitted R_ii, Q_ii)");
-    auto ad = AssessAdequacyPerGyro(out.acov, wf.r_d, wf.q_d, /*params_per_gyro=*/2, options.adequacy);
+    // With the mask on, the scales the screen found biased by the lines and colour the fit left out are left out
+    // of this test too (when at least 4 scales remain).
+    if (out.screen && out.screen->num_excluded() > 0 &&
+        static_cast<int>(out.acov.num_scales()) - out.screen->num_excluded() >= 4) {
+      kept_scales = DropScales(out.acov, out.screen->excluded);
+      adequacy_set = &kept_scales;
+      std::ostringstream os;
+      os.precision(4);
+      os << "the adequacy test leaves out " << out.screen->num_excluded() << " of " << out.acov.num_scales()
+         << " Allan scales that the lines or colour bias (tau =";
+      for (size_t k = 0; k < out.acov.num_scales(); ++k) {
+        if (out.screen->excluded[k]) os << " " << out.acov.tau_s(k);
+      }
+      os << " s)";
+      out.notes.push_back(os.str());
+    }
+    auto ad = AssessAdequacyPerGyro(*adequacy_set, wf.r_d, wf.q_d, /*params_per_gyro=*/2, options.adequacy);
     if (ad.ok()) {
       out.adequacy = std::move(*ad);
       AdequacyResult& a = *out.adequacy;
@@ -238,7 +277,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   }
   fi.adequacy_error = adequacy_error;
   if (out.adequacy) {
-    FillAdequacyInfo(*out.adequacy, out.acov,
+    FillAdequacyInfo(*out.adequacy, *adequacy_set,
                      "chi-square of each gyro's Allan variances against their estimator covariance at the "
                      "spectral fit's R_ii, Q_ii (Bonferroni over the gyros)",
                      &fi.adequacy);
@@ -247,6 +286,19 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   fi.predicted_efficiency = out.predicted_efficiency;
   fi.record_duration_s = out.record_duration_s;
   fi.q_structure = wf.q_structure;
+  {
+    FrequencyMaskInfo& mk = fi.frequency_mask;
+    mk.computed = true;
+    mk.enabled = mask.enabled;
+    mk.bins_total = mask.bins_total;
+    mk.bins_kept = mask.bins_kept;
+    mk.frequencies_total = mask.frequencies_total;
+    mk.frequencies_kept = mask.frequencies_kept;
+    mk.colour_cutoff_hz = mask.colour_cutoff_hz;
+    for (const MaskedBand& b : mask.bands) {
+      mk.bands.push_back({b.kind, b.low_hz, b.high_hz, b.num_bins, static_cast<long long>(b.num_frequencies), b.reason});
+    }
+  }
   if (wf.q_structure == "factor") {
     // Q = Q_d / T: F scales by 1/sqrt(T), D by 1/T.
     fi.q_factors = wf.factor_loadings_d / std::sqrt(T);
@@ -255,6 +307,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   for (const auto& n : out.notes) fi.notes.push_back(n);
   out.model.set_fit_info(std::move(fi));
   out.whittle = std::move(wf);
+  out.whittle_mask = std::move(mask);
   return out;
 }
 

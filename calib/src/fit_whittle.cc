@@ -448,10 +448,13 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
 Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, Eigen::MatrixXd* r0) {
   const int g = sp.num_gyros(), nb = static_cast<int>(sp.count.size());
   Eigen::VectorXd q(g), r(g);
+  // The white-noise start from the bins above 0.5 rad/sample, or above half the highest frequency when a
+  // frequency mask (whittle_mask.h) has left out the top of the spectrum.
+  const double w_white = std::min(0.5, 0.5 * *std::max_element(sp.omega.begin(), sp.omega.end()));
   for (int i = 0; i < g; ++i) {
     double num = 0.0, den = 0.0;
     for (int b = 0; b < nb; ++b) {
-      if (sp.omega[b] > 0.5) {
+      if (sp.omega[b] > w_white) {
         num += sp.count[b] * sp.periodogram[b](i, i);
         den += sp.count[b] * sp.a[b];
       }

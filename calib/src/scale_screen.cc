@@ -527,6 +527,8 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
       line.gyro = i;
       line.frequency_hz = k * df;
       line.peak_ratio = p / m0;
+      line.broadband_psd = m0;
+      line.welch_segment_length = seg;
       for (int j = std::max(first, k - 3); j <= std::min(nb - 2, k + 3); ++j) {
         line.power_rad2_per_s2 += std::max(psd[static_cast<size_t>(j)] - m0, 0.0) * df;
       }

@@ -310,6 +310,34 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       fit.predicted_efficiency = f.value("predicted_efficiency", 0.0);
       fit.record_duration_s = f.value("record_duration_s", 0.0);
       fit.q_structure = f.value("q_structure", std::string());
+      if (f.contains("frequency_mask") && f.at("frequency_mask").is_object()) {
+        const json& fm = f.at("frequency_mask");
+        FrequencyMaskInfo& mk = fit.frequency_mask;
+        mk.computed = true;
+        mk.enabled = fm.value("enabled", false);
+        mk.bins_total = fm.value("bins_total", 0);
+        mk.bins_kept = fm.value("bins_kept", 0);
+        mk.frequencies_total = fm.value("frequencies_total", 0LL);
+        mk.frequencies_kept = fm.value("frequencies_kept", 0LL);
+        mk.colour_cutoff_hz = fm.value("colour_cutoff_hz", 0.0);
+        if (mk.bins_kept < 0 || mk.bins_kept > mk.bins_total || mk.frequencies_kept < 0 ||
+            mk.frequencies_kept > mk.frequencies_total) {
+          return InvalidArgumentError(source + ": \"fit.frequency_mask\" needs 0 <= bins_kept <= bins_total and "
+                                      "0 <= frequencies_kept <= frequencies_total");
+        }
+        if (fm.contains("bands") && fm.at("bands").is_array()) {
+          for (const json& e : fm.at("bands")) {
+            FrequencyMaskInfo::Band b;
+            b.kind = e.value("kind", std::string());
+            b.low_hz = e.value("low_hz", 0.0);
+            b.high_hz = e.value("high_hz", 0.0);
+            b.bins = e.value("bins", 0);
+            b.frequencies = e.value("frequencies", 0LL);
+            b.reason = e.value("reason", std::string());
+            mk.bands.push_back(std::move(b));
+          }
+        }
+      }
       if (f.contains("q_factors_rad_per_s1_5") && f.contains("q_specific_rad2_per_s3")) {
         const auto rows = f.at("q_factors_rad_per_s1_5").get<std::vector<std::vector<double>>>();
         const auto spec = f.at("q_specific_rad2_per_s3").get<std::vector<double>>();
@@ -429,6 +457,21 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
       j["fit"]["record_duration_s"] = f.record_duration_s;
     }
     if (!f.q_structure.empty()) j["fit"]["q_structure"] = f.q_structure;
+    if (f.frequency_mask.computed) {
+      const FrequencyMaskInfo& mk = f.frequency_mask;
+      json bands = json::array();
+      for (const auto& b : mk.bands) {
+        bands.push_back({{"kind", b.kind}, {"low_hz", b.low_hz}, {"high_hz", b.high_hz}, {"bins", b.bins},
+                         {"frequencies", b.frequencies}, {"reason", b.reason}});
+      }
+      j["fit"]["frequency_mask"] = {{"enabled", mk.enabled},
+                                    {"bins_total", mk.bins_total},
+                                    {"bins_kept", mk.bins_kept},
+                                    {"frequencies_total", mk.frequencies_total},
+                                    {"frequencies_kept", mk.frequencies_kept},
+                                    {"colour_cutoff_hz", mk.colour_cutoff_hz},
+                                    {"bands", bands}};
+    }
     if (f.q_specific.size() > 0) {
       json rows = json::array();
       for (Eigen::Index i = 0; i < f.q_factors.rows(); ++i) {

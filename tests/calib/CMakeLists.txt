@@ -13,6 +13,7 @@ set(_calib_tests
   segmented_allan_test
   segmented_screen_test
   whittle_factor_test
+  whittle_mask_test
   whittle_test
 )
 list(TRANSFORM _calib_tests APPEND .cc OUTPUT_VARIABLE _calib_test_files)

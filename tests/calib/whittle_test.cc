@@ -97,11 +97,14 @@ TEST(Whittle, SixGyroFitAgreesWithTheTruthWithinItsStandardErrors) {
   }
 }
 
-// CalibrateRecord with method whittle, RRW not required (the records below are short).
+// CalibrateRecord with method whittle, RRW not required (the records below are short), every frequency bin
+// fitted: the tests below check how the fit reports a tone it does not leave out (the frequency mask, which
+// leaves it out, is tested in whittle_mask_test.cc).
 CalibrationOptions WhittleCalibration() {
   CalibrationOptions co;
   co.method = CalibrationMethod::kWhittle;
   co.require_identified_q = false;
+  co.whittle.mask.enabled = false;
   return co;
 }
 

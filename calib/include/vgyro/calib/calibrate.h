@@ -26,6 +26,7 @@
 #include "vgyro/calib/paper.h"
 #include "vgyro/calib/scale_screen.h"
 #include "vgyro/calib/whittle.h"
+#include "vgyro/calib/whittle_mask.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
@@ -97,6 +98,8 @@ struct CalibrationResult {
   // above the dof (sqrt(chi2/dof); 1 when not): the spectrum is not white + random walk. vgyro calibrate warns.
   double whittle_se_inflation = 1.0;
   std::optional<WhittleFitResult> whittle;  // whittle mode only
+  // Whittle mode: the frequency bands left out of the fit (whittle_mask.h; enabled false with the mask off).
+  std::optional<WhittleMask> whittle_mask;
   // Expected RRW efficiency of the OLC weights (PredictedDriftEfficiency; 0 when unknown) and the
   // record duration it refers to.
   double predicted_efficiency = 0.0;

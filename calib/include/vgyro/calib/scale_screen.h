@@ -60,6 +60,8 @@ struct SpectralLine {
   double frequency_hz = 0.0;
   double power_rad2_per_s2 = 0.0;   // A^2/2 (excess over the broadband level, summed over the line's bins)
   double peak_ratio = 0.0;          // peak bin / broadband level
+  double broadband_psd = 0.0;       // the broadband level there: one-sided PSD, (rad/s)^2/Hz
+  int welch_segment_length = 0;     // the Welch segment of the test (resolution fs / segment)
 };
 
 struct GyroColour {

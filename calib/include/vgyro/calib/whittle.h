@@ -39,6 +39,21 @@ namespace vgyro {
 
 // QStructure (full | factor | auto) and its parser are in vgyro/calib/fit.h (shared with the joint fit).
 
+// Frequency bands left out of the Whittle likelihood (vgyro/calib/whittle_mask.h, docs/calibration.md §9):
+// the bins around each spectral line the scale screen finds, and the band above a cutoff where the
+// first-difference spectrum departs from Q_d + a(w) R_d (short-tau colour: anti-aliasing filters).
+struct WhittleMaskOptions {
+  bool enabled = true;
+  // A line's band reaches past the Welch line's extent until the line's leakage through the Tukey taper is
+  // below this fraction of the broadband level.
+  double line_leakage = 0.01;
+  // Short-tau colour: a bin departs when |I_b,ii / S_b,ii - 1| > colour_z sd (sd = sqrt(kappa / n_b)); the
+  // band left out is the run of departing bins from the top, for any gyro.
+  double colour_z = 4.0;
+  int max_colour_iterations = 6;   // fit, test, refit without the band, until the band stops growing
+  double min_kept_bins = 0.5;      // the colour band never takes the bins below this fraction of them
+};
+
 struct WhittleOptions {
   double taper_fraction = 0.03;  // Tukey (split cosine bell): this fraction of the record is tapered
   int frequency_bins = 300;      // log-spaced bins of the Fourier frequencies (fewer at the low end)
@@ -54,6 +69,7 @@ struct WhittleOptions {
   int max_iterations = 200;      // Fisher-scoring iterations per fit
   double tolerance = 1e-6;       // stop when the Newton decrement (expected NLL decrease) is below this
   bool compute_standard_errors = true;
+  WhittleMaskOptions mask;       // CalibrateRecord (method whittle) only: it needs the record's line screen
   Status Validate() const;
 };
 

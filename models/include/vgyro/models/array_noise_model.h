@@ -91,6 +91,24 @@ struct TermSelectionInfo {
   std::string note;
 };
 
+// Frequency bands a spectral (whittle) fit left out of its likelihood (calib/whittle_mask.h; the model file's
+// "fit.frequency_mask"). computed = false: not a whittle fit, or a file written before the mask existed.
+struct FrequencyMaskInfo {
+  struct Band {
+    std::string kind;                   // "line" | "colour"
+    double low_hz = 0.0, high_hz = 0.0;
+    int bins = 0;
+    long long frequencies = 0;          // Fourier frequencies in the band
+    std::string reason;
+  };
+  bool computed = false;
+  bool enabled = false;                 // false: the fit used every bin (--no-frequency-mask)
+  int bins_total = 0, bins_kept = 0;
+  long long frequencies_total = 0, frequencies_kept = 0;
+  double colour_cutoff_hz = 0.0;        // 0: no colour band
+  std::vector<Band> bands;
+};
+
 // How a model was obtained (written into the model file's "fit" block). Filled by the calib layer.
 struct ModelFitInfo {
   std::string method;                      // "paper" | "joint" | "" (not fitted)
@@ -141,6 +159,7 @@ struct ModelFitInfo {
   std::string q_structure;
   Eigen::MatrixXd q_factors;
   Eigen::VectorXd q_specific;
+  FrequencyMaskInfo frequency_mask;
   bool empty() const { return method.empty(); }
 };
 
