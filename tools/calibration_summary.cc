@@ -61,6 +61,13 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
     os << "OLC drift 1/(1'Q^-1 1) = " << r.olc_drift_rad2_per_s3 << " rad^2/s^3";
     if (r.olc_drift_stderr_rad2_per_s3 > 0) os << " +- " << r.olc_drift_stderr_rad2_per_s3;
     os << " (RRW " << PsdToRrwDegPerHPerSqrtH(std::max(r.olc_drift_rad2_per_s3, 0.0)) << " deg/h/sqrt(h))\n";
+    if (r.olc_drift_predicted_rad2_per_s3 > 0.0) {
+      // The value above is the minimum of c'Q_hat c on the same Q_hat: the weights will drift more.
+      os << "OLC drift predicted for these weights under the true Q = " << r.olc_drift_predicted_rad2_per_s3;
+      if (r.olc_drift_predicted_stderr_rad2_per_s3 > 0) os << " +- " << r.olc_drift_predicted_stderr_rad2_per_s3;
+      os << " rad^2/s^3 (RRW " << PsdToRrwDegPerHPerSqrtH(r.olc_drift_predicted_rad2_per_s3)
+         << " deg/h/sqrt(h); 1/(1'Q^-1 1) above is the in-sample minimum, biased low)\n";
+    }
     os << "OLC weights:";
     for (Eigen::Index i = 0; i < r.olc_weights.size(); ++i) os << " " << r.olc_weights(i);
     os << "\n";

@@ -424,6 +424,15 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
           out.joint->olc_drift_d_stderr / T * (out.adequacy ? out.adequacy->se_inflation : 1.0);
       out.predicted_efficiency = out.joint->predicted_efficiency;
       out.record_duration_s = static_cast<double>(set.num_samples) * T;
+      // The drift the weights will have, from the covariance of Q inflated as the SEs are.
+      const double f = out.adequacy ? out.adequacy->se_inflation : 1.0;
+      if (out.joint->q_d_cov.size() > 0) {
+        auto pd = PredictOlcDrift(q_d, out.joint->q_d_cov * (f * f));
+        if (pd.ok()) {
+          out.olc_drift_predicted_rad2_per_s3 = pd->predicted / T;
+          out.olc_drift_predicted_stderr_rad2_per_s3 = pd->predicted_stderr / T;
+        }
+      }
     }
     if (!(out.olc_drift_rad2_per_s3 > 0.0)) {
       std::ostringstream os;
@@ -483,6 +492,10 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
   }
   if (out.olc_drift_stderr_rad2_per_s3 > 0.0) {
     fi.stderr_by_param["olc_drift_Q_rad2_per_s3"] = out.olc_drift_stderr_rad2_per_s3;
+  }
+  fi.olc_drift_predicted_rad2_per_s3 = out.olc_drift_predicted_rad2_per_s3;
+  if (out.olc_drift_predicted_stderr_rad2_per_s3 > 0.0) {
+    fi.stderr_by_param["olc_drift_predicted_rad2_per_s3"] = out.olc_drift_predicted_stderr_rad2_per_s3;
   }
   const double inflation = out.adequacy ? out.adequacy->se_inflation : 1.0;
   if (out.joint) {

@@ -83,6 +83,11 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
       wf.olc_drift_d_stderr *= f;
       auto pe = PredictedDriftEfficiency(wf.q_d, wf.q_d_cov);
       if (pe.ok()) wf.predicted_efficiency = *pe;
+      auto pd = PredictOlcDrift(wf.q_d, wf.q_d_cov);
+      if (pd.ok()) {
+        wf.olc_drift_predicted_d = pd->predicted;
+        wf.olc_drift_predicted_d_stderr = pd->predicted_stderr;
+      }
       std::ostringstream os;
       os.precision(4);
       os << "whittle fit: chi2 = " << chi2 << " for " << dof << " dof (chi2/dof = " << chi2 / dof << ", p = "
@@ -107,6 +112,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   std::vector<double> q_upper = wf.q_d_upper_bound;
   Eigen::MatrixXd r_se = wf.r_d_stderr, q_se = wf.q_d_stderr;
   double olc_se_d = wf.olc_drift_d_stderr;
+  double olc_cov_scale = 1.0;  // the adequacy inflation's share (squared) on top of the spectral one in q_d_cov
   std::string adequacy_error;
   {
     progress("model adequacy (each gyro's Allan variances against the fitted R_ii, Q_ii)");
@@ -121,6 +127,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
         r_se *= extra;
         q_se *= extra;
         olc_se_d *= extra;
+        olc_cov_scale = extra * extra;
         std::ostringstream os;
         os.precision(4);
         os << "the model does not fit the gyros' Allan variances (" << a.Summary(record.gyro_names)
@@ -191,6 +198,13 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     out.olc_weights = *c;
     out.olc_drift_rad2_per_s3 = c->dot(Q * *c);
     out.olc_drift_stderr_rad2_per_s3 = olc_se_d / T;
+    if (wf.standard_errors_available && wf.q_d_cov.size() > 0) {
+      auto pd = PredictOlcDrift(wf.q_d, wf.q_d_cov * olc_cov_scale);
+      if (pd.ok()) {
+        out.olc_drift_predicted_rad2_per_s3 = pd->predicted / T;
+        out.olc_drift_predicted_stderr_rad2_per_s3 = pd->predicted_stderr / T;
+      }
+    }
   }
   out.predicted_efficiency = wf.predicted_efficiency;
   out.record_duration_s = sp.duration_s();
@@ -235,6 +249,10 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   }
   if (out.olc_drift_stderr_rad2_per_s3 > 0.0) {
     fi.stderr_by_param["olc_drift_Q_rad2_per_s3"] = out.olc_drift_stderr_rad2_per_s3;
+  }
+  fi.olc_drift_predicted_rad2_per_s3 = out.olc_drift_predicted_rad2_per_s3;
+  if (out.olc_drift_predicted_stderr_rad2_per_s3 > 0.0) {
+    fi.stderr_by_param["olc_drift_predicted_rad2_per_s3"] = out.olc_drift_predicted_stderr_rad2_per_s3;
   }
   fi.adequacy_error = adequacy_error;
   if (out.adequacy) {

@@ -182,6 +182,12 @@ void OlcDrift(const Layout& lay, const Eigen::MatrixXd& cov_phi, JointFitResult*
       }
       auto pe = PredictedDriftEfficiency(out.q_d, out.q_d_cov);
       if (pe.ok()) out.predicted_efficiency = *pe;
+      // The drift the weights will have under the true Q (the in-sample c'Q_hat c is biased low).
+      auto pd = PredictOlcDrift(out.q_d, out.q_d_cov);
+      if (pd.ok()) {
+        out.olc_drift_predicted_d = pd->predicted;
+        out.olc_drift_predicted_d_stderr = pd->predicted_stderr;
+      }
     }
   } else {
     out.notes.push_back("the fitted Q is singular: some combination of the gyros shows no drift within the record");

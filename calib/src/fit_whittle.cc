@@ -887,6 +887,11 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
       res.olc_drift_d_stderr = std::sqrt(std::max(grad.dot(res.q_d_cov * grad), 0.0));
       auto pe = PredictedDriftEfficiency(res.q_d, res.q_d_cov);
       if (pe.ok()) res.predicted_efficiency = *pe;
+      auto pd = PredictOlcDrift(res.q_d, res.q_d_cov);
+      if (pd.ok()) {
+        res.olc_drift_predicted_d = pd->predicted;
+        res.olc_drift_predicted_d_stderr = pd->predicted_stderr;
+      }
     }
   } else {
     res.notes.push_back("no OLC weights: " + c.status().message());

@@ -309,6 +309,7 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
       }
       fit.predicted_efficiency = f.value("predicted_efficiency", 0.0);
       fit.record_duration_s = f.value("record_duration_s", 0.0);
+      fit.olc_drift_predicted_rad2_per_s3 = f.value("olc_drift_predicted_rad2_per_s3", 0.0);
       fit.q_structure = f.value("q_structure", std::string());
       if (f.contains("q_factors_rad_per_s1_5") && f.contains("q_specific_rad2_per_s3")) {
         const auto rows = f.at("q_factors_rad_per_s1_5").get<std::vector<std::vector<double>>>();
@@ -427,6 +428,9 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
     if (f.predicted_efficiency > 0.0) {
       j["fit"]["predicted_efficiency"] = f.predicted_efficiency;
       j["fit"]["record_duration_s"] = f.record_duration_s;
+    }
+    if (f.olc_drift_predicted_rad2_per_s3 > 0.0) {
+      j["fit"]["olc_drift_predicted_rad2_per_s3"] = f.olc_drift_predicted_rad2_per_s3;
     }
     if (!f.q_structure.empty()) j["fit"]["q_structure"] = f.q_structure;
     if (f.q_specific.size() > 0) {

@@ -115,7 +115,10 @@ The result of vgyro.calibrate (the same as `vgyro calibrate`):
   R_stderr_rad2_per_s, Q_stderr_rad2_per_s3  their standard errors (NaN where the fit gives none)
   gyros               per gyro: ARW [deg/sqrt(h)] and RRW [deg/h/sqrt(h)] with standard errors, whether Q is
                       identified and, if not, its 2-sigma upper bound
-  olc_drift_rad2_per_s3, olc_drift_stderr_rad2_per_s3, olc_weights   OLC virtual gyro (when available)
+  olc_drift_rad2_per_s3, olc_drift_stderr_rad2_per_s3, olc_weights   OLC virtual gyro (when available);
+                      the drift 1/(1'Q^-1 1) of the fitted Q: the in-sample minimum, biased low
+  olc_drift_predicted_rad2_per_s3, olc_drift_predicted_stderr_rad2_per_s3   the drift the OLC weights will
+                      have under the true Q, and its standard error (0 when unknown)
   summary             fit summary (termination, chi2, chi2_per_dof, usable, brief_report, ...)
   notes               findings for the user (identifiability, PSD projection, ...): read them
   report()            the text `vgyro calibrate` prints
@@ -132,6 +135,10 @@ The result of vgyro.calibrate (the same as `vgyro calibrate`):
       .def_property_readonly("olc_drift_rad2_per_s3", [](const CalibrationResult& r) { return r.olc_drift_rad2_per_s3; })
       .def_property_readonly("olc_drift_stderr_rad2_per_s3",
                              [](const CalibrationResult& r) { return r.olc_drift_stderr_rad2_per_s3; })
+      .def_property_readonly("olc_drift_predicted_rad2_per_s3",
+                             [](const CalibrationResult& r) { return r.olc_drift_predicted_rad2_per_s3; })
+      .def_property_readonly("olc_drift_predicted_stderr_rad2_per_s3",
+                             [](const CalibrationResult& r) { return r.olc_drift_predicted_stderr_rad2_per_s3; })
       .def_property_readonly("olc_weights", [](const CalibrationResult& r) { return ToArray(r.olc_weights); })
       .def_property_readonly("summary", [](const CalibrationResult& r) { return SummaryDict(r.summary); })
       .def_property_readonly("notes", [](const CalibrationResult& r) { return r.notes; })

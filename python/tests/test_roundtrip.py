@@ -67,6 +67,10 @@ def test_calibration_fields(six_gyro_model):
     assert np.all(np.diag(cal.R_stderr_rad2_per_s) > 0)
     assert len(cal.gyros) == 6 and all(g["arw_stderr_deg_per_sqrt_h"] > 0 for g in cal.gyros)
     assert cal.olc_available and cal.olc_drift_stderr_rad2_per_s3 > 0
+    # The drift the weights will have is above the in-sample minimum (by 2 tr(M Cov(dQ c)) > 0).
+    assert cal.olc_drift_predicted_rad2_per_s3 > cal.olc_drift_rad2_per_s3
+    assert cal.olc_drift_predicted_stderr_rad2_per_s3 >= cal.olc_drift_stderr_rad2_per_s3
+    assert cal.fit["stderr_by_param"]["olc_drift_predicted_rad2_per_s3"] == cal.olc_drift_predicted_stderr_rad2_per_s3
     assert abs(cal.olc_weights.sum() - 1.0) < 1e-12
     assert "ARW" in cal.report() or "arw" in cal.report().lower()
     # The true values lie within 5 standard errors (fixed seed; 5 sigma keeps 36 entries from a chance failure).

@@ -9,12 +9,12 @@
 //   calib_montecarlo --joint-factor-mc ARRAY G N SEEDS [auto|factor]  the joint fit with a factor Q
 //                                           against the joint full-Q fit on the same records (ARRAY:
 //                                           six | factor | design); with the calibration of Q's
-//                                           standard errors (z per entry, ZStats) and of the OLC drift's
-//                                           (z^2 of c' Q_hat c against c' Q c, c the fitted weights: this
-//                                           includes the optimism of minimizing c' Q_hat c); ZDIAG=1
+//                                           standard errors (z per entry, ZStats) and of the OLC drift
+//                                           (OlcZ: the in-sample c' Q_hat c and the predicted drift, each
+//                                           in its SE, against c' Q c, c the fitted weights); ZDIAG=1
 //                                           per seed and gyro: z, D_i / Q_ii and the SE against the full fit's
 //   calib_montecarlo --whittle-mc ARRAY G N SEEDS [joint]  the whittle fit (QSTRUCT, RANK, FULLR, TAPER
-//                                           from the environment), with the same ZStats
+//                                           from the environment), with the same ZStats and OlcZ
 //   calib_montecarlo --diagnose G N SEED    one 2-factor record: eigenvalues of the fitted Q against the
 //                                           truth, and the fit started and weighted at the truth
 // Environment: VGYRO_ORACLE=1 makes the accuracy table's joint row use oracle weights (the estimator
@@ -39,6 +39,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
@@ -176,6 +177,49 @@ struct ZStats {
                   name, diag ? "diag   " : "offdiag", m, std::sqrt(ss / static_cast<double>(S - 1) / S), sz / cnt,
                   big / cnt, r_sd / n_ent, r_rms / n_ent, S, static_cast<int>(n_ent));
     }
+  }
+};
+
+// Calibration of the OLC drift's prediction over the seeds: the drift the fitted weights c_hat really have,
+// D = c_hat' Q_true c_hat, against (a) "in-sample": the reported c_hat' Q_hat c_hat = 1/(1'Q_hat^-1 1) with its
+// first-order SE (what vgyro reported before), and (b) "predicted": PredictOlcDrift's in_sample + 2 tr(MC) with
+// its SE. z = (reported - D) / SE; mean z^2 (1 when calibrated) with its SE from the spread of z^2 over the
+// seeds, mean z (bias), P(|z| > 2) (0.046 for a normal z), and the mean of reported / D.
+struct OlcZ {
+  std::vector<double> z_in, z_pred, r_in, r_pred;
+  // All in the same units (per sample or SI).
+  void Add(double in_sample, double in_se, double predicted, double predicted_se, double truth) {
+    if (!(in_se > 0.0) || !(predicted_se > 0.0) || !(truth > 0.0)) return;
+    z_in.push_back((in_sample - truth) / in_se);
+    z_pred.push_back((predicted - truth) / predicted_se);
+    r_in.push_back(in_sample / truth);
+    r_pred.push_back(predicted / truth);
+  }
+  void Add(const Eigen::MatrixXd& q_hat, double in_se, double predicted, double predicted_se, const Eigen::MatrixXd& q) {
+    auto c = vgyro::OlcWeights(q_hat);
+    if (!c.ok()) return;
+    Add(1.0 / q_hat.ldlt().solve(Eigen::VectorXd::Ones(q.rows())).sum(), in_se, predicted, predicted_se,
+        c->dot(q * *c));
+  }
+  static void Line(const char* name, const char* what, const std::vector<double>& z, const std::vector<double>& r) {
+    const size_t n = z.size();
+    if (n < 2) return;
+    double m2 = 0, m1 = 0, big = 0, mr = 0;
+    for (size_t k = 0; k < n; ++k) {
+      m2 += z[k] * z[k] / n;
+      m1 += z[k] / n;
+      big += (std::abs(z[k]) > 2.0 ? 1.0 : 0.0) / n;
+      mr += r[k] / n;
+    }
+    double ss = 0;
+    for (double v : z) ss += (v * v - m2) * (v * v - m2);
+    std::printf("  OLC drift %-22s %-10s mean z^2 %8.3f (se %7.3f)  mean z %+7.3f  P(|z|>2) %.3f  reported/true %.4f  "
+                "(%zu seeds)\n",
+                name, what, m2, std::sqrt(ss / static_cast<double>(n - 1) / n), m1, big, mr, n);
+  }
+  void Print(const char* name) const {
+    Line(name, "in-sample", z_in, r_in);
+    Line(name, "predicted", z_pred, r_pred);
   }
 };
 
@@ -539,6 +583,14 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
   }
   std::vector<double> ew, ej, pw, tw, tj, spec_t;
   ZStats z_whittle;
+  OlcZ olc_whittle, olc_joint;
+  const Eigen::MatrixXd Q_si = model.Q_rad2_per_s3();
+  // The calibration's OLC drift (SI, after every inflation) against c_hat' Q c_hat.
+  auto olc_add = [&](const vgyro::CalibrationResult& r, OlcZ* z) {
+    if (!r.olc_available) return;
+    z->Add(r.olc_drift_rad2_per_s3, r.olc_drift_stderr_rad2_per_s3, r.olc_drift_predicted_rad2_per_s3,
+           r.olc_drift_predicted_stderr_rad2_per_s3, r.olc_weights.dot(Q_si * r.olc_weights));
+  };
   std::vector<int> ranks;
   for (int s = 0; s < seeds; ++s) {
     const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
@@ -571,6 +623,7 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     if (cal->whittle->q_d_stderr.size() > 0 && cal->whittle->q_d_stderr.minCoeff() > 0.0) {
       z_whittle.Add(cal->whittle->q_d, cal->whittle->q_d_stderr);
     }
+    olc_add(*cal, &olc_whittle);
     tw.push_back(tw1);
     spec_t.push_back(t_spec);
     ranks.push_back(cal->whittle->q_structure == "full" ? -1 : cal->whittle->factor_rank);
@@ -599,6 +652,7 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
       tj.push_back(Seconds(t0));
       auto e2 = cj.ok() ? vgyro::DriftEfficiency(cj->model.Q_per_sample(), Q) : vgyro::StatusOr<double>(0.0);
       ej.push_back(e2.ok() ? *e2 : 0.0);
+      if (cj.ok()) olc_add(*cj, &olc_joint);
       std::printf("  joint eff %.4f %.2f s", ej.back(), tj.back());
     }
     std::printf("\n");
@@ -623,6 +677,9 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
   summary("joint time s", tj);
   std::printf("standard errors of Q (z = (Q_hat - Q) / SE):\n");
   z_whittle.Print("whittle", Q);
+  std::printf("OLC drift of the fitted weights (CalibrateRecord, SI, after the misfit inflations):\n");
+  olc_whittle.Print("whittle");
+  olc_joint.Print("joint (default)");
   return 0;
 }
 
@@ -640,7 +697,7 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
   if (!structure.ok()) return 2;
   std::vector<double> ef, ej, tf, tj, pf_eff, pj_eff;
   ZStats z_full, z_fac, z_fac_fit, z_fac_delta;
-  std::vector<double> olc_z2_full, olc_z2_fac;
+  OlcZ olc_full, olc_fac;
   for (int s = 0; s < seeds; ++s) {
     const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
     const vgyro::GyroRecord rec = array == "six" ? Simulate(model, n, seed)
@@ -680,15 +737,9 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
     pj_eff.push_back(jfull->predicted_efficiency);
     pf_eff.push_back(jfac->predicted_efficiency);
     if (jfull->standard_errors_available) z_full.Add(jfull->q_d, jfull->q_d_stderr);
-    // The OLC drift c' Q_hat c of the fitted weights against its value under the true Q, in its SE.
-    auto olc_z2 = [&](const vgyro::JointFitResult& f, std::vector<double>* out) {
-      auto c = vgyro::OlcWeights(f.q_d);
-      if (!c.ok() || !(f.olc_drift_d_stderr > 0.0)) return;
-      const double z = (f.olc_drift_d - c->dot(Q * *c)) / f.olc_drift_d_stderr;
-      out->push_back(z * z);
-    };
-    olc_z2(*jfull, &olc_z2_full);
-    olc_z2(*jfac, &olc_z2_fac);
+    // The OLC drift of the fitted weights against its value c_hat' Q c_hat under the true Q, in its SE.
+    olc_full.Add(jfull->q_d, jfull->olc_drift_d_stderr, jfull->olc_drift_predicted_d, jfull->olc_drift_predicted_d_stderr, Q);
+    olc_fac.Add(jfac->q_d, jfac->olc_drift_d_stderr, jfac->olc_drift_predicted_d, jfac->olc_drift_predicted_d_stderr, Q);
     if (std::getenv("ZDIAG") && jfac->q_structure == "factor") {
       // Per gyro: z of Q_ii (reported and as fitted), D_i / Q_ii, and the SE of Q_ii against the full fit's.
       std::printf("   lifted %d:", jfac->q_unresolved_directions);
@@ -746,8 +797,9 @@ int JointFactorMonteCarlo(const std::string& array, int g, std::int64_t n, int s
   z_fac.Print(("joint " + qs + " (reported q_d)").c_str(), Q);
   z_fac_delta.Print(("joint " + qs + " (delta-method SE)").c_str(), Q);
   z_fac_fit.Print(("joint " + qs + " (q_d_fit, no lift)").c_str(), Q);
-  summary("OLC drift z^2, joint full", olc_z2_full);
-  summary("OLC drift z^2, joint factor", olc_z2_fac);
+  std::printf("OLC drift of the fitted weights (FitJoint, no misfit inflation):\n");
+  olc_full.Print("joint full");
+  olc_fac.Print(("joint " + qs).c_str());
   return 0;
 }
 

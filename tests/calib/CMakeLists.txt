@@ -7,6 +7,7 @@ set(_calib_tests
   fit_joint_factor_test
   fit_joint_solver_test
   fit_joint_test
+  olc_drift_prediction_test
   paper_options_test
   paper_test
   segmented_adequacy_test

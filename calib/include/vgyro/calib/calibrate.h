@@ -101,9 +101,13 @@ struct CalibrationResult {
   // record duration it refers to.
   double predicted_efficiency = 0.0;
   double record_duration_s = 0.0;
-  // OLC drift 1/(1'Q^-1 1) [rad^2/s^3] and its standard error (0 when unknown: paper mode, singular Q).
+  // OLC drift 1/(1'Q^-1 1) [rad^2/s^3] of the fitted Q (the in-sample minimum c'Q_hat c, biased low) and its
+  // first-order standard error (0 when unknown: paper mode, singular Q).
   bool olc_available = false;
   double olc_drift_rad2_per_s3 = 0.0, olc_drift_stderr_rad2_per_s3 = 0.0;
+  // The drift the OLC weights will have under the true Q, c'Qc (PredictOlcDrift, docs/calibration.md §10, from
+  // the fit's covariance of Q with the misfit inflation of every SE), and the SE of its error (0 when unknown).
+  double olc_drift_predicted_rad2_per_s3 = 0.0, olc_drift_predicted_stderr_rad2_per_s3 = 0.0;
   Eigen::VectorXd olc_weights;
   std::vector<std::string> notes;
 };

@@ -214,6 +214,9 @@ struct JointFitResult {
   double olc_drift_d_stderr = 0.0;
   Eigen::MatrixXd q_d_cov;                       // covariance of vech(Q_d) (GLS, empty without SEs)
   double predicted_efficiency = 0.0;             // E[eff] of the OLC weights from q_d_cov (0: unknown)
+  // The drift the OLC weights will have under the true Q (PredictOlcDrift from q_d_cov; 0: unknown) and its
+  // SE. olc_drift_d is the in-sample minimum, biased low; olc_drift_d_stderr its first-order SE.
+  double olc_drift_predicted_d = 0.0, olc_drift_predicted_d_stderr = 0.0;
   bool standard_errors_available = false;
   std::vector<bool> q_identified;                // per gyro: Q_ii > 2 standard errors and the AV turns up
   std::vector<double> q_d_upper_bound;           // per gyro: Q_ii + 2 SE (or the paper bound)
@@ -256,6 +259,19 @@ int VechIndex(int i, int j, int g);
 // c = Q^-1 1 / s, evaluated at q (docs/calibration.md §8). Derivation: c_hat - c = -M dQ c, and
 // c_hat' Q c_hat = 1/s + (dQ c)' M (dQ c) (M Q M = M), so eff = 1 / (1 + s (dQ c)' M (dQ c)).
 StatusOr<double> PredictedDriftEfficiency(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov);
+// The drift c_hat' Q c_hat that the OLC weights c_hat of an estimate Q_hat will have under the true Q, and its
+// standard error, to second order in dQ = Q_hat - Q (docs/calibration.md §10, "The OLC drift the weights
+// will have"), from the covariance vech_cov of vech(Q_hat), everything evaluated at q = Q_hat. With x = dQ c
+// (covariance C = Cov(dQ c)), c_hat' Q_hat c_hat = 1/s + c'x - x'Mx and c_hat' Q c_hat = 1/s + x'Mx: the
+// in-sample minimum is biased low by tr(MC), the realized drift high by tr(MC). Units those of q.
+struct OlcDriftPrediction {
+  double in_sample = 0.0;         // c_hat' Q_hat c_hat = 1/(1'Q_hat^-1 1): optimistic
+  double in_sample_stderr = 0.0;  // sqrt(c'Cc): first order only, ignores the bias (the SE reported before)
+  double excess = 0.0;            // tr(MC) = E[c_hat' Q c_hat] - 1/(1'Q^-1 1) (= in_sample (1 - E[eff]))
+  double predicted = 0.0;         // in_sample + 2 tr(MC): the drift the weights will have
+  double predicted_stderr = 0.0;  // sd of predicted - c_hat' Q c_hat: sqrt(c'Cc + 8 tr((MC)^2)) (x Gaussian)
+};
+StatusOr<OlcDriftPrediction> PredictOlcDrift(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov);
 // The loss 1 - E[eff] falls as 1/duration: the record duration that reaches target_efficiency,
 // from a record of duration_s whose predicted efficiency is predicted_efficiency.
 double RecordDurationForEfficiency(double duration_s, double predicted_efficiency, double target_efficiency);

@@ -113,6 +113,9 @@ struct WhittleFitResult {
   std::vector<WhittleCandidate> candidates; // the evidence of the selection (every fitted candidate)
   double olc_drift_d = 0.0, olc_drift_d_stderr = 0.0;
   double predicted_efficiency = 0.0;        // E[eff] ~ 1 - s tr(M Cov(Q c)) (0 when unavailable)
+  // The drift the OLC weights will have (PredictOlcDrift from q_d_cov, 0 when unavailable) and its SE;
+  // olc_drift_d is the in-sample minimum (biased low).
+  double olc_drift_predicted_d = 0.0, olc_drift_predicted_d_stderr = 0.0;
   bool standard_errors_available = false;
   std::vector<bool> q_identified;
   std::vector<double> q_d_upper_bound;

@@ -136,6 +136,10 @@ struct ModelFitInfo {
   // record_duration_s; the loss 1 - E[eff] scales as 1/duration (`vgyro plan`).
   double predicted_efficiency = 0.0;
   double record_duration_s = 0.0;
+  // The drift the OLC weights of this Q will have under the true Q [rad^2/s^3] (0: unknown); its SE is
+  // stderr_by_param["olc_drift_predicted_rad2_per_s3"]. 1/(1'Q^-1 1) of the model's Q is the in-sample
+  // value, biased low (its SE: "olc_drift_Q_rad2_per_s3").
+  double olc_drift_predicted_rad2_per_s3 = 0.0;
   // Structure of the fitted Q ("" unknown, "full", "factor"); factor: Q = F F' + diag(D) in SI units,
   // q_factors g x r [rad/s^1.5], q_specific g [rad^2/s^3]. The full Q is always the model's Q.
   std::string q_structure;
