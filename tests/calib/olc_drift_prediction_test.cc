@@ -80,7 +80,7 @@ TEST(OlcDriftPrediction, SecondOrderExpansionMatchesExactSampling) {
     const double in_sample = c->dot(qh * *c), realized = c->dot(q * *c);
     in_minus_d.push_back(in_sample - d);
     real_minus_d.push_back(realized - d);
-    err.push_back(pred->predicted - realized);
+    err.push_back(in_sample + 2.0 * pred->excess - realized);  // the prediction from Q_hat, at the truth's tr(MC)
   }
   double m, se;
   MeanSe(in_minus_d, &m, &se);

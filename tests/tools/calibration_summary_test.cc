@@ -81,7 +81,7 @@ TEST(CalibrationSummary, PredictedOlcDriftFollowsTheInSampleValue) {
   r.olc_drift_predicted_rad2_per_s3 = 8e-12;  // RRW 2 x 17.5
   r.olc_drift_predicted_stderr_rad2_per_s3 = 5e-13;
   const std::string text = tools::FormatCalibrationSummary(r);
-  EXPECT_NE(text.find("OLC drift 1/(1'Q^-1 1) = 2e-12 +- 1e-13 rad^2/s^3 (RRW 17.5 deg/h/sqrt(h))\n"
+  EXPECT_NE(text.find("OLC drift 1/(1'Q^-1 1) = 2e-12 rad^2/s^3 +- 1e-13 (RRW 17.5 deg/h/sqrt(h))\n"
                       "OLC drift predicted for these weights under the true Q = 8e-12 +- 5e-13 rad^2/s^3 (RRW 35 "
                       "deg/h/sqrt(h); 1/(1'Q^-1 1) above is the in-sample minimum, biased low)\n"
                       "OLC weights: 0.75 0.25\n"),
