@@ -74,24 +74,37 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   }
   VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, consume != nullptr ? ComputeWhittleSpectrumConsuming(consume, options.whittle)
                                                                  : ComputeWhittleSpectrum(record, options.whittle));
-  // A diagonal or a full R: forced by full_r, else (select_r) chosen by the white-noise correlation test (on every
-  // bin at f >= fs/4: it tests independence, which lines and colour of the single gyros do not break).
+  // A diagonal or a full R: forced by full_r, else (select_r) chosen by the white-noise correlation test, on the
+  // bins at f >= fs/4 outside the lines' bands when the mask is on (a line common to several gyros correlates
+  // them; colour of the single gyros does not).
   WhittleOptions wopt = options.whittle;
   std::string r_note;
   if (!wopt.full_r && wopt.select_r && g >= 2) {
-    VGYRO_ASSIGN_OR_RETURN(const WhiteNoiseCorrelationTest rt, TestWhiteNoiseCorrelation(sp, wopt.r_test_alpha));
+    const std::vector<SpectralLine> no_lines;
+    const std::vector<SpectralLine>& lines = wopt.mask.enabled && out.screen ? out.screen->lines : no_lines;
+    WhiteNoiseCorrelationTest rt;
+    if (lines.empty()) {
+      VGYRO_ASSIGN_OR_RETURN(rt, TestWhiteNoiseCorrelation(sp, wopt.r_test_alpha));
+    } else {
+      VGYRO_ASSIGN_OR_RETURN(const std::vector<bool> kept, WhittleBinsOutsideLines(sp, lines, wopt.mask.line_leakage));
+      VGYRO_ASSIGN_OR_RETURN(rt, TestWhiteNoiseCorrelation(KeepWhittleBins(sp, kept), wopt.r_test_alpha));
+    }
     std::ostringstream os;
     os.precision(3);
     os << "white noise: ";
     if (rt.gyro_a >= 0) {
       os << "largest cross-correlation " << rt.correlation << " (" << Name(record, rt.gyro_a) << ", "
          << Name(record, rt.gyro_b) << "; |z| = " << rt.max_abs_z << " over " << rt.frequencies
-         << " Fourier frequencies at f >= fs/4, Bonferroni p = " << rt.p_value << "): ";
+         << " Fourier frequencies at f >= fs/4" << (lines.empty() ? "" : " outside the lines")
+         << ", Bonferroni p = " << rt.p_value << "): ";
     }
     if (rt.diagonal_rejected) {
       wopt.full_r = true;
       os << "a diagonal R is rejected at " << wopt.r_test_alpha << ", so a full R is fitted (WhittleOptions::select_r = "
             "false forces a diagonal one)";
+    } else if (rt.gyro_a < 0) {
+      os << "not tested (no Fourier frequency at f >= fs/4" << (lines.empty() ? "" : " outside the lines")
+         << "): a diagonal R is fitted (WhittleOptions::full_r forces a full one)";
     } else {
       os << "a diagonal R is not rejected at " << wopt.r_test_alpha << " (WhittleOptions::full_r forces a full one)";
     }

@@ -109,6 +109,53 @@ MaskedBand BandOf(const WhittleSpectrum& sp, const std::vector<double>& lo, cons
 
 }  // namespace
 
+namespace {
+
+// A line's bins: every bin holding a frequency of f_line +- LineBandHalfWidthHz (lo, hi: WhittleBinFrequencies).
+struct Span {
+  int b0, b1;
+  std::string reason;
+};
+
+Status LineSpans(const WhittleSpectrum& sp, const std::vector<SpectralLine>& lines, double line_leakage,
+                 const std::vector<double>& lo, const std::vector<double>& hi, std::vector<Span>* spans) {
+  const int nb = static_cast<int>(sp.count.size()), g = sp.num_gyros();
+  for (const SpectralLine& line : lines) {
+    if (line.gyro < 0 || line.gyro >= g) return InvalidArgumentError("whittle mask: a spectral line names no gyro of the spectrum");
+    const double h = LineBandHalfWidthHz(sp, line, line_leakage);
+    const double f0 = line.frequency_hz - h, f1 = line.frequency_hz + h;
+    int b0 = -1, b1 = -1;
+    for (int b = 0; b < nb; ++b) {
+      if (hi[static_cast<size_t>(b)] >= f0 && lo[static_cast<size_t>(b)] <= f1) {
+        if (b0 < 0) b0 = b;
+        b1 = b;
+      }
+    }
+    if (b0 < 0) continue;  // between two ordinates or beyond the transform: no bin holds it
+    std::ostringstream os;
+    os.precision(4);
+    os << "spectral line on " << GyroNameOr(sp.gyro_names, line.gyro) << " at " << line.frequency_hz << " Hz ("
+       << line.peak_ratio << "x the broadband level; band +-" << h << " Hz)";
+    spans->push_back({b0, b1, os.str()});
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+StatusOr<std::vector<bool>> WhittleBinsOutsideLines(const WhittleSpectrum& sp, const std::vector<SpectralLine>& lines,
+                                                    double line_leakage) {
+  std::vector<double> lo, hi;
+  WhittleBinFrequencies(sp, &lo, &hi);
+  std::vector<Span> spans;
+  VGYRO_RETURN_IF_ERROR(LineSpans(sp, lines, line_leakage, lo, hi, &spans));
+  std::vector<bool> kept(sp.count.size(), true);
+  for (const Span& sn : spans) {
+    for (int b = sn.b0; b <= sn.b1; ++b) kept[static_cast<size_t>(b)] = false;
+  }
+  return kept;
+}
+
 StatusOr<WhittleFitResult> FitWhittleMasked(const WhittleSpectrum& sp, const std::vector<SpectralLine>& lines,
                                             const WhittleOptions& options, WhittleMask* mask_out) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
@@ -126,29 +173,8 @@ StatusOr<WhittleFitResult> FitWhittleMasked(const WhittleSpectrum& sp, const std
   WhittleBinFrequencies(sp, &lo, &hi);
 
   // Lines: each line's bins, merged where lines share bins (the same line on several gyros).
-  struct Span {
-    int b0, b1;
-    std::string reason;
-  };
   std::vector<Span> spans;
-  for (const SpectralLine& line : lines) {
-    if (line.gyro < 0 || line.gyro >= g) return InvalidArgumentError("whittle mask: a spectral line names no gyro of the spectrum");
-    const double h = LineBandHalfWidthHz(sp, line, options.mask.line_leakage);
-    const double f0 = line.frequency_hz - h, f1 = line.frequency_hz + h;
-    int b0 = -1, b1 = -1;
-    for (int b = 0; b < nb; ++b) {
-      if (hi[static_cast<size_t>(b)] >= f0 && lo[static_cast<size_t>(b)] <= f1) {
-        if (b0 < 0) b0 = b;
-        b1 = b;
-      }
-    }
-    if (b0 < 0) continue;  // between two ordinates or beyond the transform: no bin holds it
-    std::ostringstream os;
-    os.precision(4);
-    os << "spectral line on " << GyroNameOr(sp.gyro_names, line.gyro) << " at " << line.frequency_hz << " Hz ("
-       << line.peak_ratio << "x the broadband level; band +-" << h << " Hz)";
-    spans.push_back({b0, b1, os.str()});
-  }
+  VGYRO_RETURN_IF_ERROR(LineSpans(sp, lines, options.mask.line_leakage, lo, hi, &spans));
   std::sort(spans.begin(), spans.end(), [](const Span& a, const Span& b) { return a.b0 < b.b0; });
   std::vector<Span> merged;
   for (const Span& s : spans) {

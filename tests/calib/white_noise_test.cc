@@ -136,6 +136,37 @@ TEST(WhittleR, JointFitNoteIsRareUnderADiagonalR) {
   EXPECT_LE(noted, 3);
 }
 
+// A vibration line common to every gyro (the same tone, 5 white-noise sd, at 0.7 of Nyquist: inside the tested band
+// f >= fs/4) correlates the gyros in its bins though their white noise is independent. With the frequency mask on,
+// the test runs outside the lines' bands and keeps the diagonal R; with the mask off it sees the line and rejects.
+TEST(WhittleR, ACommonLineDoesNotMakeTheWhiteNoiseLookCorrelated) {
+  const ArrayNoiseModel six = ReferenceSixGyroModel();
+  GyroRecord rec = SimulateRecord(six, 1 << 16, 7700);
+  for (int i = 0; i < 6; ++i) {
+    const double amp = 5.0 * std::sqrt(six.R_per_sample()(i, i));
+    for (Eigen::Index k = 0; k < rec.samples.cols(); ++k) {
+      rec.samples(i, k) += amp * std::sin(0.7 * M_PI * static_cast<double>(k) + 0.3);
+    }
+  }
+  CalibrationOptions opt;
+  opt.method = CalibrationMethod::kWhittle;
+  opt.require_identified_q = false;
+  auto note = [](const CalibrationResult& c) {
+    for (const std::string& n : c.notes) {
+      if (n.rfind("white noise:", 0) == 0) return n;
+    }
+    return std::string();
+  };
+  auto masked = CalibrateRecord(rec, opt);
+  ASSERT_TRUE(masked.ok()) << masked.status().message();
+  EXPECT_NE(note(*masked).find("outside the lines"), std::string::npos) << note(*masked);
+  EXPECT_NE(note(*masked).find("a diagonal R is not rejected"), std::string::npos) << note(*masked);
+  opt.whittle.mask.enabled = false;
+  auto plain = CalibrateRecord(rec, opt);
+  ASSERT_TRUE(plain.ok()) << plain.status().message();
+  EXPECT_NE(note(*plain).find("so a full R is fitted"), std::string::npos) << note(*plain);
+}
+
 TEST(WhittleR, BadAlphaIsRefused) {
   const GyroRecord rec = SimulateRecord(ReferenceSixGyroModel(), 1 << 12, 1);
   auto sp = ComputeWhittleSpectrum(rec, {});

@@ -66,6 +66,12 @@ void WhittleBinFrequencies(const WhittleSpectrum& spectrum, std::vector<double>*
 // The half-width of a line's band, Hz (the rule above).
 double LineBandHalfWidthHz(const WhittleSpectrum& spectrum, const SpectralLine& line, double line_leakage);
 
+// Per bin: false when it holds a frequency of a line's band (the rule above), true otherwise. The white-noise
+// correlation test (whittle.h) runs on the bins outside the lines, since a line common to several gyros (a
+// vibration) correlates them without correlating their white noise.
+StatusOr<std::vector<bool>> WhittleBinsOutsideLines(const WhittleSpectrum& spectrum, const std::vector<SpectralLine>& lines,
+                                                    double line_leakage);
+
 // The spectrum with the bins kept[b] only (num_frequencies their ordinates).
 WhittleSpectrum KeepWhittleBins(const WhittleSpectrum& spectrum, const std::vector<bool>& kept);
 
