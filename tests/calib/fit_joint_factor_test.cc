@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "factor_allan_set.h"
 #include "factor_array.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/calibrate.h"
@@ -18,23 +19,7 @@
 namespace vgyro {
 namespace {
 
-AllanCovarianceSet FactorSet(int g, std::int64_t n, std::uint64_t seed) {
-  const ArrayNoiseModel truth = TwoFactorArray(g).Model();
-  SimulatorOptions so;
-  so.seed = seed;
-  auto sim = ArraySimulator::Create(truth, so);
-  EXPECT_TRUE(sim.ok()) << sim.status().message();
-  GyroRecord rec;
-  rec.samples.resize(g, n);
-  rec.sample_period_s = truth.sample_period_s();
-  rec.gyro_names = truth.gyro_names();
-  sim->Generate(rec.samples);
-  auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
-  EXPECT_TRUE(m.ok());
-  auto set = ComputeAllanCovariance(rec, AllanEstimator::kOverlapping, *m);
-  EXPECT_TRUE(set.ok()) << set.status().message();
-  return *set;
-}
+AllanCovarianceSet FactorSet(int g, std::int64_t n, std::uint64_t seed) { return testing::FactorAllanSet(g, n, seed); }
 
 TEST(JointFactor, FixedRankGivesExactlyFFtPlusDWithLowerTrapezoidalF) {
   const int g = 8;

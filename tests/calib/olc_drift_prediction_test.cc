@@ -9,6 +9,7 @@
 #include <Eigen/Cholesky>
 #include <gtest/gtest.h>
 
+#include "factor_allan_set.h"
 #include "factor_array.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/fit.h"
@@ -105,23 +106,7 @@ TEST(OlcDriftPrediction, RefusesAWrongCovarianceShape) {
   EXPECT_FALSE(PredictOlcDrift(q, bad).ok());
 }
 
-AllanCovarianceSet FactorSet(int g, std::int64_t n, std::uint64_t seed) {
-  const ArrayNoiseModel truth = TwoFactorArray(g).Model();
-  SimulatorOptions so;
-  so.seed = seed;
-  auto sim = ArraySimulator::Create(truth, so);
-  EXPECT_TRUE(sim.ok()) << sim.status().message();
-  GyroRecord rec;
-  rec.samples.resize(g, n);
-  rec.sample_period_s = truth.sample_period_s();
-  rec.gyro_names = truth.gyro_names();
-  sim->Generate(rec.samples);
-  auto m = MakeScales("octave", n, AllanEstimator::kOverlapping);
-  EXPECT_TRUE(m.ok());
-  auto set = ComputeAllanCovariance(rec, AllanEstimator::kOverlapping, *m);
-  EXPECT_TRUE(set.ok()) << set.status().message();
-  return *set;
-}
+AllanCovarianceSet FactorSet(int g, std::int64_t n, std::uint64_t seed) { return testing::FactorAllanSet(g, n, seed); }
 
 // Issues 12 and 16: the reported OLC drift says how sure it is. The joint fit (full Q, the default) on the
 // 8-gyro factor array, N = 2^18, fixed seeds 301..330: z = (predicted - c_hat' Q c_hat) / SE, c_hat the
