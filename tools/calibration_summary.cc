@@ -87,7 +87,8 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
   if (r.predicted_efficiency > 0.0) {
     os << "predicted efficiency of the OLC weights E[eff] = " << r.predicted_efficiency << " (record "
        << r.record_duration_s << " s); E[eff] = 0.95 needs about "
-       << RecordDurationForEfficiency(r.record_duration_s, r.predicted_efficiency, 0.95) << " s\n";
+       << RecordDurationForEfficiency(r.record_duration_s, r.predicted_efficiency, 0.95) << " s"
+       << (r.predicted_efficiency < kPredictedEfficiencyReliable ? " (rough: see the note)" : "") << "\n";
   }
   for (const auto& n : r.notes) os << "note: " << n << "\n";
   return os.str();

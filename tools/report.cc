@@ -9,6 +9,7 @@
 
 #include "text_table.h"
 #include "vgyro/calib/allan.h"
+#include "vgyro/calib/fit.h"
 #include "vgyro/core/delta_method.h"
 #include "vgyro/core/gyro_names.h"
 #include "vgyro/core/units.h"
@@ -255,6 +256,20 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
        << (fit.scales_m.empty() ? 0 : fit.scales_m.back()) << ")\n- iterations " << fit.iterations << ", termination "
        << fit.termination << ", cost " << FormatNumber("%.6g", fit.cost) << ", chi²/dof "
        << FormatNumber("%.3f", fit.chi2_per_dof) << "\n";
+    if (fit.olc_drift_predicted_rad2_per_s3 > 0.0) {
+      const double se = Lookup(fit, "olc_drift_predicted_rad2_per_s3");
+      os << "- OLC drift predicted for the weights under the true Q: "
+         << FormatNumber("%.4g", fit.olc_drift_predicted_rad2_per_s3)
+         << (std::isfinite(se) ? " ± " + FormatNumber("%.2g", se) : std::string()) << " rad²/s³ (RRW "
+         << FormatNumber("%.4g", PsdToRrwDegPerHPerSqrtH(fit.olc_drift_predicted_rad2_per_s3))
+         << " deg/h/√h); 1/(1'Q⁻¹1) of the Q below is the in-sample minimum, biased low\n";
+    }
+    if (fit.predicted_efficiency > 0.0) {
+      os << "- predicted efficiency of the OLC weights E[eff] = " << FormatNumber("%.4f", fit.predicted_efficiency)
+         << " from a record of " << FormatNumber("%.6g", fit.record_duration_s)
+         << " s (first order in the covariance of Q; `vgyro plan` gives the record for a target)"
+         << (fit.predicted_efficiency < kPredictedEfficiencyReliable ? "; **rough**: see the notes" : "") << "\n";
+    }
     for (const auto& n : fit.notes) os << "- " << n << "\n";
   }
   return os.str();

@@ -441,6 +441,13 @@ StatusOr<CalibrationResult> CalibrateAllanSet(const AllanCovarianceSet& set, con
       // The drift the weights will have, from the covariance of Q inflated as the SEs are.
       const double f = out.adequacy ? out.adequacy->se_inflation : 1.0;
       if (out.joint->q_d_cov.size() > 0) {
+        // The efficiency, like the SEs, from the inflated covariance (f = 1 on an adequate fit).
+        if (f > 1.0) {
+          auto pe = PredictedDriftEfficiency(q_d, out.joint->q_d_cov * (f * f));
+          if (pe.ok()) out.predicted_efficiency = *pe;
+        }
+        const std::string note = PredictedEfficiencyNote(out.predicted_efficiency, out.record_duration_s);
+        if (!note.empty()) out.notes.push_back(note);
         auto pd = PredictOlcDrift(q_d, out.joint->q_d_cov * (f * f));
         if (pd.ok()) {
           out.olc_drift_predicted_rad2_per_s3 = pd->predicted / T;

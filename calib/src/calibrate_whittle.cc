@@ -284,7 +284,16 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     }
   }
   out.predicted_efficiency = wf.predicted_efficiency;
+  if (olc_cov_scale > 1.0 && wf.standard_errors_available && wf.q_d_cov.size() > 0) {
+    // From the covariance the SEs carry (the adequacy inflation on top of the spectral one).
+    auto pe = PredictedDriftEfficiency(wf.q_d, wf.q_d_cov * olc_cov_scale);
+    if (pe.ok()) out.predicted_efficiency = *pe;
+  }
   out.record_duration_s = sp.duration_s();
+  {
+    const std::string note = PredictedEfficiencyNote(out.predicted_efficiency, out.record_duration_s);
+    if (!note.empty()) out.notes.push_back(note);
+  }
 
   for (int i = 0; i < g; ++i) {
     const size_t ii = static_cast<size_t>(i);

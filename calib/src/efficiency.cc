@@ -1,6 +1,7 @@
 // Predicted drift efficiency of the OLC weights of an estimated Q (vgyro/calib/fit.h).
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <string>
 
 #include <Eigen/Cholesky>
@@ -57,6 +58,30 @@ StatusOr<double> PredictedDriftEfficiency(const Eigen::MatrixXd& q, const Eigen:
   const double loss = e.s * (e.m.cwiseProduct(e.cov_qc)).sum();  // s tr(M Cov(dQ c)), both symmetric
   if (!std::isfinite(loss)) return FailedPreconditionError("predicted efficiency: not finite");
   return 1.0 - loss;
+}
+
+std::string PredictedEfficiencyNote(double predicted_efficiency, double record_duration_s) {
+  // 0 is "unknown" in CalibrationResult and the model's fit block.
+  if (!std::isfinite(predicted_efficiency) || predicted_efficiency == 0.0 ||
+      predicted_efficiency >= kPredictedEfficiencyReliable) {
+    return "";
+  }
+  std::ostringstream os;
+  os.precision(3);
+  const double loss = 1.0 - predicted_efficiency;
+  if (predicted_efficiency > 0.0) {
+    os << "predicted efficiency E[eff] = " << predicted_efficiency << " is a rough figure: its first-order loss "
+       << loss << " is above " << 1.0 - kPredictedEfficiencyReliable
+       << ", where the neglected O(loss^2) terms matter (the realized efficiency may differ by several hundredths)";
+  } else {
+    os << "no predicted efficiency: its first-order loss s tr(M Cov(dQ c)) = " << loss
+       << " is above 1, so the expansion means nothing; the record is far too short to resolve the OLC weights";
+  }
+  if (record_duration_s > 0.0) {
+    os << "; E[eff] = 0.95 needs about " << RecordDurationForEfficiency(record_duration_s, predicted_efficiency, 0.95)
+       << " s of record (the loss falls as 1/duration)";
+  }
+  return os.str();
 }
 
 StatusOr<OlcDriftPrediction> PredictOlcDrift(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov) {

@@ -2,6 +2,7 @@
 // standard errors, factor-rank selection, predicted efficiency, bad input (vgyro/calib/whittle.h).
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include <Eigen/Cholesky>
 #include <gtest/gtest.h>
@@ -194,6 +195,54 @@ TEST(Whittle, CalibrateGivesAnAdequacyVerdictFromEachGyrosAllanVariances) {
   EXPECT_NEAR(arw_se, f * arw_se_raw, 1e-9 * arw_se);
 }
 
+// A 4-gyro Q and a random covariance C of vech(dQ) (fixed seed) for the prediction tests below.
+struct EfficiencyCase {
+  Eigen::MatrixXd q, c;
+};
+EfficiencyCase MakeEfficiencyCase(NormalRng* rng) {
+  const int g = 4, P = g * (g + 1) / 2;
+  EfficiencyCase e;
+  e.q.resize(g, g);
+  e.q << 4, 1, 0.5, 0, 1, 3, 0.2, 0.1, 0.5, 0.2, 2, 0.3, 0, 0.1, 0.3, 1;
+  Eigen::MatrixXd A(P, P);
+  for (int i = 0; i < P; ++i) {
+    for (int j = 0; j < P; ++j) A(i, j) = 0.03 * rng->Normal();
+  }
+  e.c = A * A.transpose() + 1e-4 * Eigen::MatrixXd::Identity(P, P);
+  return e;
+}
+
+// The realized efficiency DriftEfficiency(Q + dQ, Q) over draws of vech(dQ) ~ N(0, C): mean, its standard
+// error (from the draws) and how many draws had OLC weights.
+struct McEfficiency {
+  double mean = 0.0, se = 0.0;
+  int draws = 0;
+};
+McEfficiency MonteCarloEfficiency(const EfficiencyCase& e, int draws, NormalRng* rng) {
+  const int g = static_cast<int>(e.q.rows()), P = g * (g + 1) / 2;
+  const Eigen::MatrixXd L = e.c.llt().matrixL();
+  double sum = 0, sum2 = 0;
+  McEfficiency out;
+  Eigen::VectorXd z(P);
+  for (int d = 0; d < draws; ++d) {
+    for (int k = 0; k < P; ++k) z(k) = rng->Normal();
+    const Eigen::VectorXd v = L * z;
+    Eigen::MatrixXd qh = e.q;
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) qh(i, j) = qh(j, i) = e.q(i, j) + v(VechIndex(i, j, g));
+    }
+    auto eff = DriftEfficiency(qh, e.q);
+    if (!eff.ok()) continue;  // no OLC weights for this draw
+    sum += *eff;
+    sum2 += *eff * *eff;
+    ++out.draws;
+  }
+  if (out.draws < 2) return out;
+  out.mean = sum / out.draws;
+  out.se = std::sqrt(std::max(0.0, sum2 / out.draws - out.mean * out.mean) / (out.draws - 1));
+  return out;
+}
+
 // PredictedDriftEfficiency against a direct Monte Carlo of Q_hat = Q + dQ, vech(dQ) ~ N(0, C).
 // The covariance is chosen so that the predicted loss 1 - e is ~1 % (checked: between 0.2 % and 5 %), the
 // regime of a calibration that is nearly good enough, where the prediction matters.
@@ -203,42 +252,48 @@ TEST(Whittle, CalibrateGivesAnAdequacyVerdictFromEachGyrosAllanVariances) {
 // one; we allow 10 loss^2). The Monte Carlo mean has standard error sd / sqrt(draws), measured from the
 // draws; 4 of them bound it at a two-sided 6e-5 false-failure probability.
 TEST(Whittle, PredictedEfficiencyMatchesMonteCarloOfTheCovariance) {
-  const int g = 4, P = g * (g + 1) / 2;
-  Eigen::MatrixXd Q(g, g);
-  Q << 4, 1, 0.5, 0, 1, 3, 0.2, 0.1, 0.5, 0.2, 2, 0.3, 0, 0.1, 0.3, 1;
   NormalRng rng(9);
-  Eigen::MatrixXd A(P, P);
-  for (int i = 0; i < P; ++i) {
-    for (int j = 0; j < P; ++j) A(i, j) = 0.03 * rng.Normal();
-  }
-  const Eigen::MatrixXd C = A * A.transpose() + 1e-4 * Eigen::MatrixXd::Identity(P, P);
-  auto pred = PredictedDriftEfficiency(Q, C);
+  const EfficiencyCase e = MakeEfficiencyCase(&rng);
+  auto pred = PredictedDriftEfficiency(e.q, e.c);
   ASSERT_TRUE(pred.ok());
   const double loss = 1.0 - *pred;
   ASSERT_LT(loss, 0.05);
   ASSERT_GT(loss, 0.002);
-  const Eigen::MatrixXd L = C.llt().matrixL();
-  double sum = 0, sum2 = 0;
-  const int draws = 4000;
-  Eigen::VectorXd z(P);
-  for (int d = 0; d < draws; ++d) {
-    for (int k = 0; k < P; ++k) z(k) = rng.Normal();
-    const Eigen::VectorXd v = L * z;
-    Eigen::MatrixXd qh = Q;
-    for (int j = 0; j < g; ++j) {
-      for (int i = j; i < g; ++i) qh(i, j) = qh(j, i) = Q(i, j) + v(VechIndex(i, j, g));
-    }
-    auto e = DriftEfficiency(qh, Q);
-    ASSERT_TRUE(e.ok());
-    sum += *e;
-    sum2 += *e * *e;
-  }
-  const double mean = sum / draws;
-  const double se = std::sqrt(std::max(0.0, sum2 / draws - mean * mean) / (draws - 1));
-  EXPECT_NEAR(mean, *pred, 4.0 * se + 10.0 * loss * loss) << "predicted loss " << loss << ", MC loss " << 1.0 - mean
-                                                           << " +- " << se;
+  const McEfficiency mc = MonteCarloEfficiency(e, 4000, &rng);
+  ASSERT_EQ(mc.draws, 4000);
+  EXPECT_NEAR(mc.mean, *pred, 4.0 * mc.se + 10.0 * loss * loss)
+      << "predicted loss " << loss << ", MC loss " << 1.0 - mc.mean << " +- " << mc.se;
   // The loss halves when the record doubles.
   EXPECT_NEAR(RecordDurationForEfficiency(100.0, 0.9, 0.95), 200.0, 1e-9);
+}
+
+// A predicted efficiency below kPredictedEfficiencyReliable comes with a note that calls it rough, or says there
+// is none when the first-order loss exceeds 1 (a negative "efficiency" is never shown as a number on its own),
+// with the record that reaches 0.95 in both cases. Why rough: on the covariance of the test above scaled to a
+// first-order loss of 0.2, the Monte Carlo mean efficiency is more than 4 SE away from 0.8 (measured: 0.72).
+TEST(Whittle, PredictedEfficiencyBelowTheReliableRangeIsFlagged) {
+  EXPECT_EQ(PredictedEfficiencyNote(0.95, 100.0), "");
+  EXPECT_EQ(PredictedEfficiencyNote(0.0, 100.0), "");  // unknown
+  const std::string rough = PredictedEfficiencyNote(0.85, 100.0);
+  EXPECT_NE(rough.find("rough"), std::string::npos) << rough;
+  EXPECT_NE(rough.find("300 s"), std::string::npos) << rough;  // loss 0.15 -> 0.05: 3x the record
+  const std::string none = PredictedEfficiencyNote(-1153.0, 100.0);
+  EXPECT_NE(none.find("no predicted efficiency"), std::string::npos) << none;
+  EXPECT_NE(none.find("1.15e+03"), std::string::npos) << none;  // the loss
+  EXPECT_NE(none.find("2.31e+06 s"), std::string::npos) << none;
+
+  NormalRng rng(9);
+  EfficiencyCase e = MakeEfficiencyCase(&rng);
+  auto base = PredictedDriftEfficiency(e.q, e.c);
+  ASSERT_TRUE(base.ok());
+  e.c *= 0.2 / (1.0 - *base);
+  auto pred = PredictedDriftEfficiency(e.q, e.c);
+  ASSERT_TRUE(pred.ok());
+  ASSERT_NEAR(*pred, 0.8, 1e-9);
+  EXPECT_NE(PredictedEfficiencyNote(*pred, 100.0), "");
+  const McEfficiency mc = MonteCarloEfficiency(e, 4000, &rng);
+  ASSERT_GT(mc.draws, 3000);
+  EXPECT_GT(std::abs(mc.mean - *pred), 4.0 * mc.se) << "MC " << mc.mean << " +- " << mc.se;
 }
 
 TEST(Whittle, BadInputIsAnErrorNotACrash) {

@@ -258,7 +258,15 @@ int VechIndex(int i, int j, int g);
 // vech(Q_hat) (first order): E[eff] ~ 1 - s tr(M Cov(dQ c)), s = 1'Q^-1 1, M = Q^-1 - Q^-1 1 1'Q^-1 / s,
 // c = Q^-1 1 / s, evaluated at q (docs/calibration.md §8). Derivation: c_hat - c = -M dQ c, and
 // c_hat' Q c_hat = 1/s + (dQ c)' M (dQ c) (M Q M = M), so eff = 1 / (1 + s (dQ c)' M (dQ c)).
+// The value is negative when the loss exceeds 1; below kPredictedEfficiencyReliable it is rough
+// (PredictedEfficiencyNote).
 StatusOr<double> PredictedDriftEfficiency(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov);
+// Below this predicted efficiency (a first-order loss above 0.1) the O(loss^2) terms the expansion leaves out
+// are several hundredths (docs/calibration.md §8).
+inline constexpr double kPredictedEfficiencyReliable = 0.9;
+// The calibration note for a predicted efficiency below kPredictedEfficiencyReliable, negative ones included
+// (empty otherwise, or when 0 = unknown or not finite): why the figure is rough, and the record duration that reaches 0.95.
+std::string PredictedEfficiencyNote(double predicted_efficiency, double record_duration_s);
 // The drift c_hat' Q c_hat that the OLC weights c_hat of an estimate Q_hat will have under the true Q, and its
 // standard error, to second order in dQ = Q_hat - Q (docs/calibration.md §10, "The OLC drift the weights
 // will have"), from the covariance vech_cov of vech(Q_hat), everything evaluated at q = Q_hat. With x = dQ c
