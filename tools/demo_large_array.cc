@@ -132,9 +132,9 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
     const bool misfit = tested && !cal->adequacy->adequate;
     std::string predicted = "-", plan = "-";
     if (cal->predicted_efficiency != 0.0) {
-      // First order in the fit's covariance and conditional on the chosen Q structure: flagged below 0.8
-      // (docs/calibration.md §10) and when the model does not fit the statistics.
-      const std::string flag = misfit ? " (m)" : cal->predicted_efficiency < 0.8 ? " (*)" : "";
+      // First order in the fit's covariance and conditional on the chosen Q structure: flagged below
+      // kPredictedEfficiencyReliable (docs/calibration.md §10) and when the model does not fit the statistics.
+      const std::string flag = misfit ? " (m)" : cal->predicted_efficiency < kPredictedEfficiencyReliable ? " (*)" : "";
       predicted = FormatNumber("%.3f", cal->predicted_efficiency) + flag;
       const double need_s = RecordDurationForEfficiency(cal->record_duration_s, cal->predicted_efficiency, 0.95);
       if (std::isfinite(need_s) && need_s > 0.0) plan = FormatNumber("%.0f h", need_s / 3600.0) + flag;
@@ -157,8 +157,9 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
   os << WrapText("efficiency: the true drift of the optimal weights over the true drift of the fitted ones (1 = "
                  "optimal); drift gain: the true drift (RRW PSD) of the plain average over that of the weights; "
                  "predicted E[eff]: the fit's own first-order expectation of that efficiency, and the record "
-                 "duration it says would reach 0.95 (`vgyro plan`), given the chosen Q structure; (*) = below "
-                 "0.8, where the first-order prediction is not reliable; (m) = from a model the adequacy test "
+                 "duration it says would reach 0.95 (`vgyro plan`), given the chosen Q structure; (*) = below " +
+                     FormatNumber("%.1f", kPredictedEfficiencyReliable) +
+                     ", where the first-order prediction is rough; (m) = from a model the adequacy test "
                  "rejects. verdict: the fit's model-adequacy test (whittle: each gyro's Allan variances).")
      << "\n";
   for (const std::string& f : failures) os << "  " << f << "\n";
