@@ -57,6 +57,7 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
     if (g.r_identified) {
       os << g.arw_deg_per_sqrt_h;
       if (g.arw_stderr_deg_per_sqrt_h > 0) os << " +- " << g.arw_stderr_deg_per_sqrt_h;
+      if (g.arw_biased) os << " (BIASED: see the note)";
     } else {
       os << "not identified (<= " << g.arw_upper_bound_deg_per_sqrt_h << ")";
     }
@@ -91,6 +92,9 @@ std::string FormatCalibrationSummary(const CalibrationResult& r) {
        << (r.predicted_efficiency < kPredictedEfficiencyReliable ? " (rough: see the note)" : "") << "\n";
   }
   for (const auto& n : r.notes) os << "note: " << n << "\n";
+  for (const auto& g : r.gyros) {
+    if (g.arw_biased) os << "note: gyro " << g.name << ": " << g.arw_bias_reason << "\n";
+  }
   return os.str();
 }
 

@@ -201,7 +201,7 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
     if (id != nullptr && !id->rrw && id->rrw_upper_bound_deg_per_h_per_sqrt_h > 0) {
       q_cell = "no (≤ " + FormatNumber("%.4g", id->rrw_upper_bound_deg_per_h_per_sqrt_h) + ")";
     }
-    std::string r_cell = r_identified ? "yes" : "no (< 2 se)";
+    std::string r_cell = r_identified ? (id != nullptr && id->arw_biased ? "yes, **biased**" : "yes") : "no (< 2 se)";
     if (id != nullptr && !id->arw && id->arw_upper_bound_deg_per_sqrt_h > 0) {
       r_cell = "no (≤ " + FormatNumber("%.4g", id->arw_upper_bound_deg_per_sqrt_h) + ")";
     }

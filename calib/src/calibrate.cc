@@ -199,6 +199,25 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
     screen_notes.insert(screen_notes.end(), rescreen_notes.begin(), rescreen_notes.end());
   }
   out.screen = std::move(sc);
+  if (kept_biased > 0 && out.screen) {
+    // The gyros whose own lines or colour biased the kept scales: their ARW carries that bias.
+    for (size_t i = 0; i < out.gyros.size(); ++i) {
+      std::ostringstream why;
+      why.precision(4);
+      for (const SpectralLine& l : out.screen->lines) {
+        if (l.gyro == static_cast<int>(i)) why << (why.tellp() > 0 ? ", " : "") << "a line at " << l.frequency_hz << " Hz";
+      }
+      if (i < out.screen->colour.size() && out.screen->colour[i].largest_lag > 0) {
+        why << (why.tellp() > 0 ? ", " : "") << "coloured noise to lag " << out.screen->colour[i].largest_lag;
+      }
+      if (why.tellp() == 0) continue;
+      GyroCalibration& gc = out.gyros[i];
+      gc.arw_biased = true;
+      gc.arw_bias_reason = "the fit kept " + std::to_string(kept_biased) +
+                           " scales the screen found biased (too few would remain) by " + why.str() +
+                           ": the ARW carries that bias (compare the broadband level, median ADEV sqrt(tau))";
+    }
+  }
   out.excluded_tau_s = ex_tau;
   out.excluded_reasons = ex_why;
   out.screen_kept_biased_scales = kept_biased;
@@ -207,6 +226,13 @@ StatusOr<CalibrationResult> CalibrateScreenedSet(const AllanCovarianceSet& set, 
   fi.adequacy.excluded_tau_s = ex_tau;
   fi.adequacy.excluded_reasons = ex_why;
   fi.adequacy.biased_scales_kept = kept_biased;
+  for (GyroIdentification& gi : fi.identified) {
+    for (const GyroCalibration& gc : out.gyros) {
+      if (gc.name != gi.gyro) continue;
+      gi.arw_biased = gc.arw_biased;
+      gi.arw_bias_reason = gc.arw_bias_reason;
+    }
+  }
   fi.notes.insert(fi.notes.begin(), screen_notes.begin(), screen_notes.end());
   out.model.set_fit_info(std::move(fi));
   return out;
@@ -586,6 +612,8 @@ GyroIdentification IdentificationOf(const GyroCalibration& gc) {
   gi.arw = gc.r_identified;
   gi.arw_upper_bound_deg_per_sqrt_h = gc.arw_upper_bound_deg_per_sqrt_h;
   gi.arw_reason = gc.arw_reason;
+  gi.arw_biased = gc.arw_biased;
+  gi.arw_bias_reason = gc.arw_bias_reason;
   gi.rrw = gc.q_identified;
   gi.rrw_upper_bound_deg_per_h_per_sqrt_h = gc.rrw_upper_bound_deg_per_h_per_sqrt_h;
   gi.rrw_reason = gc.rrw_reason;

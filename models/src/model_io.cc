@@ -280,6 +280,8 @@ StatusOr<ArrayNoiseModel> ModelFromJson(const std::string& text, const std::stri
           gi.rrw = e.value("rrw", true);
           gi.arw_upper_bound_deg_per_sqrt_h = e.value("arw_upper_bound_deg_per_sqrt_h", 0.0);
           gi.arw_reason = e.value("arw_reason", std::string());
+          gi.arw_biased = e.value("arw_biased", false);
+          gi.arw_bias_reason = e.value("arw_bias_reason", std::string());
           // The key's first spelling (before the unit suffixes were made one) is still read and written.
           gi.rrw_upper_bound_deg_per_h_per_sqrt_h =
               e.value("rrw_upper_bound_deg_per_h_per_sqrt_h", e.value("rrw_upper_bound_deg_per_h_sqrt_h", 0.0));
@@ -432,6 +434,10 @@ std::string ModelToJson(const ArrayNoiseModel& m) {
         if (!gi.arw) {
           e["arw_upper_bound_deg_per_sqrt_h"] = gi.arw_upper_bound_deg_per_sqrt_h;
           e["arw_reason"] = gi.arw_reason;
+        }
+        if (gi.arw_biased) {
+          e["arw_biased"] = true;
+          e["arw_bias_reason"] = gi.arw_bias_reason;
         }
         if (!gi.terms.empty()) e["terms"] = gi.terms;
         ids.push_back(e);

@@ -131,11 +131,21 @@ TEST(ModelIo, BiasedScalesKeptRoundTrips) {
   fit.adequacy.computed = true;
   fit.adequacy.verdict = "misfit";
   fit.adequacy.biased_scales_kept = 7;
+  for (const std::string& name : m.gyro_names()) {
+    GyroIdentification gi;
+    gi.gyro = name;
+    gi.arw_biased = name == m.gyro_names()[2];
+    if (gi.arw_biased) gi.arw_bias_reason = "a line at 11.5 Hz";
+    fit.identified.push_back(gi);
+  }
   m.set_fit_info(fit);
   std::string text = ModelToJson(m);
   auto back = ModelFromJson(text, "kept");
   ASSERT_TRUE(back.ok()) << back.status().ToString();
   EXPECT_EQ(back->fit_info().adequacy.biased_scales_kept, 7);
+  ASSERT_EQ(back->fit_info().identified.size(), 6u);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(back->fit_info().identified[i].arw_biased, i == 2) << i;
+  EXPECT_EQ(back->fit_info().identified[2].arw_bias_reason, "a line at 11.5 Hz");
   const std::string key = "\"biased_scales_kept\": 7,";
   const size_t at = text.find(key);
   ASSERT_NE(at, std::string::npos) << text;

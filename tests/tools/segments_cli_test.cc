@@ -310,6 +310,13 @@ TEST(SegmentsCli, RealRecordBoardXSaysItsScalesAreBiased) {
   EXPECT_EQ(notes.find("relative AV bias 0)"), std::string::npos);
   const auto& id = m["fit"]["identified"];
   ASSERT_EQ(id.size(), 8u);
+  // Each x gyro has lines of its own, so each estimated ARW is flagged as carrying the bias, in the file and
+  // in the summary beside the number.
+  for (const auto& gi : id) {
+    if (!gi["arw"].get<bool>()) continue;
+    EXPECT_TRUE(gi.value("arw_biased", false)) << gi.dump();
+    EXPECT_NE(gi.value("arw_bias_reason", std::string()).find("a line at"), std::string::npos) << gi.dump();
+  }
   for (const auto& gi : id) {
     if (gi["rrw"].get<bool>()) continue;
     const std::string gname = gi["gyro"].get<std::string>();

@@ -72,6 +72,9 @@ struct GyroCalibration {
   bool r_identified = true;
   double arw_upper_bound_deg_per_sqrt_h = 0.0;
   std::string arw_reason;
+  // The ARW comes from scales the screen found biased by this gyro's lines or colour (GyroIdentification).
+  bool arw_biased = false;
+  std::string arw_bias_reason;
   std::string rrw_reason;  // why RRW is not identified (empty when it is)
 };
 

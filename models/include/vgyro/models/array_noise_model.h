@@ -75,6 +75,10 @@ struct GyroIdentification {
   bool rrw = true;
   double arw_upper_bound_deg_per_sqrt_h = 0.0;  // when arw is false (2 sigma)
   std::string arw_reason;                       // why not (empty when identified)
+  // The ARW is estimated, but from scales the screen found biased by this gyro's lines or coloured noise
+  // (kept because too few would remain): it carries that bias. "arw_biased", "arw_bias_reason" in the file.
+  bool arw_biased = false;
+  std::string arw_bias_reason;
   double rrw_upper_bound_deg_per_h_per_sqrt_h = 0.0;  // when rrw is false
   std::string rrw_reason;                          // why not (empty when identified)
   std::map<std::string, bool> terms;  // extra terms: "quantization", "bias_instability", "gauss_markov", "rate_ramp"
