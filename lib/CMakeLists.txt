@@ -7,6 +7,7 @@ vgyro_add_layer(lib core SOURCES
   src/atomic_file.cc
   src/chi_square.cc
   src/huge_pages.cc
+  src/time_column.cc
 )
 target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 

@@ -94,6 +94,12 @@ StatusOr<std::unique_ptr<RecordReader>> RecordReader::Open(const std::string& pa
 }
 
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options, TimingReport* timing) {
+  return ReadRecord(path, options, timing, nullptr);
+}
+
+StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options, TimingReport* timing,
+                                TimeColumn* compact_times) {
+  if (compact_times != nullptr) *compact_times = TimeColumn();
   VGYRO_ASSIGN_OR_RETURN(auto reader, RecordReader::Open(path, options));
   const Eigen::Index g = reader->num_gyros();
   const Eigen::Index kChunk = 65536;
@@ -124,7 +130,22 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
     // Only a record of known size: a growing one would have its untouched capacity made resident in 2 MiB pages
     // (measured on a 1e6 x 6 CSV: peak RSS 1.27x -> 1.88x the record, CPU +50 %).
     if (reader->epochs_hint() >= 0) AdviseHugePages(rec.samples.data(), static_cast<std::size_t>(rec.samples.size()) * sizeof(double));
-    if (has_time) times.resize(capacity);
+    // The times grow with the samples, into `times` or the compact column.
+    const auto reserve_times = [&](Eigen::Index n) {
+      if (!has_time) return;
+      if (compact_times != nullptr) {
+        compact_times->Reserve(n);
+      } else {
+        times.conservativeResize(n);
+      }
+    };
+    if (has_time) {
+      if (compact_times != nullptr) {
+        compact_times->Reserve(capacity);
+      } else {
+        times.resize(capacity);
+      }
+    }
     Eigen::MatrixXd chunk;
     Eigen::VectorXd t;
     while (true) {
@@ -135,23 +156,28 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
         if (want > options.max_record_bytes / per_epoch_bytes) return too_big(n_total + n);
         capacity = want;
         rec.samples.conservativeResize(g, capacity);
-        if (has_time) times.conservativeResize(capacity);
+        reserve_times(capacity);
       }
       rec.samples.middleCols(n_total, n) = chunk.leftCols(n);
-      if (has_time) times.segment(n_total, n) = t.head(n);
+      if (has_time && compact_times != nullptr) {
+        for (Eigen::Index k = 0; k < n; ++k) compact_times->Append(t[k]);
+      } else if (has_time) {
+        times.segment(n_total, n) = t.head(n);
+      }
       n_total += n;
     }
     if (n_total != capacity) {
       rec.samples.conservativeResize(g, n_total);
-      if (has_time) times.conservativeResize(n_total);
+      if (has_time && compact_times == nullptr) times.conservativeResize(n_total);
     }
+    if (has_time && compact_times != nullptr) compact_times->ShrinkToFit();
   } catch (const std::bad_alloc&) {
     return too_big(std::max<Eigen::Index>(n_total, capacity));
   }
   rec.sample_period_s = reader->sample_period_s();
   rec.gyro_names = reader->gyro_names();
   rec.kind = options.input;
-  if (has_time) rec.time_s = std::move(times);
+  if (has_time && compact_times == nullptr) rec.time_s = std::move(times);
   if (timing != nullptr) *timing = reader->timing();
   return rec;
 }

@@ -6,4 +6,5 @@ vgyro_add_test(core_test SOURCES
   status_value_test.cc
   delta_method_names_test.cc
   huge_pages_test.cc
+  time_column_test.cc
   LIBS vgyro::io vgyro::core ZLIB::ZLIB GTest::gmock)

@@ -48,6 +48,7 @@
 
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
+#include "vgyro/core/time_column.h"
 #include "vgyro/core/units.h"
 
 namespace vgyro {
@@ -134,6 +135,12 @@ class RecordReader {
 // much it needs, beyond ReadOptions::max_record_bytes or when the allocation fails).
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options,
                                 TimingReport* timing = nullptr);
+// The same, with the time column (when the file has one and options.keep_times) in *times instead of in
+// GyroRecord::time_s, which stays empty: held exactly in about 1.2 bytes an epoch on a regular grid, 8 otherwise
+// (vgyro/core/time_column.h). For a caller that needs the times beside a large record (the static detector of
+// `vgyro calibrate`). *times is emptied first; null: the overload above.
+StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options, TimingReport* timing,
+                                TimeColumn* times);
 
 struct WriteOptions {
   RecordFormat format = RecordFormat::kAuto;  // kAuto: binary for .bin / .bin.gz, CSV otherwise
