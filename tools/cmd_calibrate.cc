@@ -136,7 +136,9 @@ int RunCalibrate(const CalibrateArgs& a) {
   if (!a.quiet) opt.progress = [](const std::string& s) { std::cerr << "vgyro calibrate: " << s << "\n"; };
 
   TimingReport timing;
-  auto rec = ReadRecord(a.input, ro, &timing);
+  // The time column (CSV) only serves the static detector (gaps, segments, messages): held compactly and exactly.
+  TimeColumn times;
+  auto rec = ReadRecord(a.input, ro, &timing, &times);
   if (!rec.ok()) return ReportError(WithMemoryFlag(rec.status()));
   const bool timing_unusual = timing.gaps > 0 || timing.rate_changes > 0;
   if (!a.quiet || timing_unusual) {
@@ -153,7 +155,7 @@ int RunCalibrate(const CalibrateArgs& a) {
     // CalibrateSegmentedRecordConsuming).
     const std::int64_t n = rec->samples.cols();
     const std::int64_t record_bytes = static_cast<std::int64_t>(rec->samples.size()) * 8;
-    const std::int64_t times_bytes = static_cast<std::int64_t>(rec->time_s.size()) * 8;
+    const std::int64_t times_bytes = static_cast<std::int64_t>(rec->time_s.size()) * 8 + times.bytes();
     const bool in_place = opt.method != CalibrationMethod::kWhittle && a.real.segments.empty() &&
                           a.real.map.empty() && a.real.accel_columns.empty() && rec->kind == InputKind::kRate;
     const std::int64_t workspace =
@@ -184,7 +186,7 @@ int RunCalibrate(const CalibrateArgs& a) {
     }
   }
   auto cal = CalibrateRealRecord(std::move(*rec), a.real, RateUnitToRadPerS(ro.rate_unit), opt,
-                                 a.quiet ? nullptr : &std::cerr);
+                                 a.quiet ? nullptr : &std::cerr, std::move(times));
   if (!cal.ok()) return ReportError(cal.status());
   // A misfit is a warning even with --quiet: the model file carries it (fit.adequacy), and fuse,
   // compare and --kalibr refuse such a model unless --allow-misfit is given.

@@ -84,7 +84,9 @@ double QuantileInPlace(std::vector<double>* v, double p) {
 // window, an epoch: the same expression, so bit-identical) instead of as a second record-sized array.
 class RateSamples {
  public:
-  explicit RateSamples(const GyroRecord& rec) : rec_(rec), angle_(rec.kind == InputKind::kAngle) {}
+  // column: the record's time column when it was read compactly (used where rec.time_s is empty).
+  explicit RateSamples(const GyroRecord& rec, const TimeColumn* column = nullptr)
+      : rec_(rec), column_(column), angle_(rec.kind == InputKind::kAngle) {}
   std::int64_t epochs() const {
     return angle_ ? std::max<std::int64_t>(rec_.num_epochs() - 1, 0) : rec_.num_epochs();
   }
@@ -103,9 +105,16 @@ class RateSamples {
     if (rec_.time_s.size() != rec_.num_epochs() || epochs() == 0) return nullptr;
     return rec_.time_s.data() + (angle_ ? 1 : 0);
   }
+  // Where times() is null: the compact column, whose rate epoch k is its epoch k + time_offset(); else null.
+  const TimeColumn* column() const {
+    if (times() != nullptr || column_ == nullptr || column_->size() != rec_.num_epochs() || epochs() == 0) return nullptr;
+    return column_;
+  }
+  std::int64_t time_offset() const { return angle_ ? 1 : 0; }
 
  private:
   const GyroRecord& rec_;
+  const TimeColumn* column_;
   bool angle_;
 };
 
@@ -116,12 +125,18 @@ class EpochClock {
  public:
   explicit EpochClock(const RateSamples& x)
       : times_(x.times()),
+        column_(x.column()),
+        offset_(x.time_offset()),
         grid_(Eigen::VectorXd::LinSpaced(x.epochs(), 0.0,
                                          x.sample_period_s() * static_cast<double>(x.epochs() - 1))) {}
-  double operator()(std::int64_t k) const { return times_ != nullptr ? times_[k] : grid_(k); }
+  double operator()(std::int64_t k) const {
+    return times_ != nullptr ? times_[k] : column_ != nullptr ? (*column_)(k + offset_) : grid_(k);
+  }
 
  private:
   const double* times_;
+  const TimeColumn* column_;
+  std::int64_t offset_;
   decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
 };
 
@@ -143,10 +158,15 @@ std::int64_t LowerBound(const EpochClock& t, std::int64_t n, double v) {
 }
 
 // EpochTimes of the rate samples (for angle input: of rec.AsRate()).
-Eigen::VectorXd RateEpochTimes(const GyroRecord& rec) {
-  const RateSamples x(rec);
+Eigen::VectorXd RateEpochTimes(const GyroRecord& rec, const TimeColumn* column = nullptr) {
+  const RateSamples x(rec, column);
   const std::int64_t n = x.epochs();
   if (x.times() != nullptr) return Eigen::Map<const Eigen::VectorXd>(x.times(), n);
+  if (x.column() != nullptr) {
+    Eigen::VectorXd v(n);
+    for (std::int64_t k = 0; k < n; ++k) v[k] = (*x.column())(k + x.time_offset());
+    return v;
+  }
   return Eigen::VectorXd::LinSpaced(n, 0.0, rec.sample_period_s * static_cast<double>(n - 1));
 }
 
@@ -334,8 +354,10 @@ Status AdjustReadOptions(const RealRecordArgs& args, ReadOptions* options) {
   return OkStatus();
 }
 
-StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor) {
+StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor,
+                                       TimeColumn times) {
   PreparedRecord out;
+  out.times = std::move(times);
   if (rec.kind != InputKind::kRate && (args.transforms() || !args.segments.empty())) {
     return InvalidArgumentError("--map, --scale, --full-scale, --accel-columns and --segments need rate input");
   }
@@ -427,10 +449,11 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
   return out;
 }
 
-EpochTimeAxis::EpochTimeAxis(const GyroRecord& rec)
+EpochTimeAxis::EpochTimeAxis(const GyroRecord& rec, const TimeColumn* column)
     : n_(rec.num_epochs()),
       T_(rec.sample_period_s),
       times_(rec.time_s.size() == rec.num_epochs() ? rec.time_s.data() : nullptr),
+      column_(times_ == nullptr && column != nullptr && column->size() == rec.num_epochs() ? column : nullptr),
       grid_(Eigen::VectorXd::LinSpaced(rec.num_epochs(), 0.0,
                                        rec.sample_period_s * static_cast<double>(rec.num_epochs() - 1))) {}
 
@@ -458,7 +481,7 @@ std::int64_t StaticDetectorBytes(std::int64_t epochs, std::int64_t channels, dou
 
 StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealRecordArgs& args) {
   const GyroRecord& rec = prep.gyro;
-  const RateSamples x(rec);   // angle input: its rates, difference by difference
+  const RateSamples x(rec, &prep.times);   // angle input: its rates, difference by difference
   const std::int64_t N = x.epochs();
   const double T = rec.sample_period_s;
   const int g = rec.num_gyros();
@@ -664,7 +687,7 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     }
   }
   if (!hit.empty()) {
-    const Eigen::VectorXd times = RateEpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd times = RateEpochTimes(rec.gyro, &rec.times);  // for the message only
     const EpochTimeAxis t(times, T);
     std::ostringstream os;
     os << "not static: the rates exceed the noise floor by far (window rms > 10 noise sd: rotation, not noise) in "
@@ -675,7 +698,7 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
     return OutOfRangeError(os.str());
   }
   if (f.segments.empty()) {
-    const Eigen::VectorXd times = RateEpochTimes(rec.gyro);  // for the message only
+    const Eigen::VectorXd times = RateEpochTimes(rec.gyro, &rec.times);  // for the message only
     const EpochTimeAxis t(times, T);
     std::ostringstream os;
     os << "not static: no static segment of at least " << args.min_segment_s << " s";
@@ -686,17 +709,20 @@ Status CheckStatic(const SegmentFinding& f, const PreparedRecord& rec, const Rea
 }
 
 StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor,
-                                                const CalibrationOptions& options, std::ostream* log) {
+                                                const CalibrationOptions& options, std::ostream* log,
+                                                TimeColumn times) {
   if (rec.kind == InputKind::kAngle && !args.transforms() && args.segments.empty()) {
     // Angle input: the static check on the rates (read from the angles difference by difference, without a
     // second record-sized array), then the unchanged path.
     PreparedRecord p;
     p.gyro = std::move(rec);
+    p.times = std::move(times);
     VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(p, args));
     if (f.gaps == 0) VGYRO_RETURN_IF_ERROR(CheckStatic(f, p, args));
+    p.times = TimeColumn();
     return CalibrateRecordConsuming(&p.gyro, options);
   }
-  VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(rec), args, rate_unit_factor));
+  VGYRO_ASSIGN_OR_RETURN(PreparedRecord prep, PrepareRecord(std::move(rec), args, rate_unit_factor, std::move(times)));
   VGYRO_ASSIGN_OR_RETURN(const SegmentFinding f, FindSegments(prep, args));
   VGYRO_RETURN_IF_ERROR(CheckStatic(f, prep, args));
   const double T = prep.gyro.sample_period_s;
@@ -709,16 +735,18 @@ StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecord
   if (whole) {
     // The times have served (gaps, segments): released before the calibration's own workspace.
     prep.gyro.time_s = Eigen::VectorXd();
+    prep.times = TimeColumn();
     prep.accel = Eigen::MatrixXd();
     // The record is not needed afterwards: the Allan statistics reuse its storage (peak ~1x the record).
     return CalibrateRecordConsuming(&prep.gyro, options);
   }
   {
-    const EpochTimeAxis t(prep.gyro);  // the time column or k T, epoch by epoch (no record-length copy)
+    const EpochTimeAxis t(prep.gyro, &prep.times);  // the time column or k T, epoch by epoch (no record-length copy)
     if (log != nullptr) *log << "vgyro: segments: " << f.Summary(t, T);
     if (!args.segments_out.empty()) VGYRO_RETURN_IF_ERROR(WriteSegmentFile(args.segments_out, f.segments, t, T));
   }
   prep.gyro.time_s = Eigen::VectorXd();
+  prep.times = TimeColumn();
   prep.accel = Eigen::MatrixXd();
   GyroRecord clean = std::move(prep.gyro);
   for (Eigen::Index k = 0; k < clean.num_epochs(); ++k) {

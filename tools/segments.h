@@ -36,6 +36,7 @@
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/record_io.h"
 #include "vgyro/core/status.h"
+#include "vgyro/core/time_column.h"
 
 namespace vgyro::tools {
 
@@ -67,21 +68,27 @@ struct PreparedRecord {
   std::vector<std::string> accel_names;
   std::int64_t saturated_samples = 0;    // gyro cells at full scale
   std::int64_t saturated_epochs = 0;
+  // The epoch times when they were read into a compact column (ReadRecord with a TimeColumn; gyro.time_s is then
+  // empty); empty otherwise. The detector, its messages and --segments-out read the times from either.
+  TimeColumn times;
 };
 
 // The step after reading (rec as read with AdjustReadOptions; rate_unit_factor = rad/s per unit).
-StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor);
+// `times`: the record's time column when it was read compactly (becomes PreparedRecord::times).
+StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor,
+                                       TimeColumn times = TimeColumn());
 
 struct TimeInterval {
   std::int64_t begin = 0, end = 0;  // epochs [begin, end)
 };
 
 // The times of EpochTimes(rec) (or of a given vector) one epoch at a time, without a record-length array:
-// rec.time_s where present, else the same LinSpaced expression evaluated at k (bit-identical to the vector);
-// past the last epoch, + T per epoch. References the record's (or the vector's) storage.
+// rec.time_s where present, else `column` when it has the record's epochs, else the same LinSpaced expression
+// evaluated at k (bit-identical to the vector); past the last epoch, + T per epoch. References the record's (or
+// the vector's, or the column's) storage.
 class EpochTimeAxis {
  public:
-  explicit EpochTimeAxis(const GyroRecord& rec);
+  explicit EpochTimeAxis(const GyroRecord& rec, const TimeColumn* column = nullptr);
   EpochTimeAxis(const Eigen::VectorXd& time_s, double sample_period_s);
   double operator()(std::int64_t k) const {
     if (k < n_) return At(k);
@@ -89,10 +96,13 @@ class EpochTimeAxis {
   }
 
  private:
-  double At(std::int64_t k) const { return times_ != nullptr ? times_[k] : grid_(k); }
+  double At(std::int64_t k) const {
+    return times_ != nullptr ? times_[k] : column_ != nullptr ? (*column_)(k) : grid_(k);
+  }
   std::int64_t n_;
   double T_;
   const double* times_;
+  const TimeColumn* column_ = nullptr;
   decltype(Eigen::VectorXd::LinSpaced(1, 0.0, 1.0)) grid_;
 };
 
@@ -135,9 +145,11 @@ std::string FormatIntervals(const std::vector<TimeInterval>& v, const EpochTimeA
 // `vgyro calibrate` on a real record: the step after reading (PrepareRecord), the segments (FindSegments: the
 // whole record split at gaps and saturated epochs when --segments is not given), the not-static check (exit 4),
 // then CalibrateRecord (one clean piece, the behaviour without these options) or CalibrateSegmentedRecord.
-// The segment summary goes to `log` (may be null).
+// The segment summary goes to `log` (may be null). `times`: the record's time column when it was read compactly
+// (ReadRecord with a TimeColumn; rec.time_s empty), else empty.
 StatusOr<CalibrationResult> CalibrateRealRecord(GyroRecord rec, const RealRecordArgs& args, double rate_unit_factor,
-                                                const CalibrationOptions& options, std::ostream* log);
+                                                const CalibrationOptions& options, std::ostream* log,
+                                                TimeColumn times = TimeColumn());
 
 }  // namespace vgyro::tools
 
