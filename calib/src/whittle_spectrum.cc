@@ -164,11 +164,37 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   for (int t = 0; t < (consume != nullptr ? 1 : nthreads); ++t) {
     if (buffer(t) == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
   }
+  // L even (the usual case): the real transform of length L as a complex one of length M = L / 2 of z_n = x_2n +
+  // i x_2n+1, then split: X_k = E_k + w^k O_k, E_k = (Z_k + conj Z_{M-k}) / 2, O_k = -i (Z_k - conj Z_{M-k}) / 2,
+  // w = exp(-2 pi i / L), and X_{M-k} = conj(E_k - w^k O_k), pair by pair in place. Its plan holds the twiddle
+  // factors of a transform of half the length: FFTW's r2c plan of L = 3 981 312 takes 37.7 MB, the complex plan
+  // of L / 2 17.6 MB (ESTIMATE, both; the r2r halfcomplex plan is smaller, 9 MB, but 9x slower). w^k comes from
+  // two tables of 2048 (w^(2048 a) w^b). The spectra differ from the r2c transform's by rounding (relative 1e-16
+  // typically; their single-precision values in one in millions, docs/calibration.md section 7).
+  const bool half = L % 2 == 0;
+  const std::int64_t M = L / 2;
+  constexpr std::int64_t kTw = 2048;
+  std::vector<double> tw_lo, tw_hi;  // cos, sin interleaved
+  if (half) {
+    tw_lo.resize(2 * kTw);
+    tw_hi.resize(2 * static_cast<std::size_t>(M / 2 / kTw + 1));
+    for (std::int64_t i = 0; i < kTw; ++i) {
+      const double th = -2.0 * M_PI * static_cast<double>(i) / static_cast<double>(L);
+      tw_lo[2 * i] = std::cos(th);
+      tw_lo[2 * i + 1] = std::sin(th);
+    }
+    for (std::int64_t i = 0; 2 * i < static_cast<std::int64_t>(tw_hi.size()); ++i) {
+      const double th = -2.0 * M_PI * static_cast<double>(i * kTw) / static_cast<double>(L);
+      tw_hi[2 * i] = std::cos(th);
+      tw_hi[2 * i + 1] = std::sin(th);
+    }
+  }
   fftw_plan plan;
   {
     std::lock_guard<std::mutex> lock(FftwPlannerMutex());
-    plan = fftw_plan_dft_r2c_1d(static_cast<int>(L), bufs[0]->p, reinterpret_cast<fftw_complex*>(bufs[0]->p),
-                                FFTW_ESTIMATE);
+    auto* c = reinterpret_cast<fftw_complex*>(bufs[0]->p);
+    plan = half ? fftw_plan_dft_1d(static_cast<int>(M), c, c, FFTW_FORWARD, FFTW_ESTIMATE)
+                : fftw_plan_dft_r2c_1d(static_cast<int>(L), bufs[0]->p, c, FFTW_ESTIMATE);
   }
   if (plan == nullptr) return InternalError("whittle: FFTW could not make a plan of length " + std::to_string(L));
   // The gyros not yet transformed: rows [first, g) of the record, interleaved with stride `stride` from `x`
@@ -188,9 +214,35 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
       }
     }
   };
+  // The split of the half-length transform (z: re, im interleaved), X_1 .. X_{M-1} in place of Z_1 .. Z_{M-1}.
+  auto split = [&](double* z) {
+    for (std::int64_t k = 1; 2 * k <= M; ++k) {
+      const std::int64_t m = M - k;
+      const double ar = z[2 * k], ai = z[2 * k + 1], br = z[2 * m], bi = z[2 * m + 1];
+      if (m == k) {  // X_{M/2} = conj Z_{M/2}
+        z[2 * k + 1] = -ai;
+        continue;
+      }
+      const double* hi = &tw_hi[static_cast<std::size_t>(2 * (k / kTw))];
+      const double* lo = &tw_lo[static_cast<std::size_t>(2 * (k % kTw))];
+      const double wr = hi[0] * lo[0] - hi[1] * lo[1], wi = hi[0] * lo[1] + hi[1] * lo[0];
+      const double er = 0.5 * (ar + br), ei = 0.5 * (ai - bi);  // E = (Z_k + conj Z_m) / 2
+      const double or_ = 0.5 * (ai + bi), oi = -0.5 * (ar - br);  // O = -i (Z_k - conj Z_m) / 2
+      const double pr = wr * or_ - wi * oi, pi = wr * oi + wi * or_;  // w O
+      z[2 * k] = er + pr;
+      z[2 * k + 1] = ei + pi;
+      z[2 * m] = er - pr;
+      z[2 * m + 1] = -(ei - pi);
+    }
+  };
   auto fft = [&](int tid) {
     double* in = bufs[tid]->p;
-    fftw_execute_dft_r2c(plan, in, reinterpret_cast<fftw_complex*>(in));
+    if (half) {
+      fftw_execute_dft(plan, reinterpret_cast<fftw_complex*>(in), reinterpret_cast<fftw_complex*>(in));
+      split(in);
+    } else {
+      fftw_execute_dft_r2c(plan, in, reinterpret_cast<fftw_complex*>(in));
+    }
   };
   auto transform = [&](int tid, std::int64_t row) {
     fill(tid, row);

@@ -16,6 +16,7 @@ set(_calib_tests
   whittle_factor_test
   white_noise_test
   whittle_mask_test
+  whittle_spectrum_test
   whittle_test
 )
 list(TRANSFORM _calib_tests APPEND .cc OUTPUT_VARIABLE _calib_test_files)
