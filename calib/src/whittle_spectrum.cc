@@ -170,7 +170,7 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   // factors of a transform of half the length: FFTW's r2c plan of L = 3 981 312 takes 37.7 MB, the complex plan
   // of L / 2 17.6 MB (ESTIMATE, both; the r2r halfcomplex plan is smaller, 9 MB, but 9x slower). w^k comes from
   // two tables of 2048 (w^(2048 a) w^b). The spectra differ from the r2c transform's by rounding (relative 1e-16
-  // typically; their single-precision values in one in millions, docs/calibration.md section 7).
+  // typically; their single-precision values in about one in millions, docs/tool.md, issue 15 item 7).
   const bool half = L % 2 == 0;
   const std::int64_t M = L / 2;
   constexpr std::int64_t kTw = 2048;
