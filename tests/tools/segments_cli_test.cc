@@ -182,6 +182,9 @@ TEST(SegmentsCli, SaturationAndGapsEndSegments) {
   const auto found = ReadIntervals(dir + "/segs.csv");
   ASSERT_EQ(found.size(), 7u) << r.err;  // pose 4 cut in two by the gap
   for (const auto& [b, e] : found) EXPECT_FALSE(b < 115.0 && e > 115.0) << b << " " << e;
+  // On the record's own time axis (the CSV's column, held compactly by calibrate: the gap's 5 s included), not
+  // k T: the last pose ends at 200 s, not 195 s (its segment ~1.3 s earlier: the guard and the window).
+  EXPECT_GT(found.back().second, 197.0) << r.err;
   // Without --segments a clean static piece with a gap is split at it and pooled.
   r = RunVgyro("calibrate " + rec + " --full-scale 1.5 --segments auto --min-segment 2 -q -o " + dir + "/m2.json", dir);
   EXPECT_EQ(r.exit_code, 0) << r.err;
