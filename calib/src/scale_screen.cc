@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
-#include <complex>
+#include <mutex>
 #include <sstream>
+#include <string>
 #include <utility>
 #include <vector>
 
+#include <fftw3.h>
+
+#include "fftw_planner.h"
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
@@ -16,50 +20,40 @@
 namespace vgyro {
 namespace {
 
-// In-place iterative radix-2 FFT (n a power of two), planned once per length: the bit-reversal swaps
-// and, per stage, the twiddles w_k from the recurrence w_0 = 1, w_{k+1} = w_k wl of the unplanned
-// transform (same values, so the same result bit for bit), instead of recomputing them per block.
-class FftPlan {
+// One real-to-complex FFTW plan of length L with its own input and output buffers, made once per Welch pass
+// (FFTW_ESTIMATE: no timing runs, so the same plan, and the same numbers, every time) and run on every
+// segment of every series. ok() is false when FFTW could not allocate or plan.
+class WelchFft {
  public:
-  explicit FftPlan(size_t n) : n_(n) {
-    for (size_t i = 1, j = 0; i < n; ++i) {
-      size_t bit = n >> 1;
-      for (; j & bit; bit >>= 1) j ^= bit;
-      j ^= bit;
-      if (i < j) swaps_.emplace_back(i, j);
-    }
-    for (size_t len = 2; len <= n; len <<= 1) {
-      const double ang = -2.0 * M_PI / static_cast<double>(len);
-      const std::complex<double> wl(std::cos(ang), std::sin(ang));
-      std::complex<double> w(1.0, 0.0);
-      for (size_t k = 0; k < len / 2; ++k) {
-        twiddles_.push_back(w);
-        w *= wl;
-      }
-    }
+  explicit WelchFft(int L)
+      : L_(L), in_(fftw_alloc_real(static_cast<size_t>(L))), out_(fftw_alloc_complex(static_cast<size_t>(L / 2 + 1))) {
+    if (in_ == nullptr || out_ == nullptr) return;
+    std::lock_guard<std::mutex> lock(calib_internal::FftwPlannerMutex());
+    plan_ = fftw_plan_dft_r2c_1d(L, in_, out_, FFTW_ESTIMATE);
   }
-  void Run(std::complex<double>* a) const {
-    for (const auto& [i, j] : swaps_) std::swap(a[i], a[j]);
-    const std::complex<double>* tw = twiddles_.data();
-    for (size_t len = 2; len <= n_; len <<= 1) {
-      const size_t h = len / 2;
-      for (size_t i = 0; i < n_; i += len) {
-        std::complex<double>* lo = a + i;
-        std::complex<double>* hi = a + i + h;
-        for (size_t k = 0; k < h; ++k) {
-          const std::complex<double> u = lo[k], v = hi[k] * tw[k];
-          lo[k] = u + v;
-          hi[k] = u - v;
-        }
-      }
-      tw += h;
+  ~WelchFft() {
+    if (plan_ != nullptr) {
+      std::lock_guard<std::mutex> lock(calib_internal::FftwPlannerMutex());
+      fftw_destroy_plan(plan_);
     }
+    if (in_ != nullptr) fftw_free(in_);
+    if (out_ != nullptr) fftw_free(out_);
+  }
+  WelchFft(const WelchFft&) = delete;
+  WelchFft& operator=(const WelchFft&) = delete;
+  bool ok() const { return plan_ != nullptr; }
+  double* input() { return in_; }
+  // Transforms the input and adds |X_k|^2, k = 0..L/2, to p.
+  void AddPower(double* p) {
+    fftw_execute(plan_);
+    for (int k = 0; k <= L_ / 2; ++k) p[k] += out_[k][0] * out_[k][0] + out_[k][1] * out_[k][1];
   }
 
  private:
-  size_t n_;
-  std::vector<std::pair<size_t, size_t>> swaps_;
-  std::vector<std::complex<double>> twiddles_;
+  int L_;
+  double* in_;
+  fftw_complex* out_;
+  fftw_plan plan_ = nullptr;
 };
 
 // Hann window of length L and the sum of its squares.
@@ -78,9 +72,9 @@ std::vector<double> HannWindow(int L, double* w2) {
 // each) and the number of segments to *s. The segments are taken in record order and all g series of a
 // segment are transformed together, so a column-major record (stride = g) is read block by block, not
 // once per gyro with stride g. No segment when n < L.
-void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride, int L, const FftPlan& plan,
+void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride, int L, WelchFft* fft,
                      const std::vector<double>& w, std::vector<std::vector<double>>* sums, int* s) {
-  std::vector<std::complex<double>> buf(static_cast<size_t>(L));
+  double* buf = fft->input();
   // The segment of all g series, series by series (one sequential read of the record's block).
   std::vector<double> blk(static_cast<size_t>(g) * static_cast<size_t>(L));
   for (std::int64_t start = 0; start + L <= n; start += L / 2, ++*s) {
@@ -93,10 +87,8 @@ void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride
       double mean = 0.0;
       for (int i = 0; i < L; ++i) mean += xj[i];
       mean /= L;
-      for (int i = 0; i < L; ++i) buf[static_cast<size_t>(i)] = (xj[i] - mean) * w[static_cast<size_t>(i)];
-      plan.Run(buf.data());
-      std::vector<double>& p = (*sums)[static_cast<size_t>(j)];
-      for (int k = 0; k <= L / 2; ++k) p[static_cast<size_t>(k)] += std::norm(buf[static_cast<size_t>(k)]);
+      for (int i = 0; i < L; ++i) buf[i] = (xj[i] - mean) * w[static_cast<size_t>(i)];
+      fft->AddPower((*sums)[static_cast<size_t>(j)].data());
     }
   }
 }
@@ -118,15 +110,17 @@ void WelchFinish(double fs, double w2, int s, std::vector<std::vector<double>>* 
 
 // One-sided Welch PSDs ((unit)^2/Hz), Hann window, 50 % overlap, segment L, of the g series
 // x[t * stride + i] (i < g, t < n; stride >= g), at fs. psd[i] empty (segments 0) when n < L.
-void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
-               std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
+Status WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
+                 std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
   double w2 = 0.0;
   const std::vector<double> w = HannWindow(L, &w2);
-  const FftPlan plan(static_cast<size_t>(L));
+  WelchFft fft(L);
+  if (!fft.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(L));
   for (int j = 0; j < g; ++j) (*psd)[static_cast<size_t>(j)].assign(static_cast<size_t>(L / 2 + 1), 0.0);
   int s = 0;
-  WelchAccumulate(x, g, n, stride, L, plan, w, psd, &s);
+  WelchAccumulate(x, g, n, stride, L, &fft, w, psd, &s);
   WelchFinish(fs, w2, s, psd, segments);
+  return OkStatus();
 }
 
 // Welch windows of length L (50 % overlap) inside a segment of n samples.
@@ -289,7 +283,8 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
   // Rate records: all gyros' periodograms in one pass over the record (WelchPsds); angle records: one
   // differenced row at a time.
   if (!angle && n >= 2 * seg) {
-    WelchPsds(record.samples.data(), g, n, record.samples.rows(), fs, seg, &rs.psd, &rs.psd_segments);
+    VGYRO_RETURN_IF_ERROR(
+        WelchPsds(record.samples.data(), g, n, record.samples.rows(), fs, seg, &rs.psd, &rs.psd_segments));
   }
   for (int i = 0; i < g; ++i) {
     const size_t ii = static_cast<size_t>(i);
@@ -304,7 +299,7 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
     if (angle && n >= 2 * seg) {
       std::vector<std::vector<double>> one(1);
       std::vector<int> one_segments(1, 0);
-      WelchPsds(x, 1, n, stride, fs, seg, &one, &one_segments);
+      VGYRO_RETURN_IF_ERROR(WelchPsds(x, 1, n, stride, fs, seg, &one, &one_segments));
       rs.psd[ii] = std::move(one[0]);
       rs.psd_segments[ii] = one_segments[0];
     }
@@ -382,14 +377,15 @@ StatusOr<ScaleScreenRecordStats> ScreenSegmentedRecordStats(const GyroRecord& re
   if (win > 0) {
     double w2 = 0.0;
     const std::vector<double> w = HannWindow(win, &w2);
-    const FftPlan plan(static_cast<size_t>(win));
+    WelchFft fft(win);
+    if (!fft.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(win));
     for (int j = 0; j < g; ++j) rs.psd[static_cast<size_t>(j)].assign(static_cast<size_t>(win / 2 + 1), 0.0);
     int S = 0;
     for (const SampleSegment& sg : segs) {
       if (sg.length() < win) continue;  // shorter than one window: skipped
       ++rs.welch_segments_used;
       welch_diffs += sg.length() - 1;
-      WelchAccumulate(record.samples.data() + sg.begin * stride, g, sg.length(), stride, win, plan, w, &rs.psd, &S);
+      WelchAccumulate(record.samples.data() + sg.begin * stride, g, sg.length(), stride, win, &fft, w, &rs.psd, &S);
     }
     WelchFinish(fs, w2, S, &rs.psd, &rs.psd_segments);
   }

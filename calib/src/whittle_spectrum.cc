@@ -9,18 +9,20 @@
 #include <mutex>
 #include <thread>
 
+#include "fftw_planner.h"
 #include "vgyro/calib/whittle.h"
 #include "vgyro/core/huge_pages.h"
 
 namespace vgyro {
-namespace {
 
-// FFTW's planner is not thread-safe (it keeps process-wide wisdom); plans are made under this lock.
-// Execution with fftw_execute_dft_r2c on other arrays of the same alignment is thread-safe.
-std::mutex& FftwPlannerMutex() {
+std::mutex& calib_internal::FftwPlannerMutex() {
   static std::mutex m;
   return m;
 }
+
+namespace {
+
+using calib_internal::FftwPlannerMutex;
 
 bool IsSevenSmooth(std::int64_t n) {
   for (int p : {2, 3, 5, 7}) {
