@@ -52,13 +52,6 @@ int FindName(const std::vector<std::string>& names, const std::string& n) {
   return -1;
 }
 
-double Quantile(std::vector<double> v, double p) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size())));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
-}
-
 // The verdicts of one window of the static detector, one bit each (a byte per window: at T = 1 s there are N / 8
 // windows). With v = the mean over gyros of var / floor, level = the rms over gyros of (mean - local level) /
 // sigma and accel_v = the max over accelerometer channels of var / floor, only the comparisons are kept (both of
@@ -71,7 +64,7 @@ enum WindowVerdict : std::uint8_t {
   kRotation = 16,    // v > 100
 };
 
-// The p-quantile of Quantile(v, p), selected in v itself (reordered; no copy).
+// The p-quantile of v (the element of rank floor(p n), capped at n - 1), selected in v itself (reordered; no copy).
 double QuantileInPlace(std::vector<double>* v, double p) {
   if (v->empty()) return std::numeric_limits<double>::quiet_NaN();
   const size_t k = std::min(v->size() - 1, static_cast<size_t>(p * static_cast<double>(v->size())));
@@ -538,6 +531,8 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
   Eigen::MatrixXd mean(g, static_cast<Eigen::Index>(ring));
   size_t computed = 0;  // windows [0, computed) have had their means and verdicts computed
   auto mean_of = [&](int i, size_t q) { return mean(i, static_cast<Eigen::Index>(q % ring)); };
+  std::vector<double> nb;  // the static neighbours' means of one gyro
+  nb.reserve(ring);
   for (size_t k = 0; k < W; ++k) {
     const size_t lo = k >= static_cast<size_t>(reach) ? k - static_cast<size_t>(reach) : 0;
     const size_t hi = std::min(W, k + static_cast<size_t>(reach) + 1);
@@ -549,11 +544,11 @@ StatusOr<SegmentFinding> FindSegments(const PreparedRecord& prep, const RealReco
     }
     double s2 = 0.0;
     for (int i = 0; i < g; ++i) {
-      std::vector<double> nb;
+      nb.clear();  // one buffer for every window and gyro (at T = 1 s there are N / 8 windows)
       for (size_t q = lo; q < hi; ++q) {
         if (verdict[q] & kVarStatic) nb.push_back(mean_of(i, q));
       }
-      const double level = nb.empty() ? mean_of(i, k) : Quantile(nb, 0.5);
+      const double level = nb.empty() ? mean_of(i, k) : QuantileInPlace(&nb, 0.5);
       const double d = mean_of(i, k) - level;
       s2 += d * d / floor(i);
     }

@@ -558,6 +558,11 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
     out.welch_segments_used = rs.welch_segments_used;
     out.colour_segments_used = rs.colour_segments_used;
   }
+  // The factors of the sum below that do not depend on the gyro, once: sin(pi f T) per bin and cos(2 pi f l T)
+  // per lag and bin (the same expressions in the same order as inside the sum, so the same numbers).
+  std::vector<double> sines, cosines;
+  size_t cos_bins = 0;
+  auto cos_at = [&](int l, size_t k) { return cosines[static_cast<size_t>(l) * cos_bins + k]; };
   for (int i = 0; i < g; ++i) {
     GyroColour c;
     if (pooled ? out.num_differences > 4 * L + 1 : n > 4 * L + 2) {
@@ -572,13 +577,25 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
       if (!pc.empty()) {
         const double df = fs / seg;
         const size_t nb = pc.size();
-        for (int l = 0; l <= L; ++l) {
-          double acc = 0.0;
+        if (cos_bins != nb) {
+          cos_bins = nb;
+          sines.resize(nb);
+          cosines.resize(static_cast<size_t>(L + 1) * nb);
           for (size_t k = 0; k < nb; ++k) {
             const double f = static_cast<double>(k) * df, sf = std::sin(M_PI * f * T);
-            const double wk = (k == 0 || k + 1 == nb) ? 0.5 : 1.0;
-            acc += wk * pc[k] * 4.0 * sf * sf * std::cos(2.0 * M_PI * f * l * T);
+            sines[k] = sf;
+            for (int l = 0; l <= L; ++l) cosines[static_cast<size_t>(l) * nb + k] = std::cos(2.0 * M_PI * f * l * T);
           }
+        }
+        std::vector<double> weighted(nb);  // wk pc_k 4 sf sf, the sum's factors before the cosine, in its order
+        for (size_t k = 0; k < nb; ++k) {
+          const double sf = sines[k];
+          const double wk = (k == 0 || k + 1 == nb) ? 0.5 : 1.0;
+          weighted[k] = wk * pc[k] * 4.0 * sf * sf;
+        }
+        for (int l = 0; l <= L; ++l) {
+          double acc = 0.0;
+          for (size_t k = 0; k < nb; ++k) acc += weighted[k] * cos_at(l, k);
           gam[static_cast<size_t>(l)] = acc * df;
         }
       }
