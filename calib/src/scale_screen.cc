@@ -216,8 +216,16 @@ void ApplyColourRule(ScaleScreen* screen, const AllanCovarianceSet& set, const s
 }
 
 std::vector<double> RelativeWhiteSd(const AllanCovarianceSet& set) {
-  const calib_internal::KernelMatrices km = calib_internal::MakeKernelMatrices(set, false);
   std::vector<double> sd_rel(set.num_scales());
+  if (set.segment_lengths.empty()) {
+    // Only the diagonal is needed: the table's entries (k, k) are these kernels (ComputeKernelTable).
+    for (size_t k = 0; k < sd_rel.size(); ++k) {
+      const double c_r = EstimatorKernel(set.estimator, set.num_samples, set.m[k], set.m[k]).c_r;
+      sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(c_r, 0.0));
+    }
+    return sd_rel;
+  }
+  const calib_internal::KernelMatrices km = calib_internal::MakeKernelMatrices(set, false);
   for (size_t k = 0; k < sd_rel.size(); ++k) {
     sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(km.c_r(k, k), 0.0));
   }

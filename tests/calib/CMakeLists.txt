@@ -10,6 +10,7 @@ set(_calib_tests
   olc_drift_prediction_test
   paper_options_test
   paper_test
+  scale_screen_welch_test
   segmented_adequacy_test
   segmented_allan_test
   segmented_screen_test
