@@ -5,6 +5,7 @@
 #include <mutex>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -118,7 +119,28 @@ Status WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, do
   if (!fft.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(L));
   for (int j = 0; j < g; ++j) (*psd)[static_cast<size_t>(j)].assign(static_cast<size_t>(L / 2 + 1), 0.0);
   int s = 0;
-  WelchAccumulate(x, g, n, stride, L, &fft, w, psd, &s);
+  // From 8 windows on, the second half of the windows goes to a second thread (its own plan and sums, added
+  // at the end). The split depends on the record only, not on the machine: the same numbers everywhere.
+  const std::int64_t windows = n < L ? 0 : (n - L) / (L / 2) + 1;
+  const std::int64_t half = windows >= 8 ? windows / 2 : 0;
+  if (half == 0) {
+    WelchAccumulate(x, g, n, stride, L, &fft, w, psd, &s);
+  } else {
+    WelchFft fft2(L);
+    if (!fft2.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(L));
+    std::vector<std::vector<double>> sums2(static_cast<size_t>(g), std::vector<double>(static_cast<size_t>(L / 2 + 1), 0.0));
+    const std::int64_t offset = half * (L / 2);  // the first sample of window `half`
+    int s2 = 0;
+    std::thread th([&] { WelchAccumulate(x + offset * stride, g, n - offset, stride, L, &fft2, w, &sums2, &s2); });
+    WelchAccumulate(x, g, offset - L / 2 + L, stride, L, &fft, w, psd, &s);  // windows 0 .. half - 1
+    th.join();
+    s += s2;
+    for (int j = 0; j < g; ++j) {
+      std::vector<double>& p = (*psd)[static_cast<size_t>(j)];
+      const std::vector<double>& q = sums2[static_cast<size_t>(j)];
+      for (size_t k = 0; k < p.size(); ++k) p[k] += q[k];
+    }
+  }
   WelchFinish(fs, w2, s, psd, segments);
   return OkStatus();
 }
