@@ -30,6 +30,14 @@ AllanCovarianceSet OneGyro(const AllanCovarianceSet& set, int i) {
 StatusOr<AdequacyResult> AssessAdequacyPerGyro(const AllanCovarianceSet& set, const Eigen::MatrixXd& r_d,
                                                const Eigen::MatrixXd& q_d, int params_per_gyro,
                                                const AdequacyOptions& options) {
+  return calib_internal::AssessAdequacyPerGyroWithKernels(set, nullptr, r_d, q_d, params_per_gyro, options);
+}
+
+StatusOr<AdequacyResult> calib_internal::AssessAdequacyPerGyroWithKernels(const AllanCovarianceSet& set,
+                                                                          const KernelMatrices* kernels,
+                                                                          const Eigen::MatrixXd& r_d,
+                                                                          const Eigen::MatrixXd& q_d, int params_per_gyro,
+                                                                          const AdequacyOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   const int g = set.num_gyros();
   if (g == 0 || set.num_scales() == 0) return InvalidArgumentError("adequacy: empty Allan set");
@@ -52,9 +60,9 @@ StatusOr<AdequacyResult> AssessAdequacyPerGyro(const AllanCovarianceSet& set, co
   for (int i = 0; i < g; ++i) {
     const AllanCovarianceSet si = OneGyro(set, i);
     VGYRO_RETURN_IF_ERROR(calib_internal::CheckSet(si, 1).WithPrefix("gyro " + si.gyro_names[0] + ": "));
-    if (i == 0) km = calib_internal::MakeKernelMatrices(si, /*paper_closed_form=*/false);
-    auto r = calib_internal::AssessAdequacyWithKernels(si, km, r_d.block(i, i, 1, 1), q_d.block(i, i, 1, 1), {},
-                                                       params_per_gyro, one);
+    if (i == 0 && kernels == nullptr) km = calib_internal::MakeKernelMatrices(si, /*paper_closed_form=*/false);
+    auto r = calib_internal::AssessAdequacyWithKernels(si, kernels != nullptr ? *kernels : km, r_d.block(i, i, 1, 1),
+                                                       q_d.block(i, i, 1, 1), {}, params_per_gyro, one);
     if (!r.ok()) return r.status().WithPrefix("gyro " + si.gyro_names[0] + ": ");
     if (i == 0) out.tau_s = r->tau_s;
     out.pairs.emplace_back(i, i);

@@ -1,9 +1,13 @@
 // CalibrateRecord with method whittle: spectrum -> Whittle fit -> model (vgyro/calib/calibrate.h).
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "calibrate_internal.h"
+#include "fit_internal.h"
 #include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/fit.h"
@@ -58,6 +62,11 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
       out.acov.diagonal_only = true;
     }
   }
+  // The adequacy test's kernel matrices (they depend on the set's estimator, N and scales only), computed on a
+  // second thread while the screen, the spectrum and the fit run; a copy of the set, so nothing is shared.
+  // The future's destructor waits for it on every return path.
+  std::future<KernelMatrices> adequacy_kernels = std::async(
+      std::launch::async, [set = out.acov] { return MakeKernelMatrices(set, /*paper_closed_form=*/false); });
   // The frequency mask's spectral lines (and the adequacy test's biased scales): the scale screen of the Allan
   // fit, from the record before the spectrum may consume it. Without a usable screen the mask has no lines.
   std::vector<std::string> screen_notes;
@@ -193,7 +202,27 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
       os << " s)";
       out.notes.push_back(os.str());
     }
-    auto ad = AssessAdequacyPerGyro(*adequacy_set, wf.r_d, wf.q_d, /*params_per_gyro=*/2, options.adequacy);
+    // The kernels of the scales tested: those of the whole set, or their rows and columns of the kept scales
+    // (each entry is the kernel of its two scales alone, so the same numbers as computed for the kept set).
+    KernelMatrices km = adequacy_kernels.get();
+    if (adequacy_set == &kept_scales) {
+      std::vector<Eigen::Index> keep;
+      for (size_t k = 0; k < out.acov.num_scales(); ++k) {
+        if (!out.screen->excluded[k]) keep.push_back(static_cast<Eigen::Index>(k));
+      }
+      KernelMatrices sub;
+      for (auto [from, to] : {std::pair{&km.c_r, &sub.c_r}, {&km.c_q, &sub.c_q}, {&km.c_x, &sub.c_x}}) {
+        to->resize(static_cast<Eigen::Index>(keep.size()), static_cast<Eigen::Index>(keep.size()));
+        for (size_t a = 0; a < keep.size(); ++a) {
+          for (size_t b = 0; b < keep.size(); ++b) {
+            (*to)(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) = (*from)(keep[a], keep[b]);
+          }
+        }
+      }
+      km = std::move(sub);
+    }
+    auto ad = AssessAdequacyPerGyroWithKernels(*adequacy_set, &km, wf.r_d, wf.q_d, /*params_per_gyro=*/2,
+                                               options.adequacy);
     if (ad.ok()) {
       out.adequacy = std::move(*ad);
       AdequacyResult& a = *out.adequacy;

@@ -41,6 +41,12 @@ StatusOr<AdequacyResult> AssessAdequacyWithKernels(const AllanCovarianceSet& set
                                                    const std::vector<ExtraNoiseTerms>& terms, int num_parameters,
                                                    const AdequacyOptions& options);
 
+// AssessAdequacyPerGyro with the set's kernel matrices given (MakeKernelMatrices(set, false); null: computed
+// here), so that a caller can compute them while it does other work (CalibrateRecordWhittle).
+StatusOr<AdequacyResult> AssessAdequacyPerGyroWithKernels(const AllanCovarianceSet& set, const KernelMatrices* kernels,
+                                                          const Eigen::MatrixXd& r_d, const Eigen::MatrixXd& q_d,
+                                                          int params_per_gyro, const AdequacyOptions& options);
+
 // Structural checks of a set: sizes, finite, at least min_scales scales, symmetric matrices.
 Status CheckSet(const AllanCovarianceSet& set, size_t min_scales);
 

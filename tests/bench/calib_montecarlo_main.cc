@@ -793,7 +793,7 @@ long MaxRssMb() {
 
 // Time the whittle calibration (spectrum, fit, whole CalibrateRecord) and its peak memory above the
 // record; ARRAY six | factor | design. "joint" also times the default joint calibration (baseline).
-int SpeedWhittle(const std::string& array, int g, std::int64_t n, bool with_joint) {
+int SpeedWhittle(const std::string& array, int g, std::int64_t n, bool with_joint, bool mask) {
   const vgyro::ArrayNoiseModel model =
       array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
   g = model.num_gyros();
@@ -816,14 +816,16 @@ int SpeedWhittle(const std::string& array, int g, std::int64_t n, bool with_join
     c0 = std::clock();
     vgyro::CalibrationOptions opt;
     opt.method = vgyro::CalibrationMethod::kWhittle;
+    opt.whittle.mask.enabled = mask;
     auto cal = vgyro::CalibrateRecord(rec, opt);
     const double t_cal = Seconds(t0), c_cal = double(std::clock() - c0) / CLOCKS_PER_SEC;
     if (!cal.ok()) return 1;
     auto eff = vgyro::DriftEfficiency(cal->model.Q_per_sample(), model.Q_per_sample());
     std::printf("whittle g = %d N = %lld: spectrum %.3f s (CPU %.3f), fit %.3f s (CPU %.3f), calibrate (all, with the "
-                "report's Allan variances) %.3f s (CPU %.3f); efficiency %.4f predicted %.4f; Q %s r=%d; peak RSS "
-                "%ld MB, of which record %ld MB\n",
-                g, static_cast<long long>(n), t_sp, c_sp, t_fit, c_fit, t_cal, c_cal, eff.ok() ? *eff : -1.0,
+                "report's Allan variances, frequency mask %s) %.3f s (CPU %.3f); efficiency %.4f predicted %.4f; Q %s "
+                "r=%d; peak RSS %ld MB, of which record %ld MB\n",
+                g, static_cast<long long>(n), t_sp, c_sp, t_fit, c_fit, mask ? "on" : "off", t_cal, c_cal,
+                eff.ok() ? *eff : -1.0,
                 cal->predicted_efficiency, cal->whittle->q_structure.c_str(), cal->whittle->factor_rank, MaxRssMb(),
                 rss_record);
   }
@@ -854,10 +856,14 @@ int main(int argc, char** argv) {
                             argc > 4 ? std::atoi(argv[4]) : 16);
   }
   if (argc >= 2 && std::string(argv[1]) == "--speed-whittle") {
-    // --speed-whittle ARRAY G N [joint]
+    // --speed-whittle ARRAY G N [joint] [nomask]  (nomask: the calibration with --no-frequency-mask)
+    bool joint = false, mask = true;
+    for (int a = 5; a < argc; ++a) {
+      joint = joint || std::string(argv[a]) == "joint";
+      mask = mask && std::string(argv[a]) != "nomask";
+    }
     return SpeedWhittle(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 28,
-                        argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 10000000,
-                        argc > 5 && std::string(argv[5]) == "joint");
+                        argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 10000000, joint, mask);
   }
   if (argc >= 2 && std::string(argv[1]) == "--whittle-mc") {
     // --whittle-mc ARRAY G N SEEDS [joint]
