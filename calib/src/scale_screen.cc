@@ -78,16 +78,21 @@ void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride
   double* buf = fft->input();
   // The segment of all g series, series by series (one sequential read of the record's block).
   std::vector<double> blk(static_cast<size_t>(g) * static_cast<size_t>(L));
+  // Each series' sum, added in time order as the block is read (g independent chains of additions instead of
+  // one chain per series after it: the same sums).
+  std::vector<double> sum(static_cast<size_t>(g));
   for (std::int64_t start = 0; start + L <= n; start += L / 2, ++*s) {
+    std::fill(sum.begin(), sum.end(), 0.0);
     for (int i = 0; i < L; ++i) {
       const double* xt = x + (start + i) * stride;
-      for (int j = 0; j < g; ++j) blk[static_cast<size_t>(j) * L + i] = xt[j];
+      for (int j = 0; j < g; ++j) {
+        blk[static_cast<size_t>(j) * L + i] = xt[j];
+        sum[static_cast<size_t>(j)] += xt[j];
+      }
     }
     for (int j = 0; j < g; ++j) {
       const double* xj = blk.data() + static_cast<size_t>(j) * L;
-      double mean = 0.0;
-      for (int i = 0; i < L; ++i) mean += xj[i];
-      mean /= L;
+      const double mean = sum[static_cast<size_t>(j)] / L;
       for (int i = 0; i < L; ++i) buf[i] = (xj[i] - mean) * w[static_cast<size_t>(i)];
       fft->AddPower((*sums)[static_cast<size_t>(j)].data());
     }
