@@ -77,7 +77,10 @@ void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride
                      const std::vector<double>& w, std::vector<std::vector<double>>* sums, int* s) {
   double* buf = fft->input();
   // The segment of all g series, series by series (one sequential read of the record's block).
-  std::vector<double> blk(static_cast<size_t>(g) * static_cast<size_t>(L));
+  // Series j at blk + j ld: ld = L + 8, since rows a power-of-two apart map to the same cache sets, and
+  // writing g >> 8 such rows at once (28 gyros) evicted each other's lines on every sample.
+  const size_t ld = static_cast<size_t>(L) + 8;
+  std::vector<double> blk(static_cast<size_t>(g) * ld);
   // Each series' sum, added in time order as the block is read (g independent chains of additions instead of
   // one chain per series after it: the same sums).
   std::vector<double> sum(static_cast<size_t>(g));
@@ -86,12 +89,12 @@ void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride
     for (int i = 0; i < L; ++i) {
       const double* xt = x + (start + i) * stride;
       for (int j = 0; j < g; ++j) {
-        blk[static_cast<size_t>(j) * L + i] = xt[j];
+        blk[static_cast<size_t>(j) * ld + static_cast<size_t>(i)] = xt[j];
         sum[static_cast<size_t>(j)] += xt[j];
       }
     }
     for (int j = 0; j < g; ++j) {
-      const double* xj = blk.data() + static_cast<size_t>(j) * L;
+      const double* xj = blk.data() + static_cast<size_t>(j) * ld;
       const double mean = sum[static_cast<size_t>(j)] / L;
       for (int i = 0; i < L; ++i) buf[i] = (xj[i] - mean) * w[static_cast<size_t>(i)];
       fft->AddPower((*sums)[static_cast<size_t>(j)].data());
