@@ -33,11 +33,9 @@ StatusOr<AdequacyResult> AssessAdequacyPerGyro(const AllanCovarianceSet& set, co
   return calib_internal::AssessAdequacyPerGyroWithKernels(set, nullptr, r_d, q_d, params_per_gyro, options);
 }
 
-StatusOr<AdequacyResult> calib_internal::AssessAdequacyPerGyroWithKernels(const AllanCovarianceSet& set,
-                                                                          const KernelMatrices* kernels,
-                                                                          const Eigen::MatrixXd& r_d,
-                                                                          const Eigen::MatrixXd& q_d, int params_per_gyro,
-                                                                          const AdequacyOptions& options) {
+StatusOr<AdequacyResult> calib_internal::AssessAdequacyPerGyroWithKernels(
+    const AllanCovarianceSet& set, const KernelMatrices* kernels, const Eigen::MatrixXd& r_d, const Eigen::MatrixXd& q_d,
+    int params_per_gyro, const AdequacyOptions& options) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
   const int g = set.num_gyros();
   if (g == 0 || set.num_scales() == 0) return InvalidArgumentError("adequacy: empty Allan set");

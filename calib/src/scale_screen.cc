@@ -77,8 +77,8 @@ void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride
                      const std::vector<double>& w, std::vector<std::vector<double>>* sums, int* s) {
   double* buf = fft->input();
   // The segment of all g series, series by series (one sequential read of the record's block).
-  // Series j at blk + j ld: ld = L + 8, since rows a power-of-two apart map to the same cache sets, and
-  // writing g >> 8 such rows at once (28 gyros) evicted each other's lines on every sample.
+  // Series j at blk + j ld: ld = L + 8, since rows a large power of two apart map to the same cache sets, and
+  // writing more such rows at once than the cache has ways (28 gyros) evicted each other's lines on every sample.
   const size_t ld = static_cast<size_t>(L) + 8;
   std::vector<double> blk(static_cast<size_t>(g) * ld);
   // Each series' sum, added in time order as the block is read (g independent chains of additions instead of
@@ -136,7 +136,8 @@ Status WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, do
   } else {
     WelchFft fft2(L);
     if (!fft2.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(L));
-    std::vector<std::vector<double>> sums2(static_cast<size_t>(g), std::vector<double>(static_cast<size_t>(L / 2 + 1), 0.0));
+    std::vector<std::vector<double>> sums2(static_cast<size_t>(g),
+                                           std::vector<double>(static_cast<size_t>(L / 2 + 1), 0.0));
     const std::int64_t offset = half * (L / 2);  // the first sample of window `half`
     int s2 = 0;
     std::thread th([&] { WelchAccumulate(x + offset * stride, g, n - offset, stride, L, &fft2, w, &sums2, &s2); });
