@@ -2,11 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
-#include <complex>
+#include <mutex>
 #include <sstream>
+#include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
+#include <fftw3.h>
+
+#include "fftw_planner.h"
 #include "fit_internal.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/core/chi_square.h"
@@ -16,50 +21,40 @@
 namespace vgyro {
 namespace {
 
-// In-place iterative radix-2 FFT (n a power of two), planned once per length: the bit-reversal swaps
-// and, per stage, the twiddles w_k from the recurrence w_0 = 1, w_{k+1} = w_k wl of the unplanned
-// transform (same values, so the same result bit for bit), instead of recomputing them per block.
-class FftPlan {
+// One real-to-complex FFTW plan of length L with its own input and output buffers, made once per Welch pass
+// (FFTW_ESTIMATE: no timing runs, so the same plan, and the same numbers, every time) and run on every
+// segment of every series. ok() is false when FFTW could not allocate or plan.
+class WelchFft {
  public:
-  explicit FftPlan(size_t n) : n_(n) {
-    for (size_t i = 1, j = 0; i < n; ++i) {
-      size_t bit = n >> 1;
-      for (; j & bit; bit >>= 1) j ^= bit;
-      j ^= bit;
-      if (i < j) swaps_.emplace_back(i, j);
-    }
-    for (size_t len = 2; len <= n; len <<= 1) {
-      const double ang = -2.0 * M_PI / static_cast<double>(len);
-      const std::complex<double> wl(std::cos(ang), std::sin(ang));
-      std::complex<double> w(1.0, 0.0);
-      for (size_t k = 0; k < len / 2; ++k) {
-        twiddles_.push_back(w);
-        w *= wl;
-      }
-    }
+  explicit WelchFft(int L)
+      : L_(L), in_(fftw_alloc_real(static_cast<size_t>(L))), out_(fftw_alloc_complex(static_cast<size_t>(L / 2 + 1))) {
+    if (in_ == nullptr || out_ == nullptr) return;
+    std::lock_guard<std::mutex> lock(calib_internal::FftwPlannerMutex());
+    plan_ = fftw_plan_dft_r2c_1d(L, in_, out_, FFTW_ESTIMATE);
   }
-  void Run(std::complex<double>* a) const {
-    for (const auto& [i, j] : swaps_) std::swap(a[i], a[j]);
-    const std::complex<double>* tw = twiddles_.data();
-    for (size_t len = 2; len <= n_; len <<= 1) {
-      const size_t h = len / 2;
-      for (size_t i = 0; i < n_; i += len) {
-        std::complex<double>* lo = a + i;
-        std::complex<double>* hi = a + i + h;
-        for (size_t k = 0; k < h; ++k) {
-          const std::complex<double> u = lo[k], v = hi[k] * tw[k];
-          lo[k] = u + v;
-          hi[k] = u - v;
-        }
-      }
-      tw += h;
+  ~WelchFft() {
+    if (plan_ != nullptr) {
+      std::lock_guard<std::mutex> lock(calib_internal::FftwPlannerMutex());
+      fftw_destroy_plan(plan_);
     }
+    if (in_ != nullptr) fftw_free(in_);
+    if (out_ != nullptr) fftw_free(out_);
+  }
+  WelchFft(const WelchFft&) = delete;
+  WelchFft& operator=(const WelchFft&) = delete;
+  bool ok() const { return plan_ != nullptr; }
+  double* input() { return in_; }
+  // Transforms the input and adds |X_k|^2, k = 0..L/2, to p.
+  void AddPower(double* p) {
+    fftw_execute(plan_);
+    for (int k = 0; k <= L_ / 2; ++k) p[k] += out_[k][0] * out_[k][0] + out_[k][1] * out_[k][1];
   }
 
  private:
-  size_t n_;
-  std::vector<std::pair<size_t, size_t>> swaps_;
-  std::vector<std::complex<double>> twiddles_;
+  int L_;
+  double* in_;
+  fftw_complex* out_;
+  fftw_plan plan_ = nullptr;
 };
 
 // Hann window of length L and the sum of its squares.
@@ -78,25 +73,31 @@ std::vector<double> HannWindow(int L, double* w2) {
 // each) and the number of segments to *s. The segments are taken in record order and all g series of a
 // segment are transformed together, so a column-major record (stride = g) is read block by block, not
 // once per gyro with stride g. No segment when n < L.
-void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride, int L, const FftPlan& plan,
+void WelchAccumulate(const double* x, int g, std::int64_t n, std::int64_t stride, int L, WelchFft* fft,
                      const std::vector<double>& w, std::vector<std::vector<double>>* sums, int* s) {
-  std::vector<std::complex<double>> buf(static_cast<size_t>(L));
+  double* buf = fft->input();
   // The segment of all g series, series by series (one sequential read of the record's block).
-  std::vector<double> blk(static_cast<size_t>(g) * static_cast<size_t>(L));
+  // Series j at blk + j ld: ld = L + 8, since rows a large power of two apart map to the same cache sets, and
+  // writing more such rows at once than the cache has ways (28 gyros) evicted each other's lines on every sample.
+  const size_t ld = static_cast<size_t>(L) + 8;
+  std::vector<double> blk(static_cast<size_t>(g) * ld);
+  // Each series' sum, added in time order as the block is read (g independent chains of additions instead of
+  // one chain per series after it: the same sums).
+  std::vector<double> sum(static_cast<size_t>(g));
   for (std::int64_t start = 0; start + L <= n; start += L / 2, ++*s) {
+    std::fill(sum.begin(), sum.end(), 0.0);
     for (int i = 0; i < L; ++i) {
       const double* xt = x + (start + i) * stride;
-      for (int j = 0; j < g; ++j) blk[static_cast<size_t>(j) * L + i] = xt[j];
+      for (int j = 0; j < g; ++j) {
+        blk[static_cast<size_t>(j) * ld + static_cast<size_t>(i)] = xt[j];
+        sum[static_cast<size_t>(j)] += xt[j];
+      }
     }
     for (int j = 0; j < g; ++j) {
-      const double* xj = blk.data() + static_cast<size_t>(j) * L;
-      double mean = 0.0;
-      for (int i = 0; i < L; ++i) mean += xj[i];
-      mean /= L;
-      for (int i = 0; i < L; ++i) buf[static_cast<size_t>(i)] = (xj[i] - mean) * w[static_cast<size_t>(i)];
-      plan.Run(buf.data());
-      std::vector<double>& p = (*sums)[static_cast<size_t>(j)];
-      for (int k = 0; k <= L / 2; ++k) p[static_cast<size_t>(k)] += std::norm(buf[static_cast<size_t>(k)]);
+      const double* xj = blk.data() + static_cast<size_t>(j) * ld;
+      const double mean = sum[static_cast<size_t>(j)] / L;
+      for (int i = 0; i < L; ++i) buf[i] = (xj[i] - mean) * w[static_cast<size_t>(i)];
+      fft->AddPower((*sums)[static_cast<size_t>(j)].data());
     }
   }
 }
@@ -118,15 +119,39 @@ void WelchFinish(double fs, double w2, int s, std::vector<std::vector<double>>* 
 
 // One-sided Welch PSDs ((unit)^2/Hz), Hann window, 50 % overlap, segment L, of the g series
 // x[t * stride + i] (i < g, t < n; stride >= g), at fs. psd[i] empty (segments 0) when n < L.
-void WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
-               std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
+Status WelchPsds(const double* x, int g, std::int64_t n, std::int64_t stride, double fs, int L,
+                 std::vector<std::vector<double>>* psd, std::vector<int>* segments) {
   double w2 = 0.0;
   const std::vector<double> w = HannWindow(L, &w2);
-  const FftPlan plan(static_cast<size_t>(L));
+  WelchFft fft(L);
+  if (!fft.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(L));
   for (int j = 0; j < g; ++j) (*psd)[static_cast<size_t>(j)].assign(static_cast<size_t>(L / 2 + 1), 0.0);
   int s = 0;
-  WelchAccumulate(x, g, n, stride, L, plan, w, psd, &s);
+  // From 8 windows on, the second half of the windows goes to a second thread (its own plan and sums, added
+  // at the end). The split depends on the record only, not on the machine: the same numbers everywhere.
+  const std::int64_t windows = n < L ? 0 : (n - L) / (L / 2) + 1;
+  const std::int64_t half = windows >= 8 ? windows / 2 : 0;
+  if (half == 0) {
+    WelchAccumulate(x, g, n, stride, L, &fft, w, psd, &s);
+  } else {
+    WelchFft fft2(L);
+    if (!fft2.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(L));
+    std::vector<std::vector<double>> sums2(static_cast<size_t>(g),
+                                           std::vector<double>(static_cast<size_t>(L / 2 + 1), 0.0));
+    const std::int64_t offset = half * (L / 2);  // the first sample of window `half`
+    int s2 = 0;
+    std::thread th([&] { WelchAccumulate(x + offset * stride, g, n - offset, stride, L, &fft2, w, &sums2, &s2); });
+    WelchAccumulate(x, g, offset - L / 2 + L, stride, L, &fft, w, psd, &s);  // windows 0 .. half - 1
+    th.join();
+    s += s2;
+    for (int j = 0; j < g; ++j) {
+      std::vector<double>& p = (*psd)[static_cast<size_t>(j)];
+      const std::vector<double>& q = sums2[static_cast<size_t>(j)];
+      for (size_t k = 0; k < p.size(); ++k) p[k] += q[k];
+    }
+  }
   WelchFinish(fs, w2, s, psd, segments);
+  return OkStatus();
 }
 
 // Welch windows of length L (50 % overlap) inside a segment of n samples.
@@ -222,8 +247,16 @@ void ApplyColourRule(ScaleScreen* screen, const AllanCovarianceSet& set, const s
 }
 
 std::vector<double> RelativeWhiteSd(const AllanCovarianceSet& set) {
-  const calib_internal::KernelMatrices km = calib_internal::MakeKernelMatrices(set, false);
   std::vector<double> sd_rel(set.num_scales());
+  if (set.segment_lengths.empty()) {
+    // Only the diagonal is needed: the table's entries (k, k) are these kernels (ComputeKernelTable).
+    for (size_t k = 0; k < sd_rel.size(); ++k) {
+      const double c_r = EstimatorKernel(set.estimator, set.num_samples, set.m[k], set.m[k]).c_r;
+      sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(c_r, 0.0));
+    }
+    return sd_rel;
+  }
+  const calib_internal::KernelMatrices km = calib_internal::MakeKernelMatrices(set, false);
   for (size_t k = 0; k < sd_rel.size(); ++k) {
     sd_rel[k] = static_cast<double>(set.m[k]) * std::sqrt(std::max(km.c_r(k, k), 0.0));
   }
@@ -289,7 +322,8 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
   // Rate records: all gyros' periodograms in one pass over the record (WelchPsds); angle records: one
   // differenced row at a time.
   if (!angle && n >= 2 * seg) {
-    WelchPsds(record.samples.data(), g, n, record.samples.rows(), fs, seg, &rs.psd, &rs.psd_segments);
+    VGYRO_RETURN_IF_ERROR(
+        WelchPsds(record.samples.data(), g, n, record.samples.rows(), fs, seg, &rs.psd, &rs.psd_segments));
   }
   for (int i = 0; i < g; ++i) {
     const size_t ii = static_cast<size_t>(i);
@@ -304,7 +338,7 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
     if (angle && n >= 2 * seg) {
       std::vector<std::vector<double>> one(1);
       std::vector<int> one_segments(1, 0);
-      WelchPsds(x, 1, n, stride, fs, seg, &one, &one_segments);
+      VGYRO_RETURN_IF_ERROR(WelchPsds(x, 1, n, stride, fs, seg, &one, &one_segments));
       rs.psd[ii] = std::move(one[0]);
       rs.psd_segments[ii] = one_segments[0];
     }
@@ -382,14 +416,15 @@ StatusOr<ScaleScreenRecordStats> ScreenSegmentedRecordStats(const GyroRecord& re
   if (win > 0) {
     double w2 = 0.0;
     const std::vector<double> w = HannWindow(win, &w2);
-    const FftPlan plan(static_cast<size_t>(win));
+    WelchFft fft(win);
+    if (!fft.ok()) return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(win));
     for (int j = 0; j < g; ++j) rs.psd[static_cast<size_t>(j)].assign(static_cast<size_t>(win / 2 + 1), 0.0);
     int S = 0;
     for (const SampleSegment& sg : segs) {
       if (sg.length() < win) continue;  // shorter than one window: skipped
       ++rs.welch_segments_used;
       welch_diffs += sg.length() - 1;
-      WelchAccumulate(record.samples.data() + sg.begin * stride, g, sg.length(), stride, win, plan, w, &rs.psd, &S);
+      WelchAccumulate(record.samples.data() + sg.begin * stride, g, sg.length(), stride, win, &fft, w, &rs.psd, &S);
     }
     WelchFinish(fs, w2, S, &rs.psd, &rs.psd_segments);
   }
@@ -562,6 +597,11 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
     out.welch_segments_used = rs.welch_segments_used;
     out.colour_segments_used = rs.colour_segments_used;
   }
+  // The factors of the sum below that do not depend on the gyro, once: sin(pi f T) per bin and cos(2 pi f l T)
+  // per lag and bin (the same expressions in the same order as inside the sum, so the same numbers).
+  std::vector<double> sines, cosines;
+  size_t cos_bins = 0;
+  auto cos_at = [&](int l, size_t k) { return cosines[static_cast<size_t>(l) * cos_bins + k]; };
   for (int i = 0; i < g; ++i) {
     GyroColour c;
     if (pooled ? out.num_differences > 4 * L + 1 : n > 4 * L + 2) {
@@ -576,13 +616,25 @@ StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& rs, const Allan
       if (!pc.empty()) {
         const double df = fs / seg;
         const size_t nb = pc.size();
-        for (int l = 0; l <= L; ++l) {
-          double acc = 0.0;
+        if (cos_bins != nb) {
+          cos_bins = nb;
+          sines.resize(nb);
+          cosines.resize(static_cast<size_t>(L + 1) * nb);
           for (size_t k = 0; k < nb; ++k) {
             const double f = static_cast<double>(k) * df, sf = std::sin(M_PI * f * T);
-            const double wk = (k == 0 || k + 1 == nb) ? 0.5 : 1.0;
-            acc += wk * pc[k] * 4.0 * sf * sf * std::cos(2.0 * M_PI * f * l * T);
+            sines[k] = sf;
+            for (int l = 0; l <= L; ++l) cosines[static_cast<size_t>(l) * nb + k] = std::cos(2.0 * M_PI * f * l * T);
           }
+        }
+        std::vector<double> weighted(nb);  // wk pc_k 4 sf sf, the sum's factors before the cosine, in its order
+        for (size_t k = 0; k < nb; ++k) {
+          const double sf = sines[k];
+          const double wk = (k == 0 || k + 1 == nb) ? 0.5 : 1.0;
+          weighted[k] = wk * pc[k] * 4.0 * sf * sf;
+        }
+        for (int l = 0; l <= L; ++l) {
+          double acc = 0.0;
+          for (size_t k = 0; k < nb; ++k) acc += weighted[k] * cos_at(l, k);
           gam[static_cast<size_t>(l)] = acc * df;
         }
       }
