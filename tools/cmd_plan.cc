@@ -1,7 +1,7 @@
 // `vgyro plan`: the record duration a calibration needs to reach a target drift efficiency, from a
 // model file whose fit block holds the predicted efficiency of its own record (docs/tool.md).
-// The loss 1 - E[eff] falls as 1/(record duration) and does not depend on the sample rate
-// (docs/calibration.md section 8), so T_needed = T_record (1 - E[eff]) / (1 - target).
+// With eff = 1 / (1 + x), E[x] falls as 1/(record duration) and does not depend on the sample rate
+// (docs/calibration.md section 10), so T_needed = T_record (1/E[eff] - 1) / (1/target - 1).
 #include <iostream>
 #include <memory>
 #include <string>
@@ -40,7 +40,8 @@ int RunPlan(const PlanArgs& a) {
   std::cout << "target efficiency " << a.target << " needs a record of about " << need << " s (" << need / 3600.0
             << " h)";
   if (need <= f.record_duration_s) std::cout << "; the record already suffices";
-  std::cout << "\n(first-order prediction: the loss 1 - E[eff] scales as 1/duration; valid while it is small)\n";
+  std::cout << "\n(asymptotic prediction: with eff = 1/(1 + x), E[x] scales as 1/duration; valid while the record "
+               "resolves Q)\n";
   return kExitOk;
 }
 

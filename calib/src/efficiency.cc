@@ -4,6 +4,7 @@
 #include <string>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "vgyro/calib/fit.h"
 
@@ -54,9 +55,34 @@ StatusOr<DriftExpansion> ExpandDrift(const Eigen::MatrixXd& q, const Eigen::Matr
 
 StatusOr<double> PredictedDriftEfficiency(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov) {
   VGYRO_ASSIGN_OR_RETURN(DriftExpansion e, ExpandDrift(q, vech_cov, "predicted efficiency"));
-  const double loss = e.s * (e.m.cwiseProduct(e.cov_qc)).sum();  // s tr(M Cov(dQ c)), both symmetric
+  const double loss = e.s * (e.m.cwiseProduct(e.cov_qc)).sum();  // s tr(M Cov(dQ c)) = E[x], both symmetric
   if (!std::isfinite(loss)) return FailedPreconditionError("predicted efficiency: not finite");
-  return 1.0 - loss;
+  // x = s u'Mu, u = dQ c ~ N(0, C): x = sum_k l_k z_k^2, l_k the eigenvalues of s C^1/2 M C^1/2 (>= 0).
+  const int g = static_cast<int>(q.rows());
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ec(0.5 * (e.cov_qc + e.cov_qc.transpose()));
+  const Eigen::MatrixXd ch = ec.eigenvectors() * ec.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() *
+                             ec.eigenvectors().transpose();
+  const Eigen::MatrixXd a = e.s * ch * (0.5 * (e.m + e.m.transpose())) * ch;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ea(a, Eigen::EigenvaluesOnly);
+  if (ea.info() != Eigen::Success || !ea.eigenvalues().allFinite()) {
+    return FailedPreconditionError("predicted efficiency: not finite");
+  }
+  const Eigen::VectorXd l = ea.eigenvalues().cwiseMax(0.0);
+  // E[1/(1+x)] = int_0^inf e^-t E[e^-tx] dt = int_0^inf e^-t prod_k (1 + 2 t l_k)^-1/2 dt. With t = e^v the
+  // integrand e^(v - e^v) prod(...) is smooth and decays double-exponentially at both ends, where the
+  // trapezoidal rule converges geometrically: step 0.02 over v in [-40, 4.5] (t = e^4.5 = 90: e^-t < 1e-39;
+  // below e^-40 the integrand is < 1e-17) is exact to rounding.
+  double sum = 0.0;
+  const double h = 0.02;
+  for (double v = -40.0; v <= 4.5; v += h) {
+    const double t = std::exp(v);
+    double log_mgf = 0.0;
+    for (int k = 0; k < g; ++k) log_mgf -= 0.5 * std::log1p(2.0 * t * l(k));
+    sum += std::exp(v - t + log_mgf);
+  }
+  const double eff = h * sum;
+  if (!std::isfinite(eff)) return FailedPreconditionError("predicted efficiency: not finite");
+  return eff;
 }
 
 StatusOr<OlcDriftPrediction> PredictOlcDrift(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov) {
@@ -78,9 +104,11 @@ StatusOr<OlcDriftPrediction> PredictOlcDrift(const Eigen::MatrixXd& q, const Eig
 }
 
 double RecordDurationForEfficiency(double duration_s, double predicted_efficiency, double target_efficiency) {
-  const double loss = 1.0 - predicted_efficiency, want = 1.0 - target_efficiency;
-  if (!(want > 0.0) || !(duration_s > 0.0)) return 0.0;
-  if (!(loss > 0.0)) return duration_s;  // already at (or numerically above) the limit
+  // eff = 1 / (1 + x), E[x] ~ 1/duration: invert at the mean, E[eff] ~ 1 / (1 + E[x]).
+  if (!(target_efficiency > 0.0 && target_efficiency < 1.0) || !(duration_s > 0.0)) return 0.0;
+  if (!(predicted_efficiency < 1.0)) return duration_s;  // already at (or numerically above) the limit
+  if (!(predicted_efficiency > 0.0)) return 0.0;
+  const double loss = 1.0 / predicted_efficiency - 1.0, want = 1.0 / target_efficiency - 1.0;
   return duration_s * loss / want;
 }
 

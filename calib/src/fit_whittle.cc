@@ -349,7 +349,7 @@ struct FitOutcome {
   double nll = kInf;
   int iterations = 0;
   bool converged = false;
-  bool abandoned = false;  // stopped early: it could no longer beat the best AIC (see Score)
+  bool abandoned = false;  // stopped early: it could no longer beat the best criterion value (see Score)
   double decrement = 0.0;
 };
 
@@ -363,11 +363,12 @@ Eigen::VectorXd Clamp(const Structure& st, Eigen::VectorXd th) {
   return th;
 }
 
-// aic_to_beat: a candidate whose AIC, even after a further decrease of 10 times the current Newton
-// decrement (the quadratic model's prediction of what is left), stays above this value by more than 10
-// is abandoned (ranks that do not fit took 50-200 iterations to converge to a worse AIC).
+// crit_to_beat: a candidate whose criterion 2 NLL / kappa + penalty p (AIC: penalty 2; BIC: ln K), even after
+// a further decrease of 10 times the current Newton decrement (the quadratic model's prediction of what is
+// left), stays above this value by more than 10 is abandoned (ranks that do not fit took 50-200 iterations
+// to converge to a worse value).
 FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, const WhittleOptions& opt,
-                 double aic_to_beat = kInf) {
+                 double crit_to_beat = kInf, double penalty = 2.0) {
   FitOutcome out;
   out.st = st;
   th = Clamp(st, th);
@@ -399,8 +400,8 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
       out.converged = true;
       break;
     }
-    if (it >= 5 && std::isfinite(aic_to_beat) &&
-        2.0 * (nll - 10.0 * dec) / data.sp->variance_inflation + 2.0 * st.n() > aic_to_beat + 10.0) {
+    if (it >= 5 && std::isfinite(crit_to_beat) &&
+        2.0 * (nll - 10.0 * dec) / data.sp->variance_inflation + penalty * st.n() > crit_to_beat + 10.0) {
       out.abandoned = true;
       break;
     }
@@ -687,7 +688,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     c.rank = fo.st.factor ? fo.st.rank : g;
     c.nll = fo.nll;
     c.num_parameters = fo.st.n() - (fo.st.factor ? 0 : 0);
-    c.bic = 2.0 * fo.nll + c.num_parameters * log_n;
+    c.bic = 2.0 * fo.nll / sp.variance_inflation + c.num_parameters * log_n;
     c.aic = 2.0 * fo.nll / sp.variance_inflation + 2.0 * c.num_parameters;
     c.iterations = fo.iterations;
     c.converged = fo.converged;
@@ -722,7 +723,9 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
       }
       r_lo = r_hi = options.factor_rank;
     }
-    double best_bic = kInf;
+    const bool by_bic = options.rank_criterion == WhittleOptions::RankCriterion::kBic;
+    const double penalty = by_bic ? log_n : 2.0;
+    double best_crit = kInf;
     int worse = 0;
     const FitOutcome* prev = nullptr;
     FitOutcome prev_store;
@@ -735,27 +738,34 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
         Eigen::VectorXd th1 = PackFactorFrom(st, *prev, q_base);
         if (Nll(data, st, Unpack(st, th1)) < Nll(data, st, Unpack(st, th0))) th0 = th1;
       }
-      // AIC here is relative (the NLL is relative to the start's reference), as in add_candidate.
-      FitOutcome fo = Score(data, st, th0, options, best_bic);
+      // The criterion here is relative (the NLL is relative to the start's reference), as in add_candidate.
+      FitOutcome fo = Score(data, st, th0, options, best_crit, penalty);
       prev_store = fo;
       prev = &prev_store;
       add_candidate(fo);
-      const double bic = res.candidates.back().aic;
-      if (bic < best_bic) {
-        best_bic = bic;
+      const double crit = by_bic ? res.candidates.back().bic : res.candidates.back().aic;
+      if (crit < best_crit) {
+        best_crit = crit;
         worse = 0;
       } else if (++worse >= 2) {
-        break;  // AIC rose twice in a row: larger ranks are not supported
+        break;  // the criterion rose twice in a row: larger ranks are not supported
       }
     }
   }
-  // Selection: the smallest AIC = 2 NLL / kappa + 2 p (kappa the taper's variance inflation). BIC and
-  // the likelihood-ratio test against the unstructured Q are reported as evidence. Measured on the
-  // 6-gyro array (docs/calibration.md section 7): BIC's ln(K) = 13 per parameter picks rank 1 over the
-  // (true) unstructured Q and costs a quarter of the efficiency, and the test at level 0.01 accepts a
-  // rank-2 model on some records (efficiency 0.91 against 0.94); AIC, which targets the prediction
-  // loss, is strict where the test has few degrees of freedom and lenient where it has many (g = 28:
-  // 323), which is what the OLC weights need.
+  // Selection, in two steps (docs/calibration.md section 7, "The rank criterion"; kappa the taper's
+  // variance inflation, K the Fourier frequencies):
+  // 1. the factor rank: the smallest BIC = 2 NLL / kappa + p ln K (RankCriterion::kAic: the smallest AIC).
+  //    A factor model of rank r + 1 at a rank-r truth is not a regular extension: the extra column's
+  //    direction is not identified at the truth, so its likelihood ratio is a maximum over directions and
+  //    far exceeds the chi^2 of its parameter count on which AIC's penalty 2 p rests (measured on the 28-gyro
+  //    factor array, N = 1e7: rank 3 against the true rank 2 gains 2 dNLL ~ 48 for 26 parameters, and AIC
+  //    chose rank 4 on one seed of ten, costing 0.06 of efficiency). BIC's penalty grows with ln K.
+  // 2. with kAuto, that factor model against the unstructured Q by AIC = 2 NLL / kappa + 2 p: a factor
+  //    model is an interior point of the unstructured Q's space (a regular comparison), and BIC's ln K = 13
+  //    per parameter picks rank 1 over the (true) unstructured Q of the 6-gyro array (efficiency 0.91
+  //    against 0.94), because the information on Q grows with the low-frequency ordinates, not with K;
+  //    AIC targets the prediction loss, which is what the OLC weights need.
+  // The likelihood-ratio test against the unstructured Q is reported as evidence.
   int best = -1;
   int full_idx = -1;
   for (size_t k = 0; k < fits.size(); ++k) {
@@ -771,11 +781,33 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
       c.lrt_critical = c.lrt_dof > 0 ? ChiSquareUpperQuantile(options.lrt_alpha, c.lrt_dof) : 0.0;
     }
   }
-  for (size_t k = 0; k < fits.size(); ++k) {
-    const WhittleCandidate& c = res.candidates[k];
-    if (!std::isfinite(c.aic) || !c.q_positive_definite) continue;
-    if (options.q_structure == QStructure::kFactor && c.structure != "factor") continue;
-    if (best < 0 || c.aic < res.candidates[best].aic) best = static_cast<int>(k);
+  {
+    const bool by_bic = options.rank_criterion == WhittleOptions::RankCriterion::kBic;
+    auto eligible = [&](size_t k) {
+      const WhittleCandidate& c = res.candidates[k];
+      return std::isfinite(c.aic) && std::isfinite(c.bic) && c.q_positive_definite;
+    };
+    int best_factor = -1, best_full = -1;
+    for (size_t k = 0; k < fits.size(); ++k) {
+      if (!eligible(k)) continue;
+      const WhittleCandidate& c = res.candidates[k];
+      if (c.structure == "factor") {
+        const double v = by_bic ? c.bic : c.aic;
+        if (best_factor < 0 || v < (by_bic ? res.candidates[best_factor].bic : res.candidates[best_factor].aic)) {
+          best_factor = static_cast<int>(k);
+        }
+      } else {
+        best_full = static_cast<int>(k);
+      }
+    }
+    if (options.q_structure == QStructure::kFactor) {
+      best = best_factor;
+    } else if (options.q_structure == QStructure::kFull) {
+      best = best_full;
+    } else {
+      best = best_factor;
+      if (best_full >= 0 && (best < 0 || res.candidates[best_full].aic < res.candidates[best].aic)) best = best_full;
+    }
   }
   if (best < 0) return InternalError("whittle: no candidate model could be fitted");
   const FitOutcome& fo = fits[best];
@@ -794,7 +826,10 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
     os.precision(6);
     os << "Q structure " << res.q_structure;
     if (st.factor) os << " rank " << st.rank;
-    os << " selected by AIC (2 NLL/kappa + 2 p); per candidate dAIC, dBIC (2 NLL + p ln " << sp.num_frequencies
+    os << " selected (factor rank by "
+       << (options.rank_criterion == WhittleOptions::RankCriterion::kBic ? "BIC" : "AIC")
+       << ", factor against unstructured by AIC); per candidate dAIC (2 NLL/kappa + 2 p), dBIC (2 NLL/kappa + p ln "
+       << sp.num_frequencies
        << ") relative to the selected one, and the likelihood-ratio statistic against the unstructured Q / its chi^2 "
           "critical value at level "
        << options.lrt_alpha << " (dof):";
@@ -806,7 +841,7 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
       }
       os << ";";
       if (c.abandoned) {
-        os << " (abandoned: its AIC could not reach the best)";
+        os << " (abandoned: its criterion could not reach the best)";
       } else if (!c.converged) {
         os << " (not converged)";
       }

@@ -14,7 +14,9 @@
 //                                           in its SE, against c' Q c, c the fitted weights); ZDIAG=1
 //                                           per seed and gyro: z, D_i / Q_ii and the SE against the full fit's
 //   calib_montecarlo --whittle-mc ARRAY G N SEEDS [joint]  the whittle fit (QSTRUCT, RANK, FULLR, TAPER
-//                                           from the environment), with the same ZStats and OlcZ
+//                                           from the environment; SEED0 the first seed; RANKCRIT=aic the
+//                                           factor rank by AIC), with the same
+//                                           ZStats and OlcZ
 //   calib_montecarlo --diagnose G N SEED    one 2-factor record: eigenvalues of the fitted Q against the
 //                                           truth, and the fit started and weighted at the truth
 // Environment: VGYRO_ORACLE=1 makes the accuracy table's joint row use oracle weights (the estimator
@@ -426,13 +428,14 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
 }
 
 
-// The information limit of a factor-model fit at the truth: E[eff] ~ 1 - s tr(M Cov(Q c)) with Cov
+// The information limit of a factor-model fit at the truth: E[eff] ~ E[1/(1+x)] (PredictedDriftEfficiency;
+// *first_order: 1 - E[x] = 1 - s tr(M Cov(Q c))) with Cov
 // the inverse Fisher information of (F lower trapezoidal, D, R full or diagonal) for the Whittle
 // likelihood of N samples (the default taper and bins, without a record: E I_b = S_b). Any regular
 // estimator of the factor model has at least this loss to first order; a value far from 1 (or
 // negative) says the record is too short for the asymptotics, i.e. for any method.
 double FactorInformationLimit(std::int64_t n, const Eigen::MatrixXd& f0, const Eigen::VectorXd& d,
-                              const Eigen::MatrixXd& r, bool full_r) {
+                              const Eigen::MatrixXd& r, bool full_r, double* first_order = nullptr) {
   const int g = static_cast<int>(f0.rows()), k = static_cast<int>(f0.cols());
   const std::int64_t L = n - 1, K = (L - 1) / 2;
   const double tf = vgyro::WhittleOptions().taper_fraction;
@@ -529,7 +532,13 @@ double FactorInformationLimit(std::int64_t n, const Eigen::MatrixXd& f0, const E
       for (int i = j; i < g; ++i) J(vgyro::VechIndex(i, j, g), p) = dq[p](i, j);
     }
   }
-  auto pe = vgyro::PredictedDriftEfficiency(Q, J * cov.topLeftCorner(nq, nq) * J.transpose());
+  const Eigen::MatrixXd vc = J * cov.topLeftCorner(nq, nq) * J.transpose();
+  if (first_order != nullptr) {
+    // 1 - E[x] = 1 - s tr(M C) = 1 - excess / in_sample (vgyro/calib/fit.h).
+    auto pd = vgyro::PredictOlcDrift(Q, vc);
+    *first_order = pd.ok() ? 1.0 - pd->excess / pd->in_sample : std::nan("");
+  }
+  auto pe = vgyro::PredictedDriftEfficiency(Q, vc);
   return pe.ok() ? *pe : std::nan("");
 }
 
@@ -553,9 +562,11 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     }
     const double T = model.sample_period_s();
     const bool full_r = std::getenv("FULLR") != nullptr && std::atoi(std::getenv("FULLR")) != 0;
-    std::printf("information limit of the rank-2 factor model at the truth, N = %lld (%s R): E[eff] ~ %.4f\n",
-                static_cast<long long>(n), full_r ? "full" : "diagonal",
-                FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r));
+    double first_order = 0.0;
+    const double lim = FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r, &first_order);
+    std::printf("information limit of the rank-2 factor model at the truth, N = %lld (%s R): E[eff] ~ %.4f "
+                "(E[1/(1+x)]; first order 1 - E[x]: %.4f)\n",
+                static_cast<long long>(n), full_r ? "full" : "diagonal", lim, first_order);
   }
   {
     // The drift gain the true model's weights give against the plain average (the efficiency's scale).
@@ -575,7 +586,9 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
   };
   std::vector<int> ranks;
   for (int s = 0; s < seeds; ++s) {
-    const std::uint64_t seed = (array == "six" ? 1000 : 100) + s;
+    // SEED0=k: the seeds from k (default 100, six: 1000).
+    const std::uint64_t seed =
+        (std::getenv("SEED0") ? std::strtoull(std::getenv("SEED0"), nullptr, 10) : (array == "six" ? 1000 : 100)) + s;
     const vgyro::GyroRecord rec = array == "six" ? Simulate(model, n, seed)
                                   : array == "design" ? SimulateDesignedArray(model, n, seed)
                                                       : SimulateFactorArray(g, n, seed);
@@ -587,6 +600,9 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     if (std::getenv("FULLR")) opt.whittle.full_r = std::atoi(std::getenv("FULLR")) != 0;
     if (std::getenv("TAPER")) opt.whittle.taper_fraction = std::atof(std::getenv("TAPER"));
     if (std::getenv("RANK")) opt.whittle.factor_rank = std::atoi(std::getenv("RANK"));
+    if (std::getenv("RANKCRIT") && std::string(std::getenv("RANKCRIT")) == "aic") {
+      opt.whittle.rank_criterion = vgyro::WhittleOptions::RankCriterion::kAic;
+    }
     double t_spec = 0.0;
     opt.progress = [&](const std::string& m) {
       if (t_spec == 0.0 && m.rfind("whittle fit", 0) == 0) t_spec = Seconds(t0);
@@ -614,6 +630,12 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
                 cal->whittle->factor_rank, cal->summary.chi2_per_dof, tw1, t_spec);
     if (std::getenv("VERBOSE")) {
       const vgyro::WhittleFitResult& wf = *cal->whittle;
+      if (cal->whittle_mask) {
+        std::printf("\n   mask: %d of %d bins kept (%lld of %lld frequencies)", cal->whittle_mask->bins_kept,
+                    cal->whittle_mask->bins_total, static_cast<long long>(cal->whittle_mask->frequencies_kept),
+                    static_cast<long long>(cal->whittle_mask->frequencies_total));
+      }
+      std::printf("; R %s", wf.r_d.isDiagonal() ? "diagonal" : "full");
       if (wf.q_structure == "factor") {
         // Specific variances against the diagonal of Q (a Heywood case shows as a tiny ratio).
         const Eigen::ArrayXd ratio = wf.specific_d.array() / wf.q_d.diagonal().array();

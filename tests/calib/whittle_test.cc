@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
 #include "simulate_record.h"
@@ -237,8 +238,70 @@ TEST(Whittle, PredictedEfficiencyMatchesMonteCarloOfTheCovariance) {
   const double se = std::sqrt(std::max(0.0, sum2 / draws - mean * mean) / (draws - 1));
   EXPECT_NEAR(mean, *pred, 4.0 * se + 10.0 * loss * loss) << "predicted loss " << loss << ", MC loss " << 1.0 - mean
                                                            << " +- " << se;
-  // The loss halves when the record doubles.
-  EXPECT_NEAR(RecordDurationForEfficiency(100.0, 0.9, 0.95), 200.0, 1e-9);
+  // E[x] (eff = 1/(1+x)) halves when the record doubles: 1/0.9 - 1 = 1/9 to 1/0.95 - 1 = 1/19 takes 19/9 of it.
+  EXPECT_NEAR(RecordDurationForEfficiency(100.0, 0.9, 0.95), 100.0 * 19.0 / 9.0, 1e-9);
+  EXPECT_EQ(RecordDurationForEfficiency(100.0, 0.9, 1.0), 0.0);
+}
+
+// The same at a large loss (~0.2, as on the 28-gyro factor array at N = 1e7), where the first-order form
+// 1 - s tr(M C) = 1 - E[x] is below E[eff] = E[1/(1+x)] by about E[x]^2 (0.03 on that array). dQ is drawn
+// as Q^1/2 W Q^1/2 with W symmetric and Gaussian. Checked: the Monte Carlo mean of 1/(1+x), x = s u'Mu
+// (u = dQ c, exactly Gaussian here), within 4 se of the prediction; the first-order form more than 4 se
+// from it (so the test fails with the old formula). (The linearization c_hat - c = -M dQ c is not tested
+// here: at this size Q + dQ is not always positive definite.)
+TEST(Whittle, PredictedEfficiencyHoldsAtALargeLoss) {
+  const int g = 6, P = g * (g + 1) / 2;
+  NormalRng rng(21);
+  Eigen::MatrixXd B(g, g);
+  for (int i = 0; i < g; ++i) {
+    for (int j = 0; j < g; ++j) B(i, j) = rng.Normal();
+  }
+  const Eigen::MatrixXd Q = B * B.transpose() + 0.5 * Eigen::MatrixXd::Identity(g, g);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Q);
+  const Eigen::MatrixXd qh = es.operatorSqrt();
+  // vech(dQ) = T vech(W), W symmetric with independent N(0, sw^2) entries: C = sw^2 T T'.
+  const double sw = 0.2;
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(P, P);
+  for (int j = 0; j < g; ++j) {
+    for (int i = j; i < g; ++i) {
+      Eigen::MatrixXd w = Eigen::MatrixXd::Zero(g, g);
+      w(i, j) = w(j, i) = 1.0;
+      const Eigen::MatrixXd d = qh * w * qh;
+      for (int l = 0; l < g; ++l) {
+        for (int k = l; k < g; ++k) T(VechIndex(k, l, g), VechIndex(i, j, g)) = d(k, l);
+      }
+    }
+  }
+  const Eigen::MatrixXd C = sw * sw * T * T.transpose();
+  auto pred = PredictedDriftEfficiency(Q, C);
+  ASSERT_TRUE(pred.ok());
+  auto pd = PredictOlcDrift(Q, C);
+  ASSERT_TRUE(pd.ok());
+  const double first_order = 1.0 - pd->excess / pd->in_sample;
+  ASSERT_GT(1.0 - first_order, 0.1);
+  ASSERT_LT(1.0 - first_order, 0.4);
+  const Eigen::VectorXd one = Eigen::VectorXd::Ones(g);
+  const Eigen::VectorXd qi1 = Q.ldlt().solve(one);
+  const double s = qi1.sum();
+  const Eigen::VectorXd c = qi1 / s;
+  const Eigen::MatrixXd M = Q.inverse() - qi1 * qi1.transpose() / s;
+  double sum = 0, sum2 = 0;
+  const int draws = 4000;
+  for (int d = 0; d < draws; ++d) {
+    Eigen::MatrixXd w(g, g);
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) w(i, j) = w(j, i) = sw * rng.Normal();
+    }
+    const Eigen::MatrixXd dq = qh * w * qh;
+    const Eigen::VectorXd u = dq * c;
+    const double e = 1.0 / (1.0 + s * u.dot(M * u));
+    sum += e;
+    sum2 += e * e;
+  }
+  const double mean = sum / draws;
+  const double se = std::sqrt(std::max(0.0, sum2 / draws - mean * mean) / (draws - 1));
+  EXPECT_NEAR(mean, *pred, 4.0 * se) << "MC " << mean << " +- " << se << ", first order " << first_order;
+  EXPECT_GT(std::abs(mean - first_order), 4.0 * se) << "MC " << mean << " first order " << first_order;
 }
 
 TEST(Whittle, BadInputIsAnErrorNotACrash) {

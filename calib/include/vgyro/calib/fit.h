@@ -255,9 +255,13 @@ inline StatusOr<Eigen::VectorXd> OlcWeights(const Eigen::MatrixXd& q, bool allow
 int VechIndex(int i, int j, int g);
 
 // Expected RRW efficiency of the OLC weights of an estimate Q_hat with covariance vech_cov of
-// vech(Q_hat) (first order): E[eff] ~ 1 - s tr(M Cov(dQ c)), s = 1'Q^-1 1, M = Q^-1 - Q^-1 1 1'Q^-1 / s,
-// c = Q^-1 1 / s, evaluated at q (docs/calibration.md §8). Derivation: c_hat - c = -M dQ c, and
-// c_hat' Q c_hat = 1/s + (dQ c)' M (dQ c) (M Q M = M), so eff = 1 / (1 + s (dQ c)' M (dQ c)).
+// vech(Q_hat), s = 1'Q^-1 1, M = Q^-1 - Q^-1 1 1'Q^-1 / s, c = Q^-1 1 / s, evaluated at q
+// (docs/calibration.md §8). Derivation: c_hat - c = -M dQ c to first order, and c_hat' Q c_hat = 1/s +
+// (dQ c)' M (dQ c) exactly (1'(c_hat - c) = 0, M Q M = M), so eff = 1 / (1 + x), x = s (dQ c)' M (dQ c).
+// Returned: E[1 / (1 + x)] for Gaussian dQ c (x a weighted sum of chi^2_1 variables, the weights the
+// eigenvalues of s C^1/2 M C^1/2, C = Cov(dQ c)), by its Laplace transform. Its first-order form
+// 1 - E[x] = 1 - s tr(M C) is a lower bound (1/(1+x) >= 1 - x) that falls short by ~E[x]^2 (0.03 at a loss
+// of 0.2, measured on the 28-gyro factor array).
 StatusOr<double> PredictedDriftEfficiency(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov);
 // The drift c_hat' Q c_hat that the OLC weights c_hat of an estimate Q_hat will have under the true Q, and its
 // standard error, to second order in dQ = Q_hat - Q (docs/calibration.md §10, "The OLC drift the weights
@@ -272,8 +276,9 @@ struct OlcDriftPrediction {
   double predicted_stderr = 0.0;  // sd of predicted - c_hat' Q c_hat: sqrt(c'Cc + 8 tr((MC)^2)) (x Gaussian)
 };
 StatusOr<OlcDriftPrediction> PredictOlcDrift(const Eigen::MatrixXd& q, const Eigen::MatrixXd& vech_cov);
-// The loss 1 - E[eff] falls as 1/duration: the record duration that reaches target_efficiency,
-// from a record of duration_s whose predicted efficiency is predicted_efficiency.
+// E[x] (eff = 1 / (1 + x), above) falls as 1/duration: the record duration that reaches target_efficiency,
+// from a record of duration_s whose predicted efficiency is predicted_efficiency, with E[eff] ~ 1 / (1 + E[x])
+// at both durations: T_needed = duration_s (1/predicted - 1) / (1/target - 1). 0 for a target outside (0, 1).
 double RecordDurationForEfficiency(double duration_s, double predicted_efficiency, double target_efficiency);
 
 }  // namespace vgyro

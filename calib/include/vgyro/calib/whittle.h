@@ -11,10 +11,11 @@
 // Q_d is full (vech) or a factor model F F' + diag(D) (F lower triangular, g x r, D at or above a
 // resolution floor, WhittleOptions::specific_floor: no Heywood case D_i -> 0); R_d is
 // diagonal (positive) or full. Fisher scoring with step halving; every iteration works in the basis
-// G with G R_d G' = I, G Q_d G' = diag(lambda), where each S_b is diagonal. The factor rank (and with
-// QStructure::kAuto, factor against unstructured) is chosen by AIC = 2 NLL / kappa + 2 p; BIC and a
-// likelihood-ratio test against the unstructured Q are reported with each candidate (the evidence;
-// docs/calibration.md section 7 says why AIC decides). Standard errors from the Fisher
+// G with G R_d G' = I, G Q_d G' = diag(lambda), where each S_b is diagonal. The factor rank is chosen
+// by BIC = 2 NLL / kappa + p ln K (K Fourier frequencies; WhittleOptions::rank_criterion), and with
+// QStructure::kAuto that factor model against the unstructured Q by AIC = 2 NLL / kappa + 2 p; both
+// criteria and a likelihood-ratio test against the unstructured Q are reported with each candidate (the
+// evidence; docs/calibration.md section 7 says why). Standard errors from the Fisher
 // information times the taper's variance
 // inflation N sum h^4 / (sum h^2)^2.
 //
@@ -59,7 +60,12 @@ struct WhittleOptions {
   int frequency_bins = 300;      // log-spaced bins of the Fourier frequencies (fewer at the low end)
   int threads = 2;               // FFTs and cross-periodograms (std::thread)
   QStructure q_structure = QStructure::kAuto;
-  int factor_rank = -1;          // kFactor: this rank; < 0: selected by BIC over 0..max_factor_rank
+  int factor_rank = -1;          // kFactor: this rank; < 0: selected by rank_criterion over 0..max_factor_rank
+  // The factor rank's criterion: kBic, 2 NLL / kappa + p ln K (K the Fourier frequencies); kAic, 2 NLL / kappa
+  // + 2 p (the rule before session 14: it overfits factors, see fit_whittle.cc). Factor against unstructured
+  // (QStructure::kAuto) is decided by AIC either way.
+  enum class RankCriterion { kBic, kAic };
+  RankCriterion rank_criterion = RankCriterion::kBic;
   int max_factor_rank = 6;
   // Factor models: D_i >= specific_floor * a_min * R_ii, a_min the lowest bin's a(w) (the white-noise
   // level of gyro i in the lowest Fourier ordinate, below which D_i is not resolved); 0: D_i > 0 only.
@@ -110,15 +116,15 @@ struct WhittleCandidate {
   int rank = 0;            // factor rank (full: g)
   double nll = 0.0;        // negative Whittle log-likelihood at the fit
   int num_parameters = 0;
-  double bic = 0.0;        // 2 nll + num_parameters log(num_frequencies)
-  double aic = 0.0;        // 2 nll / kappa + 2 num_parameters: the selection criterion
+  double bic = 0.0;        // 2 nll / kappa + num_parameters log(num_frequencies): the factor rank's criterion
+  double aic = 0.0;        // 2 nll / kappa + 2 num_parameters: factor against unstructured
   // Factor candidates, with the unstructured fit as reference: 2 (nll - nll_full) / kappa, its chi^2
   // critical value at WhittleOptions::lrt_alpha and the degrees of freedom p_full - p.
   double lrt_statistic = 0.0, lrt_critical = 0.0;
   int lrt_dof = 0;
   int iterations = 0;
   bool converged = false;
-  bool abandoned = false;  // scoring stopped once it could no longer beat the best AIC by the decrement bound
+  bool abandoned = false;  // scoring stopped once it could no longer beat the best criterion by the decrement bound
   bool q_positive_definite = false;  // only these are eligible (an unstructured ML fit can be indefinite)
 };
 
