@@ -434,8 +434,12 @@ int FactorMonteCarlo(int g, std::int64_t n, int seeds) {
 // likelihood of N samples (the default taper and bins, without a record: E I_b = S_b). Any regular
 // estimator of the factor model has at least this loss to first order; a value far from 1 (or
 // negative) says the record is too short for the asymptotics, i.e. for any method.
+struct LimitTail {
+  double p_below_08 = 0.0, sd = 0.0, q05 = 0.0;  // P(eff < 0.8), sd and 5 % quantile of eff at the limit
+};
 double FactorInformationLimit(std::int64_t n, const Eigen::MatrixXd& f0, const Eigen::VectorXd& d,
-                              const Eigen::MatrixXd& r, bool full_r, double* first_order = nullptr) {
+                              const Eigen::MatrixXd& r, bool full_r, double* first_order = nullptr,
+                              LimitTail* tail = nullptr) {
   const int g = static_cast<int>(f0.rows()), k = static_cast<int>(f0.cols());
   const std::int64_t L = n - 1, K = (L - 1) / 2;
   const double tf = vgyro::WhittleOptions().taper_fraction;
@@ -533,6 +537,48 @@ double FactorInformationLimit(std::int64_t n, const Eigen::MatrixXd& f0, const E
     }
   }
   const Eigen::MatrixXd vc = J * cov.topLeftCorner(nq, nq) * J.transpose();
+  if (tail != nullptr) {
+    // The distribution of eff = 1/(1+x) at the limit: x = s u'Mu, u = dQ c ~ N(0, C) (vgyro/calib/fit.h),
+    // sampled through the eigenvalues l_k of s C^1/2 M C^1/2 (x = sum l_k z_k^2); 2e5 draws, fixed seed.
+    const Eigen::VectorXd one = Eigen::VectorXd::Ones(g);
+    const Eigen::VectorXd qi1 = Q.ldlt().solve(one);
+    const double s = qi1.sum();
+    const Eigen::VectorXd c = qi1 / s;
+    const Eigen::MatrixXd M = Q.ldlt().solve(Eigen::MatrixXd::Identity(g, g)) - qi1 * qi1.transpose() / s;
+    Eigen::MatrixXd B = Eigen::MatrixXd::Zero(g, P);
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) {
+        B(i, vgyro::VechIndex(i, j, g)) += c(j);
+        if (i != j) B(j, vgyro::VechIndex(i, j, g)) += c(i);
+      }
+    }
+    const Eigen::MatrixXd C = B * vc * B.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ec(0.5 * (C + C.transpose()));
+    const Eigen::MatrixXd ch =
+        ec.eigenvectors() * ec.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() * ec.eigenvectors().transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ea(s * ch * M * ch);
+    const Eigen::VectorXd l = ea.eigenvalues().cwiseMax(0.0);
+    vgyro::NormalRng rng(12345);
+    const int draws = 200000;
+    std::vector<double> e(draws);
+    for (int k = 0; k < draws; ++k) {
+      double x = 0.0;
+      for (int m = 0; m < g; ++m) {
+        const double z = rng.Normal();
+        x += l(m) * z * z;
+      }
+      e[k] = 1.0 / (1.0 + x);
+    }
+    std::sort(e.begin(), e.end());
+    tail->p_below_08 = static_cast<double>(std::lower_bound(e.begin(), e.end(), 0.8) - e.begin()) / draws;
+    tail->sd = 0.0;
+    double m = 0.0;
+    for (double v : e) m += v;
+    m /= draws;
+    for (double v : e) tail->sd += (v - m) * (v - m);
+    tail->sd = std::sqrt(tail->sd / (draws - 1));
+    tail->q05 = e[draws / 20];
+  }
   if (first_order != nullptr) {
     // 1 - E[x] = 1 - s tr(M C) = 1 - excess / in_sample (vgyro/calib/fit.h).
     auto pd = vgyro::PredictOlcDrift(Q, vc);
@@ -563,10 +609,14 @@ int WhittleMonteCarlo(const std::string& array, int g, std::int64_t n, int seeds
     const double T = model.sample_period_s();
     const bool full_r = std::getenv("FULLR") != nullptr && std::atoi(std::getenv("FULLR")) != 0;
     double first_order = 0.0;
-    const double lim = FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r, &first_order);
+    LimitTail tail;
+    const double lim =
+        FactorInformationLimit(n, f * std::sqrt(T), d * T, model.R_per_sample(), full_r, &first_order, &tail);
     std::printf("information limit of the rank-2 factor model at the truth, N = %lld (%s R): E[eff] ~ %.4f "
-                "(E[1/(1+x)]; first order 1 - E[x]: %.4f)\n",
-                static_cast<long long>(n), full_r ? "full" : "diagonal", lim, first_order);
+                "(E[1/(1+x)]; first order 1 - E[x]: %.4f); at the limit sd(eff) %.4f, 5 %% quantile %.4f, "
+                "P(eff < 0.8) %.4f\n",
+                static_cast<long long>(n), full_r ? "full" : "diagonal", lim, first_order, tail.sd, tail.q05,
+                tail.p_below_08);
   }
   {
     // The drift gain the true model's weights give against the plain average (the efficiency's scale).

@@ -3,6 +3,7 @@
 // (~5 s CPU in Release, records of 2^21 x 10 and 2^18 x 28 samples).
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include <gtest/gtest.h>
 
@@ -23,9 +24,11 @@ using testing::SimulateRecord;
 //   AIC(r1) - AIC(r2) = 172 (AIC(r0) - AIC(r2) = 375); the likelihood-ratio statistic
 //   2 (NLL_1 - NLL_2) / kappa = 190 is a noncentral chi^2 with 9 dof, noncentrality ~ 180, sd
 //   sqrt(2 (9 + 2 * 180)) ~ 27, so the margin of 20 (AIC difference = LR - 18) is > 5 sd below it.
-// - The selected rank is 2 or 3: AIC adds a spurious factor when the chi^2_8 statistic of rank 3
-//   against rank 2 exceeds 16, probability 0.04 per record under the true rank 2; with this seed it
-//   picks 2, and the assertion allows 3 so that the test checks the method, not the seed.
+// - The selected rank is 2 or 3: the rank is chosen by BIC (8 ln K = 116 for rank 3 over rank 2 here);
+//   the earlier AIC added a spurious factor when the statistic of rank 3 against rank 2 exceeded 16
+//   (probability 0.04 per record if it were chi^2_8; an extra factor's statistic is larger, see
+//   FactorRankByBicFactorAgainstFullByAic). The assertion allows 3 so that the test checks the method,
+//   not the seed.
 // - Nested fits: rank r + 1 contains rank r, so its NLL at the optimum is not above rank r's (the
 //   first version's fits did end above each other: Heywood cases and stalled scoring). Slack 1e-3.
 // - Every specific variance is at or above its resolution floor and Q is positive definite with OLC
@@ -93,6 +96,46 @@ TEST(WhittleFactor, FactorFitsOnAShortLargeArrayStayPositiveDefinite) {
   EXPECT_TRUE(c.ok()) << c.status().message();
   auto e = DriftEfficiency(fit->q_d, fa.Model().Q_per_sample());
   EXPECT_TRUE(e.ok()) << e.status().message();
+}
+
+// The selection rule (fit_whittle.cc, docs/calibration.md section 7): the factor rank is the smallest BIC
+// (2 NLL / kappa + p ln K) among the positive-definite factor candidates, and with kAuto that model against
+// the unstructured Q by AIC; RankCriterion::kAic keeps the earlier rule (smallest AIC). On this record (the
+// short 28-gyro array of the test above, seed 5) the two rank criteria disagree, so the BIC pass fails with
+// the earlier rule (measured: BIC rank 0, AIC rank 2 = the truth; efficiency 0.517 against 0.533: on a
+// record this short, 0.7 h, BIC's ln K underfits the factors, docs/calibration.md section 7).
+TEST(WhittleFactor, FactorRankByBicFactorAgainstFullByAic) {
+  const TwoFactorArray fa(28);
+  const GyroRecord rec = SimulateRecord(fa.Model(), 1 << 18, 5);
+  WhittleOptions o;
+  auto sp = ComputeWhittleSpectrum(rec, o);
+  ASSERT_TRUE(sp.ok());
+  int chosen[2] = {-1, -1};
+  for (const auto crit : {WhittleOptions::RankCriterion::kBic, WhittleOptions::RankCriterion::kAic}) {
+    o.rank_criterion = crit;
+    const bool by_bic = crit == WhittleOptions::RankCriterion::kBic;
+    auto fit = FitWhittle(*sp, o);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    const WhittleCandidate* best_factor = nullptr;
+    const WhittleCandidate* full = nullptr;
+    for (const auto& c : fit->candidates) {
+      if (!c.q_positive_definite) continue;
+      if (c.structure == "full") {
+        full = &c;
+      } else if (best_factor == nullptr || (by_bic ? c.bic < best_factor->bic : c.aic < best_factor->aic)) {
+        best_factor = &c;
+      }
+    }
+    ASSERT_NE(best_factor, nullptr);
+    if (full != nullptr && full->aic < best_factor->aic) {
+      EXPECT_EQ(fit->q_structure, "full") << (by_bic ? "BIC" : "AIC");
+    } else {
+      EXPECT_EQ(fit->q_structure, "factor") << (by_bic ? "BIC" : "AIC");
+      EXPECT_EQ(fit->factor_rank, best_factor->rank) << (by_bic ? "BIC" : "AIC");
+    }
+    chosen[by_bic ? 0 : 1] = fit->q_structure == "full" ? -2 : fit->factor_rank;
+  }
+  std::printf("selected: BIC rank %d, AIC rank %d (-2: full Q)\n", chosen[0], chosen[1]);
 }
 
 }  // namespace
