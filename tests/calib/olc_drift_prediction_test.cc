@@ -60,7 +60,11 @@ TEST(OlcDriftPrediction, SecondOrderExpansionMatchesExactSampling) {
   ASSERT_TRUE(eff.ok());
   const double d = 1.0 / q.ldlt().solve(Eigen::VectorXd::Ones(g)).sum();
   EXPECT_NEAR(pred->in_sample, d, 1e-12 * d);
-  EXPECT_NEAR(pred->excess, d * (1.0 - *eff), 1e-9 * d);  // tr(MC) = d (1 - E[eff])
+  // tr(MC) = d E[x], eff = 1/(1+x) (PredictedDriftEfficiency = E[1/(1+x)]): from 1 - x <= 1/(1+x) <= 1 - x + x^2
+  // and E[x^2] = (sum l)^2 + 2 sum l^2 <= 3 E[x]^2 (x = sum l_k z_k^2, l_k >= 0),
+  // 0 <= tr(MC) - d (1 - E[eff]) <= 3 tr(MC)^2 / d (rounding of the integral: 1e-9 d).
+  EXPECT_GE(pred->excess - d * (1.0 - *eff), -1e-9 * d);
+  EXPECT_LE(pred->excess - d * (1.0 - *eff), 3.0 * pred->excess * pred->excess / d + 1e-9 * d);
   ASSERT_GT(pred->excess, 0.0);
 
   const Eigen::MatrixXd ls = s.llt().matrixL();
