@@ -156,10 +156,10 @@ StatusOr<std::string> LargeArrayDemoSection(const LargeArrayDemoOptions& options
                    rows);
   os << WrapText("efficiency: the true drift of the optimal weights over the true drift of the fitted ones (1 = "
                  "optimal); drift gain: the true drift (RRW PSD) of the plain average over that of the weights; "
-                 "predicted E[eff]: the fit's own first-order expectation of that efficiency, and the record "
+                 "predicted E[eff]: the fit's own expectation of that efficiency, and the record "
                  "duration it says would reach 0.95 (`vgyro plan`), given the chosen Q structure; (*) = below " +
                      FormatNumber("%.1f", kPredictedEfficiencyReliable) +
-                     ", where the first-order prediction is rough; (m) = from a model the adequacy test "
+                     ", where the prediction is rough; (m) = from a model the adequacy test "
                  "rejects. verdict: the fit's model-adequacy test (whittle: each gyro's Allan variances).")
      << "\n";
   for (const std::string& f : failures) os << "  " << f << "\n";
