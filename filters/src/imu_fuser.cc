@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <Eigen/SVD>
 
 #include "vgyro/filters/kalman_fuser.h"
@@ -316,7 +317,8 @@ void StaticImuFuser::DoUpdateBatch(const Eigen::Ref<const Eigen::VectorXd>& t_s,
 // Kalman filter with a 3-vector rate state.
 
 StatusOr<ImuKalmanSteadyState> SolveImuKalmanSteadyState(const ArrayNoiseModel& model, const Eigen::MatrixXd& H,
-                                                         double q_w, const std::vector<int>& gyros) {
+                                                         double q_w, const std::vector<int>& gyros,
+                                                         KalmanGaussMarkov gm) {
   const int m = model.num_gyros();
   const double T = model.sample_period_s();
   if (!(q_w > 0) || !std::isfinite(q_w)) return InvalidArgumentError("kalman (3-axis): q_w must be finite and > 0");
@@ -381,12 +383,47 @@ StatusOr<ImuKalmanSteadyState> SolveImuKalmanSteadyState(const ArrayNoiseModel& 
   }
   ImuKalmanSteadyState ss;
   ss.gyros = gyros;
+  const std::vector<int> filter_gm = KalmanGaussMarkovGyros(model, gm);
+  if (!filter_gm.empty()) {
+    // The observable filter o = [z_S; c_S] numerically; [w; b] move by Lambda times the z update.
+    VGYRO_ASSIGN_OR_RETURN(GaussMarkovObservableFilter of, SolveGaussMarkovObservableFilter(model, gyros, filter_gm, Qz, R_d));
+    const Eigen::Index nc = static_cast<Eigen::Index>(of.gm_gyros.size());
+    const Eigen::Index no = s + nc;
+    ss.gauss_markov = true;
+    ss.gm_gyros = of.gm_gyros;
+    ss.doubling_iterations = of.doubling_iterations;
+    ss.gain = Eigen::MatrixXd::Zero(3 + m + static_cast<Eigen::Index>(filter_gm.size()), s);
+    ss.gain.topRows(3 + m) = Lambda * of.gain.topRows(s);
+    for (Eigen::Index j = 0; j < nc; ++j) {
+      const auto pos = std::lower_bound(filter_gm.begin(), filter_gm.end(), ss.gm_gyros[static_cast<size_t>(j)]) - filter_gm.begin();
+      ss.gain.row(3 + m + pos) = of.gain.row(s + j);
+    }
+    ss.dc_weights = Lambda.topRows(3);
+    // G(-1) = Gamma S_z (I + A_o)^-1 K_o: the output's response at the Nyquist frequency.
+    Eigen::MatrixXd Gz = Eigen::MatrixXd::Zero(3, no);
+    Gz.leftCols(s) = ss.dc_weights;
+    const Eigen::MatrixXd IA = Eigen::MatrixXd::Identity(no, no) + of.closed_loop;
+    ss.nyquist_weights = IA.transpose().partialPivLu().solve(Gz.transpose()).transpose() * of.gain;
+    ss.z_covariance = of.posterior.topLeftCorner(s, s);
+    ss.stationary_covariance = ss.dc_weights * ss.z_covariance * ss.dc_weights.transpose();
+    ss.static_drift_psd = ss.dc_weights * Qss * ss.dc_weights.transpose();
+    ss.noise.rrw_psd_rad2_per_s3 = q_w * I_GH * I_GH.transpose() + ss.static_drift_psd;
+    ss.noise.arw_psd_rad2_per_s = T * ss.nyquist_weights * R_d * ss.nyquist_weights.transpose();
+    ss.observable_gain = of.gain;
+    ss.observable_closed_loop = of.closed_loop;
+    // The Riccati error contracts by rho^2 per epoch (rho: spectral radius of the closed loop).
+    const double gap = 1.0 - of.spectral_radius;
+    const double conv = gap > 0 ? std::ceil(10.0 / gap) : static_cast<double>(kMaxKalmanWarmupEpochs);
+    ss.convergence_epochs = static_cast<std::int64_t>(std::min(conv, static_cast<double>(kMaxKalmanWarmupEpochs)));
+    return ss;
+  }
   ss.gain = Lambda * Kz;
   ss.dc_weights = Lambda.topRows(3);
   const Eigen::ArrayXd dn = d / (2.0 - d);
   ss.nyquist_weights = ss.dc_weights * (LU * dn.matrix().asDiagonal() * LtinvU.transpose());
   const Eigen::MatrixXd Pz = LU * d.matrix().asDiagonal() * LU.transpose();
   ss.stationary_covariance = ss.dc_weights * Pz * ss.dc_weights.transpose();
+  ss.z_covariance = Pz;
   ss.static_drift_psd = ss.dc_weights * Qss * ss.dc_weights.transpose();
   // Increment of w - Gamma z_S: (I - Gamma H_S) u_w - Gamma u_b,S.
   ss.noise.rrw_psd_rad2_per_s3 = q_w * I_GH * I_GH.transpose() + ss.static_drift_psd;
@@ -417,14 +454,26 @@ Status KalmanImuFuser::Init() {
   q_w_ = options_.kalman_q_w_rad2_per_s3 > 0 ? options_.kalman_q_w_rad2_per_s3 : DefaultKalmanQw(model_);
   std::vector<int> all(static_cast<size_t>(m_));
   for (int i = 0; i < m_; ++i) all[static_cast<size_t>(i)] = i;
-  VGYRO_ASSIGN_OR_RETURN(full_ss_, SolveImuKalmanSteadyState(model_, H_, q_w_, all));
+  VGYRO_ASSIGN_OR_RETURN(full_ss_, SolveImuKalmanSteadyState(model_, H_, q_w_, all, options_.kalman_gauss_markov));
   predicted_ = full_ss_.noise;
+  gm_gyros_ = KalmanGaussMarkovGyros(model_, options_.kalman_gauss_markov);
+  const int nc = static_cast<int>(gm_gyros_.size());
+  gm_col_.assign(static_cast<size_t>(m_), -1);
+  gm_sigma2_.resize(nc);
+  gm_tau_s_.resize(nc);
+  for (int j = 0; j < nc; ++j) {
+    const auto& t = model_.extra_terms()[static_cast<size_t>(gm_gyros_[static_cast<size_t>(j)])];
+    gm_col_[static_cast<size_t>(gm_gyros_[static_cast<size_t>(j)])] = 3 + m_ + j;
+    gm_sigma2_(j) = t.gauss_markov_sigma_rad_s * t.gauss_markov_sigma_rad_s;
+    gm_tau_s_(j) = t.gauss_markov_tau_s;
+  }
   const double sw = options_.initial_rate_std_rad_s > 0 ? options_.initial_rate_std_rad_s
                                                         : 1e3 * std::sqrt(R_d_.diagonal().maxCoeff());
   const double sb = options_.initial_bias_std_rad_s;
-  P0_ = Eigen::MatrixXd::Zero(3 + m_, 3 + m_);
+  P0_ = Eigen::MatrixXd::Zero(3 + m_ + nc, 3 + m_ + nc);
   P0_.diagonal().head(3).setConstant(sw * sw);
-  P0_.diagonal().tail(m_).setConstant(sb * sb);
+  P0_.diagonal().segment(3, m_).setConstant(sb * sb);
+  if (nc > 0) P0_.diagonal().tail(nc) = gm_sigma2_;   // the Gauss-Markov states start stationary
   nu_.resize(m_);
   DoReset();
   return OkStatus();
@@ -435,21 +484,39 @@ void KalmanImuFuser::DoReset() {
   switched_ = false;
   tv_epochs_ = 0;
   rw_cov_.setZero();
-  x_ = Eigen::VectorXd::Zero(3 + m_);
+  x_ = Eigen::VectorXd::Zero(P0_.rows());
   P_ = P0_;
+}
+
+const Eigen::VectorXd& KalmanImuFuser::GaussMarkovPhi(double dt_s) {
+  if (dt_s != gm_phi_dt_) {
+    gm_phi_dt_ = dt_s;
+    gm_phi_ = (-dt_s / gm_tau_s_.array()).exp().matrix();
+  }
+  return gm_phi_;
 }
 
 std::string KalmanImuFuser::Describe() const {
   std::ostringstream os;
   os.precision(3);
   os << name_ << " (3-axis, " << (options_.kalman_steady_state ? "steady-state gain" : "time-varying")
-     << ", q_w = " << q_w_ << " rad^2/s^3)";
+     << ", q_w = " << q_w_ << " rad^2/s^3";
+  if (!gm_gyros_.empty()) {
+    os << ", Gauss-Markov states for";
+    for (size_t j = 0; j < gm_gyros_.size(); ++j) {
+      os << (j ? ", " : " ") << model_.gyro_names()[static_cast<size_t>(gm_gyros_[j])];
+    }
+  } else if (!KalmanGaussMarkovGyros(model_, KalmanGaussMarkov::kStates).empty()) {
+    os << ", the model's Gauss-Markov terms ignored";
+  }
+  os << ")";
   return os.str();
 }
 
 StatusOr<ImuPredictedNoise> KalmanImuFuser::PredictedForSubset(std::uint64_t mask) {
   if (mask == 0 || (mask & ~FullGyroMask(m_)) != 0) return InvalidArgumentError(name_ + ": bad gyro subset mask");
-  VGYRO_ASSIGN_OR_RETURN(ImuKalmanSteadyState ss, SolveImuKalmanSteadyState(model_, H_, q_w_, Indices(mask)));
+  VGYRO_ASSIGN_OR_RETURN(ImuKalmanSteadyState ss,
+                         SolveImuKalmanSteadyState(model_, H_, q_w_, Indices(mask), options_.kalman_gauss_markov));
   return ss.noise;
 }
 
@@ -465,18 +532,33 @@ ImuFuseResult KalmanImuFuser::DoUpdate(double t_s, const double* rates, std::uin
 ImuFuseResult KalmanImuFuser::TimeVarying(double dt_s, const double* rates, std::uint64_t mask) {
   if (dt_s > 0) {
     P_.topLeftCorner(3, 3).diagonal().array() += q_w_ * dt_s;
-    P_.bottomRightCorner(m_, m_).noalias() += model_.Q_rad2_per_s3() * dt_s;
+    P_.block(3, 3, m_, m_).noalias() += model_.Q_rad2_per_s3() * dt_s;
+    const Eigen::Index nc = static_cast<Eigen::Index>(gm_gyros_.size());
+    if (nc > 0) {
+      const Eigen::VectorXd& phis = GaussMarkovPhi(dt_s);
+      for (Eigen::Index j = 0; j < nc; ++j) {   // c = phi c + eta
+        const Eigen::Index cj = 3 + m_ + j;
+        const double phi = phis(j);
+        x_(cj) *= phi;
+        P_.row(cj) *= phi;
+        P_.col(cj) *= phi;
+        P_(cj, cj) += gm_sigma2_(j) * (1.0 - phi * phi);
+      }
+    }
   }
   ImuFuseResult r;
   if (mask == 0) return r;
   const std::vector<int> idx = Indices(mask);
   const Eigen::Index s = static_cast<Eigen::Index>(idx.size());
-  const Eigen::Index n = 3 + m_;
+  const Eigen::Index n = P_.rows();
   Eigen::MatrixXd C = Eigen::MatrixXd::Zero(s, n);
   Eigen::VectorXd nu(s);
   for (Eigen::Index a = 0; a < s; ++a) {
     C.row(a).head(3) = H_.row(idx[static_cast<size_t>(a)]);
     C(a, 3 + idx[static_cast<size_t>(a)]) = 1.0;
+    if (!gm_gyros_.empty() && gm_col_[static_cast<size_t>(idx[static_cast<size_t>(a)])] >= 0) {
+      C(a, gm_col_[static_cast<size_t>(idx[static_cast<size_t>(a)])]) = 1.0;   // + c_i
+    }
   }
   const Eigen::MatrixXd Rs = Sub(R_d_, idx, idx);
   for (Eigen::Index a = 0; a < s; ++a) nu(a) = rates[idx[static_cast<size_t>(a)]];
@@ -520,7 +602,7 @@ ImuFuseResult KalmanImuFuser::SteadyState(double dt_s, const double* rates, std:
   } else if (mask != 0) {
     auto it = ss_cache_.find(mask);
     if (it == ss_cache_.end()) {
-      auto solved = SolveImuKalmanSteadyState(model_, H_, q_w_, Indices(mask));
+      auto solved = SolveImuKalmanSteadyState(model_, H_, q_w_, Indices(mask), options_.kalman_gauss_markov);
       if (solved.ok()) {
         if (static_cast<int>(ss_cache_.size()) >= options_.max_cached_subsets) ss_cache_.clear();
         ss = &ss_cache_.emplace(mask, std::move(*solved)).first->second;
@@ -530,6 +612,8 @@ ImuFuseResult KalmanImuFuser::SteadyState(double dt_s, const double* rates, std:
     }
   }
   rw_cov_ += (ss ? ss->noise.rrw_psd_rad2_per_s3 : full_ss_.noise.rrw_psd_rad2_per_s3) * dt_s;
+  const Eigen::Index nc = static_cast<Eigen::Index>(gm_gyros_.size());
+  if (nc > 0) x_.tail(nc).array() *= GaussMarkovPhi(dt_s).array();   // c's prediction
   if (mask == 0) return r;
   r.gyros_used_mask = mask;
   r.gyros_used = PopCount(mask);
@@ -542,6 +626,7 @@ ImuFuseResult KalmanImuFuser::SteadyState(double dt_s, const double* rates, std:
   for (Eigen::Index a = 0; a < s; ++a) {
     const int j = ss->gyros[static_cast<size_t>(a)];
     nu(a) = rates[j] - H_.row(j).dot(x_.head<3>()) - x_(3 + j);
+    if (nc > 0 && gm_col_[static_cast<size_t>(j)] >= 0) nu(a) -= x_(gm_col_[static_cast<size_t>(j)]);
   }
   x_.noalias() += ss->gain * nu;
   r.rate_rad_s = x_.head(3);

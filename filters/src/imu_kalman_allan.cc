@@ -39,6 +39,11 @@ StatusOr<std::vector<Eigen::Matrix3d>> ImuKalmanPredictedAllanCovariance(const I
                                                                          const std::vector<std::int64_t>& m,
                                                                          const ImuKalmanAllanOptions& options) {
   const Eigen::Index s = static_cast<Eigen::Index>(ss.gyros.size());
+  if (ss.gauss_markov) {
+    return FailedPreconditionError(
+        "imu kalman allan: the prediction does not cover a filter with Gauss-Markov states (its closed loop has "
+        "no real modal form); use the filter's predicted noise, or kalman_gauss_markov = off");
+  }
   if (s == 0 || ss.mode_gains.size() != s || ss.mode_to_z.rows() != s || ss.z_to_mode.rows() != s ||
       ss.dc_weights.cols() != s) {
     return InvalidArgumentError("imu kalman allan: the steady state has no modal decomposition");

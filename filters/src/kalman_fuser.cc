@@ -38,28 +38,28 @@ std::vector<int> KalmanGaussMarkovGyros(const ArrayNoiseModel& model, KalmanGaus
   return out;
 }
 
-namespace {
-
-// The numerical steady state of the filter with Gauss-Markov states (kalman_fuser.h): the DARE of the
-// observable system o = [z_S; c_S], F_o = blkdiag(I, diag(phi)), W_o = blkdiag(Qz, diag(sigma^2 (1 - phi^2))),
+// The numerical steady state of the observable part of a filter with Gauss-Markov states (kalman_fuser.h):
+// the DARE of o = [z_S; c_S], F_o = blkdiag(I, diag(phi)), W_o = blkdiag(Qz, diag(sigma^2 (1 - phi^2))),
 // H_o = [I E], R_d, by the structure-preserving doubling algorithm (Chu, Fan, Lin 2005) for
 // X = A'X(I + G X)^-1 A + H with A = F_o', G = H_o'R_d^-1 H_o, H = W_o; X is the prior covariance of o.
-// Fills gain (with Lambda), the weights and the noise of `ss`.
-Status SolveGaussMarkovSteadyState(const ArrayNoiseModel& model, double q_w, const std::vector<int>& gyros,
-                                   const std::vector<int>& filter_gm, const Eigen::MatrixXd& Lambda,
-                                   double one_minus_sum, const Eigen::MatrixXd& R_d, const Eigen::MatrixXd& Qz,
-                                   const Eigen::MatrixXd& Qss, KalmanSteadyState* ss) {
-  const int g = model.num_gyros();
+StatusOr<GaussMarkovObservableFilter> SolveGaussMarkovObservableFilter(const ArrayNoiseModel& model,
+                                                                       const std::vector<int>& gyros,
+                                                                       const std::vector<int>& filter_gm,
+                                                                       const Eigen::MatrixXd& Qz,
+                                                                       const Eigen::MatrixXd& R_d) {
   const double T = model.sample_period_s();
   const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
+  if (Qz.rows() != s || Qz.cols() != s || R_d.rows() != s || R_d.cols() != s) {
+    return InvalidArgumentError("kalman: Qz and R_d must be s x s over the measured gyros");
+  }
+  GaussMarkovObservableFilter of;
   std::vector<int> col;   // per measured gyro: its c in o (or -1)
-  ss->gm_gyros.clear();
   for (Eigen::Index a = 0; a < s; ++a) {
     const bool has = std::binary_search(filter_gm.begin(), filter_gm.end(), gyros[a]);
-    col.push_back(has ? static_cast<int>(ss->gm_gyros.size()) : -1);
-    if (has) ss->gm_gyros.push_back(gyros[a]);
+    col.push_back(has ? static_cast<int>(of.gm_gyros.size()) : -1);
+    if (has) of.gm_gyros.push_back(gyros[a]);
   }
-  const Eigen::Index nc = static_cast<Eigen::Index>(ss->gm_gyros.size());
+  const Eigen::Index nc = static_cast<Eigen::Index>(of.gm_gyros.size());
   const Eigen::Index no = s + nc;
   Eigen::VectorXd F = Eigen::VectorXd::Ones(no);
   Eigen::MatrixXd W = Eigen::MatrixXd::Zero(no, no);
@@ -106,7 +106,7 @@ Status SolveGaussMarkovSteadyState(const ArrayNoiseModel& model, double q_w, con
     return FailedPreconditionError("kalman: the steady state of the Gauss-Markov filter did not converge (" +
                                    std::to_string(it) + " doubling steps)");
   }
-  ss->doubling_iterations = it;
+  of.doubling_iterations = it;
   const Eigen::MatrixXd XHt = X * H.transpose();                     // no x s
   Eigen::MatrixXd S = H * XHt + R_d;
   S = 0.5 * (S + S.transpose()).eval();
@@ -116,6 +116,36 @@ Status SolveGaussMarkovSteadyState(const ArrayNoiseModel& model, double q_w, con
   Eigen::MatrixXd Pplus = X - Ko * H * X;
   Pplus = 0.5 * (Pplus + Pplus.transpose()).eval();
   const Eigen::MatrixXd Acl = (I - Ko * H) * F.asDiagonal();
+  of.phi = F;
+  of.H = H;
+  of.gain = Ko;
+  of.posterior = Pplus;
+  of.closed_loop = Acl;
+  const Eigen::EigenSolver<Eigen::MatrixXd> es(Acl, false);
+  of.spectral_radius = es.info() == Eigen::Success ? es.eigenvalues().cwiseAbs().maxCoeff() : 1.0;
+  return of;
+}
+
+namespace {
+
+// The single-axis filter's Gauss-Markov steady state: the observable filter (SolveGaussMarkovObservableFilter,
+// shared with the 3-axis filter), then the full gain with Lambda, the weights and the noise of `ss`.
+Status SolveGaussMarkovSteadyState(const ArrayNoiseModel& model, double q_w, const std::vector<int>& gyros,
+                                   const std::vector<int>& filter_gm, const Eigen::MatrixXd& Lambda,
+                                   double one_minus_sum, const Eigen::MatrixXd& R_d, const Eigen::MatrixXd& Qz,
+                                   const Eigen::MatrixXd& Qss, KalmanSteadyState* ss) {
+  const int g = model.num_gyros();
+  const double T = model.sample_period_s();
+  const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
+  VGYRO_ASSIGN_OR_RETURN(GaussMarkovObservableFilter of, SolveGaussMarkovObservableFilter(model, gyros, filter_gm, Qz, R_d));
+  ss->gm_gyros = of.gm_gyros;
+  const Eigen::Index nc = static_cast<Eigen::Index>(ss->gm_gyros.size());
+  const Eigen::Index no = s + nc;
+  ss->doubling_iterations = of.doubling_iterations;
+  const Eigen::MatrixXd& Ko = of.gain;
+  const Eigen::MatrixXd& Pplus = of.posterior;
+  const Eigen::MatrixXd& Acl = of.closed_loop;
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(no, no);
   ss->observable_gain = Ko;
   ss->observable_closed_loop = Acl;
   const std::vector<int> all_gm = filter_gm;
@@ -133,11 +163,10 @@ Status SolveGaussMarkovSteadyState(const ArrayNoiseModel& model, double q_w, con
   ss->stationary_variance_rad2_per_s2 = ss->dc_weights.dot(ss->z_covariance * ss->dc_weights);
   ss->static_drift_psd_rad2_per_s3 = ss->dc_weights.dot(Qss * ss->dc_weights);
   ss->noise.rrw_psd_rad2_per_s3 = one_minus_sum * one_minus_sum * q_w + ss->static_drift_psd_rad2_per_s3;
-  const Eigen::MatrixXd L = rllt.matrixL();
+  const Eigen::MatrixXd L = Eigen::LLT<Eigen::MatrixXd>(R_d).matrixL();
   ss->noise.arw_psd_rad2_per_s = T * (ss->nyquist_weights * L).squaredNorm();
   // Slowest pole: the spectral radius of the closed loop; the Riccati error contracts by rho^2 per epoch.
-  const Eigen::EigenSolver<Eigen::MatrixXd> es(Acl, false);
-  const double rho = es.info() == Eigen::Success ? es.eigenvalues().cwiseAbs().maxCoeff() : 1.0;
+  const double rho = of.spectral_radius;
   const double gap = 1.0 - rho;
   ss->slowest_time_constant_s = gap > 0 ? T / gap : std::numeric_limits<double>::infinity();
   const double conv = gap > 0 ? std::ceil(10.0 / gap) : static_cast<double>(kMaxKalmanWarmupEpochs);

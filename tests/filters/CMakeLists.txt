@@ -12,6 +12,7 @@ set(_filters_tests
   imu_fuser_statistics_test
   imu_fuser_test
   imu_kalman_allan_test
+  imu_kalman_gm_test
   imu_target_tau_test
   kalman_allan_test
   kalman_fuser_test

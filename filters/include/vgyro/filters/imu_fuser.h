@@ -16,6 +16,14 @@
 // (closed form, as kalman_fuser.h with z = H w + b, Qz = q_w T H H' + Q T): the drift of its error is
 // (I/q_w + H'Q^-1 H)^-1 -> (H'Q^-1 H)^-1 as q_w grows; its white level at Nyquist N R N' tends to
 // the bound (H'R^-1 H)^-1 for q_w T >> the white noise of one epoch.
+// Gauss-Markov states (FuserOptions::kalman_gauss_markov = kStates, the default; as kalman_fuser.h): each
+// gyro i that KalmanGaussMarkovGyros picks gets a state c_i, x = [w; b; c], c_{k+1} = phi_i c_k + eta,
+// phi_i = e^(-dt/tc_i), Var eta = sigma_i^2 (1 - phi_i^2), prior Var c_i = sigma_i^2, and the measured row
+// of gyro i is y_i = H_i w + b_i + c_i + v_i. The steady state solves the DARE of the observable part
+// o = [z_S; c_S] numerically (SolveGaussMarkovObservableFilter, shared with the single-axis filter); the gain
+// of [w; b] is Lambda K_oz with the same Lambda, so the drift (rrw) is unchanged and the white level uses
+// N = Gamma S_z (I + A_o)^-1 K_o (A_o the closed loop). A model without Gauss-Markov terms (or kOff) gives
+// exactly the plain filter. The exact Allan covariance (imu_kalman_allan.h) does not cover these states.
 // All solves are LDLT / LLT; no matrix is inverted.
 //
 // Missing gyros (NaN) as for the single-axis fusers; a subset whose axes no longer span 3 independent
@@ -192,13 +200,25 @@ struct ImuKalmanSteadyState {
   // The gain of z = H_S w + b_S in its modes: K_z = mode_to_z diag(mode_gains) z_to_mode (s x s each,
   // z_to_mode = mode_to_z^-1), so I - K_z has the real poles 1 - mode_gains (in (0, 1)). Used by the exact
   // Allan covariance of the output (imu_kalman_allan.h).
+  // Empty for a filter with Gauss-Markov states (its closed loop is not I - K_z).
   Eigen::VectorXd mode_gains;
   Eigen::MatrixXd mode_to_z;
   Eigen::MatrixXd z_to_mode;
+  Eigen::MatrixXd z_covariance;            // posterior covariance of z_S = H_S w + b_S, (rad/s)^2
+  // Gauss-Markov states (imu_fuser.h above). gauss_markov: the filter has them (gain has 3 + m + n_c rows,
+  // n_c = KalmanGaussMarkovGyros; rows of unmeasured gyros' c are 0). gm_gyros: the measured ones, the
+  // order of c_S in the observable filter o = [z_S; c_S], o_k = observable_closed_loop o_{k-1} +
+  // observable_gain y_k (both empty without Gauss-Markov states).
+  bool gauss_markov = false;
+  std::vector<int> gm_gyros;
+  Eigen::MatrixXd observable_gain;
+  Eigen::MatrixXd observable_closed_loop;
+  int doubling_iterations = 0;
 };
 
 StatusOr<ImuKalmanSteadyState> SolveImuKalmanSteadyState(const ArrayNoiseModel& model, const Eigen::MatrixXd& H,
-                                                         double q_w_rad2_per_s3, const std::vector<int>& gyros);
+                                                         double q_w_rad2_per_s3, const std::vector<int>& gyros,
+                                                         KalmanGaussMarkov gm = KalmanGaussMarkov::kStates);
 
 class KalmanImuFuser final : public ImuFuser {
  public:
@@ -208,8 +228,13 @@ class KalmanImuFuser final : public ImuFuser {
   double q_w_rad2_per_s3() const { return q_w_; }
   const ImuKalmanSteadyState& full_steady_state() const { return full_ss_; }
   bool using_steady_gain() const { return switched_; }
+  // [w_hat (3); b_hat (m); c_hat (n_c)] (rad/s) after the last epoch.
   const Eigen::VectorXd& state() const { return x_; }
-  // Gain (3 + m) x s of the last time-varying update.
+  // Posterior covariance of the state after the last time-varying epoch, (rad/s)^2.
+  const Eigen::MatrixXd& covariance() const { return P_; }
+  // The gyros with a Gauss-Markov state (their c's follow the b's in the state, in this order).
+  const std::vector<int>& gauss_markov_gyros() const { return gm_gyros_; }
+  // Gain (3 + m + n_c) x s of the last time-varying update.
   const Eigen::MatrixXd& last_gain() const { return last_gain_; }
   std::string Describe() const override;
 
@@ -231,6 +256,12 @@ class KalmanImuFuser final : public ImuFuser {
   double last_t_s_ = 0.0;
   std::int64_t tv_epochs_ = 0;
   Eigen::Matrix3d rw_cov_ = Eigen::Matrix3d::Zero();
+  std::vector<int> gm_gyros_;            // gyros with a Gauss-Markov state
+  std::vector<int> gm_col_;              // per gyro: its c's column in the state, or -1
+  Eigen::VectorXd gm_sigma2_, gm_tau_s_; // per Gauss-Markov state
+  Eigen::VectorXd gm_phi_;               // e^(-dt/tc) for dt = gm_phi_dt_
+  double gm_phi_dt_ = -1.0;
+  const Eigen::VectorXd& GaussMarkovPhi(double dt_s);
 };
 
 // Builds the 3-axis fuser of options.kind. H is m x 3 (m = model.num_gyros()) with rank 3.

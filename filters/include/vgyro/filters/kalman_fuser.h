@@ -92,6 +92,28 @@ struct KalmanSteadyState {
   int doubling_iterations = 0;               // of the numerical DARE (0: the closed form was used)
 };
 
+// The observable part o = [z_S; c_S] of the converged filter with Gauss-Markov states, shared by this
+// filter and the 3-axis one (imu_fuser.h): z_S = what the measured gyros see without their Gauss-Markov
+// terms (s x s process noise Qz per epoch), c_S the Gauss-Markov states of the measured gyros in
+// filter_gm (ascending), F_o = blkdiag(I, diag(phi)), H_o = [I E], measurement noise R_d (s x s).
+struct GaussMarkovObservableFilter {
+  std::vector<int> gm_gyros;        // measured gyros with a Gauss-Markov state (ascending)
+  Eigen::VectorXd phi;              // diagonal of F_o (s + n_c): 1 for z, e^(-T/tc) for c
+  Eigen::MatrixXd H;                // H_o, s x (s + n_c)
+  Eigen::MatrixXd gain;             // K_o = X H_o'(H_o X H_o' + R_d)^-1, (s + n_c) x s (X: the prior covariance)
+  Eigen::MatrixXd posterior;        // (I - K_o H_o) X
+  Eigen::MatrixXd closed_loop;      // (I - K_o H_o) F_o
+  int doubling_iterations = 0;
+  double spectral_radius = 1.0;     // of closed_loop
+};
+
+// kFailedPrecondition when R_d is not positive definite or the doubling does not converge.
+StatusOr<GaussMarkovObservableFilter> SolveGaussMarkovObservableFilter(const ArrayNoiseModel& model,
+                                                                       const std::vector<int>& gyros,
+                                                                       const std::vector<int>& filter_gm,
+                                                                       const Eigen::MatrixXd& Qz,
+                                                                       const Eigen::MatrixXd& R_d);
+
 // Steady-state mode runs the time-varying filter for the first convergence_epochs epochs (at most this).
 inline constexpr std::int64_t kMaxKalmanWarmupEpochs = std::int64_t{1} << 20;
 

@@ -1,0 +1,301 @@
+// Gauss-Markov states in the 3-axis Kalman filter (issue 12 item 4; imu_fuser.h): state layout and option,
+// the plain filter bit for bit without them, the time-varying gain against the numerical steady state,
+// the closed form as a term vanishes, steady-state mode against time-varying (and a subset without a
+// Gauss-Markov gyro), the Allan prediction refusing them, and a fixed-seed Monte Carlo on a 6-gyro skewed
+// array: the bounded output error of the filter with the states beats the kOff filter's and matches its
+// predicted Gamma P_z Gamma'.
+//
+// Monte Carlo estimator. On static data (w = 0) y = b + c + v, and both filters keep w_hat = Gamma z_hat +
+// const once steady (the state moves by Lambda times the z update, Lambda's rate rows Gamma do not depend
+// on the Gauss-Markov states), so e_k = w_hat_k - Gamma b_k = Gamma (z_hat_k - z_k) + const: the bounded
+// part of the output error, the only part in which the two filters differ. Its covariance about its mean is
+// predicted as stationary_covariance for the filter whose model is the data's. The record is simulated
+// here (b, c, v known; point-sampled b), cut into nb batches far longer than the filter's slowest time
+// constant; the standard error of each statistic is the spread of its batch values / sqrt(nb), and every
+// comparison is at 4 standard errors (fixed seed).
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <iostream>
+#include <limits>
+
+#include <Eigen/Cholesky>
+#include <gtest/gtest.h>
+
+#include "filters/imu_array_util.h"
+#include "test_util.h"
+#include "vgyro/filters/imu_fuser.h"
+#include "vgyro/filters/imu_kalman_allan.h"
+#include "vgyro/filters/kalman_fuser.h"
+
+namespace vgyro {
+namespace {
+
+using testing::DodecahedronH;
+using testing::ImuArrayModel;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// 6 skewed gyros, T = 0.01 s, R_d ~ 1e-2, Q_d ~ 1e-5 (R_d/Q_d ~ 1e3: the filter settles in ~1e3 epochs),
+// Gauss-Markov terms on gyros 1, 4 (sigma^2 = R_d, tc = 50 and 20 samples) and, weaker, 5.
+ArrayNoiseModel GmModel(double scale = 1.0) {
+  ArrayNoiseModel m = ImuArrayModel(6, 1e-4, 1e-3, 21);
+  std::vector<ExtraNoiseTerms> t(6);
+  const Eigen::MatrixXd Rd = m.R_per_sample();
+  t[1].gauss_markov_sigma_rad_s = scale * std::sqrt(Rd(1, 1));
+  t[1].gauss_markov_tau_s = 0.5;
+  t[4].gauss_markov_sigma_rad_s = scale * std::sqrt(Rd(4, 4));
+  t[4].gauss_markov_tau_s = 0.2;
+  t[5].gauss_markov_sigma_rad_s = scale * 0.5 * std::sqrt(Rd(5, 5));
+  t[5].gauss_markov_tau_s = 1.0;
+  m.set_extra_terms(t);
+  return m;
+}
+
+std::unique_ptr<KalmanImuFuser> MakeKf(const ArrayNoiseModel& model, double q_w, bool steady, KalmanGaussMarkov gm) {
+  FuserOptions opt;
+  opt.kind = FuserKind::kKalman;
+  opt.kalman_q_w_rad2_per_s3 = q_w;
+  opt.kalman_steady_state = steady;
+  opt.kalman_gauss_markov = gm;
+  auto f = KalmanImuFuser::Create(opt, model, DodecahedronH());
+  EXPECT_TRUE(f.ok()) << f.status().ToString();
+  return f.ok() ? std::move(*f) : nullptr;
+}
+
+TEST(ImuKalmanGaussMarkov, StateLayoutAndDescribe) {
+  const ArrayNoiseModel model = GmModel();
+  ASSERT_EQ(KalmanGaussMarkovGyros(model, KalmanGaussMarkov::kStates), (std::vector<int>{1, 4, 5}));
+  auto kf = MakeKf(model, 1.0, false, KalmanGaussMarkov::kStates);
+  ASSERT_NE(kf, nullptr);
+  EXPECT_EQ(kf->state().size(), 3 + 6 + 3);
+  EXPECT_EQ(kf->full_steady_state().gain.rows(), 3 + 6 + 3);
+  EXPECT_NE(kf->Describe().find("Gauss-Markov states for"), std::string::npos) << kf->Describe();
+  auto off = MakeKf(model, 1.0, false, KalmanGaussMarkov::kOff);
+  ASSERT_NE(off, nullptr);
+  EXPECT_EQ(off->state().size(), 3 + 6);
+  EXPECT_EQ(off->full_steady_state().gain.rows(), 3 + 6);
+  EXPECT_NE(off->Describe().find("Gauss-Markov terms ignored"), std::string::npos) << off->Describe();
+}
+
+// kOff on a model with Gauss-Markov terms, and kStates on a model without, are the plain filter exactly
+// (time-varying and steady-state, with a missing gyro and a rank-deficient epoch).
+TEST(ImuKalmanGaussMarkov, PlainFilterBitForBitWithoutStates) {
+  const ArrayNoiseModel gm = GmModel();
+  const ArrayNoiseModel plain = ImuArrayModel(6, 1e-4, 1e-3, 21);
+  SimulatorOptions so;
+  so.seed = 31;
+  auto sim = ArraySimulator::Create(gm, so);
+  ASSERT_TRUE(sim.ok());
+  const Eigen::Index n = 6000;
+  Eigen::MatrixXd y(6, n);
+  sim->Generate(y);
+  y(2, 100) = kNaN;
+  y(0, 5000) = kNaN;
+  for (int i = 0; i < 4; ++i) y(i, 5001) = kNaN;   // 2 gyros left: rank-deficient
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, static_cast<double>(n - 1) * 0.01);
+  for (bool steady : {false, true}) {
+    auto a = MakeKf(gm, 0.0, steady, KalmanGaussMarkov::kOff);
+    auto b = MakeKf(plain, 0.0, steady, KalmanGaussMarkov::kStates);
+    ImuFuseBatch oa, ob;
+    ASSERT_TRUE(a->UpdateBatch(t, y, &oa).ok());
+    ASSERT_TRUE(b->UpdateBatch(t, y, &ob).ok());
+    double checksum = 0.0;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      for (int r = 0; r < 3; ++r) {
+        const double ra = oa.rate_rad_s(r, k), rb = ob.rate_rad_s(r, k);
+        ASSERT_TRUE(ra == rb || (std::isnan(ra) && std::isnan(rb))) << k;
+        const double va = oa.variance_rad2_per_s2(r, k), vb = ob.variance_rad2_per_s2(r, k);
+        ASSERT_TRUE(va == vb || (std::isnan(va) && std::isnan(vb))) << k;
+        if (std::isfinite(ra)) checksum += ra * static_cast<double>(k % 97 + 1);
+      }
+    }
+    EXPECT_EQ(a->using_steady_gain(), steady);
+    std::cout.precision(17);
+    std::cout << (steady ? "steady" : "time-varying") << " output checksum " << checksum << "\n";
+  }
+}
+
+// The time-varying filter with Gauss-Markov states (Joseph form) converges to the numerical steady state.
+TEST(ImuKalmanGaussMarkov, TimeVaryingGainConvergesToNumericalSteadyState) {
+  const ArrayNoiseModel model = GmModel();
+  for (double q_w : {0.1, 0.0}) {   // 0: the default q_w (1e4 min R_ii / T^2, the hard case)
+    auto kf = MakeKf(model, q_w, false, KalmanGaussMarkov::kStates);
+    ASSERT_NE(kf, nullptr);
+    const ImuKalmanSteadyState& ss = kf->full_steady_state();
+    ASSERT_TRUE(ss.gauss_markov);
+    EXPECT_EQ(ss.gm_gyros, (std::vector<int>{1, 4, 5}));
+    EXPECT_GT(ss.doubling_iterations, 0);
+    ASSERT_EQ(ss.gain.rows(), 12);
+    ASSERT_LT(ss.convergence_epochs, 200000);
+    const std::int64_t n = std::max<std::int64_t>(5000, 2 * ss.convergence_epochs);
+    for (std::int64_t k = 0; k < n; ++k) ASSERT_TRUE(kf->Update(k * 0.01, Eigen::VectorXd::Zero(6)).ok());
+    const double scale = ss.gain.cwiseAbs().maxCoeff();
+    std::cout << "q_w " << kf->q_w_rad2_per_s3() << ": doubling steps " << ss.doubling_iterations
+              << ", convergence epochs " << ss.convergence_epochs << ", max |K_tv - K_ss| / max |K| = "
+              << (kf->last_gain() - ss.gain).cwiseAbs().maxCoeff() / scale << "\n";
+    EXPECT_EIGEN_NEAR(kf->last_gain(), ss.gain, 0.0, 1e-6 * scale) << "q_w = " << q_w;
+    Eigen::MatrixXd Cz = Eigen::MatrixXd::Zero(6, 12);
+    Cz.leftCols(3) = DodecahedronH();
+    Cz.middleCols(3, 6).setIdentity();
+    EXPECT_EIGEN_NEAR(Cz * kf->covariance() * Cz.transpose(), ss.z_covariance, 1e-6, 1e-14);
+    // The drift of the output does not depend on the Gauss-Markov states.
+    auto plain = MakeKf(model, q_w, false, KalmanGaussMarkov::kOff);
+    EXPECT_EIGEN_NEAR(ss.noise.rrw_psd_rad2_per_s3, plain->full_steady_state().noise.rrw_psd_rad2_per_s3, 1e-9, 0.0);
+  }
+}
+
+// A vanishing Gauss-Markov term: the numerical steady state tends to the closed form of the plain filter.
+TEST(ImuKalmanGaussMarkov, VanishingTermGivesClosedForm) {
+  const ArrayNoiseModel model = GmModel(1e-7);
+  for (double q_w : {0.1, 0.0}) {
+    auto gm = MakeKf(model, q_w, false, KalmanGaussMarkov::kStates);
+    auto plain = MakeKf(model, q_w, false, KalmanGaussMarkov::kOff);
+    const ImuKalmanSteadyState& a = gm->full_steady_state();
+    const ImuKalmanSteadyState& b = plain->full_steady_state();
+    ASSERT_TRUE(a.gauss_markov);
+    ASSERT_FALSE(b.gauss_markov);
+    EXPECT_EIGEN_NEAR(a.gain.topRows(9), b.gain, 1e-6, 1e-10);
+    EXPECT_EIGEN_NEAR(a.z_covariance, b.z_covariance, 1e-6, 1e-16);
+    EXPECT_EIGEN_NEAR(a.stationary_covariance, b.stationary_covariance, 1e-6, 1e-16);
+    EXPECT_EIGEN_NEAR(a.noise.arw_psd_rad2_per_s, b.noise.arw_psd_rad2_per_s, 1e-6, 1e-18);
+    EXPECT_EIGEN_NEAR(a.nyquist_weights, b.nyquist_weights, 1e-6, 1e-10);
+  }
+}
+
+// Steady-state mode follows the time-varying filter after the warm-up; a missing Gauss-Markov gyro uses that
+// subset's steady state (its c row of the gain is 0).
+TEST(ImuKalmanGaussMarkov, SteadyStateModeMatchesTimeVarying) {
+  const ArrayNoiseModel model = GmModel();
+  auto tv = MakeKf(model, 1.0, false, KalmanGaussMarkov::kStates);
+  auto ss = MakeKf(model, 1.0, true, KalmanGaussMarkov::kStates);
+  SimulatorOptions so;
+  so.seed = 32;
+  auto sim = ArraySimulator::Create(model, so);
+  ASSERT_TRUE(sim.ok());
+  const Eigen::Index n = 3 * tv->full_steady_state().convergence_epochs + 2000;
+  Eigen::MatrixXd y(6, n);
+  sim->Generate(y);
+  double max_diff = 0.0, scale = 0.0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    auto a = tv->Update(k * 0.01, y.col(k));
+    auto b = ss->Update(k * 0.01, y.col(k));
+    ASSERT_TRUE(a.ok() && b.ok());
+    if (k > n - 2000) {
+      max_diff = std::max(max_diff, (a->rate_rad_s - b->rate_rad_s).cwiseAbs().maxCoeff());
+      scale = std::max(scale, a->rate_rad_s.cwiseAbs().maxCoeff());
+    }
+  }
+  EXPECT_TRUE(ss->using_steady_gain());
+  std::cout << "max |tv - ss| " << max_diff << " (max |rate| " << scale << ")\n";
+  EXPECT_LT(max_diff, 1e-6 * scale);
+  // Gyro 4 (Gauss-Markov) missing.
+  auto sub = SolveImuKalmanSteadyState(model, DodecahedronH(), 1.0, {0, 1, 2, 3, 5});
+  ASSERT_TRUE(sub.ok()) << sub.status().ToString();
+  EXPECT_EQ(sub->gm_gyros, (std::vector<int>{1, 5}));
+  ASSERT_EQ(sub->gain.rows(), 12);
+  EXPECT_EQ(sub->gain.row(9 + 1).cwiseAbs().maxCoeff(), 0.0);   // gyro 4's c: not measured
+  EXPECT_GT(sub->gain.row(9 + 0).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_GT(sub->gain.row(9 + 2).cwiseAbs().maxCoeff(), 0.0);
+  // The same epoch through the fuser: a missing gyro 4 after the switch gives a finite subset output.
+  Eigen::VectorXd yk = y.col(n - 1);
+  yk(4) = kNaN;
+  auto r = ss->Update(n * 0.01, yk);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->status, ImuFuseStatus::kSubset);
+  EXPECT_TRUE(r->rate_rad_s.allFinite());
+}
+
+// The exact Allan prediction does not cover the Gauss-Markov states: it refuses instead of ignoring them.
+TEST(ImuKalmanGaussMarkov, AllanPredictionRefusesGaussMarkovStates) {
+  const ArrayNoiseModel model = GmModel();
+  auto kf = MakeKf(model, 1.0, true, KalmanGaussMarkov::kStates);
+  auto av = ImuKalmanPredictedAllanCovariance(kf->full_steady_state(), model, {1, 16});
+  EXPECT_EQ(av.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(av.status().message().find("Gauss-Markov"), std::string::npos) << av.status().message();
+  auto off = MakeKf(model, 1.0, true, KalmanGaussMarkov::kOff);
+  EXPECT_TRUE(ImuKalmanPredictedAllanCovariance(off->full_steady_state(), model, {1, 16}).ok());
+}
+
+// Monte Carlo (header comment): bounded output error Gamma (z_hat - z) with and without the states.
+TEST(ImuKalmanGaussMarkov, MonteCarloBeatsPlainFilterAndMatchesPrediction) {
+  const ArrayNoiseModel model = GmModel();
+  const int m = 6;
+  const Eigen::Index warm = 20000, nb = 50, lb = 20000, n = warm + nb * lb;
+  // Simulate y = b + c + v (w = 0), b point-sampled random walk, c first-order Gauss-Markov.
+  NormalRng rng(20261225);
+  const Eigen::MatrixXd Lr = model.R_per_sample().llt().matrixL();
+  const Eigen::MatrixXd Lq = model.Q_per_sample().llt().matrixL();
+  const auto& terms = model.extra_terms();
+  Eigen::MatrixXd y(m, n), b(m, n);
+  Eigen::VectorXd bk = Eigen::VectorXd::Zero(m), ck(m), z(m);
+  for (int i = 0; i < m; ++i) ck(i) = terms[static_cast<size_t>(i)].gauss_markov_sigma_rad_s * rng.Normal();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    for (int i = 0; i < m; ++i) z(i) = rng.Normal();
+    if (k > 0) bk += Lq * z;
+    for (int i = 0; i < m; ++i) {
+      const auto& t = terms[static_cast<size_t>(i)];
+      if (k > 0 && t.gauss_markov_sigma_rad_s > 0) {
+        const double phi = std::exp(-0.01 / t.gauss_markov_tau_s);
+        ck(i) = phi * ck(i) + t.gauss_markov_sigma_rad_s * std::sqrt(1.0 - phi * phi) * rng.Normal();
+      }
+    }
+    for (int i = 0; i < m; ++i) z(i) = rng.Normal();
+    y.col(k) = bk + ck + Lr * z;
+    b.col(k) = bk;
+  }
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, static_cast<double>(n - 1) * 0.01);
+  Eigen::MatrixXd tr(2, nb);                    // per batch: trace of the covariance of e, per filter
+  Eigen::Matrix3d cov[2], pred[2];
+  const KalmanGaussMarkov modes[2] = {KalmanGaussMarkov::kStates, KalmanGaussMarkov::kOff};
+  Eigen::MatrixXd diag(6, nb);                  // per batch: diagonal of the covariance (states, off)
+  for (int f = 0; f < 2; ++f) {
+    auto kf = MakeKf(model, 0.0, true, modes[f]);
+    ASSERT_NE(kf, nullptr);
+    ASSERT_LT(kf->full_steady_state().convergence_epochs, warm / 2);
+    ImuFuseBatch out;
+    ASSERT_TRUE(kf->UpdateBatch(t, y, &out).ok());
+    ASSERT_TRUE(kf->using_steady_gain());
+    const Eigen::MatrixXd& G = kf->full_steady_state().dc_weights;
+    const Eigen::MatrixXd e = out.rate_rad_s.rightCols(n - warm) - G * b.rightCols(n - warm);
+    const Eigen::Vector3d mean = e.rowwise().mean();
+    const Eigen::MatrixXd ec = e.colwise() - mean;
+    cov[f] = ec * ec.transpose() / static_cast<double>(ec.cols());
+    pred[f] = kf->full_steady_state().stationary_covariance;
+    for (Eigen::Index i = 0; i < nb; ++i) {
+      const Eigen::MatrixXd blk = ec.middleCols(i * lb, lb);
+      const Eigen::Matrix3d c = blk * blk.transpose() / static_cast<double>(lb);
+      tr(f, i) = c.trace();
+      diag.block(3 * f, i, 3, 1) = c.diagonal();
+    }
+  }
+  auto se_of = [&](const Eigen::RowVectorXd& v) {
+    const double mu = v.mean();
+    return std::sqrt((v.array() - mu).square().sum() / static_cast<double>(nb - 1) / static_cast<double>(nb));
+  };
+  const double se_gm = se_of(tr.row(0)), se_off = se_of(tr.row(1));
+  const double se_diff = se_of(tr.row(1) - tr.row(0));
+  std::cout.precision(4);
+  std::cout << "trace Cov(Gamma (z_hat - z)), rad^2/s^2: states " << cov[0].trace() << " +- " << se_gm
+            << " (predicted " << pred[0].trace() << "); off " << cov[1].trace() << " +- " << se_off
+            << " (its own prediction, which ignores the terms, " << pred[1].trace() << "); off / states "
+            << cov[1].trace() / cov[0].trace() << "\n";
+  // The filter with the states matches its prediction, per axis and in the trace.
+  EXPECT_LT(std::abs(cov[0].trace() - pred[0].trace()), 4.0 * se_gm);
+  for (int a = 0; a < 3; ++a) {
+    const double se = se_of(diag.row(a));
+    EXPECT_LT(std::abs(cov[0](a, a) - pred[0](a, a)), 4.0 * se) << "axis " << a << ": " << cov[0](a, a) << " vs "
+                                                                 << pred[0](a, a) << " (se " << se << ")";
+  }
+  // ... and beats the kOff filter (paired batches).
+  EXPECT_GT(cov[1].trace() - cov[0].trace(), 4.0 * se_diff) << "difference " << cov[1].trace() - cov[0].trace()
+                                                            << " se " << se_diff;
+  // The predicted white level (Nyquist) of the states' filter is below the kOff filter's true one: report both.
+  auto kf = MakeKf(model, 0.0, true, KalmanGaussMarkov::kStates);
+  auto off = MakeKf(model, 0.0, true, KalmanGaussMarkov::kOff);
+  std::cout << "predicted arw trace (rad^2/s): states " << kf->Predicted().arw_psd_rad2_per_s.trace() << ", off "
+            << off->Predicted().arw_psd_rad2_per_s.trace() << "\n";
+}
+
+}  // namespace
+}  // namespace vgyro
