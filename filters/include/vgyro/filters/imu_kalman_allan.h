@@ -16,7 +16,9 @@
 // same with the cumulative sum F_m of f_m (the random walk's increments u ~ N(0, Q_d) enter through it).
 // Interval-averaged random-walk samples (the simulator's default): F_m convolved with [1/2, 1/2] and R_d
 // gains Q_d/12, as in kalman_allan.h. O(s^2 m) per scale (s gyros); exact, no spectral quadrature.
-// A static record (constant true rate); the model's extra per-gyro terms are not included.
+// A static record (constant true rate); the model's extra per-gyro terms are not included. A filter with
+// Gauss-Markov states (ss.gauss_markov, imu_fuser.h) has no such modal form: kFailedPrecondition, never a
+// prediction that silently leaves the states out.
 //
 // Example:
 //   auto kf = vgyro::KalmanImuFuser::Create(opt, model, H);
@@ -43,7 +45,8 @@ struct ImuKalmanAllanOptions {
 };
 
 // 3 x 3 Allan covariance, (rad/s)^2, of the output of the steady-state filter `ss` (its gyros, its modes)
-// at each cluster size m (>= 1, tau = m T). kInvalidArgument for a bad m or a steady state without modes.
+// at each cluster size m (>= 1, tau = m T). kInvalidArgument for a bad m or a steady state without modes,
+// kFailedPrecondition for one with Gauss-Markov states.
 StatusOr<std::vector<Eigen::Matrix3d>> ImuKalmanPredictedAllanCovariance(const ImuKalmanSteadyState& ss,
                                                                          const ArrayNoiseModel& model,
                                                                          const std::vector<std::int64_t>& m,
