@@ -1,7 +1,8 @@
 // Gauss-Markov states in the 3-axis Kalman filter (issue 12 item 4; imu_fuser.h): state layout and option,
 // the plain filter bit for bit without them, the time-varying gain against the numerical steady state,
 // the closed form as a term vanishes, steady-state mode against time-varying (and a subset without a
-// Gauss-Markov gyro), the Allan prediction refusing them, and a fixed-seed Monte Carlo on a 6-gyro skewed
+// Gauss-Markov gyro), the Nyquist weights against the filter's response to an alternating input, the Allan
+// prediction refusing them, and a fixed-seed Monte Carlo on a 6-gyro skewed
 // array: the bounded output error of the filter with the states beats the kOff filter's and matches its
 // predicted Gamma P_z Gamma'.
 //
@@ -204,6 +205,34 @@ TEST(ImuKalmanGaussMarkov, SteadyStateModeMatchesTimeVarying) {
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->status, ImuFuseStatus::kSubset);
   EXPECT_TRUE(r->rate_rad_s.allFinite());
+}
+
+// The white level uses N = G(-1) = Gamma S_z (I + A_o)^-1 K_o: the steady-state filter's response to an
+// alternating input on gyro j, after its transient, is (-1)^k N e_j (checked for every gyro).
+TEST(ImuKalmanGaussMarkov, NyquistWeightsAreTheResponseToAnAlternatingInput) {
+  const ArrayNoiseModel model = GmModel();
+  for (int j = 0; j < 6; ++j) {
+    auto kf = MakeKf(model, 1.0, true, KalmanGaussMarkov::kStates);
+    const ImuKalmanSteadyState& ss = kf->full_steady_state();
+    const std::int64_t warm = ss.convergence_epochs + 1, n = warm + 20 * ss.convergence_epochs;
+    Eigen::VectorXd y = Eigen::VectorXd::Zero(6);
+    Eigen::Vector3d prev = Eigen::Vector3d::Zero(), resp = Eigen::Vector3d::Zero();
+    for (std::int64_t k = 0; k < n; ++k) {
+      y(j) = k < warm ? 0.0 : (k % 2 == 0 ? 1.0 : -1.0);
+      auto r = kf->Update(0.01 * static_cast<double>(k), y);
+      ASSERT_TRUE(r.ok());
+      resp = 0.5 * (r->rate_rad_s - prev) * (k % 2 == 0 ? 1.0 : -1.0);
+      prev = r->rate_rad_s;
+    }
+    ASSERT_TRUE(kf->using_steady_gain());
+    const Eigen::Vector3d N = ss.nyquist_weights.col(j);
+    EXPECT_EIGEN_NEAR(resp, N, 1e-8, 1e-12) << "gyro " << j;
+    auto off = MakeKf(model, 1.0, true, KalmanGaussMarkov::kOff);
+    if (j == 1) {
+      std::cout << "N e_1: states " << N.transpose() << ", off " << off->full_steady_state().nyquist_weights.col(j).transpose()
+                << "\n";
+    }
+  }
 }
 
 // The exact Allan prediction does not cover the Gauss-Markov states: it refuses instead of ignoring them.
