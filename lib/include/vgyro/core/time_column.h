@@ -1,13 +1,16 @@
-// vgyro/core/time_column.h: a record's time column held exactly in about 1.2 bytes an epoch instead of 8.
+// vgyro/core/time_column.h: a record's time column held exactly in 0.4-4.4 bytes an epoch instead of 8.
 //
-// The epochs are stored in blocks of 64. Each block keeps its first time and its first step (second time less the
-// first) exactly; every later time t_k of the block is predicted as p = first + j step (j = k mod 64, the same
-// expression when it is read) and stored as the difference of the bit patterns of t_k and p when it fits in a signed byte (a
-// regular grid of decimal time stamps is a few units in the last place off such a prediction). A block where
-// one time does not fit (a gap, jitter) keeps its 64 times as doubles; a change of the sample rate costs the
-// block where it happens. When more than 1/8 of
-// the epochs are in such blocks the column turns into a plain array of doubles. Either way every time reads
-// back bit-identical to the value appended.
+// The epochs are stored in blocks of 64; the last, unfinished block is kept as doubles until it is full. A full
+// block is coded against a prediction of its times, in whichever of two forms needs the narrower codes:
+// - binary: p_j = first + j step (first = its first time, step = (t_63 - t_0) / 63 or t_1 - t_0, the same
+//   expression when it is read), each time stored as the difference of its bit pattern from p_j's;
+// - decimal (time stamps printed with d <= 12 decimals): every time is exactly m / 10^d for an integer m
+//   (checked bit for bit), predicted as m_0 + j (m_63 - m_0) / 63 in integers; each m stored as its difference.
+// The differences of a block take 0 (all zero: a regular decimal grid), 1, 2 or 4 bytes each, the narrowest width
+// that fits all 63; a block that fits none (a gap, a binade change the prediction cannot follow) keeps its
+// times as doubles. Each block costs 24 bytes beside its codes (0.375 bytes an epoch), so a regular grid takes
+// ~0.4-1.4 bytes an epoch, jitter of 1e-6..1e-3 s on 6-9 decimals ~1.4-4.4, the worst case 8.4. Every time
+// reads back bit-identical to the value appended, in O(1) (a per-block offset).
 //
 // Example:
 //   vgyro::TimeColumn t;
@@ -32,8 +35,8 @@ class TimeColumn {
   explicit TimeColumn(Eigen::VectorXd times);
 
   void Append(double t);
-  // Capacity for n epochs (the plain array, or the bytes of the compact form), grown without slack; the reader
-  // grows it with the record.
+  // Capacity for n epochs (the plain array; compact: the block table, and the codes at the bytes an epoch the
+  // blocks so far took), grown without slack; the reader grows it with the record.
   void Reserve(std::int64_t n);
   void ShrinkToFit();
 
@@ -48,19 +51,24 @@ class TimeColumn {
  private:
   static constexpr int kBlockBits = 6;
   static constexpr std::int64_t kBlock = std::int64_t{1} << kBlockBits;
+  // One full block: its prediction's two numbers (binary: first time and step as doubles; decimal: m_0 and
+  // m_63 - m_0 as integers) and where its codes start in code_, with their form and width in the low 8 bits
+  // (bits 0-2: width code, 0 / 1 / 2 / 4 bytes or 4: raw doubles; bit 7: decimal, bits 3-6: its d).
+  struct Block {
+    std::uint64_t a;
+    std::uint64_t b;
+    std::uint64_t meta;
+  };
   double Decode(std::int64_t k) const;
-  void MakeBlockRaw(std::int64_t block);
-  void MakePlain();
+  void EncodeBlock();
 
   std::int64_t n_ = 0;
   bool plain_ = false;
-  Eigen::VectorXd full_;                            // plain: capacity >= n_
-  Eigen::Matrix<std::int8_t, Eigen::Dynamic, 1> code_;  // compact: bit-pattern differences, capacity >= n_
-  std::vector<double> first_;                       // per block: its first time
-  std::vector<double> step_;                        // per block: its second time less its first
-  std::vector<std::int32_t> raw_;                   // per block: offset of its times in raw_times_, or -1
-  std::vector<double> raw_times_;
-  std::int64_t raw_epochs_ = 0;
+  Eigen::VectorXd full_;                                 // plain: capacity >= n_
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> code_;  // compact: the full blocks' codes, capacity
+  std::int64_t code_used_ = 0;                           // bytes of code_ in use
+  std::vector<Block> blocks_;                            // the full blocks
+  double pending_[kBlock] = {};                          // the unfinished block's times
 };
 
 }  // namespace vgyro
