@@ -104,13 +104,28 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
   const Eigen::Index g = reader->num_gyros();
   const Eigen::Index kChunk = 65536;
   const bool has_time = reader->timing().has_time_column && options.keep_times;
-  const std::int64_t per_epoch_bytes = 8 * (g + (has_time ? 1 : 0));
+  // The bytes an epoch against max_record_bytes: 8 per gyro, and 8 for a time kept in a plain vector. A compact
+  // column (TimeColumn) is counted at the bytes an epoch it has taken so far (with its reserve: slightly
+  // conservative) once it holds 4096 epochs, at 8 before (nothing is known of its times: the check of a record
+  // of known size, made before reading, stays conservative).
+  const auto per_epoch_bytes = [&]() -> double {
+    double b = 8.0 * static_cast<double>(g);
+    if (!has_time) return b;
+    if (compact_times != nullptr && compact_times->size() >= 4096) {
+      return b + static_cast<double>(compact_times->bytes()) / static_cast<double>(compact_times->size());
+    }
+    return b + 8.0;
+  };
+  const auto exceeds = [&](std::int64_t epochs) {
+    return static_cast<double>(epochs) * per_epoch_bytes() > static_cast<double>(options.max_record_bytes);
+  };
   const std::string name = path == "-" ? "<stdin>" : path;
   auto too_big = [&](std::int64_t epochs) {
     return OutOfRangeError(name + ": reading the whole record needs at least " + std::to_string(epochs) +
-                           " epochs x " + std::to_string(per_epoch_bytes) + " bytes = " +
+                           " epochs x " + std::to_string(static_cast<long long>(std::ceil(per_epoch_bytes()))) +
+                           " bytes = " +
                            std::to_string(static_cast<long long>(
-                               std::ceil(static_cast<double>(epochs) * static_cast<double>(per_epoch_bytes) /
+                               std::ceil(static_cast<double>(epochs) * per_epoch_bytes() /
                                          static_cast<double>(std::int64_t{1} << 20)))) +
                            " MiB of memory, more than the limit of " +
                            std::to_string(options.max_record_bytes >> 20) +
@@ -124,7 +139,7 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
   Eigen::Index n_total = 0;
   Eigen::Index capacity = reader->epochs_hint() >= 0 ? static_cast<Eigen::Index>(reader->epochs_hint()) : kChunk;
   capacity = std::max<Eigen::Index>(capacity, 1);
-  if (capacity > options.max_record_bytes / per_epoch_bytes) return too_big(capacity);
+  if (exceeds(capacity)) return too_big(capacity);
   try {
     rec.samples.resize(g, capacity);
     // Only a record of known size: a growing one would have its untouched capacity made resident in 2 MiB pages
@@ -153,7 +168,7 @@ StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& opti
       if (n == 0) break;
       if (n_total + n > capacity) {
         const Eigen::Index want = std::max(n_total + n, capacity + capacity / 4);
-        if (want > options.max_record_bytes / per_epoch_bytes) return too_big(n_total + n);
+        if (exceeds(want)) return too_big(n_total + n);
         capacity = want;
         rec.samples.conservativeResize(g, capacity);
         reserve_times(capacity);

@@ -238,5 +238,38 @@ TEST(TimeColumn, ReadRecordFillsItInsteadOfTimeS) {
   std::remove(path.c_str());
 }
 
+// ReadOptions::max_record_bytes counts a compact column at what it takes, not at 8 bytes an epoch: a jittered
+// record (2 gyros, 70 000 epochs, microsecond stamps off by ~1e-4 s: ~2.4 bytes an epoch) under a limit between
+// the two is read with the column and refused without it. The limit, 1.75 MiB, passes the check before reading
+// (65 536 epochs x 24 bytes = 1.5 MiB, the column counted at 8) and the growth to 81 920 epochs only when the
+// column is counted at its ~2.4-3 bytes (81 920 x 24 bytes = 1.875 MiB, x ~19 bytes = 1.5 MiB).
+TEST(TimeColumn, TheMemoryLimitCountsTheColumnAtItsSize) {
+  const std::string path = ::testing::TempDir() + "vgyro_tcl_" + std::to_string(::getpid()) + ".csv";
+  {
+    std::ofstream f(path);
+    f << "t_s,a,b\n";
+    std::mt19937_64 gen(5);
+    std::normal_distribution<double> jitter(0.0, 1e-4);
+    char buf[64];
+    for (int k = 0; k < 70000; ++k) {
+      std::snprintf(buf, sizeof buf, "%.6f", 100.0 + 0.01 * k + jitter(gen));
+      f << buf << "," << 1e-3 * (k % 7) << "," << -1e-3 * (k % 5) << "\n";
+    }
+  }
+  ReadOptions limited;
+  limited.max_record_bytes = std::int64_t{7} << 18;  // 1.75 MiB
+  TimeColumn times;
+  auto compact = ReadRecord(path, limited, nullptr, &times);
+  ASSERT_TRUE(compact.ok()) << compact.status().message();
+  EXPECT_EQ(times.size(), 70000);
+  EXPECT_TRUE(times.compact());
+  EXPECT_LT(times.bytes(), 3 * 70000);
+  auto plain = ReadRecord(path, limited);
+  ASSERT_FALSE(plain.ok());
+  EXPECT_EQ(plain.status().code(), StatusCode::kOutOfRange);
+  EXPECT_NE(plain.status().message().find("x 24 bytes"), std::string::npos) << plain.status().message();
+  std::remove(path.c_str());
+}
+
 }  // namespace
 }  // namespace vgyro

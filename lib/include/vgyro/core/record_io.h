@@ -136,9 +136,11 @@ class RecordReader {
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options,
                                 TimingReport* timing = nullptr);
 // The same, with the time column (when the file has one and options.keep_times) in *times instead of in
-// GyroRecord::time_s, which stays empty: held exactly in about 1.2 bytes an epoch on a regular grid, 8 otherwise
-// (vgyro/core/time_column.h). For a caller that needs the times beside a large record (the static detector of
-// `vgyro calibrate`). *times is emptied first; null: the overload above.
+// GyroRecord::time_s, which stays empty: held exactly in about 0.4 bytes an epoch on a regular decimal grid,
+// 1.4-4.4 with jitter (vgyro/core/time_column.h). For a caller that needs the times beside a large record (the
+// static detector of `vgyro calibrate`). max_record_bytes counts the column at the bytes an epoch it has taken
+// so far, from its 4096th epoch (8 before: a record of known size is checked before reading at 8). *times is
+// emptied first; null: the overload above.
 StatusOr<GyroRecord> ReadRecord(const std::string& path, const ReadOptions& options, TimingReport* timing,
                                 TimeColumn* times);
 
