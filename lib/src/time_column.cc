@@ -66,8 +66,8 @@ void TimeColumn::Reserve(std::int64_t n) {
     if (full_.size() < n) full_.conservativeResize(n);
     return;
   }
-  blocks_.reserve(static_cast<std::size_t>(std::max<std::int64_t>(n >> kBlockBits, 0)));
-  const std::int64_t coded = static_cast<std::int64_t>(blocks_.size()) << kBlockBits;
+  if (blocks_.cols() < (n >> kBlockBits)) blocks_.conservativeResize(3, n >> kBlockBits);
+  const std::int64_t coded = num_blocks_ << kBlockBits;
   if (coded > 0) {
     const double per_epoch = static_cast<double>(code_used_) / static_cast<double>(coded);
     const std::int64_t want = static_cast<std::int64_t>(std::ceil(per_epoch * static_cast<double>(n)));
@@ -80,7 +80,7 @@ void TimeColumn::ShrinkToFit() {
     if (full_.size() != n_) full_.conservativeResize(n_);
   } else {
     if (code_.size() != code_used_) code_.conservativeResize(code_used_);
-    blocks_.shrink_to_fit();
+    if (blocks_.cols() != num_blocks_) blocks_.conservativeResize(3, num_blocks_);
   }
 }
 
@@ -117,7 +117,7 @@ void TimeColumn::EncodeBlock() {
       best_step = step;
     }
   }
-  Block block{Bits(t[0]), Bits(best_step), 0};
+  std::uint64_t block_a = Bits(t[0]), block_b = Bits(best_step), block_meta = 0;
   bool decimal = false;
   if (best_width > 0) {
     // Decimal: the fewest decimals that represent every time of the block exactly.
@@ -135,9 +135,9 @@ void TimeColumn::EncodeBlock() {
       if (w < best_width) {
         best_width = w;
         decimal = true;
-        block.a = static_cast<std::uint64_t>(m[0]);
-        block.b = static_cast<std::uint64_t>(span);
-        block.meta = 0x80u | (static_cast<std::uint64_t>(d) << 3);
+        block_a = static_cast<std::uint64_t>(m[0]);
+        block_b = static_cast<std::uint64_t>(span);
+        block_meta = 0x80u | (static_cast<std::uint64_t>(d) << 3);
         for (std::int64_t j = 1; j < kBlock; ++j) diff[j] = m[j] - PredictDecimal(m[0], j, span);
       }
       break;
@@ -152,7 +152,7 @@ void TimeColumn::EncodeBlock() {
   if (code_.size() < code_used_ + bytes) {
     code_.conservativeResize(std::max(code_used_ + bytes, code_.size() + code_.size() / 4));
   }
-  block.meta |= (static_cast<std::uint64_t>(code_used_) << 8) | static_cast<std::uint64_t>(best_width);
+  block_meta |= (static_cast<std::uint64_t>(code_used_) << 8) | static_cast<std::uint64_t>(best_width);
   std::uint8_t* out = code_.data() + code_used_;
   for (std::int64_t j = 1; j < kBlock; ++j) {
     switch (best_width) {
@@ -165,19 +165,23 @@ void TimeColumn::EncodeBlock() {
     out += kBytes[best_width];
   }
   code_used_ += bytes;
-  blocks_.push_back(block);
+  if (blocks_.cols() <= num_blocks_) {
+    blocks_.conservativeResize(3, std::max(num_blocks_ + 1, num_blocks_ + num_blocks_ / 4));
+  }
+  blocks_.col(num_blocks_) << block_a, block_b, block_meta;
+  ++num_blocks_;
 }
 
 double TimeColumn::Decode(std::int64_t k) const {
   const std::int64_t b = k >> kBlockBits, j = k & (kBlock - 1);
-  if (b >= static_cast<std::int64_t>(blocks_.size())) return pending_[j];
-  const Block& block = blocks_[static_cast<std::size_t>(b)];
-  const int w = static_cast<int>(block.meta & 7);
-  const bool decimal = (block.meta & 0x80u) != 0;
-  if (j == 0 && !decimal) return FromBits(block.a);
+  if (b >= num_blocks_) return pending_[j];
+  const std::uint64_t block_a = blocks_(0, b), block_b = blocks_(1, b), block_meta = blocks_(2, b);
+  const int w = static_cast<int>(block_meta & 7);
+  const bool decimal = (block_meta & 0x80u) != 0;
+  if (j == 0 && !decimal) return FromBits(block_a);
   std::int64_t diff = 0;
   if (j > 0) {
-    const std::uint8_t* in = code_.data() + (block.meta >> 8) + (j - 1) * kBytes[w];
+    const std::uint8_t* in = code_.data() + (block_meta >> 8) + (j - 1) * kBytes[w];
     switch (w) {
       case 1: { std::int8_t v; std::memcpy(&v, in, 1); diff = v; break; }
       case 2: { std::int16_t v; std::memcpy(&v, in, 2); diff = v; break; }
@@ -188,10 +192,10 @@ double TimeColumn::Decode(std::int64_t k) const {
   }
   if (decimal) {
     const std::int64_t m =
-        PredictDecimal(static_cast<std::int64_t>(block.a), j, static_cast<std::int64_t>(block.b)) + diff;
-    return static_cast<double>(m) / kPow10[(block.meta >> 3) & 15];
+        PredictDecimal(static_cast<std::int64_t>(block_a), j, static_cast<std::int64_t>(block_b)) + diff;
+    return static_cast<double>(m) / kPow10[(block_meta >> 3) & 15];
   }
-  return FromBits(Bits(Predict(FromBits(block.a), j, FromBits(block.b))) + static_cast<std::uint64_t>(diff));
+  return FromBits(Bits(Predict(FromBits(block_a), j, FromBits(block_b))) + static_cast<std::uint64_t>(diff));
 }
 
 Eigen::VectorXd TimeColumn::ToVector() const {
@@ -204,7 +208,7 @@ Eigen::VectorXd TimeColumn::ToVector() const {
 std::int64_t TimeColumn::bytes() const {
   if (plain_) return static_cast<std::int64_t>(full_.size()) * 8;
   return static_cast<std::int64_t>(code_.size()) +
-         static_cast<std::int64_t>(blocks_.capacity() * sizeof(Block) + sizeof pending_);
+         static_cast<std::int64_t>(blocks_.size()) * 8 + static_cast<std::int64_t>(sizeof pending_);
 }
 
 }  // namespace vgyro

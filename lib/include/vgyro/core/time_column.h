@@ -22,7 +22,6 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <vector>
 
 #include <Eigen/Core>
 
@@ -51,14 +50,10 @@ class TimeColumn {
  private:
   static constexpr int kBlockBits = 6;
   static constexpr std::int64_t kBlock = std::int64_t{1} << kBlockBits;
-  // One full block: its prediction's two numbers (binary: first time and step as doubles; decimal: m_0 and
-  // m_63 - m_0 as integers) and where its codes start in code_, with their form and width in the low 8 bits
-  // (bits 0-2: width code, 0 / 1 / 2 / 4 bytes or 4: raw doubles; bit 7: decimal, bits 3-6: its d).
-  struct Block {
-    std::uint64_t a;
-    std::uint64_t b;
-    std::uint64_t meta;
-  };
+  // Per full block, one column of blocks_: its prediction's two numbers (binary: first time and step as
+  // doubles; decimal: m_0 and m_63 - m_0 as integers) and where its codes start in code_, with their form and
+  // width in the low 8 bits (bits 0-2: width code, 0 / 1 / 2 / 4 bytes or 4: raw doubles; bit 7: decimal,
+  // bits 3-6: its d). An Eigen matrix rather than a std::vector: it grows by realloc (no copy beside it).
   double Decode(std::int64_t k) const;
   void EncodeBlock();
 
@@ -67,7 +62,8 @@ class TimeColumn {
   Eigen::VectorXd full_;                                 // plain: capacity >= n_
   Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> code_;  // compact: the full blocks' codes, capacity
   std::int64_t code_used_ = 0;                           // bytes of code_ in use
-  std::vector<Block> blocks_;                            // the full blocks
+  Eigen::Matrix<std::uint64_t, 3, Eigen::Dynamic> blocks_;  // the full blocks, capacity >= num_blocks_
+  std::int64_t num_blocks_ = 0;
   double pending_[kBlock] = {};                          // the unfinished block's times
 };
 
