@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "progress.h"
+#include "report.h"
 #include "text_table.h"
 #include "vgyro/allan/allan.h"
 #include "vgyro/allan/white_random_walk_fit.h"
@@ -163,17 +164,7 @@ StatusOr<ComparisonReport> CompareFusersImpl(const GyroRecord& record, GyroRecor
                                : ComputeAllanCovariance(rate, AllanEstimator::kOverlapping, scales, false));
     auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
     for (int i = 0; i < g; ++i) {
-      AdevSeries s;
-      s.label = rep.gyro_names[static_cast<size_t>(i)];
-      for (size_t k = 0; k < set.num_scales(); ++k) {
-        s.tau_s.push_back(set.tau_s(k));
-        s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));
-        if (bounds.ok()) {
-          s.lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), i));
-          s.hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), i));
-        }
-      }
-      rep.gyro_adev.push_back(std::move(s));
+      rep.gyro_adev.push_back(GyroAdevSeries(rep.gyro_names[static_cast<size_t>(i)], set, bounds, i));
     }
     return OkStatus();
   };

@@ -48,7 +48,9 @@ std::vector<LargeArrayMethod> Methods() {
   joint_auto.joint.q_structure = QStructure::kAuto;
   out.push_back({"joint --full-r --q-structure auto", "large_model_joint_full_r_auto.json", joint_auto});
   CalibrationOptions whittle;
-  whittle.method = CalibrationMethod::kWhittle;  // defaults: Q structure by AIC, R by the white-noise correlation test
+  // Defaults: the factor rank by BIC, that factor model against the full Q by AIC, R by the white-noise
+  // correlation test (vgyro/calib/whittle.h).
+  whittle.method = CalibrationMethod::kWhittle;
   out.push_back({"whittle (defaults)", "large_model_whittle.json", whittle});
   return out;
 }

@@ -275,23 +275,28 @@ std::string ModelMarkdown(const ArrayNoiseModel& model) {
   return os.str();
 }
 
+AdevSeries GyroAdevSeries(std::string label, const AllanCovarianceSet& set,
+                          const StatusOr<AllanDeviationBounds>& bounds, int i) {
+  AdevSeries s;
+  s.label = std::move(label);
+  for (size_t k = 0; k < set.num_scales(); ++k) {
+    s.tau_s.push_back(set.tau_s(k));
+    s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));
+    if (bounds.ok()) {
+      s.lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), i));
+      s.hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), i));
+    }
+  }
+  return s;
+}
+
 AllanPlotData CalibrationPlot(const AllanCovarianceSet& set, const ArrayNoiseModel& model, const std::string& title) {
   AllanPlotData d;
   d.title = title;
   const int g = set.num_gyros();
   auto bounds = AllanConfidenceBounds(set, model.R_per_sample(), model.Q_per_sample());
   for (int i = 0; i < g; ++i) {
-    AdevSeries s;
-    s.label = GyroNameOr(set.gyro_names, i);
-    for (size_t k = 0; k < set.num_scales(); ++k) {
-      s.tau_s.push_back(set.tau_s(k));
-      s.adev_rad_s.push_back(std::sqrt(std::max(set.ac[k](i, i), 0.0)));
-      if (bounds.ok()) {
-        s.lo_rad_s.push_back(bounds->adev_lo(static_cast<Eigen::Index>(k), i));
-        s.hi_rad_s.push_back(bounds->adev_hi(static_cast<Eigen::Index>(k), i));
-      }
-    }
-    d.gyros.push_back(std::move(s));
+    d.gyros.push_back(GyroAdevSeries(GyroNameOr(set.gyro_names, i), set, bounds, i));
     if (i < model.num_gyros()) {
       AdevModelCurve mc{d.gyros.back().label, model.R_rad2_per_s()(i, i), model.Q_rad2_per_s3()(i, i)};
       const auto& terms = model.extra_terms();

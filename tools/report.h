@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "allan_plot.h"
+#include "vgyro/allan/allan.h"
 #include "vgyro/calib/allan_types.h"
 #include "vgyro/core/status.h"
 #include "vgyro/models/array_noise_model.h"
@@ -36,6 +37,11 @@ std::string ModelMarkdown(const ArrayNoiseModel& model);
 // The Allan plot of a calibration: measured ADEV of every gyro of `set` (68 % bounds under the model),
 // the model's per-gyro curves, and the predicted curves of the average and OLC virtual gyros.
 AllanPlotData CalibrationPlot(const AllanCovarianceSet& set, const ArrayNoiseModel& model, const std::string& title);
+
+// The measured ADEV of gyro i of `set` as a plot series named `label`: per scale sqrt(max(AV, 0)) and, when
+// `bounds` is ok, its 68 % bounds (AllanConfidenceBounds).
+AdevSeries GyroAdevSeries(std::string label, const AllanCovarianceSet& set,
+                          const StatusOr<AllanDeviationBounds>& bounds, int i);
 
 // Correlation matrix M_ij / sqrt(M_ii M_jj) (0 where a diagonal entry is 0).
 Eigen::MatrixXd CorrelationMatrix(const Eigen::MatrixXd& m);

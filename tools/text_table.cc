@@ -26,6 +26,20 @@ size_t DisplayWidth(const std::string& s) {
 
 namespace {
 std::string Pad(size_t n) { return std::string(n, ' '); }
+
+// Calls f(a, b, span) for each run [a, b) of equal labels in group_header, span = the widths w of its
+// columns and the gaps between them (f may widen w[b - 1]: the next run's span is taken after).
+template <class F>
+void ForEachGroupRun(const TableRow& group_header, const std::vector<size_t>& w, size_t gap, F f) {
+  for (size_t a = 0; a < group_header.size();) {
+    size_t b = a + 1;
+    while (b < group_header.size() && group_header[b] == group_header[a]) ++b;
+    size_t span = 0;
+    for (size_t i = a; i < b; ++i) span += w[i] + (i > a ? gap : 0);
+    f(a, b, span);
+    a = b;
+  }
+}
 }  // namespace
 
 std::string AlignTable(const TableRow& header, const std::vector<TableRow>& rows, const TableRow& group_header) {
@@ -37,30 +51,20 @@ std::string AlignTable(const TableRow& header, const std::vector<TableRow>& rows
   constexpr size_t kGap = 2;
   // Group labels wider than their columns widen the last column of the run.
   if (group_header.size() == header.size()) {
-    for (size_t a = 0; a < header.size();) {
-      size_t b = a + 1;
-      while (b < header.size() && group_header[b] == group_header[a]) ++b;
-      size_t span = 0;
-      for (size_t i = a; i < b; ++i) span += w[i] + (i > a ? kGap : 0);
+    ForEachGroupRun(group_header, w, kGap, [&](size_t a, size_t b, size_t span) {
       const size_t need = DisplayWidth(group_header[a]);
       if (need > span) w[b - 1] += need - span;
-      a = b;
-    }
+    });
   }
   std::ostringstream os;
   if (group_header.size() == header.size()) {
-    for (size_t a = 0; a < header.size();) {
-      size_t b = a + 1;
-      while (b < header.size() && group_header[b] == group_header[a]) ++b;
-      size_t span = 0;
-      for (size_t i = a; i < b; ++i) span += w[i] + (i > a ? kGap : 0);
+    ForEachGroupRun(group_header, w, kGap, [&](size_t a, size_t /*b*/, size_t span) {
       const std::string& label = group_header[a];
       const size_t lw = DisplayWidth(label);
       if (a > 0) os << Pad(kGap);
       const size_t left = (span - lw) / 2;
       os << Pad(left) << label << Pad(span - lw - left);
-      a = b;
-    }
+    });
     std::string line = os.str();
     while (!line.empty() && line.back() == ' ') line.pop_back();
     os.str("");

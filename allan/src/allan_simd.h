@@ -109,33 +109,17 @@ void CenteredKahanCumsum(const double* in, std::int64_t ld, int g, std::int64_t 
 
 // The versions themselves (same contracts; the AVX2 ones exist only when VGYRO_ALLAN_AVX2 is 1, and may
 // run only when HasAvx2()). avx2::ColumnSums and avx2::CenteredKahanCumsum need 2 <= g <= 8.
+// The rest of each list, the same in both: allan_simd_versions.inc.
 namespace portable {
 void SyrkLower(const double* D, std::int64_t ldd, int g, std::int64_t b, double* C, std::int64_t ldc);
-double ZeroProbe(const double* p, std::int64_t len);
-std::int64_t LevelStep(const double* x, std::int64_t ldx, int g, std::int64_t n, const double* prev0, double* d,
-                       const double** pend, double* out, double* probe);
-std::int64_t FusedStep01(const double* x, std::int64_t ldx, int g, std::int64_t n, double* prev, double* d,
-                         const double* pend_in, double* pend_out, bool* pend_left, double* out, double* probe);
-double SecondDiffSumSq(const double* s, std::int64_t m, std::int64_t k0, std::int64_t b);
-void SecondDiffFlat(const double* a, const double* mid, const double* c, std::int64_t len, double* D);
-void ColumnSums(const double* in, std::int64_t ld, int g, std::int64_t n, double* sum);
-void CenteredKahanCumsum(const double* in, std::int64_t ld, int g, std::int64_t n, const double* mu, double* out);
+#include "allan_simd_versions.inc"
 }  // namespace portable
 
 #if VGYRO_ALLAN_AVX2
 namespace avx2 {
 void SyrkLower(const double* D, std::int64_t ldd, int g, std::int64_t b, double* C, std::int64_t ldc,
                PrefetchCursor* pf);
-double ZeroProbe(const double* p, std::int64_t len);
-std::int64_t LevelStep(const double* x, std::int64_t ldx, int g, std::int64_t n, const double* prev0, double* d,
-                       const double** pend, double* out, double* probe);
-std::int64_t FusedStep01(const double* x, std::int64_t ldx, int g, std::int64_t n, double* prev, double* d,
-                         const double* pend_in, double* pend_out, bool* pend_left, double* out, double* probe);
-double SecondDiffSumSq(const double* s, std::int64_t m, std::int64_t k0, std::int64_t b);
-// D[t] = (a[t] + c[t]) - 2 mid[t] (fused), t < len.
-void SecondDiffFlat(const double* a, const double* mid, const double* c, std::int64_t len, double* D);
-void ColumnSums(const double* in, std::int64_t ld, int g, std::int64_t n, double* sum);
-void CenteredKahanCumsum(const double* in, std::int64_t ld, int g, std::int64_t n, const double* mu, double* out);
+#include "allan_simd_versions.inc"
 }  // namespace avx2
 #endif
 

@@ -445,6 +445,26 @@ FitOutcome Score(const Data& data, const Structure& st, Eigen::VectorXd th, cons
   return out;
 }
 
+// Weighted least squares of y_b on [1, a_b] with weights w_b: the sums of the 2 x 2 normal equations, then
+// intercept c0 and slope c1 (false, nothing written, when the normal matrix is not positive definite).
+struct LineFit {
+  double s00 = 0, s01 = 0, s11 = 0, t0 = 0, t1 = 0;
+  void Add(double w, double a, double y) {
+    s00 += w;
+    s01 += w * a;
+    s11 += w * a * a;
+    t0 += w * y;
+    t1 += w * a * y;
+  }
+  bool Solve(double* c0, double* c1) const {
+    const double det = s00 * s11 - s01 * s01;
+    if (!(det > 0.0)) return false;
+    *c0 = (s11 * t0 - s01 * t1) / det;
+    *c1 = (s00 * t1 - s01 * t0) / det;
+    return true;
+  }
+};
+
 // Start: per entry, weighted least squares of I_b,ij on [1, a_b] (IRLS on the diagonal).
 Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, Eigen::MatrixXd* r0) {
   const int g = sp.num_gyros(), nb = static_cast<int>(sp.count.size());
@@ -473,19 +493,13 @@ Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, E
     const double tiny = 1e-12 * r(i);
     q(i) = std::max(sl / nl, tiny);
     for (int it = 0; it < 10; ++it) {
-      double s00 = 0, s01 = 0, s11 = 0, t0 = 0, t1 = 0;
+      LineFit fit;
       for (int b = 0; b < nb; ++b) {
         const double m = q(i) + sp.a[b] * r(i);
-        const double w = sp.count[b] / (m * m), a = sp.a[b], y = sp.periodogram[b](i, i);
-        s00 += w;
-        s01 += w * a;
-        s11 += w * a * a;
-        t0 += w * y;
-        t1 += w * a * y;
+        fit.Add(sp.count[b] / (m * m), sp.a[b], sp.periodogram[b](i, i));
       }
-      const double det = s00 * s11 - s01 * s01;
-      if (!(det > 0.0)) break;
-      const double qn = (s11 * t0 - s01 * t1) / det, rn = (s00 * t1 - s01 * t0) / det;
+      double qn = 0.0, rn = 0.0;
+      if (!fit.Solve(&qn, &rn)) break;
       q(i) = std::max(qn, tiny);
       if (rn > 0.0) r(i) = rn;
     }
@@ -494,20 +508,15 @@ Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, E
   *r0 = r.asDiagonal();
   for (int i = 0; i < g; ++i) {
     for (int j = i + 1; j < g; ++j) {
-      double s00 = 0, s01 = 0, s11 = 0, t0 = 0, t1 = 0;
+      LineFit fit;
       for (int b = 0; b < nb; ++b) {
         const double a = sp.a[b];
-        const double w = sp.count[b] / ((q(i) + a * r(i)) * (q(j) + a * r(j))), y = sp.periodogram[b](i, j);
-        s00 += w;
-        s01 += w * a;
-        s11 += w * a * a;
-        t0 += w * y;
-        t1 += w * a * y;
+        fit.Add(sp.count[b] / ((q(i) + a * r(i)) * (q(j) + a * r(j))), a, sp.periodogram[b](i, j));
       }
-      const double det = s00 * s11 - s01 * s01;
-      if (!(det > 0.0)) continue;
-      (*q0)(i, j) = (*q0)(j, i) = (s11 * t0 - s01 * t1) / det;
-      if (full_r) (*r0)(i, j) = (*r0)(j, i) = (s00 * t1 - s01 * t0) / det;
+      double qij = 0.0, rij = 0.0;
+      if (!fit.Solve(&qij, &rij)) continue;
+      (*q0)(i, j) = (*q0)(j, i) = qij;
+      if (full_r) (*r0)(i, j) = (*r0)(j, i) = rij;
     }
   }
   // Positive definite: eigenvalues of R^-1/2 Q R^-1/2 (and of R) clipped at small floors.

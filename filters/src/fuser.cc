@@ -227,22 +227,17 @@ Status Fuser::UpdateBatch(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Ei
   }
   TimeAxis time;
   time.t = t_s.data();
-  bool all_finite = true;
-  VGYRO_RETURN_IF_ERROR(BatchPrologue(time, rates, out, &all_finite));
-  out->Resize(rates.cols());
-  if (rates.cols() == 0) return OkStatus();
-  DoUpdateBatch(time, rates, all_finite, out);
-  if (!all_finite) CountEmptyEpochs(*out);
-  has_last_t_ = true;
-  last_t_s_ = t_s(t_s.size() - 1);
-  epochs_ += rates.cols();
-  return OkStatus();
+  return RunBatch(time, rates, out);
 }
 
 Status Fuser::UpdateBatch(double t0_s, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out) {
   TimeAxis time;
   time.t0 = t0_s;
   time.dt = sample_period_s();
+  return RunBatch(time, rates, out);
+}
+
+Status Fuser::RunBatch(const TimeAxis& time, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out) {
   bool all_finite = true;
   VGYRO_RETURN_IF_ERROR(BatchPrologue(time, rates, out, &all_finite));
   out->Resize(rates.cols());

@@ -217,6 +217,8 @@ class Fuser {
   void CountEmptyEpochs(const FuseBatch& out);
   Status BatchPrologue(const TimeAxis& time, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out,
                        bool* all_finite) const;
+  // Both UpdateBatch forms after their own checks: validate, fuse, count, remember the last time.
+  Status RunBatch(const TimeAxis& time, const Eigen::Ref<const Eigen::MatrixXd>& rates, FuseBatch* out);
 
   bool has_last_t_ = false;
   double last_t_s_ = 0.0;
