@@ -11,6 +11,13 @@ vgyro_add_layer(lib core SOURCES
 )
 target_link_libraries(vgyro_lib PUBLIC Eigen3::Eigen)
 
+# Internal, header-only, not installed: the strict JSON parse (duplicate keys noted) that the binary sidecar
+# (vgyro::io) and the model JSON (vgyro::models) share, internal/json_strict.h. Linked only inside the build
+# tree ($<BUILD_INTERFACE:...>), so that vgyro::core itself and the installed headers need no JSON.
+add_library(vgyro_json_strict INTERFACE)
+target_include_directories(vgyro_json_strict INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/internal)
+target_link_libraries(vgyro_json_strict INTERFACE nlohmann_json::nlohmann_json vgyro::core)
+
 # vgyro::io: the record readers and writers (CSV, binary + JSON sidecar, .gz). Its own target so that a
 # program that only fuses (vgyro::filters) or only wants Allan statistics (vgyro::allan) does not pull
 # zlib. The header stays vgyro/core/record_io.h. nlohmann_json is header-only and used only inside
@@ -27,4 +34,5 @@ vgyro_add_layer(io io SOURCES
   src/byte_input.cc
 )
 target_link_libraries(vgyro_io PUBLIC vgyro::core Eigen3::Eigen
-                      PRIVATE ZLIB::ZLIB $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+                      PRIVATE ZLIB::ZLIB $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>
+                              $<BUILD_INTERFACE:vgyro_json_strict>)

@@ -9,4 +9,4 @@ vgyro_add_layer(models models SOURCES
   src/array_geometry_io.cc
   src/imu_alignment.cc
 )
-target_link_libraries(vgyro_models PUBLIC vgyro::core Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(vgyro_models PUBLIC vgyro::core Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json $<BUILD_INTERFACE:vgyro_json_strict>)

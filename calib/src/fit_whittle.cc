@@ -533,6 +533,18 @@ Status Initialize(const WhittleSpectrum& sp, bool full_r, Eigen::MatrixXd* q0, E
   return OkStatus();
 }
 
+// R's parameters into th from index *p on: vech of a full R, or the log variances of a diagonal one.
+void PackR(const Structure& st, const Eigen::MatrixXd& r, Eigen::VectorXd* th, int* p) {
+  const int g = st.g;
+  if (st.full_r) {
+    for (int j = 0; j < g; ++j) {
+      for (int i = j; i < g; ++i) (*th)((*p)++) = r(i, j);
+    }
+  } else {
+    for (int i = 0; i < g; ++i) (*th)((*p)++) = std::log(r(i, i));
+  }
+}
+
 Eigen::VectorXd PackFull(const Structure& st, const Eigen::MatrixXd& q, const Eigen::MatrixXd& r) {
   const int g = st.g;
   Eigen::VectorXd th(st.n());
@@ -540,13 +552,7 @@ Eigen::VectorXd PackFull(const Structure& st, const Eigen::MatrixXd& q, const Ei
   for (int j = 0; j < g; ++j) {
     for (int i = j; i < g; ++i) th(p++) = q(i, j);
   }
-  if (st.full_r) {
-    for (int j = 0; j < g; ++j) {
-      for (int i = j; i < g; ++i) th(p++) = r(i, j);
-    }
-  } else {
-    for (int i = 0; i < g; ++i) th(p++) = std::log(r(i, i));
-  }
+  PackR(st, r, &th, &p);
   return th;
 }
 
@@ -579,13 +585,7 @@ Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, co
     for (int i = c; i < g; ++i) th(p++) = f(i, c);
   }
   for (int i = 0; i < g; ++i) th(p++) = std::log(std::max(d(i) - st.d_floor(i), 1e-2 * d(i)));
-  if (st.full_r) {
-    for (int j = 0; j < g; ++j) {
-      for (int i = j; i < g; ++i) th(p++) = r(i, j);
-    }
-  } else {
-    for (int i = 0; i < g; ++i) th(p++) = std::log(r(i, i));
-  }
+  PackR(st, r, &th, &p);
   return th;
 }
 

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "byte_input.h"
+#include "json_strict.h"
 #include "record_readers.h"
 #include "record_text.h"
 
@@ -30,33 +31,10 @@ struct Sidecar {
   std::int64_t epochs = -1;      // -1: absent
 };
 
-// JSON text to an object, refusing duplicate keys (nlohmann would keep the last one silently).
+// JSON text to an object, refusing duplicate keys (json_strict.h).
 StatusOr<nlohmann::json> ParseJsonStrict(const std::string& text, const std::string& source) {
-  std::vector<std::vector<std::string>> keys;  // keys seen, one list per open object
   std::string duplicate;
-  nlohmann::json::parser_callback_t cb = [&](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
-    using E = nlohmann::json::parse_event_t;
-    if (event == E::object_start) {
-      keys.emplace_back();
-    } else if (event == E::object_end) {
-      if (!keys.empty()) keys.pop_back();
-    } else if (event == E::key && !keys.empty()) {
-      const std::string k = parsed.get<std::string>();
-      auto& seen = keys.back();
-      if (std::find(seen.begin(), seen.end(), k) != seen.end()) {
-        if (duplicate.empty()) duplicate = k;
-      } else {
-        seen.push_back(k);
-      }
-    }
-    return true;
-  };
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text, cb);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number overflow
-    return InvalidArgumentError(source + ": not valid JSON (" + e.what() + ")");
-  }
+  VGYRO_ASSIGN_OR_RETURN(nlohmann::json j, internal::ParseJsonNotingDuplicates(text, source, &duplicate));
   if (!duplicate.empty()) return InvalidArgumentError(source + ": key \"" + duplicate + "\" appears twice");
   return j;
 }

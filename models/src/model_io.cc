@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "json_strict.h"
 #include "vgyro/core/atomic_file.h"
 #include "vgyro/core/units.h"
 
@@ -67,32 +68,10 @@ json MatrixToJson(const Eigen::MatrixXd& M) {
   return a;
 }
 
-// Parses JSON text and refuses duplicate keys in any object (nlohmann keeps the last one silently).
+// Parses JSON text and refuses duplicate keys in any object (json_strict.h).
 StatusOr<json> ParseStrict(const std::string& text, const std::string& source) {
-  std::vector<std::vector<std::string>> keys;  // the keys seen so far, one list per open object
   std::string duplicate;
-  json::parser_callback_t cb = [&](int /*depth*/, json::parse_event_t event, json& parsed) {
-    if (event == json::parse_event_t::object_start) {
-      keys.emplace_back();
-    } else if (event == json::parse_event_t::object_end) {
-      if (!keys.empty()) keys.pop_back();
-    } else if (event == json::parse_event_t::key && !keys.empty()) {
-      const std::string k = parsed.get<std::string>();
-      auto& seen = keys.back();
-      if (std::find(seen.begin(), seen.end(), k) != seen.end()) {
-        if (duplicate.empty()) duplicate = k;
-      } else {
-        seen.push_back(k);
-      }
-    }
-    return true;
-  };
-  json j;
-  try {
-    j = json::parse(text, cb);
-  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
-    return InvalidArgumentError(source + ": not valid JSON (" + e.what() + ")");
-  }
+  VGYRO_ASSIGN_OR_RETURN(json j, internal::ParseJsonNotingDuplicates(text, source, &duplicate));
   if (!duplicate.empty()) {
     return InvalidArgumentError(source + ": key \"" + duplicate + "\" appears twice in one object");
   }
