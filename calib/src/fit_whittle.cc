@@ -556,6 +556,25 @@ Eigen::VectorXd PackFull(const Structure& st, const Eigen::MatrixXd& q, const Ei
   return th;
 }
 
+// The factor part of th, from index 0: F (g x k) turned lower trapezoidal (F' = Qr Rr, so F Qr = Rr' has the same
+// F F'; *f is replaced by it), its loadings column by column from the diagonal down, then log(max(d_i - floor_i,
+// 1e-2 ref_i)). Returns the next index.
+int PackFactorLoadings(const Structure& st, Eigen::MatrixXd* f, const Eigen::VectorXd& d, const Eigen::VectorXd& ref,
+                       Eigen::VectorXd* th) {
+  const int g = st.g, k = st.rank;
+  if (k > 0) {
+    Eigen::HouseholderQR<Eigen::MatrixXd> qr(f->transpose());
+    const Eigen::MatrixXd rr = qr.matrixQR().triangularView<Eigen::Upper>();
+    *f = rr.transpose().leftCols(k);
+  }
+  int p = 0;
+  for (int c = 0; c < k; ++c) {
+    for (int i = c; i < g; ++i) (*th)(p++) = (*f)(i, c);
+  }
+  for (int i = 0; i < g; ++i) (*th)(p++) = std::log(std::max(d(i) - st.d_floor(i), 1e-2 * ref(i)));
+  return p;
+}
+
 // Factor start from a full Q: principal-factor iterations, then F rotated to lower-trapezoidal form.
 Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, const Eigen::MatrixXd& r) {
   const int g = st.g, k = st.rank;
@@ -573,18 +592,8 @@ Eigen::VectorXd PackFactor(const Structure& st, const Eigen::MatrixXd& qfull, co
     d = (dq - f.rowwise().squaredNorm()).cwiseMax(1e-2 * dq);
   }
   if (k == 0) d = dq;
-  if (k > 0) {
-    // F' = Qr Rr  =>  F Qr = Rr' (lower trapezoidal), the same F F'.
-    Eigen::HouseholderQR<Eigen::MatrixXd> qr(f.transpose());
-    const Eigen::MatrixXd rr = qr.matrixQR().triangularView<Eigen::Upper>();
-    f = rr.transpose().leftCols(k);
-  }
   Eigen::VectorXd th(st.n());
-  int p = 0;
-  for (int c = 0; c < k; ++c) {
-    for (int i = c; i < g; ++i) th(p++) = f(i, c);
-  }
-  for (int i = 0; i < g; ++i) th(p++) = std::log(std::max(d(i) - st.d_floor(i), 1e-2 * d(i)));
+  int p = PackFactorLoadings(st, &f, d, d, &th);
   PackR(st, r, &th, &p);
   return th;
 }
@@ -605,15 +614,8 @@ Eigen::VectorXd PackFactorFrom(const Structure& st, const FitOutcome& prev, cons
   f.col(k - 1) = es.eigenvectors().col(g - 1) * std::sqrt(l);
   Eigen::VectorXd d = u.d - f.col(k - 1).cwiseAbs2();
   d = d.cwiseMax(st.d_floor + 0.5 * u.de);
-  Eigen::HouseholderQR<Eigen::MatrixXd> qr(f.transpose());
-  const Eigen::MatrixXd rr = qr.matrixQR().triangularView<Eigen::Upper>();
-  f = rr.transpose().leftCols(k);
   Eigen::VectorXd th(st.n());
-  int p = 0;
-  for (int c = 0; c < k; ++c) {
-    for (int i = c; i < g; ++i) th(p++) = f(i, c);
-  }
-  for (int i = 0; i < g; ++i) th(p++) = std::log(std::max(d(i) - st.d_floor(i), 1e-2 * u.de(i)));
+  PackFactorLoadings(st, &f, d, u.de, &th);
   th.tail(st.nr()) = prev.th.tail(prev.st.nr());
   return th;
 }

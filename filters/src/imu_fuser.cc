@@ -501,14 +501,7 @@ std::string KalmanImuFuser::Describe() const {
   os.precision(3);
   os << name_ << " (3-axis, " << (options_.kalman_steady_state ? "steady-state gain" : "time-varying")
      << ", q_w = " << q_w_ << " rad^2/s^3";
-  if (!gm_gyros_.empty()) {
-    os << ", Gauss-Markov states for";
-    for (size_t j = 0; j < gm_gyros_.size(); ++j) {
-      os << (j ? ", " : " ") << model_.gyro_names()[static_cast<size_t>(gm_gyros_[j])];
-    }
-  } else if (!KalmanGaussMarkovGyros(model_, KalmanGaussMarkov::kStates).empty()) {
-    os << ", the model's Gauss-Markov terms ignored";
-  }
+  os << DescribeGaussMarkovStates(model_, gm_gyros_);
   os << ")";
   return os.str();
 }

@@ -38,6 +38,19 @@ std::vector<int> KalmanGaussMarkovGyros(const ArrayNoiseModel& model, KalmanGaus
   return out;
 }
 
+std::string DescribeGaussMarkovStates(const ArrayNoiseModel& model, const std::vector<int>& gm_gyros) {
+  std::string out;
+  if (!gm_gyros.empty()) {
+    out = ", Gauss-Markov states for";
+    for (size_t j = 0; j < gm_gyros.size(); ++j) {
+      out += (j ? ", " : " ") + model.gyro_names()[static_cast<size_t>(gm_gyros[j])];
+    }
+  } else if (!KalmanGaussMarkovGyros(model, KalmanGaussMarkov::kStates).empty()) {
+    out = ", the model's Gauss-Markov terms ignored";
+  }
+  return out;
+}
+
 // The numerical steady state of the observable part of a filter with Gauss-Markov states (kalman_fuser.h):
 // the DARE of o = [z_S; c_S], F_o = blkdiag(I, diag(phi)), W_o = blkdiag(Qz, diag(sigma^2 (1 - phi^2))),
 // H_o = [I E], R_d, by the structure-preserving doubling algorithm (Chu, Fan, Lin 2005) for
@@ -354,14 +367,7 @@ std::string KalmanFuser::Describe() const {
   os.precision(3);
   os << name_ << " (" << (options_.kalman_steady_state ? "steady-state gain" : "time-varying") << ", q_w = " << q_w_
      << " rad^2/s^3";
-  if (!gm_gyros_.empty()) {
-    os << ", Gauss-Markov states for";
-    for (size_t j = 0; j < gm_gyros_.size(); ++j) {
-      os << (j ? ", " : " ") << model_.gyro_names()[static_cast<size_t>(gm_gyros_[j])];
-    }
-  } else if (!KalmanGaussMarkovGyros(model_, KalmanGaussMarkov::kStates).empty()) {
-    os << ", the model's Gauss-Markov terms ignored";
-  }
+  os << DescribeGaussMarkovStates(model_, gm_gyros_);
   os << ")";
   return os.str();
 }

@@ -64,6 +64,11 @@ double DefaultKalmanQw(const ArrayNoiseModel& model);
 // gauss_markov_sigma_rad_s > 0 and gauss_markov_tau_s > 0 (none for kOff).
 std::vector<int> KalmanGaussMarkovGyros(const ArrayNoiseModel& model, KalmanGaussMarkov mode);
 
+// The part of a Kalman fuser's Describe() about its Gauss-Markov states: ", Gauss-Markov states for a, b" when
+// `gm_gyros` is not empty, ", the model's Gauss-Markov terms ignored" when it is but the model has such terms,
+// else "".
+std::string DescribeGaussMarkovStates(const ArrayNoiseModel& model, const std::vector<int>& gm_gyros);
+
 // The converged filter when exactly `gyros` (ascending indices) are measured.
 struct KalmanSteadyState {
   std::vector<int> gyros;                 // measured gyros
