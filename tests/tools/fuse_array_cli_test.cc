@@ -2,7 +2,7 @@
 // written also hold for the 3-axis path: the model guard (misfit refused unless --allow-misfit), the model's
 // gyros matched to the array file's by name (a model saved in another gyro order gives the same output as
 // one in the array's order), and the record's noise level against the model's (a unit mistake refused);
-// `--fuser olc-tau --target-tau S` with --array is the library's 3-axis olc-tau applied to the record.
+// `--kalman-gm` reaches the 3-axis Kalman filter; `--fuser olc-tau --target-tau S` with --array is the library's 3-axis olc-tau applied to the record.
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -174,6 +174,70 @@ TEST_F(FuseArrayCli, OlcTauIsTheLibrarysThreeAxisTargetTauCombiner) {
   // olc-tau without --target-tau is a usage error (2); a target below the sample period is exit 3.
   EXPECT_EQ(RunVgyro(base, dir_).exit_code, 2);
   EXPECT_EQ(RunVgyro(base + " --target-tau 0.001", dir_).exit_code, 3);
+}
+
+// --fuser kalman --array on a model with Gauss-Markov terms: the 3-axis filter carries them as states by
+// default (the rows are the library's kStates KalmanImuFuser on the record), --kalman-gm off gives the plain
+// filter (the library's kOff), and the two differ.
+TEST_F(FuseArrayCli, KalmanGaussMarkovStatesReachTheThreeAxisFilter) {
+  ArrayNoiseModel m = TrueModel();
+  std::vector<ExtraNoiseTerms> terms(6);
+  terms[1].gauss_markov_sigma_rad_s = 0.01;  // about the white noise's per-sample SD (0.012 rad/s)
+  terms[1].gauss_markov_tau_s = 0.5;
+  terms[4].gauss_markov_sigma_rad_s = 0.005;
+  terms[4].gauss_markov_tau_s = 2.0;
+  m.set_extra_terms(terms);
+  ASSERT_TRUE(SaveModel(m, dir_ + "/gm.json").ok());
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(6, 3);
+  H.topRows(3) = Eigen::Matrix3d::Identity();
+  H.bottomRows(3) = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  SimulatorOptions so;
+  so.seed = 5;  // as WriteRecord
+  auto sim = ArraySimulator::Create(TrueModel(), so);
+  ASSERT_TRUE(sim.ok());
+  Eigen::MatrixXd y(6, 4000);
+  sim->Generate(y);
+  Eigen::VectorXd ts(4000);
+  for (Eigen::Index k = 0; k < 4000; ++k) ts(k) = static_cast<double>(k) * kT;
+  std::vector<std::vector<double>> cli;
+  for (const std::string mode : {"states", "off"}) {
+    std::filesystem::remove(dir_ + "/out.csv");
+    const auto run = RunVgyro("fuse " + dir_ + "/rec.csv --model " + dir_ + "/gm.json --array " + dir_ +
+                                  "/array.json -o " + dir_ + "/out.csv --precision 17 --fuser kalman" +
+                                  (mode == "off" ? " --kalman-gm off" : ""),
+                              dir_);
+    ASSERT_EQ(run.exit_code, 0) << mode << ": " << run.err;
+    cli.push_back(Numbers(ReadFile(dir_ + "/out.csv")));
+    FuserOptions opt;
+    opt.kind = FuserKind::kKalman;
+    opt.kalman_gauss_markov = *ParseKalmanGaussMarkov(mode);
+    auto f = MakeImuFuser(opt, m, H);
+    ASSERT_TRUE(f.ok()) << f.status().message();
+    ImuFuseBatch lib;
+    ASSERT_TRUE((*f)->UpdateBatch(ts, y, &lib).ok());
+    const std::vector<double>& v = cli.back();
+    ASSERT_EQ(v.size() % 4000, 0u);
+    const size_t cols = v.size() / 4000;
+    double worst = 0.0;
+    for (Eigen::Index k = 0; k < 4000; ++k) {
+      for (int a = 0; a < 3; ++a) {
+        const double w = lib.rate_rad_s(a, k);
+        worst = std::max(worst, std::abs(v[static_cast<size_t>(k) * cols + 1 + a] - w) / (std::abs(w) + 1e-6));
+      }
+    }
+    EXPECT_LT(worst, 1e-9) << mode;
+  }
+  // The states change the output (else the flag would not reach the filter).
+  ASSERT_EQ(cli[0].size(), cli[1].size());
+  const size_t cols = cli[0].size() / 4000;
+  double diff = 0.0, scale = 0.0;
+  for (size_t k = 0; k < 4000; ++k) {
+    for (size_t a = 1; a <= 3; ++a) {
+      diff = std::max(diff, std::abs(cli[0][k * cols + a] - cli[1][k * cols + a]));
+      scale = std::max(scale, std::abs(cli[1][k * cols + a]));
+    }
+  }
+  EXPECT_GT(diff, 1e-3 * scale) << "largest rate difference " << diff << " of " << scale;
 }
 
 TEST_F(FuseArrayCli, MisfitModelIsRefusedUnlessAllowed) {
