@@ -51,13 +51,27 @@ ArrayNoiseModel TrueModel() {
 }
 
 // The record: t_s and the six gyros in rad/s, times `scale`.
-void WriteRecord(const ArrayNoiseModel& model, double scale, const std::string& path) {
+// The six gyros' rates (rad/s) the record holds: 4000 epochs simulated from `model`, seed 5.
+Eigen::MatrixXd SimulatedRates(const ArrayNoiseModel& model) {
   SimulatorOptions so;
   so.seed = 5;
   auto sim = ArraySimulator::Create(model, so);
-  ASSERT_TRUE(sim.ok());
-  Eigen::MatrixXd y(6, 4000);
-  sim->Generate(y);
+  EXPECT_TRUE(sim.ok());
+  Eigen::MatrixXd y = Eigen::MatrixXd::Zero(6, 4000);
+  if (sim.ok()) sim->Generate(y);
+  return y;
+}
+
+// The array file's H: IMU a as is, IMU b turned over about x.
+Eigen::MatrixXd ArrayH() {
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(6, 3);
+  H.topRows(3) = Eigen::Matrix3d::Identity();
+  H.bottomRows(3) = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  return H;
+}
+
+void WriteRecord(const ArrayNoiseModel& model, double scale, const std::string& path) {
+  const Eigen::MatrixXd y = SimulatedRates(model);
   std::ofstream f(path);
   f << "t_s";
   for (const auto& n : kNames) f << "," << n;
@@ -140,21 +154,14 @@ TEST_F(FuseArrayCli, OlcTauIsTheLibrarysThreeAxisTargetTauCombiner) {
   const auto run = RunVgyro(base + " --target-tau 0.5", dir_);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_NE(run.err.find("predicted ADEV at tau = 0.5 s per axis"), std::string::npos) << run.err;
-  // The expected rows: W y with W from StaticImuFuser (H: IMU a as is, IMU b turned over about x).
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(6, 3);
-  H.topRows(3) = Eigen::Matrix3d::Identity();
-  H.bottomRows(3) = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  // The expected rows: W y with W from StaticImuFuser.
+  const Eigen::MatrixXd H = ArrayH();
   FuserOptions opt;
   opt.kind = FuserKind::kOlcTau;
   opt.target_tau_s = 0.5;
   auto f = StaticImuFuser::Create(opt, TrueModel(), H);
   ASSERT_TRUE(f.ok()) << f.status().message();
-  SimulatorOptions so;
-  so.seed = 5;   // as WriteRecord
-  auto sim = ArraySimulator::Create(TrueModel(), so);
-  ASSERT_TRUE(sim.ok());
-  Eigen::MatrixXd y(6, 4000);
-  sim->Generate(y);
+  const Eigen::MatrixXd y = SimulatedRates(TrueModel());
   const Eigen::MatrixXd w = (*f)->weights() * y;
   const std::vector<double> v = Numbers(ReadFile(dir_ + "/out.csv"));
   ASSERT_EQ(v.size() % 4000, 0u);
@@ -188,15 +195,8 @@ TEST_F(FuseArrayCli, KalmanGaussMarkovStatesReachTheThreeAxisFilter) {
   terms[4].gauss_markov_tau_s = 2.0;
   m.set_extra_terms(terms);
   ASSERT_TRUE(SaveModel(m, dir_ + "/gm.json").ok());
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(6, 3);
-  H.topRows(3) = Eigen::Matrix3d::Identity();
-  H.bottomRows(3) = Eigen::Vector3d(1, -1, -1).asDiagonal();
-  SimulatorOptions so;
-  so.seed = 5;  // as WriteRecord
-  auto sim = ArraySimulator::Create(TrueModel(), so);
-  ASSERT_TRUE(sim.ok());
-  Eigen::MatrixXd y(6, 4000);
-  sim->Generate(y);
+  const Eigen::MatrixXd H = ArrayH();
+  const Eigen::MatrixXd y = SimulatedRates(TrueModel());
   Eigen::VectorXd ts(4000);
   for (Eigen::Index k = 0; k < 4000; ++k) ts(k) = static_cast<double>(k) * kT;
   std::vector<std::vector<double>> cli;
