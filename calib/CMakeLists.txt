@@ -23,6 +23,7 @@ set(_vgyro_calib_src
   src/segmented_calibrate.cc
   src/whittle_spectrum.cc
   src/whittle_mask.cc
+  src/whittle_stream.cc
 )
 vgyro_check_listed("src/*.cc" ${_vgyro_calib_src})
 vgyro_add_layer(calib calib SOURCES ${_vgyro_calib_src})

@@ -3,7 +3,14 @@
 #ifndef VGYRO_CALIB_SRC_CALIBRATE_INTERNAL_H_
 #define VGYRO_CALIB_SRC_CALIBRATE_INTERNAL_H_
 
+#include <future>
+#include <string>
+#include <vector>
+
+#include "fit_internal.h"
 #include "vgyro/calib/calibrate.h"
+#include "vgyro/calib/scale_screen.h"
+#include "vgyro/calib/whittle.h"
 
 namespace vgyro::calib_internal {
 
@@ -11,6 +18,20 @@ namespace vgyro::calib_internal {
 // (ComputeWhittleSpectrumConsuming); only the record's names, period and length are read after it.
 StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, GyroRecord* consume,
                                                    const CalibrationOptions& options);
+
+// The pieces of CalibrateRecordWhittle that WhittleRecordStream (whittle_stream.cc) shares, in their order:
+// the Allan set (or, when it failed, an empty set of the record's length) into out->acov; the adequacy test's
+// kernels started on a second thread; the screen from the record's statistics into out->screen (or a note);
+// then, from the spectrum, the fit, the adequacy test and the model.
+void SetWhittleAllan(StatusOr<AllanCovarianceSet> set, std::int64_t n_rate, double T,
+                     const std::vector<std::string>& names, CalibrationResult* out);
+std::future<KernelMatrices> LaunchAdequacyKernels(const AllanCovarianceSet& set);
+void SetWhittleScreen(const StatusOr<ScaleScreenRecordStats>& rs, const CalibrationOptions& options,
+                      CalibrationResult* out, std::vector<std::string>* notes);
+StatusOr<CalibrationResult> CalibrateWhittleSpectrum(CalibrationResult out, std::vector<std::string> screen_notes,
+                                                     std::future<KernelMatrices> adequacy_kernels, WhittleSpectrum sp,
+                                                     const std::vector<std::string>& names, double T,
+                                                     const CalibrationOptions& options);
 
 // The fit of `set` without the scales the screen `sc` leaves out (when enough remain), the colour rule repeated
 // with the fitted extra terms subtracted, and the screen's notes, excluded scales and result field set.

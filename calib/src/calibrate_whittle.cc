@@ -21,8 +21,8 @@
 namespace vgyro::calib_internal {
 namespace {
 
-std::string Name(const GyroRecord& rec, int i) {
-  return GyroNameOr(rec.gyro_names, i);
+std::string Name(const std::vector<std::string>& names, int i) {
+  return GyroNameOr(names, i);
 }
 
 std::string Entry(const char* matrix, int i, int j) {
@@ -31,58 +31,83 @@ std::string Entry(const char* matrix, int i, int j) {
 
 }  // namespace
 
+void SetWhittleAllan(StatusOr<AllanCovarianceSet> set, std::int64_t n_rate, double T,
+                     const std::vector<std::string>& names, CalibrationResult* out) {
+  if (set.ok()) out->acov = std::move(*set);
+  if (out->acov.num_samples == 0) {
+    out->acov.num_samples = n_rate;
+    out->acov.sample_period_s = T;
+    out->acov.gyro_names = names;
+    out->acov.diagonal_only = true;
+  }
+}
+
+std::future<KernelMatrices> LaunchAdequacyKernels(const AllanCovarianceSet& set) {
+  return std::async(std::launch::async,
+                    [set] { return MakeKernelMatrices(set, /*paper_closed_form=*/false); });
+}
+
+void SetWhittleScreen(const StatusOr<ScaleScreenRecordStats>& rs, const CalibrationOptions& options,
+                      CalibrationResult* out, std::vector<std::string>* notes) {
+  StatusOr<ScaleScreen> sc = rs.ok() ? ScreenScales(*rs, out->acov, options.screen) : StatusOr<ScaleScreen>(rs.status());
+  if (sc.ok()) {
+    out->screen = std::move(*sc);
+  } else {
+    notes->push_back("line screen not run (" + sc.status().message() +
+                     "): the frequency mask leaves out no spectral line");
+  }
+}
+
 StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, GyroRecord* consume,
                                                    const CalibrationOptions& options) {
-  auto progress = [&](const std::string& s) {
-    if (options.progress) options.progress(s);
-  };
   const int g = record.num_gyros();
-  {
+  if (options.progress) {
     std::ostringstream os;
     os << "whittle spectrum: " << g << " gyros, " << record.num_epochs() << " epochs, taper "
        << options.whittle.taper_fraction << ", " << options.whittle.frequency_bins << " bins";
-    progress(os.str());
+    options.progress(os.str());
   }
   const double T = record.sample_period_s;
   CalibrationResult out;
   // Allan variances (diagonal, non-overlapping octaves: O(N g)) for the report's plot only; before the spectrum,
   // which may consume the record (the same numbers in either order).
+  const std::int64_t n_rate =
+      static_cast<std::int64_t>(record.num_epochs()) - (record.kind == InputKind::kAngle ? 1 : 0);
   {
-    const std::int64_t n_rate =
-        static_cast<std::int64_t>(record.num_epochs()) - (record.kind == InputKind::kAngle ? 1 : 0);
     auto m = MakeScales("octave", n_rate, AllanEstimator::kNonOverlapping);
-    if (m.ok() && !m->empty()) {
-      auto set = ComputeAllanCovariance(record, AllanEstimator::kNonOverlapping, *m, /*full_matrix=*/false);
-      if (set.ok()) out.acov = std::move(*set);
-    }
-    if (out.acov.num_samples == 0) {
-      out.acov.num_samples = n_rate;
-      out.acov.sample_period_s = T;
-      out.acov.gyro_names = record.gyro_names;
-      out.acov.diagonal_only = true;
-    }
+    StatusOr<AllanCovarianceSet> set = m.ok() && !m->empty()
+                                           ? ComputeAllanCovariance(record, AllanEstimator::kNonOverlapping, *m,
+                                                                    /*full_matrix=*/false)
+                                           : StatusOr<AllanCovarianceSet>(OutOfRangeError("no octave scale"));
+    SetWhittleAllan(std::move(set), n_rate, T, record.gyro_names, &out);
   }
   // The adequacy test's kernel matrices (they depend on the set's estimator, N and scales only), computed on a
   // second thread while the screen, the spectrum and the fit run; a copy of the set, so nothing is shared.
   // The future's destructor waits for it on every return path.
-  std::future<KernelMatrices> adequacy_kernels = std::async(
-      std::launch::async, [set = out.acov] { return MakeKernelMatrices(set, /*paper_closed_form=*/false); });
+  std::future<KernelMatrices> adequacy_kernels = LaunchAdequacyKernels(out.acov);
   // The frequency mask's spectral lines (and the adequacy test's biased scales): the scale screen of the Allan
   // fit, from the record before the spectrum may consume it. Without a usable screen the mask has no lines.
   std::vector<std::string> screen_notes;
   if (options.whittle.mask.enabled) {
-    progress("line and colour screen (Welch periodogram of each gyro) for the frequency mask");
-    auto rs = ScreenRecordStats(record, options.screen);
-    StatusOr<ScaleScreen> sc = rs.ok() ? ScreenScales(*rs, out.acov, options.screen) : StatusOr<ScaleScreen>(rs.status());
-    if (sc.ok()) {
-      out.screen = std::move(*sc);
-    } else {
-      screen_notes.push_back("line screen not run (" + sc.status().message() +
-                             "): the frequency mask leaves out no spectral line");
+    if (options.progress) {
+      options.progress("line and colour screen (Welch periodogram of each gyro) for the frequency mask");
     }
+    SetWhittleScreen(ScreenRecordStats(record, options.screen), options, &out, &screen_notes);
   }
   VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp, consume != nullptr ? ComputeWhittleSpectrumConsuming(consume, options.whittle)
                                                                  : ComputeWhittleSpectrum(record, options.whittle));
+  return CalibrateWhittleSpectrum(std::move(out), std::move(screen_notes), std::move(adequacy_kernels), std::move(sp),
+                                  record.gyro_names, T, options);
+}
+
+StatusOr<CalibrationResult> CalibrateWhittleSpectrum(CalibrationResult out, std::vector<std::string> screen_notes,
+                                                     std::future<KernelMatrices> adequacy_kernels, WhittleSpectrum sp,
+                                                     const std::vector<std::string>& names, double T,
+                                                     const CalibrationOptions& options) {
+  auto progress = [&](const std::string& s) {
+    if (options.progress) options.progress(s);
+  };
+  const int g = static_cast<int>(names.size());
   // A diagonal or a full R: forced by full_r, else (select_r) chosen by the white-noise correlation test, on the
   // bins at f >= fs/4 outside the lines' bands when the mask is on (a line common to several gyros correlates
   // them; colour of the single gyros does not).
@@ -102,8 +127,8 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     os.precision(3);
     os << "white noise: ";
     if (rt.gyro_a >= 0) {
-      os << "largest cross-correlation " << rt.correlation << " (" << Name(record, rt.gyro_a) << ", "
-         << Name(record, rt.gyro_b) << "; |z| = " << rt.max_abs_z << " over " << rt.frequencies
+      os << "largest cross-correlation " << rt.correlation << " (" << Name(names, rt.gyro_a) << ", "
+         << Name(names, rt.gyro_b) << "; |z| = " << rt.max_abs_z << " over " << rt.frequencies
          << " Fourier frequencies at f >= fs/4" << (lines.empty() ? "" : " outside the lines")
          << ", Bonferroni p = " << rt.p_value << "): ";
     }
@@ -236,7 +261,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
         olc_cov_scale = extra * extra;
         std::ostringstream os;
         os.precision(4);
-        os << "the model does not fit the gyros' Allan variances (" << a.Summary(record.gyro_names)
+        os << "the model does not fit the gyros' Allan variances (" << a.Summary(names)
            << "): every standard error is multiplied by sqrt(chi2/dof) = " << f
            << (extra < f ? " (the larger of it and the spectral chi2's inflation)" : "");
         out.notes.push_back(os.str());
@@ -257,7 +282,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
           q_upper[ii] = a.q_d_longest_tau_bound[ii];
           std::ostringstream os;
           os.precision(4);
-          os << Name(record, i) << ": the fitted RRW " << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(qi, 0.0), T))
+          os << Name(names, i) << ": the fitted RRW " << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(qi, 0.0), T))
              << " deg/h/sqrt(h) is above what the Allan variances at and beyond their minimum allow ("
              << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(q_upper[ii], T))
              << "): RRW not identified, the bound is reported instead";
@@ -278,7 +303,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     os << "the record is too short to identify rate random walk for any gyro (N = " << sp.num_samples
        << " samples): no fitted Q_ii exceeds 2 standard errors below what the Allan variances allow";
     for (int i = 0; i < g; ++i) {
-      os << (i == 0 ? "; RRW upper bounds [deg/h/sqrt(h)]: " : ", ") << Name(record, i) << " <= "
+      os << (i == 0 ? "; RRW upper bounds [deg/h/sqrt(h)]: " : ", ") << Name(names, i) << " <= "
          << PsdToRrwDegPerHPerSqrtH(RrwPerSampleToPsd(std::max(q_upper[static_cast<size_t>(i)], 0.0), T));
     }
     return OutOfRangeError(os.str());
@@ -287,14 +312,14 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
     if (!wf.q_identified[static_cast<size_t>(i)]) {
       std::ostringstream os;
       os.precision(4);
-      os << "gyro " << Name(record, i) << ": rate random walk not identified; Q_d <= " << q_upper[static_cast<size_t>(i)]
+      os << "gyro " << Name(names, i) << ": rate random walk not identified; Q_d <= " << q_upper[static_cast<size_t>(i)]
          << " per sample (2 sigma), fitted " << wf.q_d(i, i);
       out.notes.push_back(os.str());
     }
   }
 
   const Eigen::MatrixXd R = wf.r_d * T, Q = wf.q_d / T;
-  auto model = ArrayNoiseModel::Create(T, R, Q, record.gyro_names);
+  auto model = ArrayNoiseModel::Create(T, R, Q, names);
   if (!model.ok()) return model.status().WithPrefix("calibration result: ");
   out.model = std::move(*model);
 
@@ -327,7 +352,7 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
   for (int i = 0; i < g; ++i) {
     const size_t ii = static_cast<size_t>(i);
     GyroCalibration gc;
-    gc.name = Name(record, i);
+    gc.name = Name(names, i);
     const double arw_f = ArwPerSqrtPsdFactor(), rrw_f = RrwPerSqrtPsdFactor();
     // A term at or below zero gets SE 0 (its identification and upper bound are reported separately).
     gc.arw_deg_per_sqrt_h = PsdToArwDegPerSqrtH(std::max(R(i, i), 0.0));

@@ -356,6 +356,121 @@ StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, con
   return rs;
 }
 
+struct ScreenStatsAccumulator::Impl {
+  ScaleScreenRecordStats rs;  // names, period, options; psd filled by Finish
+  int L = 0;                  // Welch segment
+  double w2 = 0.0;
+  std::vector<double> window;
+  std::unique_ptr<WelchFft> fft[2];
+  std::vector<std::vector<double>> sums[2];  // the two threads' sums (added at the end)
+  int windows[2] = {0, 0};
+  std::vector<double> pending;  // epochs not yet past a window start, g per epoch
+  std::int64_t pending_epochs = 0;
+
+  // The windows that start in pending (all with `all`, else only while 16 segments have gathered), half on a
+  // second thread, and the epochs before the next window start dropped.
+  void Window(bool all) {
+    const int g = rs.num_gyros;
+    const std::int64_t hop = L / 2;
+    if (pending_epochs < L || (!all && pending_epochs < 16 * static_cast<std::int64_t>(L))) return;
+    const std::int64_t nw = (pending_epochs - L) / hop + 1;
+    const std::int64_t half = nw / 2;
+    const double* x = pending.data();
+    if (half > 0) {
+      const std::int64_t off = half * hop;
+      std::thread th([&] { WelchAccumulate(x + off * g, g, pending_epochs - off, g, L, fft[1].get(), window, &sums[1], &windows[1]); });
+      WelchAccumulate(x, g, (half - 1) * hop + L, g, L, fft[0].get(), window, &sums[0], &windows[0]);
+      th.join();
+    } else {
+      WelchAccumulate(x, g, pending_epochs, g, L, fft[0].get(), window, &sums[0], &windows[0]);
+    }
+    const std::int64_t used = nw * hop;
+    std::copy(pending.begin() + used * g, pending.begin() + pending_epochs * g, pending.begin());
+    pending_epochs -= used;
+  }
+};
+
+ScreenStatsAccumulator::ScreenStatsAccumulator() = default;
+ScreenStatsAccumulator::~ScreenStatsAccumulator() = default;
+
+StatusOr<std::unique_ptr<ScreenStatsAccumulator>> ScreenStatsAccumulator::Create(std::vector<std::string> gyro_names,
+                                                                                double sample_period_s,
+                                                                                const ScaleScreenOptions& options) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  if (gyro_names.empty()) return InvalidArgumentError("scale screen: no gyros");
+  if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s)) {
+    return InvalidArgumentError("scale screen: sample period must be finite and > 0");
+  }
+  std::unique_ptr<ScreenStatsAccumulator> a(new ScreenStatsAccumulator());
+  a->impl_ = std::make_unique<Impl>();
+  Impl& m = *a->impl_;
+  const int g = static_cast<int>(gyro_names.size());
+  m.rs.num_gyros = g;
+  m.rs.sample_period_s = sample_period_s;
+  m.rs.gyro_names = std::move(gyro_names);
+  m.rs.segment_length = options.segment_length;
+  m.rs.max_lag = options.max_lag;
+  m.L = options.segment_length;
+  m.window = HannWindow(m.L, &m.w2);
+  for (int t = 0; t < 2; ++t) {
+    m.fft[t] = std::make_unique<WelchFft>(m.L);
+    if (!m.fft[t]->ok()) {
+      return InternalError("scale screen: FFTW could not make a plan of length " + std::to_string(m.L));
+    }
+    m.sums[t].assign(static_cast<size_t>(g), std::vector<double>(static_cast<size_t>(m.L / 2 + 1), 0.0));
+  }
+  m.pending.resize(static_cast<size_t>(g) * 17 * static_cast<size_t>(m.L));
+  return a;
+}
+
+Status ScreenStatsAccumulator::Push(const Eigen::Ref<const Eigen::MatrixXd>& chunk) {
+  Impl& m = *impl_;
+  const int g = m.rs.num_gyros;
+  if (chunk.rows() != g) {
+    return InvalidArgumentError("scale screen: a chunk of " + std::to_string(chunk.rows()) + " rows for " +
+                                std::to_string(g) + " gyros");
+  }
+  for (Eigen::Index k = 0; k < chunk.cols();) {
+    // Into pending as far as it has room (it holds 17 segments; Window leaves fewer than one).
+    const std::int64_t room = static_cast<std::int64_t>(m.pending.size()) / g - m.pending_epochs;
+    const Eigen::Index take = static_cast<Eigen::Index>(std::min<std::int64_t>(room, chunk.cols() - k));
+    Eigen::Map<Eigen::MatrixXd>(m.pending.data() + m.pending_epochs * g, g, take) = chunk.middleCols(k, take);
+    m.pending_epochs += take;
+    k += take;
+    m.rs.num_rate_samples += take;
+    m.Window(false);
+  }
+  return OkStatus();
+}
+
+StatusOr<ScaleScreenRecordStats> ScreenStatsAccumulator::Finish() {
+  Impl& m = *impl_;
+  m.Window(true);
+  ScaleScreenRecordStats rs = std::move(m.rs);
+  const int g = rs.num_gyros;
+  const std::int64_t n = rs.num_rate_samples;
+  rs.psd.assign(static_cast<size_t>(g), {});
+  rs.psd_segments.assign(static_cast<size_t>(g), 0);
+  rs.gamma_d.assign(static_cast<size_t>(g), {});
+  if (n >= 2 * static_cast<std::int64_t>(m.L)) {  // ScreenRecordStats' rule for a periodogram
+    for (int j = 0; j < g; ++j) {
+      std::vector<double>& p = m.sums[0][static_cast<size_t>(j)];
+      const std::vector<double>& q = m.sums[1][static_cast<size_t>(j)];
+      for (size_t k = 0; k < p.size(); ++k) p[k] += q[k];
+      rs.psd[static_cast<size_t>(j)] = std::move(p);
+    }
+    WelchFinish(1.0 / rs.sample_period_s, m.w2, m.windows[0] + m.windows[1], &rs.psd, &rs.psd_segments);
+  }
+  const int lag = static_cast<int>(std::min<std::int64_t>(rs.max_lag, std::max<std::int64_t>(n / 16, 2)));
+  const bool has_psd = !rs.psd.empty() && !rs.psd[0].empty() && rs.psd_segments[0] >= 4;
+  if (n > 4 * lag + 2 && !has_psd) {
+    return FailedPreconditionError("scale screen: a record of " + std::to_string(n) +
+                                   " samples needs the autocovariances of its first differences, which a "
+                                   "streamed record does not give (ScreenRecordStats of the whole record does)");
+  }
+  return rs;
+}
+
 StatusOr<ScaleScreenRecordStats> ScreenSegmentedRecordStats(const GyroRecord& record,
                                                             const std::vector<SampleSegment>& segments,
                                                             const ScaleScreenOptions& options) {

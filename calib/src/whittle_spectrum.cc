@@ -96,13 +96,22 @@ namespace {
 // into the start, which the moved rows have left (gyro j's spectrum, 2K floats = K doubles, ends at (j + 1) K <=
 // (j + 1) N doubles); the pages between the spectra and the moved rows are given back (ReleasePages). The same
 // arithmetic on the same values in both cases: bit-identical spectra.
+// rows (ComputeWhittleSpectrumFromSamples): the source is each gyro's rate samples in single precision, gyro i's
+// at rows->data + i * rows->stride, and each spectrum is written over its own gyro's samples.
+struct DifferenceRows {
+  float* data = nullptr;
+  std::int64_t stride = 0;
+  std::int64_t n_rate = 0;
+};
+
 StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOptions& options,
-                                       Eigen::MatrixXd* consume) {
+                                       Eigen::MatrixXd* consume, const DifferenceRows* rows = nullptr) {
   VGYRO_RETURN_IF_ERROR(options.Validate());
-  VGYRO_RETURN_IF_ERROR(record.Validate());
+  if (rows == nullptr) VGYRO_RETURN_IF_ERROR(record.Validate());
   const int g = record.num_gyros();
   const bool angle = record.kind == InputKind::kAngle;
-  const std::int64_t n_rate = static_cast<std::int64_t>(record.num_epochs()) - (angle ? 1 : 0);
+  const std::int64_t n_rate =
+      rows != nullptr ? rows->n_rate : static_cast<std::int64_t>(record.num_epochs()) - (angle ? 1 : 0);
   if (n_rate < 64) {
     return OutOfRangeError("whittle: the record has " + std::to_string(n_rate) +
                            " rate samples; at least 64 are needed");
@@ -144,7 +153,11 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   const std::int64_t ne = record.num_epochs();
   Eigen::MatrixXf owned;
   float* spec_data = nullptr;
-  if (consume != nullptr) {
+  std::int64_t spec_stride = 2 * K;  // floats from one gyro's spectrum to the next
+  if (rows != nullptr) {
+    spec_data = rows->data;  // gyro i's 2K floats over its own n_rate > L > 2K samples
+    spec_stride = rows->stride;
+  } else if (consume != nullptr) {
     spec_data = reinterpret_cast<float*>(consume->data());  // 2K g floats <= g ne doubles
   } else {
     owned.resize(2 * K, g);
@@ -163,7 +176,7 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
     if (b == nullptr) b = std::make_unique<FftwBuffer>(buf_len);
     return b->p;
   };
-  for (int t = 0; t < (consume != nullptr ? 1 : nthreads); ++t) {
+  for (int t = 0; t < (consume != nullptr || rows != nullptr ? 1 : nthreads); ++t) {
     if (buffer(t) == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
   }
   // L even (the usual case): the real transform of length L as a complex one of length M = L / 2 of z_n = x_2n +
@@ -206,6 +219,13 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   // Gyro i (row `row` of the current layout) into buffer tid (fill), transformed (fft).
   auto fill = [&](int tid, std::int64_t row) {
     double* in = bufs[tid]->p;
+    if (rows != nullptr) {  // the single-precision samples, differenced in double (exact for two floats)
+      const float* xi = rows->data + row * rows->stride;
+      for (std::int64_t t = 0; t < L; ++t) {
+        in[t] = h(t) * (static_cast<double>(xi[t + 1]) - static_cast<double>(xi[t]));
+      }
+      return;
+    }
     const double* xi = x + row;
     if (!angle) {
       for (std::int64_t t = 0; t < L; ++t) in[t] = h(t) * (xi[(t + 1) * stride] - xi[t * stride]);
@@ -252,7 +272,7 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
   };
   auto store = [&](int tid, int i) {
     const double* in = bufs[tid]->p;
-    float* col = spec_data + static_cast<std::int64_t>(i) * 2 * K;
+    float* col = spec_data + static_cast<std::int64_t>(i) * spec_stride;
     for (std::int64_t k = 1; k <= K; ++k) {
       col[2 * (k - 1)] = static_cast<float>(in[2 * k] * norm);
       col[2 * (k - 1) + 1] = static_cast<float>(in[2 * k + 1] * norm);
@@ -271,7 +291,31 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
     x = dst;
     stride = keep;
   };
-  for (int first = 0; first < g;) {
+  if (rows != nullptr) {
+    // Each gyro on its own: its differences into a buffer, transformed, and its spectrum written over its samples.
+    std::vector<std::thread> th;
+    std::vector<Status> st(static_cast<size_t>(nthreads));
+    for (int t = 0; t < nthreads; ++t) {
+      auto work = [&, t] {
+        if (buffer(t) == nullptr) {
+          st[static_cast<size_t>(t)] = InternalError("whittle: out of memory for the FFT buffers");
+          return;
+        }
+        for (int i = t; i < g; i += nthreads) {
+          transform(t, i);
+          store(t, i);
+        }
+      };
+      if (t + 1 < nthreads) {
+        th.emplace_back(work);
+      } else {
+        work();
+      }
+    }
+    for (auto& t : th) t.join();
+    for (const Status& e : st) VGYRO_RETURN_IF_ERROR(e);
+  }
+  for (int first = 0; rows == nullptr && first < g;) {
     const int b = consume != nullptr && first < 2 ? 1 : std::min(nthreads, g - first);
     for (int t = 0; t < b; ++t) {
       if (buffer(t) == nullptr) return InternalError("whittle: out of memory for the FFT buffers");
@@ -308,7 +352,8 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
     fftw_destroy_plan(plan);
   }
   bufs.clear();
-  const Eigen::Map<const Eigen::MatrixXf> spec(spec_data, 2 * K, g);
+  const Eigen::Map<const Eigen::MatrixXf, 0, Eigen::OuterStride<>> spec(spec_data, 2 * K, g,
+                                                                       Eigen::OuterStride<>(spec_stride));
 
   // Log-spaced bin edges over k = 1..K: [e_j, e_{j+1}).
   std::vector<std::int64_t> edges{1};
@@ -377,6 +422,24 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
 
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options) {
   return SpectrumImpl(record, options, nullptr);
+}
+
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrumFromSamples(float* rows, std::int64_t row_stride,
+                                                            std::int64_t n_rate, double sample_period_s,
+                                                            const std::vector<std::string>& gyro_names,
+                                                            const WhittleOptions& options) {
+  if (rows == nullptr || gyro_names.empty()) return InvalidArgumentError("whittle: no samples");
+  if (row_stride < n_rate) return InvalidArgumentError("whittle: row stride below the record's length");
+  if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s)) {
+    return InvalidArgumentError("whittle: sample period must be finite and > 0");
+  }
+  GyroRecord names_only;  // the names, the period and the kind; the samples come from rows
+  names_only.gyro_names = gyro_names;
+  names_only.sample_period_s = sample_period_s;
+  names_only.kind = InputKind::kRate;
+  names_only.samples.resize(static_cast<Eigen::Index>(gyro_names.size()), 0);
+  const DifferenceRows src{rows, row_stride, n_rate};
+  return SpectrumImpl(names_only, options, nullptr, &src);
 }
 
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrumConsuming(GyroRecord* record, const WhittleOptions& options) {

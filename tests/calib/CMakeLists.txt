@@ -18,6 +18,7 @@ set(_calib_tests
   white_noise_test
   whittle_mask_test
   whittle_spectrum_test
+  whittle_stream_test
   whittle_test
 )
 list(TRANSFORM _calib_tests APPEND .cc OUTPUT_VARIABLE _calib_test_files)

@@ -34,6 +34,7 @@
 #define VGYRO_CALIB_SCALE_SCREEN_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -122,6 +123,30 @@ struct ScaleScreenRecordStats {
   std::int64_t num_differences = 0;          // first differences behind gamma_d (or the PSD), none across a boundary
 };
 StatusOr<ScaleScreenRecordStats> ScreenRecordStats(const GyroRecord& record, const ScaleScreenOptions& options = {});
+
+// ScreenRecordStats of a rate record pushed in chunks (WhittleRecordStream: the record is never whole in
+// memory). The same Welch windows with the same arithmetic; their sums are split between two threads by chunk,
+// so the PSDs equal ScreenRecordStats' up to the order of the additions (relative 1e-15). Holds the options'
+// segment of every gyro plus at most 16 segments of samples not yet windowed. Finish() is kFailedPrecondition
+// when the record needs the first differences' autocovariances (fewer than 4 Welch windows and more than
+// 4 max_lag + 2 samples), which only the whole record gives.
+class ScreenStatsAccumulator {
+ public:
+  static StatusOr<std::unique_ptr<ScreenStatsAccumulator>> Create(std::vector<std::string> gyro_names,
+                                                                  double sample_period_s,
+                                                                  const ScaleScreenOptions& options = {});
+  ~ScreenStatsAccumulator();
+  ScreenStatsAccumulator(const ScreenStatsAccumulator&) = delete;
+  ScreenStatsAccumulator& operator=(const ScreenStatsAccumulator&) = delete;
+  // Rate samples, g x n (kInvalidArgument for a wrong row count).
+  Status Push(const Eigen::Ref<const Eigen::MatrixXd>& chunk);
+  StatusOr<ScaleScreenRecordStats> Finish();
+
+ private:
+  ScreenStatsAccumulator();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 // kInvalidArgument when the statistics and the set differ in gyros or the options in segment_length / max_lag.
 StatusOr<ScaleScreen> ScreenScales(const ScaleScreenRecordStats& record_stats, const AllanCovarianceSet& set,
                                    const ScaleScreenOptions& options = {});

@@ -109,6 +109,18 @@ StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const
 // options.threads at a time, instead of in a second array. Bit-identical results. record->samples and
 // record->time_s are released on return, whatever the outcome.
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrumConsuming(GyroRecord* record, const WhittleOptions& options = {});
+// The same from each gyro's n_rate rate samples held in single precision (less a constant of the caller's
+// choice, e.g. the first sample, which no difference sees): gyro i's at rows + i * row_stride (row_stride >=
+// n_rate). Each gyro's spectrum is written over its own samples (they are not needed afterwards), so the spectrum
+// needs no storage beyond the rows, one FFT buffer per thread and the plan (WhittleRecordStream,
+// whittle_stream.h). The rounding e_t of the samples reaches the differences as e_{t+1} - e_t, whose spectrum
+// a(w) var(e) has the white noise's shape: a relative change of R_d of at most 2^-48 max x^2 / (3 R_d), about
+// 1e-11 for a bias drift of 100 noise sd (rounding the differences instead would add a white floor 2^-48 E z^2,
+// which at the lowest frequencies is a fraction 1e-4 to 1e-2 of Q_d for MEMS gyros sampled at 100 Hz to 1 kHz).
+StatusOr<WhittleSpectrum> ComputeWhittleSpectrumFromSamples(float* rows, std::int64_t row_stride,
+                                                            std::int64_t n_rate, double sample_period_s,
+                                                            const std::vector<std::string>& gyro_names,
+                                                            const WhittleOptions& options = {});
 
 // One candidate structure in the model selection.
 struct WhittleCandidate {
