@@ -26,6 +26,7 @@ pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 # can link the report, plot, export and comparison code directly as well as run the `vgyro` executable.
 set(_vgyro_tool_src
   allan_plot.cc
+  calibrate_stream.cc
   calibration_report.cc
   cli_main.cc
   cli_messages.cc

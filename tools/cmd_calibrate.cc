@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 
+#include "calibrate_stream.h"
 #include "calibration_report.h"
 #include "calibration_summary.h"
 #include "commands.h"
@@ -23,6 +24,9 @@
 
 namespace vgyro::tools {
 namespace {
+
+// --streaming auto streams a whittle calibration from files of this size on (a record of 8 million doubles).
+constexpr std::uintmax_t kStreamFileBytes = std::uintmax_t{64} << 20;
 
 struct CalibrateArgs {
   std::string input;
@@ -47,9 +51,56 @@ struct CalibrateArgs {
   bool allow_unidentified = false;
   bool allow_misfit = false;
   bool quiet = false;
+  std::string streaming = "auto";  // --streaming: auto | on | off
   std::int64_t max_memory_mib = ReadOptions().max_record_bytes >> 20;  // --max-memory
   RealRecordArgs real;  // --map, --scale, --full-scale, --segments, ... (tools/segments.h)
 };
+
+// After the calibration (whole or streamed): the warnings, the model file, --kalibr, the report and the summary.
+int WriteCalibration(const CalibrateArgs& a, StatusOr<CalibrationResult> cal, const TimingReport& timing) {
+  if (!cal.ok()) return ReportError(cal.status());
+  const bool timing_unusual = timing.gaps > 0 || timing.rate_changes > 0;
+  // A misfit is a warning even with --quiet: the model file carries it (fit.adequacy), and fuse,
+  // compare and --kalibr refuse such a model unless --allow-misfit is given.
+  if (cal->adequacy && !cal->adequacy->adequate) {
+    std::cerr << "vgyro calibrate: warning: " << cal->adequacy->Summary(cal->acov.gyro_names) << "\n";
+  }
+  // So is a fit on scales the screen found biased (too few unbiased ones left): its ARW carries the lines'
+  // and the coloured noise's power (the notes in the model file name them).
+  const std::string kept_biased = ScreenKeptBiasedScalesWarning(*cal);
+  if (!kept_biased.empty()) std::cerr << "vgyro calibrate: warning: " << kept_biased << "\n";
+  const std::string whittle_misfit = WhittleMisfitWarning(*cal);
+  if (!whittle_misfit.empty()) std::cerr << "vgyro calibrate: warning: " << whittle_misfit << "\n";
+  if (timing_unusual) {
+    // Also in the model file (fit.notes), where a reader of the model sees it.
+    ModelFitInfo fit = cal->model.fit_info();
+    fit.notes.push_back("input timing: " + timing.Summary());
+    cal->model.set_fit_info(std::move(fit));
+  }
+  Status s = SaveModel(cal->model, a.out);
+  if (!s.ok()) return ReportError(s);
+  if (!a.kalibr.empty()) {
+    // The OLC virtual gyro designed on the fitted model (tools/calibration_report.h, also used by compare).
+    // --allow-unidentified covers an unidentified RRW (the user asked for such a model), not a misfit.
+    const bool allow = a.allow_misfit || (a.allow_unidentified && !cal->model.fit_info().adequacy.misfit());
+    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input, allow);
+    if (!s.ok()) return ReportError(s);
+  }
+  const std::string summary = FormatCalibrationSummary(*cal);
+  if (!a.report_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.report_dir, ec);
+    if (ec) return ReportError(InvalidArgumentError(a.report_dir + ": cannot create: " + ec.message()));
+    s = WriteFileAtomically(a.report_dir + "/calibration.txt", summary);
+    if (!s.ok()) return ReportError(s);
+    // The Allan plot (SVG + PNG) and the Markdown page with the tables.
+    s = WriteCalibrationReport(*cal, a.report_dir, a.input);
+    if (!s.ok()) return ReportError(s);
+    if (!a.quiet) std::cerr << "vgyro calibrate: report in " << a.report_dir << "/ (report.md, allan.svg, allan.png)\n";
+  }
+  if (!a.quiet) std::cerr << summary;
+  return kExitOk;
+}
 
 int RunCalibrate(const CalibrateArgs& a) {
   std::vector<NamedPath> outs = {{"-o", a.out}, {"--kalibr", a.kalibr}};
@@ -135,6 +186,25 @@ int RunCalibrate(const CalibrateArgs& a) {
   opt.require_identified_q = !a.allow_unidentified;
   if (!a.quiet) opt.progress = [](const std::string& s) { std::cerr << "vgyro calibrate: " << s << "\n"; };
 
+  if (a.streaming != "off" && StreamableCalibration(a.input, ro, a.real, opt)) {
+    // The whittle method on a large record: streamed from the file (tools/calibrate_stream.h), the samples held
+    // in single precision; the record is read whole instead when it needs the whole-record path.
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(a.input, ec);
+    if (a.streaming == "on" || (!ec && size >= kStreamFileBytes)) {
+      auto st = CalibrateStreamed(a.input, ro, a.real, opt, ro.max_record_bytes, a.quiet ? nullptr : &std::cerr);
+      if (!st.ok()) return ReportError(WithMemoryFlag(st.status()));
+      if (st->result) {
+        const bool unusual = st->timing.gaps > 0 || st->timing.rate_changes > 0;
+        if (!a.quiet || unusual) {
+          std::cerr << "vgyro calibrate: " << (a.quiet ? "warning: " : "") << a.input << ": " << st->timing.Summary()
+                    << "\n";
+        }
+        return WriteCalibration(a, std::move(*st->result), st->timing);
+      }
+      if (!a.quiet) std::cerr << "vgyro calibrate: " << a.input << ": read whole: " << st->fallback_reason << "\n";
+    }
+  }
   TimingReport timing;
   // The time column (CSV) only serves the static detector (gaps, segments, messages): held compactly and exactly.
   TimeColumn times;
@@ -187,47 +257,7 @@ int RunCalibrate(const CalibrateArgs& a) {
   }
   auto cal = CalibrateRealRecord(std::move(*rec), a.real, RateUnitToRadPerS(ro.rate_unit), opt,
                                  a.quiet ? nullptr : &std::cerr, std::move(times));
-  if (!cal.ok()) return ReportError(cal.status());
-  // A misfit is a warning even with --quiet: the model file carries it (fit.adequacy), and fuse,
-  // compare and --kalibr refuse such a model unless --allow-misfit is given.
-  if (cal->adequacy && !cal->adequacy->adequate) {
-    std::cerr << "vgyro calibrate: warning: " << cal->adequacy->Summary(cal->acov.gyro_names) << "\n";
-  }
-  // So is a fit on scales the screen found biased (too few unbiased ones left): its ARW carries the lines'
-  // and the coloured noise's power (the notes in the model file name them).
-  const std::string kept_biased = ScreenKeptBiasedScalesWarning(*cal);
-  if (!kept_biased.empty()) std::cerr << "vgyro calibrate: warning: " << kept_biased << "\n";
-  const std::string whittle_misfit = WhittleMisfitWarning(*cal);
-  if (!whittle_misfit.empty()) std::cerr << "vgyro calibrate: warning: " << whittle_misfit << "\n";
-  if (timing_unusual) {
-    // Also in the model file (fit.notes), where a reader of the model sees it.
-    ModelFitInfo fit = cal->model.fit_info();
-    fit.notes.push_back("input timing: " + timing.Summary());
-    cal->model.set_fit_info(std::move(fit));
-  }
-  Status s = SaveModel(cal->model, a.out);
-  if (!s.ok()) return ReportError(s);
-  if (!a.kalibr.empty()) {
-    // The OLC virtual gyro designed on the fitted model (tools/calibration_report.h, also used by compare).
-    // --allow-unidentified covers an unidentified RRW (the user asked for such a model), not a misfit.
-    const bool allow = a.allow_misfit || (a.allow_unidentified && !cal->model.fit_info().adequacy.misfit());
-    s = WriteCalibrationKalibr(cal->model, "olc", a.kalibr, a.input, allow);
-    if (!s.ok()) return ReportError(s);
-  }
-  const std::string summary = FormatCalibrationSummary(*cal);
-  if (!a.report_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(a.report_dir, ec);
-    if (ec) return ReportError(InvalidArgumentError(a.report_dir + ": cannot create: " + ec.message()));
-    s = WriteFileAtomically(a.report_dir + "/calibration.txt", summary);
-    if (!s.ok()) return ReportError(s);
-    // The Allan plot (SVG + PNG) and the Markdown page with the tables.
-    s = WriteCalibrationReport(*cal, a.report_dir, a.input);
-    if (!s.ok()) return ReportError(s);
-    if (!a.quiet) std::cerr << "vgyro calibrate: report in " << a.report_dir << "/ (report.md, allan.svg, allan.png)\n";
-  }
-  if (!a.quiet) std::cerr << summary;
-  return kExitOk;
+  return WriteCalibration(a, std::move(cal), timing);
 }
 
 }  // namespace
@@ -293,6 +323,12 @@ void RegisterCalibrate(CLI::App& app, int* result) {
                   "a fraction of the record; --segments, --map, --accel-columns, whittle: about 1x more); beyond it: "
                   "exit 4 before allocating")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 30))
+      ->capture_default_str();
+  cmd->add_option("--streaming", args->streaming,
+                  "whittle: stream the record from its file, its samples held in single precision (half the memory "
+                  "of the whole record; auto: files of 64 MiB or more; a record with gaps, missing samples or motion "
+                  "is read whole)")
+      ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   cmd->add_flag("-q,--quiet", args->quiet, "no progress or summary on standard error");
   cmd->callback([args, result]() { *result = RunCalibrate(*args); });

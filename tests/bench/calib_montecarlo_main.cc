@@ -52,6 +52,7 @@
 #include "vgyro/calib/fit.h"
 #include "vgyro/calib/paper.h"
 #include "vgyro/calib/whittle.h"
+#include "vgyro/calib/whittle_stream.h"
 #include "vgyro/models/array_noise_model.h"
 #include "vgyro/models/large_reference_array.h"
 #include "vgyro/models/simulator.h"
@@ -914,6 +915,72 @@ int SpeedWhittle(const std::string& array, int g, std::int64_t n, bool with_join
   return 0;
 }
 
+// The whittle calibration of a record streamed in chunks (WhittleRecordStream: the record is never whole in
+// memory), its time (the chunks' simulation excluded) and its peak RSS; "whole" then calibrates the same record
+// whole (CalibrateRecord, the baseline of the same run; its record and peak come after the stream's).
+int StreamWhittle(const std::string& array, int g, std::int64_t n, bool whole) {
+  const vgyro::ArrayNoiseModel model =
+      array == "six" ? vgyro::ReferenceSixGyroModel() : array == "design" ? DesignedArray(g) : FactorArray(g);
+  g = model.num_gyros();
+  vgyro::SimulatorOptions so;
+  so.seed = 1;
+  auto sim = vgyro::ArraySimulator::Create(model, so);
+  if (!sim.ok()) return 1;
+  vgyro::CalibrationOptions opt;
+  opt.method = vgyro::CalibrationMethod::kWhittle;
+  const long rss0 = MaxRssMb();
+  auto stream = vgyro::WhittleRecordStream::Create(model.gyro_names(), model.sample_period_s(), n, opt);
+  if (!stream.ok()) return 1;
+  Eigen::MatrixXd chunk(g, 65536);
+  double t_push = 0.0, c_push = 0.0;
+  for (std::int64_t k = 0; k < n; k += chunk.cols()) {
+    const Eigen::Index len = static_cast<Eigen::Index>(std::min<std::int64_t>(chunk.cols(), n - k));
+    sim->Generate(chunk.leftCols(len));
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
+    if (!(*stream)->Push(chunk.leftCols(len)).ok()) return 1;
+    t_push += Seconds(t0);
+    c_push += double(std::clock() - c0) / CLOCKS_PER_SEC;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
+  auto cal = (*stream)->Finish();
+  const double t_fin = Seconds(t0), c_fin = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  if (!cal.ok()) {
+    std::fprintf(stderr, "stream: %s\n", cal.status().message().c_str());
+    return 1;
+  }
+  auto eff = vgyro::DriftEfficiency(cal->model.Q_per_sample(), model.Q_per_sample());
+  std::printf("whittle streamed g = %d N = %lld: push %.3f s (CPU %.3f), finish %.3f s (CPU %.3f), total %.3f s; "
+              "efficiency %.4f predicted %.4f; Q %s r=%d; peak RSS %ld MB (%ld MB before the stream)\n",
+              g, static_cast<long long>(n), t_push, c_push, t_fin, c_fin, t_push + t_fin, eff.ok() ? *eff : -1.0,
+              cal->predicted_efficiency, cal->whittle->q_structure.c_str(), cal->whittle->factor_rank, MaxRssMb(), rss0);
+  std::fflush(stdout);
+  if (whole) {
+    // The same record (the same seed), whole.
+    auto sim2 = vgyro::ArraySimulator::Create(model, so);
+    vgyro::GyroRecord rec;
+    rec.samples.resize(g, n);
+    rec.sample_period_s = model.sample_period_s();
+    rec.gyro_names = model.gyro_names();
+    for (std::int64_t k = 0; k < n; k += 65536) {
+      const Eigen::Index len = static_cast<Eigen::Index>(std::min<std::int64_t>(65536, n - k));
+      sim2->Generate(rec.samples.middleCols(k, len));
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    const std::clock_t c1 = std::clock();
+    auto w = vgyro::CalibrateRecord(rec, opt);
+    if (!w.ok()) return 1;
+    auto eff2 = vgyro::DriftEfficiency(w->model.Q_per_sample(), model.Q_per_sample());
+    const double dq = (w->model.Q_per_sample() - cal->model.Q_per_sample()).cwiseAbs().maxCoeff() /
+                      w->model.Q_per_sample().cwiseAbs().maxCoeff();
+    std::printf("whittle whole (baseline) g = %d: %.3f s (CPU %.3f); efficiency %.4f; max |dQ| / max |Q| against the "
+                "stream %.2e; peak RSS %ld MB\n",
+                g, Seconds(t1), double(std::clock() - c1) / CLOCKS_PER_SEC, eff2.ok() ? *eff2 : -1.0, dq, MaxRssMb());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -936,6 +1003,12 @@ int main(int argc, char** argv) {
     }
     return SpeedWhittle(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 28,
                         argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 10000000, joint, mask);
+  }
+  if (argc >= 2 && std::string(argv[1]) == "--stream-whittle") {
+    // --stream-whittle ARRAY G N [whole]
+    return StreamWhittle(argc > 2 ? argv[2] : "factor", argc > 3 ? std::atoi(argv[3]) : 28,
+                         argc > 4 ? static_cast<std::int64_t>(std::atof(argv[4])) : 10000000,
+                         argc > 5 && std::string(argv[5]) == "whole");
   }
   if (argc >= 2 && std::string(argv[1]) == "--whittle-mc") {
     // --whittle-mc ARRAY G N SEEDS [joint]

@@ -9,6 +9,7 @@ set(_tools_tests
   attack_test
   bad_input_test
   calibrate_cli_test
+  calibrate_stream_cli_test
   calibration_summary_test
   cli_messages_test
   cli_test
