@@ -25,8 +25,9 @@
 namespace vgyro::tools {
 namespace {
 
-// --streaming auto streams a whittle calibration from files of this size on (a record of 8 million doubles).
-constexpr std::uintmax_t kStreamFileBytes = std::uintmax_t{64} << 20;
+// --streaming auto streams a whittle calibration from files of this size on (2 million doubles: below it the
+// memory hardly matters, and the model is bit for bit the library's CalibrateRecord).
+constexpr std::uintmax_t kStreamFileBytes = std::uintmax_t{16} << 20;
 
 struct CalibrateArgs {
   std::string input;
@@ -326,7 +327,7 @@ void RegisterCalibrate(CLI::App& app, int* result) {
       ->capture_default_str();
   cmd->add_option("--streaming", args->streaming,
                   "whittle: stream the record from its file, its samples held in single precision (half the memory "
-                  "of the whole record; auto: files of 64 MiB or more; a record with gaps, missing samples or motion "
+                  "of the whole record; auto: files of 16 MiB or more; a record with gaps, missing samples or motion "
                   "is read whole)")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();

@@ -79,10 +79,14 @@ TEST_F(CalibrateStreamCli, BinaryAndCsvStreamedGiveTheWholeRecordsModel) {
     ASSERT_EQ(off.exit_code, 0) << off.err;
     EXPECT_EQ(off.err.find("streamed"), std::string::npos) << off.err;
     ExpectSameModelToRounding(dir_ + "/off.json", dir_ + "/on.json");
-    // auto: a file below 64 MiB is read whole (the same model file as off).
+    // auto: streamed from 16 MiB on (the CSV, 17 MB), else read whole (the binary file, 6 MiB: the same model
+    // file as off).
     const RunResult aut = Calibrate(rec, "auto", dir_ + "/auto.json");
     ASSERT_EQ(aut.exit_code, 0) << aut.err;
-    EXPECT_EQ(ReadFile(dir_ + "/auto.json"), ReadFile(dir_ + "/off.json")) << name;
+    const bool large = fs::file_size(rec) >= (std::uintmax_t{16} << 20);
+    EXPECT_EQ(large, name == "rec.csv") << fs::file_size(rec);
+    EXPECT_EQ(aut.err.find(": streamed (") != std::string::npos, large) << aut.err;
+    if (!large) EXPECT_EQ(ReadFile(dir_ + "/auto.json"), ReadFile(dir_ + "/off.json")) << name;
   }
 }
 
