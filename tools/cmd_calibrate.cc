@@ -148,19 +148,21 @@ int RunCalibrate(const CalibrateArgs& a) {
     // The record plus the calibration's largest workspace, refused before it is allocated when the two exceed
     // --max-memory (ReadRecord has already refused a record that alone exceeds it). The whole-record joint and
     // paper fits work in place (CalibrateRecordConsuming): the workspace is the static detector's window
-    // statistics or one gyro row, whichever is larger. --segments, --map, --accel-columns and the whittle
-    // method and angle input are counted with one more record-sized array (e.g. a mapped copy); conservative
-    // for a --map that only permutes and flips the columns, for angle input and for --segments with the
-    // overlapping estimator, which work in the record's storage (tools/segments.cc,
-    // CalibrateSegmentedRecordConsuming).
+    // statistics or one gyro row, whichever is larger, plus the --accel-columns rows (PrepareRecord maps and
+    // compacts the gyros in the record's storage). --segments, a --map with more gyros than columns read, the
+    // whittle method and angle input are counted with one more record-sized array (e.g. a mapped copy);
+    // conservative for angle input and for --segments with the overlapping estimator, which work in the
+    // record's storage (tools/segments.cc, CalibrateSegmentedRecordConsuming).
     const std::int64_t n = rec->samples.cols();
     const std::int64_t record_bytes = static_cast<std::int64_t>(rec->samples.size()) * 8;
     const std::int64_t times_bytes = static_cast<std::int64_t>(rec->time_s.size()) * 8 + times.bytes();
     const bool in_place = opt.method != CalibrationMethod::kWhittle && a.real.segments.empty() &&
-                          a.real.map.empty() && a.real.accel_columns.empty() && rec->kind == InputKind::kRate;
+                          static_cast<Eigen::Index>(a.real.map.size()) <= rec->samples.rows() &&
+                          rec->kind == InputKind::kRate;
     const std::int64_t workspace =
         in_place
-            ? std::max<std::int64_t>(8 * n, StaticDetectorBytes(n, rec->samples.rows(), rec->sample_period_s, a.real))
+            ? std::max<std::int64_t>(8 * n, StaticDetectorBytes(n, rec->samples.rows(), rec->sample_period_s, a.real)) +
+                  8 * n * static_cast<std::int64_t>(a.real.accel_columns.size())
             : record_bytes + 8 * n;
     const std::int64_t need = record_bytes + times_bytes + workspace;
     const auto mib = [](std::int64_t bytes) { return std::to_string((bytes + (std::int64_t{1} << 20) - 1) >> 20); };

@@ -373,49 +373,59 @@ StatusOr<PreparedRecord> PrepareRecord(GyroRecord rec, const RealRecordArgs& arg
   g.sample_period_s = rec.sample_period_s;
   g.kind = rec.kind;
   g.time_s = std::move(rec.time_s);
+  // Output gyro i is sign[i] * input row source[i]: the --map entries, or the rows that are not accelerometer
+  // channels.
+  std::vector<Eigen::Index> source;
+  std::vector<double> sign;
   if (!map.empty()) {
-    std::vector<int> source(map.size());
-    for (size_t i = 0; i < map.size(); ++i) {
-      source[i] = FindName(rec.gyro_names, map[i].source);
-      if (source[i] < 0) return NotFoundError("--map: no column '" + map[i].source + "' in the record");
-      g.gyro_names.push_back(map[i].name);
-    }
-    std::vector<int> sorted = source;
-    std::sort(sorted.begin(), sorted.end());
-    const bool permutation = static_cast<Eigen::Index>(map.size()) == rec.samples.rows() &&
-                             std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
-    if (permutation) {
-      // Every column of the record once (AdjustReadOptions read only the sources): the signed permutation
-      // epoch by epoch in the record's own storage instead of a second record-sized array.
-      const Eigen::Index m = static_cast<Eigen::Index>(map.size());
-      Eigen::VectorXd col(m);
-      for (Eigen::Index k = 0; k < N; ++k) {
-        for (Eigen::Index i = 0; i < m; ++i) {
-          col(i) = map[static_cast<size_t>(i)].sign * rec.samples(source[static_cast<size_t>(i)], k);
-        }
-        rec.samples.col(k) = col;
-      }
-      g.samples = std::move(rec.samples);
-    } else {
-      g.samples.resize(static_cast<Eigen::Index>(map.size()), N);
-      for (size_t i = 0; i < map.size(); ++i) {
-        g.samples.row(static_cast<Eigen::Index>(i)) = map[i].sign * rec.samples.row(source[i]);
-      }
+    for (const auto& e : map) {
+      const int k = FindName(rec.gyro_names, e.source);
+      if (k < 0) return NotFoundError("--map: no column '" + e.source + "' in the record");
+      source.push_back(k);
+      sign.push_back(e.sign);
+      g.gyro_names.push_back(e.name);
     }
   } else {
-    std::vector<Eigen::Index> rows;
     for (size_t k = 0; k < rec.gyro_names.size(); ++k) {
       if (!is_accel[k]) {
-        rows.push_back(static_cast<Eigen::Index>(k));
+        source.push_back(static_cast<Eigen::Index>(k));
+        sign.push_back(1.0);
         g.gyro_names.push_back(rec.gyro_names[k]);
       }
     }
-    if (rows.empty()) return InvalidArgumentError("no gyro columns left after --accel-columns");
-    if (rows.size() == rec.gyro_names.size()) {
-      g.samples = std::move(rec.samples);  // every column is a gyro: the record itself, no copy
-    } else {
-      g.samples.resize(static_cast<Eigen::Index>(rows.size()), N);
-      for (size_t i = 0; i < rows.size(); ++i) g.samples.row(static_cast<Eigen::Index>(i)) = rec.samples.row(rows[i]);
+    if (source.empty()) return InvalidArgumentError("no gyro columns left after --accel-columns");
+  }
+  const Eigen::Index m = static_cast<Eigen::Index>(source.size());
+  const Eigen::Index rows = rec.samples.rows();
+  bool identity = m == rows;
+  for (Eigen::Index i = 0; identity && i < m; ++i) identity = source[i] == i && sign[i] == 1.0;
+  if (identity) {
+    g.samples = std::move(rec.samples);  // every column is a gyro, in order: the record itself, no copy
+  } else if (m <= rows) {
+    // In the record's own storage, epoch by epoch with an m-sized temporary: output epoch k goes to
+    // [k m, (k + 1) m), which ends before input epoch k + 1 starts at (k + 1) rows (m <= rows), so no input
+    // still to be read is overwritten (the accelerometer rows were copied out above). The column-major m x N
+    // result is then the front of the buffer, whose tail is released in place (a realloc; no second array).
+    double* data = rec.samples.data();
+    Eigen::VectorXd col(m);
+    for (Eigen::Index k = 0; k < N; ++k) {
+      const double* in = data + k * rows;
+      for (Eigen::Index i = 0; i < m; ++i) col(i) = sign[static_cast<size_t>(i)] * in[source[static_cast<size_t>(i)]];
+      std::copy(col.data(), col.data() + m, data + k * m);
+    }
+    if (m < rows) {
+      // resize() keeps the storage when the size does not change (Eigen's documented no-op); conservativeResize
+      // of a one-row matrix's column count reallocates in place.
+      rec.samples.resize(1, rows * N);
+      rec.samples.conservativeResize(1, m * N);
+      rec.samples.resize(m, N);
+    }
+    g.samples = std::move(rec.samples);
+  } else {
+    // More gyros than columns read (a column mapped twice): a new array.
+    g.samples.resize(m, N);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      g.samples.row(i) = sign[static_cast<size_t>(i)] * rec.samples.row(source[static_cast<size_t>(i)]);
     }
   }
   if (args.scale != 1.0) g.samples *= args.scale;

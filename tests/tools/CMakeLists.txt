@@ -21,6 +21,7 @@ set(_tools_tests
   kalibr_test
   memory_limit_cli_test
   noise_floor_test
+  prepare_record_test
   real_data_test
   report_notes_test
   report_test
