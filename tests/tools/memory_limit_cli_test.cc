@@ -87,6 +87,24 @@ TEST_F(MemoryLimitCli, SegmentedCalibrationCountsItsSecondArray) {
   EXPECT_FALSE(fs::exists(out));
 }
 
+// --accel-columns and a --map with no more gyros than columns read work in the record's storage (PrepareRecord):
+// the workspace is one gyro row (0.76 MiB) plus the two accelerometer rows (1.53 MiB), 6.87 MiB in all, so 6 MiB
+// is refused and 7 MiB is enough (9.92 MiB with one more record-sized array before session 16).
+TEST_F(MemoryLimitCli, AccelerometerColumnsCountTheirRowsNotACopy) {
+  const fs::path out = dir_ / "m.json";
+  const std::string base = "calibrate -q --allow-unidentified --allow-misfit " + rec_.string() +
+                           " --map a=g1,b=-g0,c=g2,d=-g3 --accel-columns g4,g5 -o " + out.string();
+  const RunResult r = RunVgyro(base + " --max-memory 6", dir_.string());
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("needs about 7 MiB (the record, 5 MiB, and the static detector's workspace, 3 MiB)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  const RunResult ok = RunVgyro(base + " --max-memory 7", dir_.string());
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(out));
+}
+
 // compare holds the record and one fused output (N + 1 doubles: 0.76 MiB; its Allan statistics and then the
 // gyros' reuse their own storage): 5.34 MiB in all, so 5 MiB is refused and 6 MiB is enough.
 TEST_F(MemoryLimitCli, CompareRefusesTheRecordOrItsWorkspaceBeyondTheLimit) {
