@@ -28,6 +28,11 @@ void SetWhittleAllan(StatusOr<AllanCovarianceSet> set, std::int64_t n_rate, doub
 std::future<KernelMatrices> LaunchAdequacyKernels(const AllanCovarianceSet& set);
 void SetWhittleScreen(const StatusOr<ScaleScreenRecordStats>& rs, const CalibrationOptions& options,
                       CalibrationResult* out, std::vector<std::string>* notes);
+// The whittle method on the segments of a rate record (CalibrateSegmentedRecord): pooled octave Allan variances,
+// the segment-pooled screen and spectrum (ComputeSegmentedWhittleSpectrum), then CalibrateWhittleSpectrum.
+StatusOr<CalibrationResult> CalibrateSegmentedRecordWhittle(const GyroRecord& rate,
+                                                            const std::vector<SampleSegment>& segments,
+                                                            const CalibrationOptions& options);
 StatusOr<CalibrationResult> CalibrateWhittleSpectrum(CalibrationResult out, std::vector<std::string> screen_notes,
                                                      std::future<KernelMatrices> adequacy_kernels, WhittleSpectrum sp,
                                                      const std::vector<std::string>& names, double T,

@@ -8,6 +8,7 @@
 
 #include "calibrate_internal.h"
 #include "fit_internal.h"
+#include "vgyro/allan/segmented_allan.h"
 #include "vgyro/calib/adequacy.h"
 #include "vgyro/calib/allan.h"
 #include "vgyro/calib/fit.h"
@@ -98,6 +99,57 @@ StatusOr<CalibrationResult> CalibrateRecordWhittle(const GyroRecord& record, Gyr
                                                                  : ComputeWhittleSpectrum(record, options.whittle));
   return CalibrateWhittleSpectrum(std::move(out), std::move(screen_notes), std::move(adequacy_kernels), std::move(sp),
                                   record.gyro_names, T, options);
+}
+
+StatusOr<CalibrationResult> CalibrateSegmentedRecordWhittle(const GyroRecord& rate,
+                                                            const std::vector<SampleSegment>& segments,
+                                                            const CalibrationOptions& options) {
+  const int g = rate.num_gyros();
+  const double T = rate.sample_period_s;
+  const std::vector<std::int64_t> lengths = SegmentLengths(segments);
+  std::int64_t n_rate = 0;
+  for (std::int64_t v : lengths) n_rate += v;
+  if (options.progress) {
+    std::ostringstream os;
+    os << "whittle spectrum: " << g << " gyros, " << segments.size() << " segments, " << n_rate
+       << " epochs, taper " << options.whittle.taper_fraction << ", " << options.whittle.frequency_bins
+       << " bins per segment (each segment transformed on its own, the bins pooled)";
+    options.progress(os.str());
+  }
+  CalibrationResult out;
+  {
+    // Each gyro's Allan variances at the non-overlapping octaves, pooled over the segments.
+    auto m = MakeSegmentScales("octave", lengths, AllanEstimator::kNonOverlapping);
+    StatusOr<AllanCovarianceSet> set =
+        m.ok() && !m->empty() ? ComputeSegmentedAllanCovariance(rate, segments, AllanEstimator::kNonOverlapping, *m,
+                                                                /*full_matrix=*/false)
+                              : StatusOr<AllanCovarianceSet>(OutOfRangeError("no octave scale"));
+    SetWhittleAllan(std::move(set), n_rate, T, rate.gyro_names, &out);
+  }
+  std::future<KernelMatrices> adequacy_kernels = LaunchAdequacyKernels(out.acov);
+  std::vector<std::string> screen_notes;
+  if (options.whittle.mask.enabled) {
+    if (options.progress) {
+      options.progress("line and colour screen (Welch periodogram of each gyro, pooled over segments) for the "
+                       "frequency mask");
+    }
+    SetWhittleScreen(ScreenSegmentedRecordStats(rate, segments, options.screen), options, &out, &screen_notes);
+  }
+  std::int64_t left_out = 0;
+  VGYRO_ASSIGN_OR_RETURN(WhittleSpectrum sp,
+                         ComputeSegmentedWhittleSpectrum(rate, segments, options.whittle, &left_out));
+  {
+    std::ostringstream os;
+    os << "whittle likelihood summed over " << sp.num_segments << " segments (" << sp.num_samples
+       << " samples; each segment's differences transformed on its own, so no difference straddles a gap)";
+    if (left_out > 0) {
+      os << "; " << (static_cast<int>(segments.size()) - sp.num_segments) << " segments of fewer than 64 samples ("
+         << left_out << " epochs) are left out of the spectrum (they stay in the Allan variances)";
+    }
+    screen_notes.push_back(os.str());
+  }
+  return CalibrateWhittleSpectrum(std::move(out), std::move(screen_notes), std::move(adequacy_kernels), std::move(sp),
+                                  rate.gyro_names, T, options);
 }
 
 StatusOr<CalibrationResult> CalibrateWhittleSpectrum(CalibrationResult out, std::vector<std::string> screen_notes,

@@ -30,6 +30,14 @@ StatusOr<CalibrationResult> SegmentedImpl(const GyroRecord& record, const std::v
     if (angle) r.end -= 1;
     if (r.length() >= 1) segs.push_back(r);
   }
+  if (options.method == CalibrationMethod::kWhittle) {
+    StatusOr<CalibrationResult> w = calib_internal::CalibrateSegmentedRecordWhittle(rate, segs, options);
+    if (consume != nullptr) {
+      consume->samples = Eigen::MatrixXd();
+      consume->time_s = Eigen::VectorXd();
+    }
+    return w;
+  }
   const std::vector<std::int64_t> lengths = SegmentLengths(segs);
   VGYRO_ASSIGN_OR_RETURN(std::vector<std::int64_t> m, MakeSegmentScales(options.taus, lengths, estimator));
   if (options.progress) {

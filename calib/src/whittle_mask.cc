@@ -11,6 +11,11 @@ namespace vgyro {
 
 void WhittleBinFrequencies(const WhittleSpectrum& sp, std::vector<double>* low_hz, std::vector<double>* high_hz) {
   const size_t nb = sp.count.size();
+  if (sp.low_hz.size() == nb && sp.high_hz.size() == nb) {  // a segment-pooled spectrum carries them
+    *low_hz = sp.low_hz;
+    *high_hz = sp.high_hz;
+    return;
+  }
   low_hz->assign(nb, 0.0);
   high_hz->assign(nb, 0.0);
   // Transform length L = num_samples - 1 differences; ordinate k is at k / (L T) Hz.
@@ -28,7 +33,9 @@ double LineBandHalfWidthHz(const WhittleSpectrum& sp, const SpectralLine& line, 
   const double T = sp.sample_period_s, fs = 1.0 / T;
   const double welch = line.welch_segment_length > 0 ? 3.0 * fs / line.welch_segment_length : 0.0;
   if (!(line.power_rad2_per_s2 > 0.0) || !(line.broadband_psd > 0.0) || !(line_leakage > 0.0)) return welch;
-  const double L = static_cast<double>(std::max<std::int64_t>(sp.num_samples - 1, 1));
+  // Segment-pooled: the shortest segment's transform, whose leakage reaches farthest in Hz.
+  const double L = static_cast<double>(sp.shortest_transform_length > 0 ? sp.shortest_transform_length
+                                                                        : std::max<std::int64_t>(sp.num_samples - 1, 1));
   const double w = std::floor(sp.taper_fraction * L / 2.0);
   // E(nu) <= target: the leakage at offset nu is below line_leakage of the floor.
   const double target = line_leakage * L * line.broadband_psd / (line.power_rad2_per_s2 * T);
@@ -57,9 +64,16 @@ WhittleSpectrum KeepWhittleBins(const WhittleSpectrum& sp, const std::vector<boo
   out.taper_fraction = sp.taper_fraction;
   out.variance_inflation = sp.variance_inflation;
   out.gyro_names = sp.gyro_names;
+  out.num_segments = sp.num_segments;
+  out.shortest_transform_length = sp.shortest_transform_length;
   out.num_frequencies = 0;
+  const bool pooled = sp.low_hz.size() == sp.count.size() && sp.high_hz.size() == sp.count.size();
   for (size_t b = 0; b < sp.count.size(); ++b) {
     if (b < kept.size() && !kept[b]) continue;
+    if (pooled) {
+      out.low_hz.push_back(sp.low_hz[b]);
+      out.high_hz.push_back(sp.high_hz[b]);
+    }
     out.count.push_back(sp.count[b]);
     out.a.push_back(sp.a[b]);
     out.omega.push_back(sp.omega[b]);

@@ -11,6 +11,7 @@
 
 #include "fftw_planner.h"
 #include "vgyro/calib/whittle.h"
+#include "vgyro/calib/whittle_mask.h"
 #include "vgyro/core/huge_pages.h"
 
 namespace vgyro {
@@ -422,6 +423,73 @@ StatusOr<WhittleSpectrum> SpectrumImpl(const GyroRecord& record, const WhittleOp
 
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const WhittleOptions& options) {
   return SpectrumImpl(record, options, nullptr);
+}
+
+StatusOr<WhittleSpectrum> ComputeSegmentedWhittleSpectrum(const GyroRecord& rate_record,
+                                                          const std::vector<SampleSegment>& segments,
+                                                          const WhittleOptions& options,
+                                                          std::int64_t* left_out_epochs) {
+  VGYRO_RETURN_IF_ERROR(options.Validate());
+  VGYRO_RETURN_IF_ERROR(rate_record.Validate());
+  if (rate_record.kind != InputKind::kRate) return InvalidArgumentError("whittle: segments of a rate record are needed");
+  const int g = rate_record.num_gyros();
+  const double T = rate_record.sample_period_s;
+  std::int64_t prev_end = 0;
+  struct Bin {
+    double low_hz, high_hz, count, a, omega;
+    Eigen::MatrixXd periodogram;
+  };
+  std::vector<Bin> bins;
+  WhittleSpectrum out;
+  out.sample_period_s = T;
+  out.taper_fraction = options.taper_fraction;
+  out.gyro_names = rate_record.gyro_names;
+  double inflation_sum = 0.0;
+  for (const SampleSegment& s : segments) {
+    if (s.begin < prev_end || s.end <= s.begin || s.end > rate_record.num_epochs()) {
+      return InvalidArgumentError("whittle: segments must be disjoint, increasing and inside the record");
+    }
+    prev_end = s.end;
+    if (s.length() < 64) {
+      if (left_out_epochs != nullptr) *left_out_epochs += s.length();
+      continue;
+    }
+    GyroRecord piece;  // one segment at a time
+    piece.sample_period_s = T;
+    piece.kind = InputKind::kRate;
+    piece.gyro_names = rate_record.gyro_names;
+    piece.samples = rate_record.samples.middleCols(s.begin, s.length());
+    VGYRO_ASSIGN_OR_RETURN(const WhittleSpectrum sp, ComputeWhittleSpectrum(piece, options));
+    std::vector<double> lo, hi;
+    WhittleBinFrequencies(sp, &lo, &hi);
+    for (size_t b = 0; b < sp.count.size(); ++b) {
+      bins.push_back({lo[b], hi[b], sp.count[b], sp.a[b], sp.omega[b], sp.periodogram[b]});
+    }
+    out.num_samples += sp.num_samples;
+    out.num_frequencies += sp.num_frequencies;
+    inflation_sum += sp.variance_inflation * static_cast<double>(sp.num_frequencies);
+    const std::int64_t L = sp.num_samples - 1;
+    out.shortest_transform_length =
+        out.shortest_transform_length == 0 ? L : std::min(out.shortest_transform_length, L);
+    ++out.num_segments;
+  }
+  if (out.num_segments == 0) {
+    return OutOfRangeError("whittle: no segment has the 64 rate samples a spectrum needs");
+  }
+  // The taper's variance inflation differs by segment only through its length (rounding of the ramp): the mean
+  // over the Fourier frequencies.
+  out.variance_inflation = inflation_sum / static_cast<double>(out.num_frequencies);
+  std::stable_sort(bins.begin(), bins.end(), [](const Bin& x, const Bin& y) { return x.omega < y.omega; });
+  for (Bin& b : bins) {
+    out.low_hz.push_back(b.low_hz);
+    out.high_hz.push_back(b.high_hz);
+    out.count.push_back(b.count);
+    out.a.push_back(b.a);
+    out.omega.push_back(b.omega);
+    out.periodogram.push_back(std::move(b.periodogram));
+  }
+  (void)g;
+  return out;
 }
 
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrumFromSamples(float* rows, std::int64_t row_stride,

@@ -17,6 +17,7 @@ set(_calib_tests
   whittle_factor_test
   white_noise_test
   whittle_mask_test
+  whittle_segmented_test
   whittle_spectrum_test
   whittle_stream_test
   whittle_test

@@ -103,22 +103,23 @@ void WriteLines(const std::string& path, const std::vector<std::string>& lines) 
   for (const auto& l : lines) out << l << "\n";
 }
 
-// A gap splits the record into segments, which the whittle method does not calibrate: the streamed attempt
-// gives up and the whole-record path's error and exit code follow.
-TEST_F(CalibrateStreamCli, AGapIsReadWholeAndGetsTheWholeRecordPathsAnswer) {
+// A gap splits the record into segments: the streamed attempt gives up, and the whole-record path calibrates the
+// segments (the whittle likelihood summed over them), the same model file as --streaming off.
+TEST_F(CalibrateStreamCli, AGapIsReadWholeAndCalibratedInSegments) {
   std::vector<std::string> lines = Lines(Simulate("rec.csv", 1 << 17));
   lines.erase(lines.begin() + 70001, lines.begin() + 70101);  // 100 epochs missing: a gap of 101 s
   const std::string gap = dir_ + "/gap.csv";
   WriteLines(gap, lines);
   const RunResult on = Calibrate(gap, "on", dir_ + "/on.json");
   const RunResult off = Calibrate(gap, "off", dir_ + "/off.json");
+  ASSERT_EQ(off.exit_code, 0) << off.err;
+  ASSERT_EQ(on.exit_code, 0) << on.err;
   EXPECT_NE(on.err.find("read whole: a time gap at epoch 70000 splits the record into segments"), std::string::npos)
       << on.err;
-  EXPECT_EQ(on.exit_code, off.exit_code) << on.err;
   EXPECT_NE(on.err.find("segments: 2 segments"), std::string::npos) << on.err;
-  EXPECT_EQ(on.err.substr(on.err.find("read whole") + 1).find("streamed"), std::string::npos);
-  EXPECT_EQ(fs::exists(dir_ + "/on.json"), fs::exists(dir_ + "/off.json"));
-  if (fs::exists(dir_ + "/off.json")) EXPECT_EQ(ReadFile(dir_ + "/on.json"), ReadFile(dir_ + "/off.json"));
+  EXPECT_NE(on.err.find("whittle likelihood summed over 2 segments"), std::string::npos) << on.err;
+  EXPECT_EQ(on.err.substr(on.err.find("read whole") + 1).find(": streamed ("), std::string::npos);
+  EXPECT_EQ(ReadFile(dir_ + "/on.json"), ReadFile(dir_ + "/off.json"));
 }
 
 TEST_F(CalibrateStreamCli, MotionIsReadWholeAndRefusedAsTheWholeRecordPathDoes) {

@@ -32,6 +32,7 @@
 
 #include <Eigen/Core>
 
+#include "vgyro/allan/segmented_allan.h"
 #include "vgyro/calib/fit.h"
 #include "vgyro/core/gyro_record.h"
 #include "vgyro/core/status.h"
@@ -95,6 +96,12 @@ struct WhittleSpectrum {
   std::vector<double> omega;           // mean frequency of the bin, rad/sample
   std::vector<Eigen::MatrixXd> periodogram;  // mean Re I(w) over the bin, g x g
   std::vector<std::string> gyro_names;
+  // Pooled over the segments of a record (ComputeSegmentedWhittleSpectrum): each bin's lowest and highest
+  // Fourier frequency, Hz (the bins sorted by frequency), the segments' count and the shortest one's transform
+  // length (for the line bands' leakage). Empty / 0 for one record, whose grid gives the frequencies.
+  std::vector<double> low_hz, high_hz;
+  int num_segments = 0;
+  std::int64_t shortest_transform_length = 0;
   int num_gyros() const { return periodogram.empty() ? 0 : static_cast<int>(periodogram[0].rows()); }
   double duration_s() const { return static_cast<double>(num_samples) * sample_period_s; }
 };
@@ -109,6 +116,18 @@ StatusOr<WhittleSpectrum> ComputeWhittleSpectrum(const GyroRecord& record, const
 // options.threads at a time, instead of in a second array. Bit-identical results. record->samples and
 // record->time_s are released on return, whatever the outcome.
 StatusOr<WhittleSpectrum> ComputeWhittleSpectrumConsuming(GyroRecord* record, const WhittleOptions& options = {});
+// The spectrum of a rate record's segments (disjoint, increasing; as in vgyro/allan/segmented_allan.h): each
+// segment's tapered first differences transformed on its own (no difference straddles a boundary), its bins
+// made as for a record of that length, and all bins pooled, sorted by frequency. The differences of disjoint
+// segments are independent under the white-plus-random-walk model (each depends on the noise and the random
+// walk's increments inside its own segment), so the Whittle likelihood of the pooled bins is the sum of the
+// segments' likelihoods. Segments of fewer than 64 samples are left out; their epochs are added to
+// *left_out_epochs (optional). kOutOfRange when no segment is long enough; kInvalidArgument for angle input.
+StatusOr<WhittleSpectrum> ComputeSegmentedWhittleSpectrum(const GyroRecord& rate_record,
+                                                          const std::vector<SampleSegment>& segments,
+                                                          const WhittleOptions& options = {},
+                                                          std::int64_t* left_out_epochs = nullptr);
+
 // The same from each gyro's n_rate rate samples held in single precision (less a constant of the caller's
 // choice, e.g. the first sample, which no difference sees): gyro i's at rows + i * row_stride (row_stride >=
 // n_rate). Each gyro's spectrum is written over its own samples (they are not needed afterwards), so the spectrum
