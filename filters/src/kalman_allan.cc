@@ -87,11 +87,12 @@ double TriangleAutocorrelation(std::int64_t m, std::int64_t delta) {
 }
 
 // A stationary linear system X_k = Tm X_{k-1} + G xi_k (xi white, covariance W) with Tm = [A B; 0 D]
-// (the filter's no states first, then the noise states), output C X_k with C nonzero on the filter's
-// states only. Next() gives its autocovariance at lags 0, 1, 2, ..: C Tm^delta Sigma C', Sigma by doubling.
+// (the filter's no states first, then the noise states), output C X_k (p rows) with C nonzero on the
+// filter's states only. Next() gives its autocovariance at lags 0, 1, 2, ..: Cov(C X_{k+delta}, C X_k) =
+// C Tm^delta Sigma C' (p x p), Sigma by doubling.
 class Autocovariance {
  public:
-  Status Init(const Eigen::MatrixXd& Tm, const Eigen::MatrixXd& G, const Eigen::MatrixXd& W, const Eigen::RowVectorXd& C,
+  Status Init(const Eigen::MatrixXd& Tm, const Eigen::MatrixXd& G, const Eigen::MatrixXd& W, const Eigen::MatrixXd& C,
               Eigen::Index no) {
     const Eigen::Index n = Tm.rows();
     no_ = no;
@@ -115,47 +116,68 @@ class Autocovariance {
     D_ = Tm.bottomRightCorner(nr_, nr_);
     diag_ = D_.isDiagonal(0.0);
     dd_ = D_.diagonal();
-    c_ = C.head(no);
+    c_ = C.leftCols(no);
     v_ = Sigma * C.transpose();
-    vn_.resize(n);
+    vn_.resize(n, C.rows());
     return OkStatus();
   }
-  double Next() {
-    const double out = c_.dot(v_.head(no_));
-    vn_.head(no_).noalias() = A_ * v_.head(no_);
+  // The autocovariance at the next lag into *out (p x p).
+  void Next(Eigen::MatrixXd* out) {
+    out->noalias() = c_ * v_.topRows(no_);
+    vn_.topRows(no_).noalias() = A_ * v_.topRows(no_);
     if (nr_ > 0) {
-      vn_.head(no_).noalias() += B_ * v_.tail(nr_);
+      vn_.topRows(no_).noalias() += B_ * v_.bottomRows(nr_);
       if (diag_) {
-        vn_.tail(nr_) = dd_.cwiseProduct(v_.tail(nr_));
+        vn_.bottomRows(nr_) = dd_.asDiagonal() * v_.bottomRows(nr_);
       } else {
-        vn_.tail(nr_).noalias() = D_ * v_.tail(nr_);
+        vn_.bottomRows(nr_).noalias() = D_ * v_.bottomRows(nr_);
       }
     }
     v_.swap(vn_);
-    return out;
   }
 
  private:
   Eigen::Index no_ = 0, nr_ = 0;
   Eigen::MatrixXd A_, B_, D_;
   bool diag_ = false;
-  Eigen::VectorXd dd_, v_, vn_;
-  Eigen::RowVectorXd c_;
+  Eigen::VectorXd dd_;
+  Eigen::MatrixXd c_, v_, vn_;
 };
+
+}  // namespace
 
 // The general state-space evaluation (kalman_allan.h), in two independent parts so that no sum cancels
 // badly: the stationary inputs (white noise, Gauss-Markov, flicker, quantization) through the output's
 // own autocovariance rho with the Allan filter's autocorrelation kappa (|kappa| <= 2m), and the random
 // walks (the gyros' and the true rate's) through the output's first differences with tau_m.
-StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& model, const KalmanSteadyState& ss,
-                                                      const std::vector<std::int64_t>& m,
-                                                      const KalmanAllanOptions& options) {
+
+StatusOr<std::vector<Eigen::MatrixXd>> LinearFilterAllanCovariance(const ArrayNoiseModel& model,
+                                                                   const std::vector<int>& gyros,
+                                                                   const Eigen::MatrixXd& K, const Eigen::MatrixXd& A,
+                                                                   const Eigen::MatrixXd& output,
+                                                                   const std::vector<std::int64_t>& m,
+                                                                   const KalmanAllanOptions& options) {
   const double T = model.sample_period_s();
-  const std::vector<int>& gyros = ss.gyros;
   const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
-  const Eigen::MatrixXd& K = ss.observable_gain;
-  const Eigen::MatrixXd& A = ss.observable_closed_loop;
   const Eigen::Index no = A.rows();
+  const Eigen::Index p = output.rows();
+  if (s == 0 || A.cols() != no || K.rows() != no || K.cols() != s || output.cols() != no || p == 0) {
+    return InvalidArgumentError("linear filter Allan covariance: inconsistent filter dimensions");
+  }
+  for (int i : gyros) {
+    if (i < 0 || i >= model.num_gyros()) return InvalidArgumentError("linear filter Allan covariance: bad gyro index");
+  }
+  if (!(options.true_rate_q_w_rad2_per_s3 >= 0) || !std::isfinite(options.true_rate_q_w_rad2_per_s3) ||
+      (options.true_rate_q_w_rad2_per_s3 > 0 && p != 1)) {
+    return InvalidArgumentError("linear filter Allan covariance: true_rate_q_w must be finite, >= 0, and 0 unless "
+                                "the output is one rate");
+  }
+  for (std::int64_t mm : m) {
+    if (mm < 1 || mm > (std::int64_t{1} << 31)) {
+      return InvalidArgumentError("linear filter Allan covariance: cluster sizes must be in [1, 2^31], got " +
+                                  std::to_string(mm));
+    }
+  }
   Eigen::MatrixXd R_d(s, s), Q_d(s, s);
   for (Eigen::Index a = 0; a < s; ++a) {
     for (Eigen::Index b = 0; b < s; ++b) {
@@ -170,8 +192,7 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
   };
   std::int64_t m_max = 1;
   for (std::int64_t mm : m) m_max = std::max(m_max, mm);
-  Eigen::RowVectorXd gz = Eigen::RowVectorXd::Zero(no);
-  gz.head(s) = ss.dc_weights.transpose();   // w_hat = gamma' z_hat (+ const)
+  const Eigen::MatrixXd& gz = output;   // the output C o_k (e.g. w_hat = gamma' z_hat (+ const))
 
   // Part 1, stationary inputs. y_k = E_ar c_k + v_k (+ e_k) + (q_k - q_{k-1}) / T, c_k = Phi c_{k-1} + eta_k.
   // X = [o (no); c (nar); eps_k = (v + e, q) (ne)], o_k = A o_{k-1} + K y_k.
@@ -229,8 +250,8 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
   Eigen::MatrixXd W1 = Eigen::MatrixXd::Zero(nar + ne, nar + ne);
   W1.topLeftCorner(nar, nar) = eta_var.asDiagonal();
   W1.bottomRightCorner(ne, ne) = V;
-  Eigen::RowVectorXd C1 = Eigen::RowVectorXd::Zero(n1);
-  C1.head(no) = gz;
+  Eigen::MatrixXd C1 = Eigen::MatrixXd::Zero(p, n1);
+  C1.leftCols(no) = gz;
   Autocovariance rho;
   VGYRO_RETURN_IF_ERROR(rho.Init(T1, G1, W1, C1, no));
 
@@ -258,8 +279,8 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
   T2.block(no + n2, no, n2, n2).setIdentity();
   G2.topRows(no) = K * N0;
   G2.block(no, 0, n2, n2).setIdentity();
-  Eigen::RowVectorXd C2 = Eigen::RowVectorXd::Zero(nt);
-  C2.head(no) = gz;
+  Eigen::MatrixXd C2 = Eigen::MatrixXd::Zero(p, nt);
+  C2.leftCols(no) = gz;
   Autocovariance gd;
   if (rate) {
     // The output reads u_w,{k-1} from the second slot: fold it into the filter block by one more state.
@@ -271,29 +292,31 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
     T3.block(no + 1 + n2, no + 1, n2, n2).setIdentity();
     G3.topRows(no) = K * N0;
     G3.block(no + 1, 0, n2, n2).setIdentity();
-    Eigen::RowVectorXd C3 = Eigen::RowVectorXd::Zero(nt + 1);
-    C3.head(no) = gz;
-    C3(no) = -1.0;
+    Eigen::MatrixXd C3 = Eigen::MatrixXd::Zero(1, nt + 1);
+    C3.leftCols(no) = gz;
+    C3(0, no) = -1.0;
     VGYRO_RETURN_IF_ERROR(gd.Init(T3, G3, V2, C3, no + 1));
   } else {
     VGYRO_RETURN_IF_ERROR(gd.Init(T2, G2, V2, C2, no));
   }
 
   // Rate ramp: the mean of d is G(1) K T.
-  const double mu = (ramp.array() != 0.0).any()
-                        ? gz.dot((Eigen::MatrixXd::Identity(no, no) - A).partialPivLu().solve(K * (ramp * T)))
-                        : 0.0;
+  const Eigen::VectorXd mu =
+      (ramp.array() != 0.0).any()
+          ? Eigen::VectorXd(gz * (Eigen::MatrixXd::Identity(no, no) - A).partialPivLu().solve(K * (ramp * T)))
+          : Eigen::VectorXd::Zero(p);
   // One pass over the lags for every scale: scale m needs lags below 2m (rho) and 2m - 1 (gd).
   //   AV(m) = [sum_delta kappa_m(delta) rho(delta) + sum_delta tau_m(delta) gd(delta)] / (2 m^2) + m^2 mu^2 / 2,
   // kappa_m(delta) = sum_l f_l f_{l+delta}, f = (-1 x m, +1 x m): 2m - 3 delta up to m, delta - 2m to 2m.
-  std::vector<double> s1(m.size(), 0.0), s2(m.size(), 0.0);
+  std::vector<Eigen::MatrixXd> s1(m.size(), Eigen::MatrixXd::Zero(p, p)), s2 = s1;
+  Eigen::MatrixXd r(p, p), d(p, p);
   std::vector<size_t> order(m.size());
   for (size_t k = 0; k < m.size(); ++k) order[k] = k;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return m[a] < m[b]; });
   size_t lo = 0;   // order[lo..] are the scales that still need this lag
   for (std::int64_t dl = 0; dl < 2 * m_max; ++dl) {
-    const double r = rho.Next();
-    const double d = gd.Next();
+    rho.Next(&r);
+    gd.Next(&d);
     const double twice = dl == 0 ? 1.0 : 2.0;
     const double x = static_cast<double>(dl);
     while (lo < order.size() && dl >= 2 * m[order[lo]]) ++lo;
@@ -306,16 +329,16 @@ StatusOr<std::vector<double>> StateSpaceAllanVariance(const ArrayNoiseModel& mod
       if (dl <= 2 * mm - 2) s2[k] += twice * TriangleAutocorrelation(mm, dl) * d;
     }
   }
-  std::vector<double> out;
+  // Lags delta >= 1 stand for +-delta: rho(-delta) = rho(delta)', so the sums are symmetrized.
+  std::vector<Eigen::MatrixXd> out;
   out.reserve(m.size());
   for (size_t k = 0; k < m.size(); ++k) {
     const double md = static_cast<double>(m[k]);
-    out.push_back((s1[k] + s2[k]) / (2.0 * md * md) + 0.5 * md * md * mu * mu);
+    const Eigen::MatrixXd S = s1[k] + s2[k];
+    out.push_back(0.5 * (S + S.transpose()) / (2.0 * md * md) + 0.5 * md * md * mu * mu.transpose());
   }
   return out;
 }
-
-}  // namespace
 
 StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel& model, double q_w,
                                                            const std::vector<int>& gyros,
@@ -334,7 +357,18 @@ StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel
   if (options.include_extra_terms && !model.extra_terms().empty()) {
     for (int i : gyros) extra = extra || model.extra_terms()[static_cast<size_t>(i)].any();
   }
-  if (options.state_space || extra || !ss.gm_gyros.empty()) return StateSpaceAllanVariance(model, ss, m, options);
+  if (options.state_space || extra || !ss.gm_gyros.empty()) {
+    const Eigen::Index no = ss.observable_closed_loop.rows();
+    Eigen::MatrixXd out = Eigen::MatrixXd::Zero(1, no);
+    out.leftCols(static_cast<Eigen::Index>(gyros.size())) = ss.dc_weights.transpose();   // w_hat = gamma' z_hat
+    VGYRO_ASSIGN_OR_RETURN(const std::vector<Eigen::MatrixXd> av,
+                           LinearFilterAllanCovariance(model, ss.gyros, ss.observable_gain, ss.observable_closed_loop,
+                                                       out, m, options));
+    std::vector<double> scalar;
+    scalar.reserve(av.size());
+    for (const Eigen::MatrixXd& a : av) scalar.push_back(a(0, 0));
+    return scalar;
+  }
   const double T = model.sample_period_s();
   const Eigen::Index s = static_cast<Eigen::Index>(gyros.size());
   Eigen::MatrixXd R_d(s, s), Q_d(s, s);

@@ -40,6 +40,8 @@
 #include <cstdint>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "vgyro/core/status.h"
 #include "vgyro/filters/fuser.h"
 #include "vgyro/models/array_noise_model.h"
@@ -69,6 +71,22 @@ StatusOr<std::vector<double>> KalmanPredictedAllanVariance(const ArrayNoiseModel
                                                            const std::vector<int>& gyros,
                                                            const std::vector<std::int64_t>& m,
                                                            const KalmanAllanOptions& options = {});
+
+// The general state-space evaluation above for any stable LTI filter of the measured gyros `gyros`:
+// o_k = closed_loop o_{k-1} + gain y_S,k (gain: n_o x s), output `output` o_k (p x n_o; p rates). Used by
+// KalmanPredictedAllanVariance (p = 1, output [gamma' 0]) and by the 3-axis Kalman filter's prediction
+// (imu_kalman_allan.h; p = 3, output [Gamma 0]). Returns the p x p overlapping Allan covariance of the
+// output, (rad/s)^2, at each cluster size m, on data drawn from `model` (options: sampling,
+// include_extra_terms, true_rate_q_w (p = 1 only: the output is then the error against a random-walk true
+// rate seen by every gyro)). kInvalidArgument for inconsistent dimensions or bad m, kFailedPrecondition
+// when the filter is not stable.
+StatusOr<std::vector<Eigen::MatrixXd>> LinearFilterAllanCovariance(const ArrayNoiseModel& model,
+                                                                   const std::vector<int>& gyros,
+                                                                   const Eigen::MatrixXd& gain,
+                                                                   const Eigen::MatrixXd& closed_loop,
+                                                                   const Eigen::MatrixXd& output,
+                                                                   const std::vector<std::int64_t>& m,
+                                                                   const KalmanAllanOptions& options = {});
 
 }  // namespace vgyro
 
