@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <string>
 
+#include "vgyro/filters/kalman_allan.h"
+
 namespace vgyro {
 namespace {
 
@@ -39,10 +41,42 @@ StatusOr<std::vector<Eigen::Matrix3d>> ImuKalmanPredictedAllanCovariance(const I
                                                                          const std::vector<std::int64_t>& m,
                                                                          const ImuKalmanAllanOptions& options) {
   const Eigen::Index s = static_cast<Eigen::Index>(ss.gyros.size());
-  if (ss.gauss_markov) {
-    return FailedPreconditionError(
-        "imu kalman allan: the prediction does not cover a filter with Gauss-Markov states (its closed loop has "
-        "no real modal form); use the filter's predicted noise, or kalman_gauss_markov = off");
+  bool extra = false;
+  if (options.include_extra_terms && !model.extra_terms().empty()) {
+    for (int i : ss.gyros) {
+      if (i < 0 || i >= model.num_gyros()) return InvalidArgumentError("imu kalman allan: bad gyro index in the steady state");
+      extra = extra || model.extra_terms()[static_cast<size_t>(i)].any();
+    }
+  }
+  if (ss.gauss_markov || extra || options.state_space) {
+    // The state-space evaluation (header): o_k = A_o o_{k-1} + K_o y_k, w_hat = [Gamma 0] o_k.
+    Eigen::MatrixXd K, A;
+    if (ss.gauss_markov) {
+      K = ss.observable_gain;
+      A = ss.observable_closed_loop;
+      if (s == 0 || K.cols() != s || K.rows() < s || A.rows() != K.rows() || A.cols() != K.rows() ||
+          ss.dc_weights.cols() != s || ss.dc_weights.rows() != 3) {
+        return InvalidArgumentError("imu kalman allan: the steady state has no observable filter");
+      }
+    } else {
+      if (s == 0 || ss.mode_gains.size() != s || ss.mode_to_z.rows() != s || ss.z_to_mode.rows() != s ||
+          ss.dc_weights.cols() != s || ss.dc_weights.rows() != 3) {
+        return InvalidArgumentError("imu kalman allan: the steady state has no modal decomposition");
+      }
+      K = ss.mode_to_z * ss.mode_gains.asDiagonal() * ss.z_to_mode;
+      A = Eigen::MatrixXd::Identity(s, s) - K;
+    }
+    Eigen::MatrixXd out = Eigen::MatrixXd::Zero(3, A.rows());
+    out.leftCols(s) = ss.dc_weights;
+    KalmanAllanOptions ko;
+    ko.sampling = options.sampling;
+    ko.include_extra_terms = options.include_extra_terms;
+    VGYRO_ASSIGN_OR_RETURN(const std::vector<Eigen::MatrixXd> av,
+                           LinearFilterAllanCovariance(model, ss.gyros, K, A, out, m, ko));
+    std::vector<Eigen::Matrix3d> res;
+    res.reserve(av.size());
+    for (const Eigen::MatrixXd& a : av) res.push_back(a);
+    return res;
   }
   if (s == 0 || ss.mode_gains.size() != s || ss.mode_to_z.rows() != s || ss.z_to_mode.rows() != s ||
       ss.dc_weights.cols() != s) {

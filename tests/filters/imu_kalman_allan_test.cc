@@ -5,6 +5,7 @@
 // simulated outputs is in imu_fuser_statistics_test.cc (slow).
 #include "vgyro/filters/imu_kalman_allan.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <vector>
@@ -96,6 +97,29 @@ TEST_F(ImuKalmanAllanTest, MatchesBruteForceImpulseResponse) {
       EXPECT_LT(((*av)[k] - bf).norm(), 1e-9 * bf.norm())
           << "m = " << m[k] << (averaged ? " (interval average)" : " (point)") << "\n" << (*av)[k] << "\n" << bf;
     }
+  }
+}
+
+// The state-space evaluation (used for Gauss-Markov states and extra terms; kalman_allan.h
+// LinearFilterAllanCovariance with the 3-row output [Gamma 0]) equals the modal one on a plain model.
+TEST_F(ImuKalmanAllanTest, StateSpaceEvaluationEqualsModal) {
+  const std::vector<std::int64_t> m = {1, 2, 5, 16, 256, 4096};
+  for (bool averaged : {false, true}) {
+    ImuKalmanAllanOptions modal;
+    if (!averaged) modal.sampling = RandomWalkSampling::kPoint;
+    ImuKalmanAllanOptions state = modal;
+    state.state_space = true;
+    auto a = ImuKalmanPredictedAllanCovariance(ss_, model_, m, modal);
+    auto b = ImuKalmanPredictedAllanCovariance(ss_, model_, m, state);
+    ASSERT_TRUE(a.ok() && b.ok()) << b.status().message();
+    double rel = 0.0;
+    for (size_t k = 0; k < m.size(); ++k) {
+      rel = std::max(rel, ((*a)[k] - (*b)[k]).norm() / (*a)[k].norm());
+      EXPECT_LT(((*b)[k] - (*b)[k].transpose()).norm(), 1e-15 * (*b)[k].norm());
+    }
+    std::cout << (averaged ? "interval average" : "point") << ": state-space vs modal, max relative difference "
+              << rel << "\n";
+    EXPECT_LT(rel, 1e-9);
   }
 }
 

@@ -2,8 +2,8 @@
 // the plain filter bit for bit without them, the time-varying gain against the numerical steady state,
 // the closed form as a term vanishes, steady-state mode against time-varying (and a subset without a
 // Gauss-Markov gyro), the Nyquist weights against the filter's response to an alternating input, the Allan
-// prediction refusing them, and a fixed-seed Monte Carlo on a 6-gyro skewed
-// array: the bounded output error of the filter with the states beats the kOff filter's and matches its
+// prediction with them (its vanishing-term limit; a Monte Carlo of the output's Allan covariance for both
+// modes), and a fixed-seed Monte Carlo on a 6-gyro skewed array: the bounded output error of the filter with the states beats the kOff filter's and matches its
 // predicted Gamma P_z Gamma'.
 //
 // Monte Carlo estimator. On static data (w = 0) y = b + c + v, and both filters keep w_hat = Gamma z_hat +
@@ -19,6 +19,8 @@
 #include <cstdint>
 #include <iostream>
 #include <limits>
+#include <memory>
+#include <vector>
 
 #include <Eigen/Cholesky>
 #include <gtest/gtest.h>
@@ -235,15 +237,131 @@ TEST(ImuKalmanGaussMarkov, NyquistWeightsAreTheResponseToAnAlternatingInput) {
   }
 }
 
-// The exact Allan prediction does not cover the Gauss-Markov states: it refuses instead of ignoring them.
-TEST(ImuKalmanGaussMarkov, AllanPredictionRefusesGaussMarkovStates) {
+// The exact Allan prediction with the Gauss-Markov states (imu_kalman_allan.h, state-space form): as a term
+// vanishes it tends to the plain filter's modal prediction on the model without the terms, with a
+// deviation that shrinks with the term (so the agreement is the limit, not a floor of the tolerance).
+TEST(ImuKalmanGaussMarkov, AllanPredictionVanishingTermGivesPlainPrediction) {
+  const ArrayNoiseModel plain_model = ImuArrayModel(6, 1e-4, 1e-3, 21);
+  const std::vector<std::int64_t> m = {1, 4, 16, 64, 256, 1024, 16384};
+  auto plain = MakeKf(plain_model, 0.0, true, KalmanGaussMarkov::kStates);
+  ASSERT_FALSE(plain->full_steady_state().gauss_markov);
+  auto ref = ImuKalmanPredictedAllanCovariance(plain->full_steady_state(), plain_model, m);
+  ASSERT_TRUE(ref.ok()) << ref.status().message();
+  double prev = 1.0;
+  for (double scale : {1e-3, 1e-5, 1e-7}) {
+    const ArrayNoiseModel model = GmModel(scale);
+    auto kf = MakeKf(model, 0.0, true, KalmanGaussMarkov::kStates);
+    ASSERT_TRUE(kf->full_steady_state().gauss_markov);
+    auto av = ImuKalmanPredictedAllanCovariance(kf->full_steady_state(), model, m);
+    ASSERT_TRUE(av.ok()) << av.status().message();
+    double rel = 0.0;
+    for (size_t k = 0; k < m.size(); ++k) rel = std::max(rel, ((*av)[k] - (*ref)[k]).norm() / (*ref)[k].norm());
+    std::cout << "Gauss-Markov sigma x " << scale << ": max relative difference from the plain prediction " << rel << "\n";
+    EXPECT_LT(rel, prev) << "scale " << scale;
+    prev = rel;
+  }
+  EXPECT_LT(prev, 1e-9);
+}
+
+// Monte Carlo of the output's 3 x 3 overlapping Allan covariance on simulated records (ArraySimulator: the
+// model's Gauss-Markov terms, interval-averaged random walk) against the exact prediction, for the filter
+// with the states and for kOff (the true Allan covariance of a filter that ignores the terms in its data).
+// n_rec independent records (seeds 1600..), the steady-state filter after 10 convergence times; per scale
+// and entry the records give n_rec independent estimates, t = (mean - predicted) / (s / sqrt(n_rec)) is
+// Student-t with n_rec - 1 = 23 dof, |t| < 4.5 (two-sided 1.6e-4; 2 x 6 scales x 6 entries = 72 comparisons,
+// family-wise ~1 % with the seeds fixed). N/m >= 128 Allan differences per record at the largest scale.
+// The predictions without the Gauss-Markov contribution (include_extra_terms = false: what the previous
+// code gave for kOff) must fail the same test at some scale, so that the test can tell them apart.
+TEST(ImuKalmanGaussMarkov, AllanPredictionMatchesSimulatedOutputs) {
   const ArrayNoiseModel model = GmModel();
-  auto kf = MakeKf(model, 1.0, true, KalmanGaussMarkov::kStates);
-  auto av = ImuKalmanPredictedAllanCovariance(kf->full_steady_state(), model, {1, 16});
-  EXPECT_EQ(av.status().code(), StatusCode::kFailedPrecondition);
-  EXPECT_NE(av.status().message().find("Gauss-Markov"), std::string::npos) << av.status().message();
-  auto off = MakeKf(model, 1.0, true, KalmanGaussMarkov::kOff);
-  EXPECT_TRUE(ImuKalmanPredictedAllanCovariance(off->full_steady_state(), model, {1, 16}).ok());
+  const int g = model.num_gyros();
+  const double T = model.sample_period_s();
+  const int n_rec = 24;
+  const Eigen::Index N = Eigen::Index{1} << 17;
+  const std::vector<std::int64_t> scales = {1, 4, 16, 64, 256, 1024};
+  const KalmanGaussMarkov modes[2] = {KalmanGaussMarkov::kStates, KalmanGaussMarkov::kOff};
+  const char* names[2] = {"states", "off"};
+  std::unique_ptr<KalmanImuFuser> kf[2];
+  std::vector<Eigen::Matrix3d> pred[2], pred_plain[2];
+  Eigen::Index skip = 0;
+  for (int f = 0; f < 2; ++f) {
+    kf[f] = MakeKf(model, 0.0, true, modes[f]);
+    ASSERT_NE(kf[f], nullptr);
+    const ImuKalmanSteadyState& ss = kf[f]->full_steady_state();
+    auto p = ImuKalmanPredictedAllanCovariance(ss, model, scales);
+    ASSERT_TRUE(p.ok()) << p.status().message();
+    pred[f] = *p;
+    ImuKalmanAllanOptions no_extra;
+    no_extra.include_extra_terms = false;
+    auto q = ImuKalmanPredictedAllanCovariance(ss, model, scales, no_extra);
+    ASSERT_TRUE(q.ok()) << q.status().message();
+    pred_plain[f] = *q;
+    skip = std::max<Eigen::Index>(skip, 10 * ss.convergence_epochs);
+  }
+  ASSERT_LT(skip, N / 4);
+  std::vector<std::vector<Eigen::Matrix3d>> est[2];
+  for (auto& e : est) e.resize(scales.size());
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(N, 0.0, static_cast<double>(N - 1) * T);
+  Eigen::MatrixXd y(g, N);
+  for (int r = 0; r < n_rec; ++r) {
+    SimulatorOptions so;
+    so.seed = 1600 + static_cast<std::uint64_t>(r);
+    auto sim = ArraySimulator::Create(model, so);
+    ASSERT_TRUE(sim.ok());
+    sim->Generate(y);
+    for (int f = 0; f < 2; ++f) {
+      kf[f]->Reset();
+      ImuFuseBatch out;
+      ASSERT_TRUE(kf[f]->UpdateBatch(t, y, &out).ok());
+      ASSERT_TRUE(kf[f]->using_steady_gain());
+      const Eigen::Index n = N - skip;
+      Eigen::MatrixXd cs(3, n + 1);   // cumulative sums from the first kept sample give the cluster means
+      cs.col(0).setZero();
+      const Eigen::Vector3d ref = out.rate_rad_s.col(skip);
+      for (Eigen::Index k = 0; k < n; ++k) cs.col(k + 1) = cs.col(k) + (out.rate_rad_s.col(skip + k) - ref);
+      for (size_t j = 0; j < scales.size(); ++j) {
+        const Eigen::Index mm = scales[j];
+        const Eigen::Index nd = n - 2 * mm + 1;
+        Eigen::Matrix3d acc = Eigen::Matrix3d::Zero();
+        for (Eigen::Index k = 0; k < nd; ++k) {
+          const Eigen::Vector3d d = (cs.col(k + 2 * mm) - 2.0 * cs.col(k + mm) + cs.col(k)) / static_cast<double>(mm);
+          acc.noalias() += d * d.transpose();
+        }
+        est[f][j].push_back(0.5 * acc / static_cast<double>(nd));
+      }
+    }
+  }
+  std::cout.precision(4);
+  for (int f = 0; f < 2; ++f) {
+    double plain_tmax = 0.0;
+    for (size_t j = 0; j < scales.size(); ++j) {
+      Eigen::Matrix3d mean = Eigen::Matrix3d::Zero(), sq = Eigen::Matrix3d::Zero();
+      for (const Eigen::Matrix3d& e : est[f][j]) mean += e / n_rec;
+      for (const Eigen::Matrix3d& e : est[f][j]) sq += (e - mean).cwiseAbs2() / (n_rec - 1);
+      const Eigen::Matrix3d se = (sq / n_rec).cwiseSqrt();
+      const Eigen::Matrix3d& P = pred[f][j];
+      const Eigen::Matrix3d& P0 = pred_plain[f][j];
+      double tmax = 0.0, t0max = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        for (int b = a; b < 3; ++b) {
+          const double tt = (mean(a, b) - P(a, b)) / se(a, b);
+          tmax = std::max(tmax, std::abs(tt));
+          t0max = std::max(t0max, std::abs(mean(a, b) - P0(a, b)) / se(a, b));
+          EXPECT_LT(std::abs(tt), 4.5) << names[f] << ", m = " << scales[j] << " (" << a << "," << b << "): measured "
+                                       << mean(a, b) << " +- " << se(a, b) << ", predicted " << P(a, b);
+        }
+      }
+      plain_tmax = std::max(plain_tmax, t0max);
+      // Standard error of the trace from the records' traces.
+      double tr_sq = 0.0;
+      for (const Eigen::Matrix3d& e : est[f][j]) tr_sq += std::pow(e.trace() - mean.trace(), 2) / (n_rec - 1);
+      std::cout << names[f] << " tau = " << static_cast<double>(scales[j]) * T << " s: trace measured " << mean.trace()
+                << " +- " << std::sqrt(tr_sq / n_rec) << ", predicted " << P.trace() << " (ratio "
+                << mean.trace() / P.trace() << ", max |t| " << tmax << "); without the Gauss-Markov terms "
+                << P0.trace() << " (ratio " << mean.trace() / P0.trace() << ", max |t| " << t0max << ")\n";
+    }
+    EXPECT_GT(plain_tmax, 4.5) << names[f] << ": the test cannot tell the prediction without the terms";
+  }
 }
 
 // Monte Carlo (header comment): bounded output error Gamma (z_hat - z) with and without the states.

@@ -16,9 +16,17 @@
 // same with the cumulative sum F_m of f_m (the random walk's increments u ~ N(0, Q_d) enter through it).
 // Interval-averaged random-walk samples (the simulator's default): F_m convolved with [1/2, 1/2] and R_d
 // gains Q_d/12, as in kalman_allan.h. O(s^2 m) per scale (s gyros); exact, no spectral quadrature.
-// A static record (constant true rate); the model's extra per-gyro terms are not included. A filter with
-// Gauss-Markov states (ss.gauss_markov, imu_fuser.h) has no such modal form: kFailedPrecondition, never a
-// prediction that silently leaves the states out.
+// A static record (constant true rate).
+//
+// The model's extra per-gyro terms and the filter's Gauss-Markov states (issue 12 item 4). A filter with
+// Gauss-Markov states (ss.gauss_markov, imu_fuser.h) has no such modal form (its closed loop A_o =
+// (I - K_o H_o) F_o on o = [z_S; c_S] is not I - K_z), and the extra terms of the data (Gauss-Markov, bias
+// instability, quantization, rate ramp) are inputs the modes do not cover. Either case (or
+// options.state_space) uses the general state-space evaluation of kalman_allan.h
+// (LinearFilterAllanCovariance) on o_k = A_o o_{k-1} + K_o y_k with the output w_hat = [Gamma 0] o_k:
+// K_o = observable_gain, A_o = observable_closed_loop with the states; K_z and I - K_z from the modes without
+// them (kOff: the true Allan covariance of a filter that does not model the terms in its data). Exact in
+// the same sense as the single-axis prediction (the bias instability as the simulator's AR(1) bank).
 //
 // Example:
 //   auto kf = vgyro::KalmanImuFuser::Create(opt, model, H);
@@ -42,11 +50,18 @@ namespace vgyro {
 struct ImuKalmanAllanOptions {
   // How the gyros' random walk is sampled in the data (the simulator's default: interval average).
   RandomWalkSampling sampling = RandomWalkSampling::kIntervalAverage;
+  // Add the model's extra terms of the measured gyros to the data (Gauss-Markov, bias instability,
+  // quantization, rate ramp). false: R and Q only (for a filter with Gauss-Markov states, data without the
+  // terms it models).
+  bool include_extra_terms = true;
+  // Use the state-space evaluation even when the modal one applies (tests; same result).
+  bool state_space = false;
 };
 
 // 3 x 3 Allan covariance, (rad/s)^2, of the output of the steady-state filter `ss` (its gyros, its modes)
-// at each cluster size m (>= 1, tau = m T). kInvalidArgument for a bad m or a steady state without modes,
-// kFailedPrecondition for one with Gauss-Markov states.
+// at each cluster size m (>= 1, and <= 2^31 for the state-space form; tau = m T). kInvalidArgument for a bad m or a steady state without
+// modes (or, with Gauss-Markov states, without its observable filter), kFailedPrecondition when the
+// filter is not stable.
 StatusOr<std::vector<Eigen::Matrix3d>> ImuKalmanPredictedAllanCovariance(const ImuKalmanSteadyState& ss,
                                                                          const ArrayNoiseModel& model,
                                                                          const std::vector<std::int64_t>& m,
