@@ -123,6 +123,22 @@ class Autocovariance {
   }
   // The autocovariance at the next lag into *out (p x p).
   void Next(Eigen::MatrixXd* out) {
+    if (v_.cols() == 1) {   // one output (the single-axis filter): vector operations
+      (*out)(0, 0) = c_.row(0).dot(v_.col(0).head(no_));
+      auto v = v_.col(0);
+      auto vn = vn_.col(0);
+      vn.head(no_).noalias() = A_ * v.head(no_);
+      if (nr_ > 0) {
+        vn.head(no_).noalias() += B_ * v.tail(nr_);
+        if (diag_) {
+          vn.tail(nr_) = dd_.cwiseProduct(v.tail(nr_));
+        } else {
+          vn.tail(nr_).noalias() = D_ * v.tail(nr_);
+        }
+      }
+      v_.swap(vn_);
+      return;
+    }
     out->noalias() = c_ * v_.topRows(no_);
     vn_.topRows(no_).noalias() = A_ * v_.topRows(no_);
     if (nr_ > 0) {
@@ -308,7 +324,9 @@ StatusOr<std::vector<Eigen::MatrixXd>> LinearFilterAllanCovariance(const ArrayNo
   // One pass over the lags for every scale: scale m needs lags below 2m (rho) and 2m - 1 (gd).
   //   AV(m) = [sum_delta kappa_m(delta) rho(delta) + sum_delta tau_m(delta) gd(delta)] / (2 m^2) + m^2 mu^2 / 2,
   // kappa_m(delta) = sum_l f_l f_{l+delta}, f = (-1 x m, +1 x m): 2m - 3 delta up to m, delta - 2m to 2m.
-  std::vector<Eigen::MatrixXd> s1(m.size(), Eigen::MatrixXd::Zero(p, p)), s2 = s1;
+  // s1, s2: the p x p sums of each scale (column-major, p^2 each), plain loops in the hot path.
+  const size_t pp = static_cast<size_t>(p * p);
+  std::vector<double> s1(m.size() * pp, 0.0), s2(m.size() * pp, 0.0);
   Eigen::MatrixXd r(p, p), d(p, p);
   std::vector<size_t> order(m.size());
   for (size_t k = 0; k < m.size(); ++k) order[k] = k;
@@ -325,8 +343,14 @@ StatusOr<std::vector<Eigen::MatrixXd>> LinearFilterAllanCovariance(const ArrayNo
       const std::int64_t mm = m[k];
       const double md = static_cast<double>(mm);
       const double kappa = dl <= mm ? 2.0 * md - 3.0 * x : x - 2.0 * md;
-      s1[k] += twice * kappa * r;
-      if (dl <= 2 * mm - 2) s2[k] += twice * TriangleAutocorrelation(mm, dl) * d;
+      double* a1 = s1.data() + k * pp;
+      const double w1 = twice * kappa;
+      for (size_t e = 0; e < pp; ++e) a1[e] += w1 * r.data()[e];
+      if (dl <= 2 * mm - 2) {
+        double* a2 = s2.data() + k * pp;
+        const double w2 = twice * TriangleAutocorrelation(mm, dl);
+        for (size_t e = 0; e < pp; ++e) a2[e] += w2 * d.data()[e];
+      }
     }
   }
   // Lags delta >= 1 stand for +-delta: rho(-delta) = rho(delta)', so the sums are symmetrized.
@@ -334,7 +358,8 @@ StatusOr<std::vector<Eigen::MatrixXd>> LinearFilterAllanCovariance(const ArrayNo
   out.reserve(m.size());
   for (size_t k = 0; k < m.size(); ++k) {
     const double md = static_cast<double>(m[k]);
-    const Eigen::MatrixXd S = s1[k] + s2[k];
+    const Eigen::MatrixXd S = Eigen::Map<const Eigen::MatrixXd>(s1.data() + k * pp, p, p) +
+                              Eigen::Map<const Eigen::MatrixXd>(s2.data() + k * pp, p, p);
     out.push_back(0.5 * (S + S.transpose()) / (2.0 * md * md) + 0.5 * md * md * mu * mu.transpose());
   }
   return out;

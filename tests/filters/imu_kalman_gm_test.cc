@@ -248,6 +248,7 @@ TEST(ImuKalmanGaussMarkov, AllanPredictionVanishingTermGivesPlainPrediction) {
   auto ref = ImuKalmanPredictedAllanCovariance(plain->full_steady_state(), plain_model, m);
   ASSERT_TRUE(ref.ok()) << ref.status().message();
   double prev = 1.0;
+  std::cout.precision(3);
   for (double scale : {1e-3, 1e-5, 1e-7}) {
     const ArrayNoiseModel model = GmModel(scale);
     auto kf = MakeKf(model, 0.0, true, KalmanGaussMarkov::kStates);
