@@ -2,8 +2,8 @@
 // the plain filter bit for bit without them, the time-varying gain against the numerical steady state,
 // the closed form as a term vanishes, steady-state mode against time-varying (and a subset without a
 // Gauss-Markov gyro), the Nyquist weights against the filter's response to an alternating input, the Allan
-// prediction with them (its vanishing-term limit; a Monte Carlo of the output's Allan covariance for both
-// modes), and a fixed-seed Monte Carlo on a 6-gyro skewed array: the bounded output error of the filter with the states beats the kOff filter's and matches its
+// prediction with them (a brute-force oracle, its vanishing-term limit, a Monte Carlo of the output's Allan
+// covariance for both modes), and a fixed-seed Monte Carlo on a 6-gyro skewed array: the bounded output error of the filter with the states beats the kOff filter's and matches its
 // predicted Gamma P_z Gamma'.
 //
 // Monte Carlo estimator. On static data (w = 0) y = b + c + v, and both filters keep w_hat = Gamma z_hat +
@@ -262,6 +262,98 @@ TEST(ImuKalmanGaussMarkov, AllanPredictionVanishingTermGivesPlainPrediction) {
     prev = rel;
   }
   EXPECT_LT(prev, 1e-9);
+}
+
+// Brute-force oracle for the state-space prediction with the Gauss-Markov states: the system X = [o; c]
+// (o_k = A_o o_{k-1} + K_o y_k, y = c + v (+ the random walk), c_k = phi c_{k-1} + eta_k) driven on all its
+// white inputs (eta, v) at once by the Allan filter f_m, run until it has decayed to 1e-20 of its peak:
+// A(m) = 1/2 sum_n Z_n W Z_n' with Z_n the 3 x (inputs) output; the random walk's increments the same with
+// F_m * [1/2, 1/2] into y and R_d + Q_d/12 (interval average). Independent of the lag sums it checks.
+Eigen::Matrix3d BruteForceGm(const ImuKalmanSteadyState& ss, const ArrayNoiseModel& model, std::int64_t m) {
+  const Eigen::Index s = static_cast<Eigen::Index>(ss.gyros.size());
+  const Eigen::Index no = ss.observable_closed_loop.rows();
+  const double T = model.sample_period_s();
+  std::vector<Eigen::Index> rows;
+  std::vector<double> phis, etas;
+  for (Eigen::Index a = 0; a < s; ++a) {
+    const auto& t = model.extra_terms()[static_cast<size_t>(ss.gyros[static_cast<size_t>(a)])];
+    if (t.gauss_markov_sigma_rad_s > 0) {
+      const double phi = std::exp(-T / t.gauss_markov_tau_s);
+      rows.push_back(a);
+      phis.push_back(phi);
+      etas.push_back(t.gauss_markov_sigma_rad_s * t.gauss_markov_sigma_rad_s * (1.0 - phi * phi));
+    }
+  }
+  const Eigen::Index nc = static_cast<Eigen::Index>(rows.size()), n = no + nc, ni = nc + s;
+  Eigen::MatrixXd Ec = Eigen::MatrixXd::Zero(s, nc);
+  for (Eigen::Index j = 0; j < nc; ++j) Ec(rows[static_cast<size_t>(j)], j) = 1.0;
+  const Eigen::VectorXd phi = Eigen::Map<const Eigen::VectorXd>(phis.data(), nc);
+  const Eigen::MatrixXd& K = ss.observable_gain;
+  Eigen::MatrixXd Ta = Eigen::MatrixXd::Zero(n, n), Ga = Eigen::MatrixXd::Zero(n, ni);
+  Ta.topLeftCorner(no, no) = ss.observable_closed_loop;
+  Ta.topRightCorner(no, nc) = K * Ec * phi.asDiagonal();
+  Ta.bottomRightCorner(nc, nc) = phi.asDiagonal();
+  Ga.topLeftCorner(no, nc) = K * Ec;
+  Ga.topRightCorner(no, s) = K;
+  Ga.bottomLeftCorner(nc, nc).setIdentity();
+  Eigen::MatrixXd Cx = Eigen::MatrixXd::Zero(3, n);
+  Cx.leftCols(s) = ss.dc_weights;
+  Eigen::MatrixXd R_d(s, s), Q_d(s, s);
+  for (Eigen::Index a = 0; a < s; ++a) {
+    for (Eigen::Index b = 0; b < s; ++b) {
+      R_d(a, b) = model.R_rad2_per_s()(ss.gyros[a], ss.gyros[b]) / T;
+      Q_d(a, b) = model.Q_rad2_per_s3()(ss.gyros[a], ss.gyros[b]) * T;
+    }
+  }
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(ni, ni);
+  for (Eigen::Index j = 0; j < nc; ++j) W(j, j) = etas[static_cast<size_t>(j)];
+  W.bottomRightCorner(s, s) = R_d + Q_d / 12.0;
+  std::vector<double> f(static_cast<size_t>(2 * m)), F(static_cast<size_t>(2 * m + 1), 0.0);
+  for (std::int64_t k = 0; k < 2 * m; ++k) f[static_cast<size_t>(k)] = (k < m ? -1.0 : 1.0) / static_cast<double>(m);
+  double cum = 0.0;
+  for (std::int64_t k = 0; k + 1 < 2 * m; ++k) {   // F * [1/2, 1/2]
+    cum += f[static_cast<size_t>(k)];
+    F[static_cast<size_t>(k)] += 0.5 * cum;
+    F[static_cast<size_t>(k + 1)] += 0.5 * cum;
+  }
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  auto run = [&](const Eigen::MatrixXd& G, const std::vector<double>& in, const Eigen::MatrixXd& Wi) {
+    Eigen::MatrixXd X = Eigen::MatrixXd::Zero(n, G.cols());
+    double peak = 0.0;
+    for (size_t k = 0;; ++k) {
+      X = (Ta * X).eval();
+      if (k < in.size()) X += G * in[k];
+      const Eigen::MatrixXd Z = Cx * X;
+      A += 0.5 * Z * Wi * Z.transpose();
+      peak = std::max(peak, X.norm());
+      if (k >= in.size() && X.norm() < 1e-20 * peak) break;
+    }
+  };
+  run(Ga, f, W);
+  Eigen::MatrixXd Gr = Eigen::MatrixXd::Zero(n, s);
+  Gr.topRows(no) = K;
+  run(Gr, F, Q_d);
+  return A;
+}
+
+TEST(ImuKalmanGaussMarkov, AllanPredictionMatchesBruteForce) {
+  const ArrayNoiseModel model = GmModel();
+  for (double q_w : {0.1, 0.0}) {
+    auto kf = MakeKf(model, q_w, true, KalmanGaussMarkov::kStates);
+    const ImuKalmanSteadyState& ss = kf->full_steady_state();
+    ASSERT_TRUE(ss.gauss_markov);
+    const std::vector<std::int64_t> m = {1, 3, 16, 64};
+    auto av = ImuKalmanPredictedAllanCovariance(ss, model, m);
+    ASSERT_TRUE(av.ok()) << av.status().message();
+    double rel = 0.0;
+    for (size_t k = 0; k < m.size(); ++k) {
+      const Eigen::Matrix3d bf = BruteForceGm(ss, model, m[k]);
+      rel = std::max(rel, ((*av)[k] - bf).norm() / bf.norm());
+      EXPECT_LT(((*av)[k] - bf).norm(), 1e-9 * bf.norm()) << "q_w " << q_w << ", m = " << m[k] << "\n"
+                                                         << (*av)[k] << "\n" << bf;
+    }
+    std::cout << "q_w " << kf->q_w_rad2_per_s3() << ": max relative difference from the brute force " << rel << "\n";
+  }
 }
 
 // Monte Carlo of the output's 3 x 3 overlapping Allan covariance on simulated records (ArraySimulator: the
