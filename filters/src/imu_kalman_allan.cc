@@ -44,7 +44,9 @@ StatusOr<std::vector<Eigen::Matrix3d>> ImuKalmanPredictedAllanCovariance(const I
   bool extra = false;
   if (options.include_extra_terms && !model.extra_terms().empty()) {
     for (int i : ss.gyros) {
-      if (i < 0 || i >= model.num_gyros()) return InvalidArgumentError("imu kalman allan: bad gyro index in the steady state");
+      if (i < 0 || i >= model.num_gyros()) {
+        return InvalidArgumentError("imu kalman allan: bad gyro index in the steady state");
+      }
       extra = extra || model.extra_terms()[static_cast<size_t>(i)].any();
     }
   }

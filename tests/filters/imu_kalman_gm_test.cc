@@ -3,8 +3,8 @@
 // the closed form as a term vanishes, steady-state mode against time-varying (and a subset without a
 // Gauss-Markov gyro), the Nyquist weights against the filter's response to an alternating input, the Allan
 // prediction with them (a brute-force oracle, its vanishing-term limit, a Monte Carlo of the output's Allan
-// covariance for both modes), and a fixed-seed Monte Carlo on a 6-gyro skewed array: the bounded output error of the filter with the states beats the kOff filter's and matches its
-// predicted Gamma P_z Gamma'.
+// covariance for both modes), and a fixed-seed Monte Carlo on a 6-gyro skewed array: the bounded output
+// error of the filter with the states beats the kOff filter's and matches its predicted Gamma P_z Gamma'.
 //
 // Monte Carlo estimator. On static data (w = 0) y = b + c + v, and both filters keep w_hat = Gamma z_hat +
 // const once steady (the state moves by Lambda times the z update, Lambda's rate rows Gamma do not depend
@@ -257,7 +257,8 @@ TEST(ImuKalmanGaussMarkov, AllanPredictionVanishingTermGivesPlainPrediction) {
     ASSERT_TRUE(av.ok()) << av.status().message();
     double rel = 0.0;
     for (size_t k = 0; k < m.size(); ++k) rel = std::max(rel, ((*av)[k] - (*ref)[k]).norm() / (*ref)[k].norm());
-    std::cout << "Gauss-Markov sigma x " << scale << ": max relative difference from the plain prediction " << rel << "\n";
+    std::cout << "Gauss-Markov sigma x " << scale << ": max relative difference from the plain prediction " << rel
+              << "\n";
     EXPECT_LT(rel, prev) << "scale " << scale;
     prev = rel;
   }

@@ -59,9 +59,9 @@ struct ImuKalmanAllanOptions {
 };
 
 // 3 x 3 Allan covariance, (rad/s)^2, of the output of the steady-state filter `ss` (its gyros, its modes)
-// at each cluster size m (>= 1, and <= 2^31 for the state-space form; tau = m T). kInvalidArgument for a bad m or a steady state without
-// modes (or, with Gauss-Markov states, without its observable filter), kFailedPrecondition when the
-// filter is not stable.
+// at each cluster size m (>= 1, and <= 2^31 for the state-space form; tau = m T). kInvalidArgument for a
+// bad m or a steady state without modes (or, with Gauss-Markov states, without its observable filter),
+// kFailedPrecondition when the filter is not stable.
 StatusOr<std::vector<Eigen::Matrix3d>> ImuKalmanPredictedAllanCovariance(const ImuKalmanSteadyState& ss,
                                                                          const ArrayNoiseModel& model,
                                                                          const std::vector<std::int64_t>& m,
