@@ -120,6 +120,14 @@ StatusOr<StreamedCalibration> CalibrateStreamed(const std::string& path, const R
   }
   const std::int64_t w = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(args.window_s / T)));
   const std::int64_t per_epoch = WhittleRecordStream::BytesPerEpoch(g) + RotationScreen::BytesPerEpoch(g, w);
+  const auto too_much = [&](std::int64_t n) {
+    return OutOfRangeError(path + ": calibrating this record (streamed) needs more than " + Mib(n * per_epoch) +
+                           " MiB (its samples in single precision), more than the limit of " + Mib(max_bytes) +
+                           " MiB (--max-memory MIB raises it)");
+  };
+  if (reader->epochs_hint() >= 0 && reader->epochs_hint() * per_epoch > max_bytes) {
+    return too_much(reader->epochs_hint());  // known before reading (a binary file)
+  }
   VGYRO_ASSIGN_OR_RETURN(std::unique_ptr<WhittleRecordStream> stream,
                          WhittleRecordStream::Create(reader->gyro_names(), T, capacity, options));
   RotationScreen rotation(g, w);
@@ -142,11 +150,7 @@ StatusOr<StreamedCalibration> CalibrateStreamed(const std::string& path, const R
     }
     if (!chunk.leftCols(n).allFinite()) return give_up("the record has missing samples");
     epochs += n;
-    if (epochs * per_epoch > max_bytes) {
-      return OutOfRangeError(path + ": calibrating this record (streamed) needs more than " + Mib(epochs * per_epoch) +
-                             " MiB (its samples in single precision), more than the limit of " + Mib(max_bytes) +
-                             " MiB (--max-memory MIB raises it)");
-    }
+    if (epochs * per_epoch > max_bytes) return too_much(epochs);
     if (epochs > capacity) return give_up("the file holds more epochs than its size allowed for");
     VGYRO_RETURN_IF_ERROR(stream->Push(chunk.leftCols(n)));
     rotation.Push(chunk.leftCols(n));

@@ -187,6 +187,10 @@ int RunCalibrate(const CalibrateArgs& a) {
   opt.require_identified_q = !a.allow_unidentified;
   if (!a.quiet) opt.progress = [](const std::string& s) { std::cerr << "vgyro calibrate: " << s << "\n"; };
 
+  if (a.streaming == "on" && !StreamableCalibration(a.input, ro, a.real, opt) && !a.quiet) {
+    std::cerr << "vgyro calibrate: " << a.input << ": read whole: --streaming needs --method whittle, rate input from "
+              << "a file (not standard input), and no --segments, --map, --scale, --full-scale or --accel-columns\n";
+  }
   if (a.streaming != "off" && StreamableCalibration(a.input, ro, a.real, opt)) {
     // The whittle method on a large record: streamed from the file (tools/calibrate_stream.h), the samples held
     // in single precision; the record is read whole instead when it needs the whole-record path.

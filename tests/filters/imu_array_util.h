@@ -3,6 +3,7 @@
 #define VGYRO_TESTS_FILTERS_IMU_ARRAY_UTIL_H_
 
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
@@ -56,6 +57,29 @@ inline ArrayNoiseModel ImuArrayModel(int m, double r_level, double q_level, std:
   const Eigen::MatrixXd R = r_level * corr(0.3, 0.05);
   const Eigen::MatrixXd Q = q_level * corr(0.5, 0.3);
   return *ArrayNoiseModel::Create(0.01, R, Q);
+}
+
+// The overlapping Allan covariance matrices (3 x 3) of a 3-axis rate output from sample `skip` on, at each
+// cluster size: from the cumulative sums of the rates less the first kept one, 0.5 mean d d' with d the
+// difference of two adjacent cluster means.
+inline std::vector<Eigen::Matrix3d> OverlappingAllan3(const Eigen::MatrixXd& rate, Eigen::Index skip,
+                                                      const std::vector<std::int64_t>& scales) {
+  const Eigen::Index n = rate.cols() - skip;
+  Eigen::MatrixXd cs(3, n + 1);
+  cs.col(0).setZero();
+  const Eigen::Vector3d ref = rate.col(skip);
+  for (Eigen::Index k = 0; k < n; ++k) cs.col(k + 1) = cs.col(k) + (rate.col(skip + k) - ref);
+  std::vector<Eigen::Matrix3d> out;
+  for (const std::int64_t mm : scales) {
+    const Eigen::Index nd = n - 2 * mm + 1;
+    Eigen::Matrix3d acc = Eigen::Matrix3d::Zero();
+    for (Eigen::Index k = 0; k < nd; ++k) {
+      const Eigen::Vector3d d = (cs.col(k + 2 * mm) - 2.0 * cs.col(k + mm) + cs.col(k)) / static_cast<double>(mm);
+      acc.noalias() += d * d.transpose();
+    }
+    out.push_back(0.5 * acc / static_cast<double>(nd));
+  }
+  return out;
 }
 
 }  // namespace vgyro::testing

@@ -408,21 +408,8 @@ TEST(ImuKalmanGaussMarkov, AllanPredictionMatchesSimulatedOutputs) {
       ImuFuseBatch out;
       ASSERT_TRUE(kf[f]->UpdateBatch(t, y, &out).ok());
       ASSERT_TRUE(kf[f]->using_steady_gain());
-      const Eigen::Index n = N - skip;
-      Eigen::MatrixXd cs(3, n + 1);   // cumulative sums from the first kept sample give the cluster means
-      cs.col(0).setZero();
-      const Eigen::Vector3d ref = out.rate_rad_s.col(skip);
-      for (Eigen::Index k = 0; k < n; ++k) cs.col(k + 1) = cs.col(k) + (out.rate_rad_s.col(skip + k) - ref);
-      for (size_t j = 0; j < scales.size(); ++j) {
-        const Eigen::Index mm = scales[j];
-        const Eigen::Index nd = n - 2 * mm + 1;
-        Eigen::Matrix3d acc = Eigen::Matrix3d::Zero();
-        for (Eigen::Index k = 0; k < nd; ++k) {
-          const Eigen::Vector3d d = (cs.col(k + 2 * mm) - 2.0 * cs.col(k + mm) + cs.col(k)) / static_cast<double>(mm);
-          acc.noalias() += d * d.transpose();
-        }
-        est[f][j].push_back(0.5 * acc / static_cast<double>(nd));
-      }
+      const std::vector<Eigen::Matrix3d> e = testing::OverlappingAllan3(out.rate_rad_s, skip, scales);
+      for (size_t j = 0; j < scales.size(); ++j) est[f][j].push_back(e[j]);
     }
   }
   std::cout.precision(4);
