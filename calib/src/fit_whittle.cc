@@ -858,6 +858,12 @@ StatusOr<WhittleFitResult> FitWhittle(const WhittleSpectrum& sp, const WhittleOp
       }
       if (!c.q_positive_definite) os << " (Q not positive definite: not eligible)";
     }
+    for (const auto& c : res.candidates) {
+      if (c.structure == "full" && (c.abandoned || !c.converged)) {
+        os << " The unstructured fit stopped before its minimum, so its NLL is an upper bound and each factor "
+              "candidate's LR above is a lower bound of the statistic at the minimum.";
+      }
+    }
     res.notes.push_back(os.str());
   }
 
